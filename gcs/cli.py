@@ -1,0 +1,21 @@
+"""The `gcs` console script: fly a PX4 quadrotor, run trials, run the demo."""
+
+from __future__ import annotations
+
+import sys
+
+from plant_sim.clitools import run_cli
+
+SUBCOMMANDS = {
+    "fly": ("gcs.fly", "fly a vehicle with the dashboard (or --headless for a scripted flight)"),
+    "trial": ("gcs.trials.cli", "run a scripted trial; writes results.json, tables, plots, tlogs"),
+    "demo": ("gcs.trials.demo", "the canonical hover-in-wind comparison on the bundled vehicle"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli("gcs", __doc__.splitlines()[0], SUBCOMMANDS, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,186 @@
+"""Reading TOML configuration files with errors that name the file, the key and the reason.
+
+Every config file in the project (vehicles, winds, controllers, trials) is read through
+:class:`Section`, so that a bad file always produces the same kind of message::
+
+    configs/vehicles/mk_quad.toml: key 'body.mass_kg': must be > 0 (got -1.5)
+
+and the command-line entry points turn :class:`ConfigError` into exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+CONFIG_DIR = REPO_ROOT / "configs"
+
+
+class ConfigError(ValueError):
+    """A configuration problem: which file, which key, and why."""
+
+    def __init__(self, file: str | Path, key: str | None, reason: str) -> None:
+        self.file = str(file)
+        self.key = key
+        self.reason = reason
+        where = f"{self.file}: key '{key}'" if key else self.file
+        super().__init__(f"{where}: {reason}")
+
+
+def resolve_config(name_or_path: str | Path, kind: str) -> Path:
+    """Find a config by preset name (``configs/<kind>/<name>.toml``) or by file path.
+
+    ``kind`` is the folder under ``configs/``: "vehicles", "controllers", "trials", "winds".
+    """
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        if not candidate.is_file():
+            raise ConfigError(candidate, None, "no such file")
+        return candidate
+    preset = CONFIG_DIR / kind / f"{name_or_path}.toml"
+    if preset.is_file():
+        return preset
+    known = sorted(p.stem for p in (CONFIG_DIR / kind).glob("*.toml"))
+    raise ConfigError(name_or_path, None, f"no {kind} preset of that name (known: {', '.join(known)})")
+
+
+def load_toml(path: str | Path) -> "Section":
+    """Parse a TOML file into a root :class:`Section`; syntax errors become ConfigError."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(path, None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, None, f"not valid TOML: {exc}") from None
+    return Section(data, path, "")
+
+
+_MISSING = object()
+
+
+class Section:
+    """One TOML table with typed, checked access; tracks which keys were read.
+
+    Call :meth:`done` after reading a table: any key that was never asked for is an
+    unknown key and raises ConfigError (typos must not be silently ignored).
+    """
+
+    def __init__(self, data: dict[str, Any], file: Path, prefix: str) -> None:
+        self._data = data
+        self.file = file
+        self.prefix = prefix
+        self._used: set[str] = set()
+
+    def _full(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str | None, reason: str) -> ConfigError:
+        return ConfigError(self.file, self._full(key) if key else (self.prefix or None), reason)
+
+    def has(self, key: str) -> bool:
+        return key in self._data
+
+    def keys(self) -> Iterable[str]:
+        return self._data.keys()
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        self._used.add(key)
+        if key not in self._data:
+            if default is _MISSING:
+                raise self.error(key, "missing (required)")
+            return default
+        return self._data[key]
+
+    def section(self, key: str, required: bool = True) -> "Section":
+        value = self.raw(key, _MISSING if required else {})
+        if not isinstance(value, dict):
+            raise self.error(key, f"must be a table, got {type(value).__name__}")
+        return Section(value, self.file, self._full(key))
+
+    def sections(self, key: str) -> list["Section"]:
+        """An array of tables (``[[key]]``), possibly empty."""
+        value = self.raw(key, [])
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            raise self.error(key, "must be an array of tables")
+        return [Section(v, self.file, f"{self._full(key)}[{i}]") for i, v in enumerate(value)]
+
+    def number(
+        self,
+        key: str,
+        default: Any = _MISSING,
+        *,
+        min: float | None = None,
+        max: float | None = None,
+        min_exclusive: bool = False,
+    ) -> float:
+        value = self.raw(key, default)
+        if value is None and default is None:
+            return None  # type: ignore[return-value]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(key, f"must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite (got {value})")
+        if min is not None:
+            if min_exclusive and not value > min:
+                raise self.error(key, f"must be > {min:g} (got {value:g})")
+            if not min_exclusive and value < min:
+                raise self.error(key, f"must be >= {min:g} (got {value:g})")
+        if max is not None and value > max:
+            raise self.error(key, f"must be <= {max:g} (got {value:g})")
+        return value
+
+    def positive(self, key: str, default: Any = _MISSING) -> float:
+        return self.number(key, default, min=0.0, min_exclusive=True)
+
+    def integer(self, key: str, default: Any = _MISSING, *, min: int | None = None, max: int | None = None) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.error(key, f"must be an integer, got {value!r}")
+        if min is not None and value < min:
+            raise self.error(key, f"must be >= {min} (got {value})")
+        if max is not None and value > max:
+            raise self.error(key, f"must be <= {max} (got {value})")
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, f"must be true or false, got {value!r}")
+        return value
+
+    def string(self, key: str, default: Any = _MISSING, *, choices: Iterable[str] | None = None) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, got {value!r}")
+        if choices is not None:
+            options = list(choices)
+            if value not in options:
+                raise self.error(key, f"must be one of {', '.join(options)} (got {value!r})")
+        return value
+
+    def vector(self, key: str, length: int, default: Any = _MISSING, *, check: Callable[[float], bool] | None = None,
+               check_reason: str = "") -> tuple[float, ...]:
+        value = self.raw(key, default)
+        if (not isinstance(value, list) or len(value) != length
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            raise self.error(key, f"must be a list of {length} numbers, got {value!r}")
+        out = tuple(float(v) for v in value)
+        if not all(math.isfinite(v) for v in out):
+            raise self.error(key, "must contain finite numbers only")
+        if check is not None and not all(check(v) for v in out):
+            raise self.error(key, check_reason or "value out of range")
+        return out
+
+    def done(self) -> None:
+        """Raise ConfigError for the first key of this table that was never read."""
+        unknown = [k for k in self._data if k not in self._used]
+        if unknown:
+            raise self.error(unknown[0], "unknown key (check the spelling; known keys: "
+                             + ", ".join(sorted(self._used)) + ")")
