@@ -1,0 +1,205 @@
+"""In-memory links with seeded impairment (delay, jitter, loss) for fast, deterministic runs.
+
+A :class:`MemoryPipe` joins a ground-station end and a vehicle end. Each direction has its own
+:class:`LinkImpairment`; times come from a ``clock`` callable returning *simulated* seconds, so a
+lock-step runner decides when bytes arrive by advancing its clock.
+
+Ordering choice (documented, deliberate): each datagram's arrival time is
+``send_time + delay_s + jitter`` with ``jitter`` drawn uniformly from ``[0, jitter_s]``, and a
+datagram never arrives before the one sent just before it on the same direction
+(``arrival = max(arrival, previous_arrival)``). That is what a single Wi-Fi/serial hop does: the
+queue is FIFO, jitter bunches datagrams together but does not reorder them. Reordering is therefore
+*not* modelled; loss is independent per datagram (Bernoulli ``loss``).
+
+Each ``send()`` call is one datagram (it may hold several MAVLink frames); loss drops the whole
+datagram, like UDP.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+Clock = Callable[[], float]
+
+
+class Transport(Protocol):
+    """Bytes in, bytes out (see docs/ARCHITECTURE.md, "Transports")."""
+
+    def send(self, data: bytes) -> None: ...
+
+    def recv(self) -> list[bytes]: ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class LinkImpairment:
+    """One direction's impairment.
+
+    delay_s: fixed one-way latency, seconds (>= 0).
+    jitter_s: extra latency drawn uniformly from [0, jitter_s] per datagram, seconds (>= 0);
+        FIFO order is kept (see module docstring).
+    loss: probability 0..1 that a datagram is dropped.
+    seed: seed of this direction's numpy Generator (deterministic drops and jitter).
+    """
+
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    loss: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("delay_s", "jitter_s"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"LinkImpairment.{name} must be a finite number >= 0 (got {value!r})")
+        if not (isinstance(self.loss, (int, float)) and 0.0 <= self.loss <= 1.0):
+            raise ValueError(f"LinkImpairment.loss must be within 0..1 (got {self.loss!r})")
+
+    @property
+    def is_ideal(self) -> bool:
+        return self.delay_s == 0.0 and self.jitter_s == 0.0 and self.loss == 0.0
+
+
+#: The rig of the paper: 40 ms Wi-Fi setpoints ground station -> vehicle, ~0 back (mocap pose).
+DEFAULT_UPLINK = LinkImpairment(delay_s=0.040)
+DEFAULT_DOWNLINK = LinkImpairment(delay_s=0.0)
+
+
+class ImpairedQueue:
+    """A one-direction FIFO applying a LinkImpairment against a clock."""
+
+    def __init__(self, clock: Clock, impairment: LinkImpairment) -> None:
+        self._clock = clock
+        self.impairment = impairment
+        self._rng = np.random.default_rng(impairment.seed)
+        self._queue: deque[tuple[float, bytes]] = deque()
+        self._last_arrival = -math.inf
+        self.sent = 0
+        self.dropped = 0
+        self.delivered = 0
+
+    def push(self, data: bytes) -> None:
+        """Accept one datagram at the current clock time."""
+        self.sent += 1
+        imp = self.impairment
+        if imp.loss > 0.0 and self._rng.random() < imp.loss:
+            self.dropped += 1
+            return
+        arrival = self._clock() + imp.delay_s
+        if imp.jitter_s > 0.0:
+            arrival += imp.jitter_s * self._rng.random()
+        arrival = max(arrival, self._last_arrival)  # FIFO: no reordering
+        self._last_arrival = arrival
+        self._queue.append((arrival, bytes(data)))
+
+    def pop_due(self) -> list[bytes]:
+        """All datagrams whose arrival time is <= now, in order."""
+        q = self._queue
+        if not q:
+            return []
+        now = self._clock()
+        out: list[bytes] = []
+        while q and q[0][0] <= now:
+            out.append(q.popleft()[1])
+        self.delivered += len(out)
+        return out
+
+    def next_due(self) -> float | None:
+        """Arrival time (clock seconds) of the next queued datagram, or None if empty."""
+        return self._queue[0][0] if self._queue else None
+
+    def __len__(self) -> int:
+        return len(self._queue)
+
+    def clear(self) -> None:
+        self._queue.clear()
+
+
+class PipeEnd:
+    """One end of a MemoryPipe; a Transport."""
+
+    def __init__(self, outgoing: ImpairedQueue, incoming: ImpairedQueue, name: str) -> None:
+        self._out = outgoing
+        self._in = incoming
+        self.name = name
+        self.closed = False
+
+    def send(self, data: bytes) -> None:
+        """Send one datagram (silently dropped after close, like a UDP socket to nowhere)."""
+        if self.closed or not data:
+            return
+        self._out.push(data)
+
+    def recv(self) -> list[bytes]:
+        """Every datagram that has arrived by now (non-blocking)."""
+        if self.closed:
+            return []
+        return self._in.pop_due()
+
+    def next_due(self) -> float | None:
+        """Clock time at which the next datagram for *this* end arrives, or None."""
+        return None if self.closed else self._in.next_due()
+
+    def close(self) -> None:
+        self.closed = True
+        self._in.clear()
+
+    @property
+    def stats(self) -> dict[str, int]:
+        """Counters of the outgoing direction: sent, dropped, delivered."""
+        return {"sent": self._out.sent, "dropped": self._out.dropped, "delivered": self._out.delivered}
+
+
+@dataclass
+class MemoryPipe:
+    """Factory for a connected (gcs_end, vehicle_end) pair of in-memory transports."""
+
+    uplink: ImpairedQueue
+    downlink: ImpairedQueue
+    gcs_end: PipeEnd = field(init=False)
+    vehicle_end: PipeEnd = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.gcs_end = PipeEnd(self.uplink, self.downlink, "gcs")
+        self.vehicle_end = PipeEnd(self.downlink, self.uplink, "vehicle")
+
+    @classmethod
+    def pair(cls, clock: Clock, uplink: LinkImpairment | None = None,
+             downlink: LinkImpairment | None = None) -> tuple[PipeEnd, PipeEnd]:
+        """Return ``(gcs_end, vehicle_end)``.
+
+        ``uplink`` acts on gcs -> vehicle datagrams (default 40 ms), ``downlink`` on
+        vehicle -> gcs (default 0). ``clock`` returns simulated seconds.
+        """
+        pipe = cls.create(clock, uplink, downlink)
+        return pipe.gcs_end, pipe.vehicle_end
+
+    @classmethod
+    def create(cls, clock: Clock, uplink: LinkImpairment | None = None,
+               downlink: LinkImpairment | None = None) -> "MemoryPipe":
+        """Like :meth:`pair` but returns the pipe (access to both queues and ``next_due``)."""
+        up = ImpairedQueue(clock, uplink if uplink is not None else DEFAULT_UPLINK)
+        down = ImpairedQueue(clock, downlink if downlink is not None else DEFAULT_DOWNLINK)
+        return cls(up, down)
+
+    def next_due(self) -> float | None:
+        """Earliest arrival time of anything in flight in either direction, or None."""
+        times = [t for t in (self.uplink.next_due(), self.downlink.next_due()) if t is not None]
+        return min(times) if times else None
+
+
+def next_due(*ends: PipeEnd) -> float | None:
+    """Earliest ``next_due()`` over several pipe ends (None when nothing is in flight)."""
+    times = [t for t in (e.next_due() for e in ends) if t is not None]
+    return min(times) if times else None
+
+
+__all__ = ["Clock", "Transport", "LinkImpairment", "ImpairedQueue", "PipeEnd", "MemoryPipe",
+           "DEFAULT_UPLINK", "DEFAULT_DOWNLINK", "next_due"]
