@@ -1,0 +1,258 @@
+"""Scoring a trial: position-error statistics, seed 004's performance indices, estimate errors.
+
+Everything here is a pure function of recorded arrays (no simulator, no MAVLink), so the numbers are
+the same whether a run came from the fast lock-step runner or from the real-time sim's truth log.
+
+Inputs are SI and NED/FRD: times in s, positions in m (world NED), forces in N (world NED),
+torques in N·m (body FRD), quaternions (w, x, y, z) body -> world. The outputs named ``*_cm`` are in
+centimetres (the paper's tables, seed 003 Tables I-V); everything else stays SI.
+
+Definitions (stated once, used everywhere):
+
+- position error ``e(t) = p_true(t) - p_ref(t)`` per axis, on the metrics window ``[t0, t1]``;
+- MAE = mean |e|, RMS = sqrt(mean e^2) (the paper's "MSE (cm)" column is this RMS), MaxAE = max |e|,
+  each per axis, as sample statistics over the window (the samples are the 50 Hz station ticks);
+- ISE = integral of (x_e^2 + y_e^2 + z_e^2) dt  [m^2 s]                     (seed 004, performance index 1)
+- ITAE = integral of tau (|x_e| + |y_e| + |z_e|) dt, tau = t - t0  [m s^2]    (seed 004, performance index 2)
+  (both by the trapezoid rule on the window; tau starts at the window start, which for the step trial
+  is the step time);
+- MIA = max inclination of the body z axis from the world vertical, deg      (seed 004, MIA);
+- VTF = population variance of the total rotor thrust sum_i T_i over the window, N^2 (seed 004, VTF:
+  "variance of thrust force"; the collective thrust is the force the position loop commands);
+- RMSE of the force / torque estimate = sqrt(mean ||estimate - truth||^2) over the window, where both are
+  available (seed 004 RMSEEFD / RMSEETD); ``None`` when the controller estimates nothing;
+- control effort = sqrt(mean ||u_T - u_hover||^2), N, with u_hover = [0, 0, -m g] (seed 003 eq. 6 force);
+- crash / fly-away: a run "crashed" when the true state becomes non-finite, the body tilts past
+  ``crash_tilt_deg``, the vehicle touches the ground while it should be flying, or the position error
+  exceeds ``flyaway_m``, at any time after ``airborne_after_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+M_TO_CM = 100.0
+GRAVITY = 9.80665
+
+
+@dataclass
+class TrialRecord:
+    """Time series of one run, sampled at the station tick (50 Hz), as numpy arrays.
+
+    Shapes: ``t`` (n,), vectors (n, 3), ``q_wxyz`` (n, 4), ``rotor_thrust_N`` (n, 4). Estimate arrays
+    hold NaN where no estimate exists (e.g. before the controller runs, or a controller without an
+    observer). ``landed`` is the sim's ground-contact flag.
+    """
+
+    t: np.ndarray
+    position_ned: np.ndarray            # true position, m (sim ground truth)
+    reference_ned: np.ndarray           # the reference the controller tracks, m
+    q_wxyz: np.ndarray                  # true attitude, body FRD -> world NED
+    rotor_thrust_N: np.ndarray          # per-rotor thrust, N
+    landed: np.ndarray                  # bool
+    force_true_ned_N: np.ndarray        # disturbance force actually applied, world NED, N
+    force_est_ned_N: np.ndarray         # controller's F_hat_d, world NED, N (NaN if none)
+    torque_true_frd_Nm: np.ndarray      # disturbance torque actually applied, body FRD, N m
+    torque_est_frd_Nm: np.ndarray       # onboard attitude ESO's torque estimate, body FRD, N m (NaN if none)
+    force_cmd_ned_N: np.ndarray         # u_T commanded by the station, world NED, N (NaN before control)
+    measured_ned: np.ndarray | None = None   # position the station saw (mocap, delayed), m
+    wind_ned: np.ndarray | None = None       # wind at the vehicle, m/s
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
+
+    def window(self, t0: float, t1: float) -> np.ndarray:
+        """Boolean mask of the samples with ``t0 <= t <= t1``."""
+        return (self.t >= t0) & (self.t <= t1)
+
+
+@dataclass(frozen=True)
+class CrashLimits:
+    """When a run counts as crashed or flown away (see the module docstring)."""
+
+    airborne_after_s: float = 10.0      # from then on the vehicle must be flying
+    flyaway_m: float = 3.0              # position error norm beyond this is a fly-away
+    crash_tilt_deg: float = 70.0        # inclination beyond this is a loss of control
+
+
+@dataclass
+class RunMetrics:
+    """The DESIGN.md section 4 metrics object (cm per axis for the position columns), plus extras."""
+
+    mae_cm: list[float]
+    rms_cm: list[float]
+    max_cm: list[float]
+    ise: float
+    itae: float
+    mia_deg: float
+    vtf: float
+    rmse_force_est_N: float | None
+    rmse_torque_est_Nm: float | None
+    extra: dict[str, float | None] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The exact ``metrics`` object of results.json (no extra keys)."""
+        return {
+            "mae_cm": [float(v) for v in self.mae_cm],
+            "rms_cm": [float(v) for v in self.rms_cm],
+            "max_cm": [float(v) for v in self.max_cm],
+            "ise": float(self.ise),
+            "itae": float(self.itae),
+            "mia_deg": float(self.mia_deg),
+            "vtf": float(self.vtf),
+            "rmse_force_est_N": None if self.rmse_force_est_N is None else float(self.rmse_force_est_N),
+            "rmse_torque_est_Nm": None if self.rmse_torque_est_Nm is None else float(self.rmse_torque_est_Nm),
+        }
+
+
+# --- per-axis statistics -------------------------------------------------------------------------
+
+def mae(err: np.ndarray) -> np.ndarray:
+    """Mean absolute value per column of ``err`` (n, k); same units as ``err``."""
+    return np.mean(np.abs(err), axis=0)
+
+
+def rms(err: np.ndarray) -> np.ndarray:
+    """Root mean square per column of ``err`` (n, k); same units as ``err``."""
+    return np.sqrt(np.mean(np.square(err), axis=0))
+
+
+def max_abs(err: np.ndarray) -> np.ndarray:
+    """Maximum absolute value per column of ``err`` (n, k); same units as ``err``."""
+    return np.max(np.abs(err), axis=0)
+
+
+# --- seed 004 indices ----------------------------------------------------------------------------
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    if y.shape[0] < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def ise(t: np.ndarray, err: np.ndarray) -> float:
+    """Integral of squared position error, m^2 s; ``err`` (n, 3) in m."""
+    return _trapezoid(np.sum(np.square(err), axis=1), t)  # seed 004: ISE = ∫(xe²+ye²+ze²)dt
+
+
+def itae(t: np.ndarray, err: np.ndarray, t0: float | None = None) -> float:
+    """Integral of time-weighted absolute error, m s^2; time counted from ``t0`` (default t[0])."""
+    tau = t - (t[0] if t0 is None else t0)
+    return _trapezoid(tau * np.sum(np.abs(err), axis=1), t)  # seed 004: ITAE = ∫t(|xe|+|ye|+|ze|)dt
+
+
+def inclination_deg(q_wxyz: np.ndarray) -> np.ndarray:
+    """Angle between the body z axis and the world vertical, deg, for quaternions (n, 4)."""
+    q = np.asarray(q_wxyz, dtype=float)
+    norm2 = np.sum(q * q, axis=1)
+    # R[2,2] of the body->world rotation = 1 - 2(x² + y²) for a unit quaternion
+    r22 = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2) / np.where(norm2 > 0, norm2, 1.0)
+    return np.degrees(np.arccos(np.clip(r22, -1.0, 1.0)))
+
+
+def max_inclination_deg(q_wxyz: np.ndarray) -> float:
+    """Seed 004's MIA: maximum inclination over the samples, deg."""
+    if len(q_wxyz) == 0:
+        return 0.0
+    return float(np.max(inclination_deg(q_wxyz)))
+
+
+def thrust_variance(rotor_thrust_N: np.ndarray) -> float:
+    """Seed 004's VTF: population variance of the total rotor thrust, N^2."""
+    total = np.sum(rotor_thrust_N, axis=1)
+    return float(np.var(total)) if total.size else 0.0
+
+
+def estimate_rmse(estimate: np.ndarray, truth: np.ndarray) -> float | None:
+    """sqrt(mean ||estimate - truth||^2) over the rows where the estimate is finite; None if none are."""
+    valid = np.all(np.isfinite(estimate), axis=1) & np.all(np.isfinite(truth), axis=1)
+    if not np.any(valid):
+        return None
+    diff = estimate[valid] - truth[valid]
+    return float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))
+
+
+def control_effort(force_cmd_ned_N: np.ndarray, mass_kg: float) -> float | None:
+    """RMS norm of u_T - [0, 0, -m g], N, over the rows where a command exists (seed 003 eq. 6)."""
+    valid = np.all(np.isfinite(force_cmd_ned_N), axis=1)
+    if not np.any(valid):
+        return None
+    dev = force_cmd_ned_N[valid] - np.array([0.0, 0.0, -mass_kg * GRAVITY])
+    return float(np.sqrt(np.mean(np.sum(dev * dev, axis=1))))
+
+
+# --- crash / fly-away ----------------------------------------------------------------------------
+
+def detect_crash(record: TrialRecord, limits: CrashLimits = CrashLimits()) -> str | None:
+    """The reason the run counts as crashed (first one found), or None if it flew fine."""
+    if len(record) == 0:
+        return "no samples recorded"
+    flying = record.t >= limits.airborne_after_s
+    if not np.all(np.isfinite(record.position_ned)) or not np.all(np.isfinite(record.q_wxyz)):
+        return "non-finite vehicle state"
+    if not np.any(flying):
+        return None
+    err = np.linalg.norm(record.position_ned[flying] - record.reference_ned[flying], axis=1)
+    worst = float(np.max(err))
+    if worst > limits.flyaway_m:
+        t_bad = float(record.t[flying][np.argmax(err > limits.flyaway_m)])
+        return f"fly-away: position error {worst:.2f} m > {limits.flyaway_m:g} m (first at t={t_bad:.2f} s)"
+    tilt = inclination_deg(record.q_wxyz[flying])
+    if float(np.max(tilt)) > limits.crash_tilt_deg:
+        t_bad = float(record.t[flying][np.argmax(tilt > limits.crash_tilt_deg)])
+        return f"loss of control: tilt {float(np.max(tilt)):.1f} deg > {limits.crash_tilt_deg:g} deg at t={t_bad:.2f} s"
+    # touching the ground while the reference is well above it
+    ref_alt = -record.reference_ned[flying, 2]
+    down = np.asarray(record.landed[flying], dtype=bool) & (ref_alt > 0.3)
+    if np.any(down):
+        return f"ground contact in flight at t={float(record.t[flying][np.argmax(down)]):.2f} s"
+    return None
+
+
+# --- everything at once --------------------------------------------------------------------------
+
+def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
+          limits: CrashLimits = CrashLimits()) -> tuple[RunMetrics, str | None]:
+    """All metrics of one run on ``window_s = (t0, t1)`` (s), and the crash reason (None if none).
+
+    A crashed run is still scored on whatever samples exist in the window (its numbers are large);
+    an empty window gives NaN statistics rather than an exception.
+    """
+    t0, t1 = window_s
+    crash = detect_crash(record, limits)
+    mask = record.window(t0, t1)
+    t = record.t[mask]
+    err = record.position_ned[mask] - record.reference_ned[mask]
+    if t.size == 0:
+        nan3 = [math.nan] * 3
+        metrics = RunMetrics(nan3, nan3, nan3, math.nan, math.nan, math.nan, math.nan, None, None,
+                             {"samples": 0})
+        return metrics, crash or "no samples in the metrics window"
+    err = np.where(np.isfinite(err), err, 1e3)  # a non-finite state scores as a huge error, not NaN
+    extra: dict[str, float | None] = {
+        "samples": int(t.size),
+        "window_t0_s": float(t0),
+        "window_t1_s": float(t1),
+        "effort_N": control_effort(record.force_cmd_ned_N[mask], mass_kg),
+    }
+    if record.measured_ned is not None:
+        meas_err = record.measured_ned[mask] - record.reference_ned[mask]
+        finite = np.all(np.isfinite(meas_err), axis=1)
+        if np.any(finite):
+            extra["measured_max_cm_y"] = float(max_abs(meas_err[finite])[1] * M_TO_CM)
+    metrics = RunMetrics(
+        mae_cm=list(mae(err) * M_TO_CM),
+        rms_cm=list(rms(err) * M_TO_CM),
+        max_cm=list(max_abs(err) * M_TO_CM),
+        ise=ise(t, err),
+        itae=itae(t, err, t0=max(t0, float(record.t[0]))),
+        mia_deg=max_inclination_deg(record.q_wxyz[mask]),
+        vtf=thrust_variance(record.rotor_thrust_N[mask]),
+        rmse_force_est_N=estimate_rmse(record.force_est_ned_N[mask], record.force_true_ned_N[mask]),
+        rmse_torque_est_Nm=estimate_rmse(record.torque_est_frd_Nm[mask], record.torque_true_frd_Nm[mask]),
+        extra=extra,
+    )
+    return metrics, crash
