@@ -267,9 +267,14 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     mocap_raw = root.raw("mocap", {})
     if not isinstance(mocap_raw, dict):
         raise root.error("mocap", "must be a table")
+    mocap_fields = _mocap_fields()
     for key, value in mocap_raw.items():
+        if key not in mocap_fields:
+            raise ConfigError(path, f"mocap.{key}", "unknown key (known keys: " + ", ".join(sorted(mocap_fields)) + ")")
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise ConfigError(path, f"mocap.{key}", f"must be a finite number >= 0, got {value!r}")
+        if key == "rate_hz" and not value > 0:
+            raise ConfigError(path, f"mocap.{key}", f"must be > 0, got {value!r}")
 
     dist = root.section("disturbance", required=False)
     disturbance = DisturbanceConfig(
@@ -349,7 +354,16 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         entries=tuple(entries), takeoff_s=takeoff_s,
     )
     _check_wind(cfg)
+    vehicle_params(cfg)  # a bad vehicle preset/file fails now, naming its own file and key
     return cfg
+
+
+def _mocap_fields() -> set[str]:
+    """Keys a trial's [mocap] table may set: the fields of plant_sim.params.MocapParams."""
+    from dataclasses import fields
+
+    from plant_sim.params import MocapParams
+    return {f.name for f in fields(MocapParams)}
 
 
 def _check_wind(cfg: TrialConfig) -> None:
@@ -361,3 +375,96 @@ def _check_wind(cfg: TrialConfig) -> None:
     except ImportError:  # the sim is not installed in this checkout: checked again when a run starts
         return
     load_wind(cfg.wind_section())
+
+
+# --- the vehicle a trial flies --------------------------------------------------------------------
+
+#: The [aero] keys the calibration gain multiplies (every air-relative drag term, so force and the
+#: centre-of-pressure torque scale together): the ONE calibrated constant of the project.
+DRAG_KEYS = ("drag_linear_Ns_per_m", "drag_quadratic_Ns2_per_m2", "rotor_drag_coeff_Ns_per_m")
+
+
+def vehicle_document(cfg: TrialConfig) -> tuple[dict[str, Any], Path]:
+    """The vehicle TOML as a dict with the trial's drag gain and [mocap] overrides applied.
+
+    The same document builds the fast runner's VehicleParams and is written to a file for the
+    real-time ``plant-sim serve --vehicle FILE``, so both modes fly the identical vehicle.
+    """
+    import tomllib
+
+    path = resolve_config(cfg.vehicle, "vehicles")
+    with Path(path).open("rb") as fh:
+        try:
+            doc = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(path, None, f"not valid TOML: {exc}") from None
+    aero = doc.get("aero")
+    if cfg.drag_gain != 1.0 and isinstance(aero, dict):
+        for key in DRAG_KEYS:
+            value = aero.get(key)
+            if isinstance(value, list):
+                aero[key] = [float(v) * cfg.drag_gain for v in value]
+            elif isinstance(value, (int, float)) and not isinstance(value, bool):
+                aero[key] = float(value) * cfg.drag_gain
+    if cfg.mocap:
+        mocap = doc.setdefault("mocap", {})
+        if isinstance(mocap, dict):
+            mocap.update(cfg.mocap)
+    return doc, Path(path)
+
+
+def vehicle_params(cfg: TrialConfig):
+    """plant_sim VehicleParams of the trial's vehicle (drag gain and mocap overrides applied)."""
+    from plant_sim.params import vehicle_from_section
+
+    doc, path = vehicle_document(cfg)
+    return vehicle_from_section(Section(doc, path, ""), path.stem)
+
+
+def nominal_vehicle_params(cfg: TrialConfig):
+    """The vehicle as the ground station knows it (mass, thrust curve): the preset, unmodified."""
+    from plant_sim.params import load_vehicle
+
+    return load_vehicle(cfg.vehicle)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def dumps_toml(doc: dict[str, Any]) -> str:
+    """Serialize a dict of scalars, lists and (nested) tables to TOML (enough for config files)."""
+    lines: list[str] = []
+
+    def emit(table: dict[str, Any], prefix: str) -> None:
+        scalars = {k: v for k, v in table.items() if not isinstance(v, dict)
+                   and not (isinstance(v, list) and v and all(isinstance(x, dict) for x in v))}
+        if prefix and scalars:
+            lines.append(f"[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml_value(v)}")
+        if scalars:
+            lines.append("")
+        for k, v in table.items():
+            name = f"{prefix}.{k}" if prefix else k
+            if isinstance(v, dict):
+                emit(v, name)
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                for item in v:
+                    lines.append(f"[[{name}]]")
+                    for ik, iv in item.items():
+                        lines.append(f"{ik} = {_toml_value(iv)}")
+                    lines.append("")
+
+    emit(doc, "")
+    return "\n".join(lines) + "\n"

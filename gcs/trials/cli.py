@@ -1,0 +1,101 @@
+"""`gcs trial TRIAL.toml [--controllers a,b,...] [--seeds N] [--out DIR] [--realtime]`.
+
+Runs a scripted trial (fast lock-step by default, ``--realtime`` over UDP with a ``plant-sim serve``
+subprocess), then writes into DIR: results.json (DESIGN.md section 4 schema), table.md, table.csv,
+PNG plots and one tlog per run (``tlogs/``). Exit codes: 0 success, 2 bad input (the message names the
+file, the key and the reason), 1 runtime failure (a run raised, or no run finished).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from plant_sim.configfile import ConfigError
+from gcs.trials.config import TrialConfig, load_trial
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("trial", help="trial file (configs/trials/*.toml) or preset name, e.g. hover_wind")
+    parser.add_argument("--controllers", default=None,
+                        help="comma-separated controller names or run labels (default: the trial's list)")
+    parser.add_argument("--seeds", type=int, default=1, help="turbulence seeds per controller (campaign)")
+    parser.add_argument("--out", default=None, help="output folder (default ./runs/<trial>-<time>)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="run plant-sim serve as a subprocess and fly over UDP in real time")
+    parser.add_argument("--duration", type=float, default=None, help="override duration_s (s)")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def default_out_dir(prefix: str) -> Path:
+    return Path("runs") / f"{prefix}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def prepare(args: argparse.Namespace) -> TrialConfig:
+    """The trial config with the command-line selections applied (ConfigError on bad input)."""
+    cfg = load_trial(args.trial)
+    if args.seeds is None or args.seeds < 1:
+        raise ConfigError("--seeds", None, f"must be >= 1 (got {args.seeds})")
+    if args.duration is not None:
+        if not args.duration > 0:
+            raise ConfigError("--duration", None, f"must be > 0 s (got {args.duration})")
+        cfg = cfg.with_duration(args.duration)
+    if args.controllers:
+        names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+        if not names:
+            raise ConfigError("--controllers", None, "empty controller list")
+        cfg = cfg.select(names)
+    check_controllers(cfg)
+    return cfg
+
+
+def check_controllers(cfg: TrialConfig) -> None:
+    """Every entry names a registered controller (else ConfigError listing the known ones)."""
+    from gcs.control.registry import CONTROLLER_NAMES
+    for e in cfg.entries:
+        if e.name not in CONTROLLER_NAMES:
+            raise ConfigError(cfg.file, "controllers",
+                              f"unknown controller {e.name!r} (known: {', '.join(CONTROLLER_NAMES)})")
+
+
+def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs: int | None,
+            plots: bool, quiet: bool, stream=sys.stdout) -> int:
+    """Run the campaign and write every output; returns the exit code."""
+    from gcs.trials.campaign import run_campaign, seeds_for
+    from gcs.trials.report import aggregate, table_rows, text_table, write_outputs
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    results, failures = run_campaign(cfg, seeds_for(cfg, seeds), realtime=realtime, tlog_dir=out_dir / "tlogs",
+                                     jobs=jobs, progress=None if quiet else sys.stderr)
+    wall = time.monotonic() - t0
+    if results:
+        mode = "real time over UDP" if realtime else "fast lock-step"
+        note = (f"{cfg.description}\n\nMode: {mode}; seeds: {seeds}; metrics window "
+                f"{cfg.metrics.window_s[0]:g}–{cfg.metrics.window_s[1]:g} s; calibration drag_gain = "
+                f"{cfg.drag_gain:g}. Values are mean±std over seeds when seeds > 1.")
+        write_outputs(out_dir, cfg.name, results, header_note=note)
+        if plots:
+            from gcs.trials.plots import write_plots
+            write_plots(out_dir, results, cfg.metrics.window_s, cfg.name)
+        header, rows = table_rows(aggregate(results))
+        print(f"trial {cfg.name}: {len(results)} run(s) in {wall:.1f} s wall ({mode})", file=stream)
+        print(text_table(header, rows), file=stream, end="")
+        print(f"results: {out_dir}", file=stream)
+    for f in failures:
+        print(f"gcs trial: run failed: {f}", file=sys.stderr)
+    if failures or not results:
+        return 1
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = prepare(args)
+    out_dir = Path(args.out) if args.out else default_out_dir(cfg.name)
+    return execute(cfg, out_dir, seeds=args.seeds, realtime=args.realtime, jobs=args.jobs,
+                   plots=not args.no_plots, quiet=args.quiet)

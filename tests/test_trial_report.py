@@ -1,0 +1,91 @@
+"""results.json schema, tables and plots, from synthetic runs (no simulator involved)."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from gcs.trials import metrics as M
+from gcs.trials.report import (RunResult, aggregate, results_document, table_rows, validate_results,
+                               write_outputs)
+
+
+def synthetic_run(label: str, controller: str, seed: int, amp_y: float, with_estimate: bool) -> RunResult:
+    t = np.arange(0.0, 30.0, 0.02)
+    n = t.size
+    ref = np.tile([0.0, 0.0, -1.0], (n, 1))
+    err = np.zeros((n, 3))
+    err[:, 1] = amp_y * np.exp(-((t - 15.0) ** 2))
+    f_true = np.zeros((n, 3))
+    f_true[(t > 10) & (t < 20), 1] = 1.2
+    f_est = np.full((n, 3), np.nan)
+    if with_estimate:
+        f_est = f_true + 0.1
+    rec = M.TrialRecord(t=t, position_ned=ref + err, reference_ned=ref, q_wxyz=np.tile([1.0, 0, 0, 0], (n, 1)),
+                        rotor_thrust_N=np.full((n, 4), 3.68), landed=np.zeros(n, dtype=bool),
+                        force_true_ned_N=f_true, force_est_ned_N=f_est, torque_true_frd_Nm=np.zeros((n, 3)),
+                        torque_est_frd_Nm=np.full((n, 3), np.nan),
+                        force_cmd_ned_N=np.tile([0.0, 0.0, -14.7], (n, 1)))
+    metrics, crash = M.score(rec, (5.0, 30.0), 1.5)
+    return RunResult(controller, label, seed, crash is not None, 30.0, 0.2, metrics, crash, None, rec)
+
+
+@pytest.fixture
+def runs():
+    return [synthetic_run("pi", "pi", 1, 0.15, False), synthetic_run("pi", "pi", 2, 0.17, False),
+            synthetic_run("pi_eso", "pi_eso", 1, 0.08, True), synthetic_run("pi_eso", "pi_eso", 2, 0.09, True)]
+
+
+def test_results_document_is_valid_and_exactly_the_schema(runs):
+    doc = json.loads(json.dumps(results_document("synthetic", runs)))
+    assert validate_results(doc) == []
+    run = doc["runs"][0]
+    assert set(run) == {"controller", "seed", "crashed", "sim_s", "wall_s", "metrics", "extra"}
+    assert run["metrics"]["max_cm"][1] == pytest.approx(15.0, rel=1e-3)
+    assert run["metrics"]["rmse_force_est_N"] is None
+    assert doc["runs"][2]["metrics"]["rmse_force_est_N"] == pytest.approx(0.1 * np.sqrt(3), rel=1e-6)
+
+
+def test_validator_catches_schema_breaks(runs):
+    doc = json.loads(json.dumps(results_document("synthetic", runs)))
+    doc["runs"][0]["label"] = "pi"                      # extras must live in "extra"
+    del doc["runs"][1]["metrics"]["vtf"]
+    doc["runs"][2]["metrics"]["max_cm"] = [1.0, 2.0]
+    doc["runs"][3]["seed"] = "1"
+    problems = validate_results(doc)
+    assert any("unexpected keys ['label']" in p for p in problems)
+    assert any("runs[1].metrics keys" in p for p in problems)
+    assert any("runs[2].metrics.max_cm" in p for p in problems)
+    assert any("runs[3].seed" in p for p in problems)
+
+
+def test_aggregate_mean_std_and_ratio_against_pi(runs):
+    aggs = aggregate(runs)
+    assert [a.label for a in aggs] == ["pi", "pi_eso"]
+    assert aggs[0].mean["max_cm"][1] == pytest.approx(16.0, rel=1e-3)
+    assert aggs[0].std["max_cm"][1] == pytest.approx(1.0, rel=1e-3)
+    header, rows = table_rows(aggs)
+    ratio_col = header.index("MaxAE_y / PI")
+    assert rows[0][ratio_col] == "1.00"
+    assert float(rows[1][ratio_col]) == pytest.approx(8.5 / 16.0, abs=0.01)
+    assert "±" in rows[0][header.index("MaxAE x y z (cm)")]
+
+
+def test_write_outputs_and_plots(tmp_path, runs):
+    from gcs.trials.plots import write_plots
+
+    paths = write_outputs(tmp_path, "synthetic", runs)
+    doc = json.loads(paths["results"].read_text())
+    assert validate_results(doc) == [] and len(doc["runs"]) == 4
+    md = paths["table_md"].read_text()
+    assert "| pi_eso | 2 |" in md
+    rows = list(csv.DictReader(paths["table_csv"].open()))
+    assert len(rows) == 4 and float(rows[0]["max_y_cm"]) == pytest.approx(15.0, rel=1e-3)
+    written = write_plots(tmp_path, runs, (5.0, 30.0), "synthetic")
+    names = {p.name for p in written}
+    assert names == {"position_error.png", "force_estimate.png", "error_bars.png"}
+    for p in written:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
