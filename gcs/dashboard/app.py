@@ -1,0 +1,382 @@
+"""The terminal dashboard for flights: a Textual app over a ground-station handle.
+
+The app never touches MAVLink. A timer (``refresh_hz``, ≥ 10 Hz) asks the handle for its latest
+:class:`gcs.snapshot.StationSnapshot` and redraws the panels from it; the 50 Hz control loop runs
+in its own thread (``gcs.realtime``) and never waits on rendering. Key presses are handed to the
+station through :class:`gcs.dashboard.commands.CommandRunner` (one worker thread, commands in
+order), so neither side blocks the other.
+
+A *station handle* is anything with ``snapshot()`` and the command methods ``arm()``,
+``takeoff(alt_m)``, ``hold()``, ``land()``, ``disarm()``, ``kill()``, ``set_controller(name)``,
+``shutdown()`` and, for the bundled sim, one of ``toggle_sim_fans()`` / ``set_sim_fans(on)``.
+``gcs.station.GroundStation`` is one; a handle that replays fixed snapshots is another (tests).
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+from rich.text import Text
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Button, Footer, RichLog, Static
+
+from gcs.snapshot import Event, StationSnapshot
+
+from . import format as fmt
+from .commands import CommandOutcome, CommandRunner
+from .plot import TelemetryHistory, TracePlot, legend_text
+
+DEFAULT_REFRESH_HZ = 12.5
+MIN_REFRESH_HZ = 10.0
+DEFAULT_HOVER_ALT_M = 2.0
+# The contract names (DESIGN.md §4) if gcs.control.registry is not importable.
+FALLBACK_CONTROLLER_NAMES = ("pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive",
+                             "px4_cascade", "px4_onboard")
+# Methods tried, in order, to toggle the bundled sim's fans.
+FAN_TOGGLE_METHODS = ("toggle_sim_fans", "toggle_fans")
+FAN_SET_METHODS = ("set_sim_fans", "set_fans")
+
+
+class StationHandle(Protocol):
+    """What the dashboard needs from a ground station (methods must be thread-safe)."""
+
+    def snapshot(self) -> StationSnapshot: ...
+    def arm(self) -> Any: ...
+    def takeoff(self, alt_m: float) -> Any: ...
+    def hold(self) -> Any: ...
+    def land(self) -> Any: ...
+    def disarm(self) -> Any: ...
+    def kill(self) -> Any: ...
+    def set_controller(self, name: str) -> Any: ...
+    def shutdown(self) -> Any: ...
+
+
+def known_controller_names() -> tuple[str, ...]:
+    """The registry's controller names, or the contract's list if the registry is absent."""
+    try:
+        from gcs.control.registry import CONTROLLER_NAMES
+    except Exception:
+        return FALLBACK_CONTROLLER_NAMES
+    return tuple(CONTROLLER_NAMES)
+
+
+def next_controller(current: str, names: Sequence[str]) -> str | None:
+    """The controller after ``current`` in ``names`` (wrapping); None if there is no other one."""
+    if not names:
+        return None
+    if current not in names:
+        return names[0]
+    if len(names) == 1:
+        return None
+    return names[(list(names).index(current) + 1) % len(names)]
+
+
+class ConfirmScreen(ModalScreen[bool]):
+    """Ask before a dangerous action: ``y`` (or the red button) confirms; Esc / ``n`` cancels."""
+
+    BINDINGS = [
+        Binding("escape", "cancel", "Cancel", priority=True),
+        Binding("n", "cancel", "Cancel", show=False),
+        Binding("y", "confirm", "Confirm"),
+    ]
+
+    def __init__(self, title: str, body: str, confirm_label: str) -> None:
+        super().__init__()
+        self._title, self._body, self._confirm_label = title, body, confirm_label
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="confirm-dialog"):
+            yield Static(self._title, id="confirm-title")
+            yield Static(self._body + "\n\nPress y to confirm, Esc to cancel.", id="confirm-body")
+            with Horizontal(id="confirm-buttons"):
+                yield Button("Cancel (Esc)", id="cancel", variant="primary")
+                yield Button(f"{self._confirm_label} (y)", id="confirm", variant="error")
+
+    def on_mount(self) -> None:
+        self.query_one("#cancel", Button).focus()   # Enter alone must not confirm
+
+    def on_button_pressed(self, event: Button.Pressed) -> None:
+        self.dismiss(event.button.id == "confirm")
+
+    def action_confirm(self) -> None:
+        self.dismiss(True)
+
+    def action_cancel(self) -> None:
+        self.dismiss(False)
+
+
+class DashboardApp(App[int]):
+    """Live flight dashboard over a station handle (see the module docstring)."""
+
+    CSS_PATH = "dashboard.tcss"
+    TITLE = "quad-gcs"
+    BINDINGS = [
+        Binding("a", "arm", "Arm"),
+        Binding("t", "takeoff", "Take off"),
+        Binding("h", "hold", "Hold"),
+        Binding("l", "land", "Land"),
+        Binding("d", "disarm", "Disarm"),
+        Binding("k", "kill", "KILL", priority=True),
+        Binding("c", "cycle_controller", "Controller"),
+        Binding("w", "toggle_fans", "Fans"),
+        Binding("q", "quit_station", "Quit"),
+        Binding("ctrl+q", "quit_station", "Quit", show=False, priority=True),
+    ]
+
+    def __init__(self, station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH_HZ,
+                 hover_alt_m: float = DEFAULT_HOVER_ALT_M,
+                 controllers: Sequence[str] | None = None, plot_window_s: float = 30.0,
+                 confirm_quit_when_armed: bool = True) -> None:
+        """``refresh_hz``: redraw rate (clamped to ≥ 10 Hz); ``hover_alt_m``: altitude for ``t``, m
+        above home; ``controllers``: the cycle order for ``c`` (default: the registry's names)."""
+        super().__init__()
+        self.station = station
+        self.refresh_hz = max(float(refresh_hz), MIN_REFRESH_HZ)
+        self.hover_alt_m = float(hover_alt_m)
+        self.controllers = tuple(controllers) if controllers else known_controller_names()
+        self.confirm_quit_when_armed = confirm_quit_when_armed
+        self.history = TelemetryHistory(window_s=plot_window_s)
+        self.commands = CommandRunner()
+        self.latest: StationSnapshot | None = None
+        self.refresh_count = 0
+        self.shutdown_done = False
+        self._seen_events: set[tuple[float, int, str, str]] = set()
+        self._snapshot_error: str | None = None
+        self._last_rendered_t: float | None = None
+        self._ui_event_t = 0.0
+        self._quitting = False
+
+    # ---- layout -------------------------------------------------------------------------
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="top-row"):
+            yield self._panel("link-panel", "Link")
+            with Vertical(id="vehicle-box", classes="panel") as box:
+                box.border_title = "Vehicle"
+                yield Static("UNKNOWN", id="flight-mode")
+                yield Static("", id="vehicle-panel")
+            yield self._panel("controller-panel", "Controller")
+        with Horizontal(id="middle-row"):
+            yield self._panel("motion-panel", "Motion (NED) — actual vs setpoint")
+            with Vertical(id="side-column"):
+                yield self._panel("wind-panel", "Sim wind")
+                yield self._panel("recording-panel", "Recording")
+                yield self._panel("status-panel", "Commands")
+        with Horizontal(id="bottom-row"):
+            with Vertical(id="plots-panel", classes="panel") as plots:
+                plots.border_title = "Live plots"
+                yield Static("", id="error-legend", classes="plot-legend")
+                yield TracePlot(id="error-plot")
+                yield Static("", id="disturbance-legend", classes="plot-legend")
+                yield TracePlot(id="disturbance-plot")
+            with Vertical(id="events-panel", classes="panel") as events:
+                events.border_title = "Events"
+                yield RichLog(id="event-log", max_lines=500, wrap=True, markup=False, min_width=20,
+                              auto_scroll=True)
+        yield Footer()
+
+    @staticmethod
+    def _panel(panel_id: str, title: str) -> Static:
+        panel = Static("", id=panel_id, classes="panel")
+        panel.border_title = title
+        return panel
+
+    def on_mount(self) -> None:
+        self.query_one("#status-panel", Static).update(
+            Text(f"t → take off to {self.hover_alt_m:.1f} m", style="dim"))
+        self.refresh_from_station()
+        self.set_interval(1.0 / self.refresh_hz, self.refresh_from_station)
+
+    # ---- refresh ------------------------------------------------------------------------
+    def refresh_from_station(self) -> None:
+        """One redraw from the station's latest snapshot (called by the timer, ≥ 10 Hz)."""
+        self.refresh_count += 1
+        for outcome in self.commands.poll():
+            self._log_outcome(outcome)
+        try:
+            snap = self.station.snapshot()
+        except Exception as exc:          # a broken snapshot must not take the dashboard down
+            message = f"snapshot failed: {type(exc).__name__}: {exc}"
+            if message != self._snapshot_error:
+                self._snapshot_error = message
+                self.log_event(Event(self._ui_event_t, 3, "ui", message))
+            return
+        self._snapshot_error = None
+        self.latest = snap
+        self._ui_event_t = snap.t
+        if snap.t == self._last_rendered_t:
+            return
+        self._last_rendered_t = snap.t
+        self.render_snapshot(snap)
+
+    def render_snapshot(self, snap: StationSnapshot) -> None:
+        """Draw every panel from ``snap``."""
+        link_panel = self.query_one("#link-panel", Static)
+        link_panel.update(fmt.link_text(snap.link))
+        link_panel.set_class(snap.link.link_lost, "lost")
+
+        mode = self.query_one("#flight-mode", Static)
+        mode_name = snap.vehicle.flight_mode or "UNKNOWN"
+        mode.update(Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
+        mode_class = f"mode-{fmt.flight_mode_class(mode_name)}"
+        if mode_class not in mode.classes:
+            mode.set_classes(mode_class)
+        self.query_one("#vehicle-panel", Static).update(fmt.vehicle_text(snap))
+
+        self.query_one("#controller-panel", Static).update(
+            fmt.controller_text(snap.controller, loop_jitter_p99_ms=snap.loop_jitter_p99_ms))
+        self.query_one("#motion-panel", Static).update(fmt.motion_text(snap.motion))
+        self.query_one("#wind-panel", Static).update(fmt.wind_text(snap.sim_wind_ned,
+                                                                   snap.sim_fans_on))
+        rec = self.query_one("#recording-panel", Static)
+        rec.update(fmt.recording_text(snap.tlog_path))
+        rec.set_class(bool(snap.tlog_path), "recording")
+
+        self.history.add(snap)
+        err, dist = self.history.error_plot(), self.history.disturbance_plot()
+        self.query_one("#error-plot", TracePlot).data = err
+        self.query_one("#disturbance-plot", TracePlot).data = dist
+        self.query_one("#error-legend", Static).update(legend_text("position error", err))
+        self.query_one("#disturbance-legend", Static).update(legend_text("F̂_d estimate", dist))
+
+        for event in fmt.new_events(snap.events, self._seen_events):
+            self.log_event(event)
+
+    def log_event(self, event: Event) -> None:
+        """Append one line to the event log (station events and the dashboard's own)."""
+        self.query_one("#event-log", RichLog).write(fmt.event_line(event))
+
+    def _log_outcome(self, outcome: CommandOutcome) -> None:
+        severity = 6 if outcome.ok else 3
+        self.log_event(Event(self._ui_event_t, severity, "ui", f"{outcome.label}: {outcome.detail}"))
+        self.query_one("#status-panel", Static).update(
+            Text(f"{outcome.label}: {outcome.detail}", style="" if outcome.ok else "red"))
+
+    # ---- commands -----------------------------------------------------------------------
+    def send(self, label: str, fn: Callable[..., Any], *args: Any) -> None:
+        """Hand one command to the station's worker thread (never blocks the UI)."""
+        self.query_one("#status-panel", Static).update(Text(f"{label}: sending…", style="yellow"))
+        self.commands.submit(label, fn, *args)
+
+    def _armed(self) -> bool:
+        return bool(self.latest and self.latest.vehicle.armed)
+
+    def _in_air(self) -> bool:
+        return bool(self.latest and self.latest.vehicle.armed
+                    and self.latest.vehicle.landed_state != "ON_GROUND")
+
+    def action_arm(self) -> None:
+        self.send("arm", self.station.arm)
+
+    def action_takeoff(self) -> None:
+        self.send(f"take off to {self.hover_alt_m:.1f} m", self.station.takeoff, self.hover_alt_m)
+
+    def action_hold(self) -> None:
+        self.send("hold", self.station.hold)
+
+    def action_land(self) -> None:
+        self.send("land", self.station.land)
+
+    def action_disarm(self) -> None:
+        if not self._in_air():
+            self.send("disarm", self.station.disarm)
+            return
+        self._confirm("DISARM IN FLIGHT?",
+                      "The vehicle is in the air. Disarming stops the motors and it will fall.",
+                      "Disarm", lambda: self.send("disarm", self.station.disarm))
+
+    def action_kill(self) -> None:
+        if isinstance(self.screen, ConfirmScreen):
+            return                       # one confirmation at a time; k again does not confirm
+        self._confirm("KILL — FORCED DISARM",
+                      "Motors stop immediately, in the air or not (MAV_CMD_COMPONENT_ARM_DISARM "
+                      "with param2 21196). The vehicle will fall.",
+                      "KILL", lambda: self.send("KILL", self.station.kill))
+
+    def action_cycle_controller(self) -> None:
+        current = self.latest.controller.name if self.latest else ""
+        target = next_controller(current, self.controllers)
+        if target is None:
+            self.log_event(Event(self._ui_event_t, 4, "ui", "no other controller to switch to"))
+            return
+        self.send(f"controller → {target}", self.station.set_controller, target)
+
+    def action_toggle_fans(self) -> None:
+        for name in FAN_TOGGLE_METHODS:
+            method = getattr(self.station, name, None)
+            if callable(method):
+                self.send("toggle fans", method)
+                return
+        fans_on = bool(self.latest and self.latest.sim_fans_on)
+        for name in FAN_SET_METHODS:
+            method = getattr(self.station, name, None)
+            if callable(method):
+                self.send(f"fans {'off' if fans_on else 'on'}", method, not fans_on)
+                return
+        self.log_event(Event(self._ui_event_t, 4, "ui", "no sim fans on this vehicle"))
+
+    def action_quit_station(self) -> None:
+        if self._quitting:
+            return
+        if self.confirm_quit_when_armed and self._armed():
+            self._confirm("QUIT WHILE ARMED?",
+                          "The ground station will put the vehicle in Hold (or land it if the "
+                          "battery is low) and stop streaming before it exits.",
+                          "Quit", self._begin_quit)
+            return
+        self._begin_quit()
+
+    async def action_quit(self) -> None:
+        """Textual's own quit (e.g. from the command palette) goes through the station too."""
+        self.action_quit_station()
+
+    def _begin_quit(self) -> None:
+        self._quitting = True
+        self.log_event(Event(self._ui_event_t, 5, "ui", "quitting: station shutdown (Hold / land)"))
+        future = self.commands.submit("shutdown", self.station.shutdown)
+        self.run_worker(self._finish_quit(future), exclusive=True, group="quit")
+
+    async def _finish_quit(self, future: Any, timeout_s: float = 10.0) -> None:
+        try:
+            await asyncio.wait_for(asyncio.wrap_future(future), timeout_s)
+            self.shutdown_done = True
+        except Exception as exc:
+            self.log_event(Event(self._ui_event_t, 3, "ui", f"shutdown failed: {exc}"))
+        self.exit(0)
+
+    def _confirm(self, title: str, body: str, confirm_label: str,
+                 on_confirm: Callable[[], None]) -> None:
+        def decided(confirmed: bool | None) -> None:
+            if confirmed:
+                on_confirm()
+            else:
+                self.log_event(Event(self._ui_event_t, 6, "ui", f"{confirm_label.lower()} cancelled"))
+
+        self.push_screen(ConfirmScreen(title, body, confirm_label), decided)
+
+    def on_unmount(self) -> None:
+        self.commands.close()
+
+
+def run_dashboard(station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH_HZ,
+                  hover_alt_m: float = DEFAULT_HOVER_ALT_M,
+                  controllers: Sequence[str] | None = None, **_ignored: Any) -> int:
+    """Run the dashboard in this terminal until the pilot quits; returns an exit code.
+
+    Used by ``gcs fly``: the station must already be ticking in its real-time thread.
+    Whatever ends the app (q, Ctrl+C, an exception), the station is shut down (Hold or land,
+    never streaming-then-silent) before returning. Unknown keyword arguments are accepted
+    and ignored so callers can pass extra context (e.g. ``runner=``) without breaking.
+    """
+    app = DashboardApp(station, refresh_hz=refresh_hz, hover_alt_m=hover_alt_m,
+                       controllers=controllers)
+    try:
+        code = app.run()
+    finally:
+        if not app.shutdown_done:
+            station.shutdown()
+    return 0 if code is None else int(code)
