@@ -1,0 +1,38 @@
+"""`gcs demo`: the canonical hover-in-wind comparison on the bundled vehicle, no arguments needed.
+
+Runs ``configs/trials/hover_wind.toml`` (seed 003's experiment: the 1.5 kg quad hovering at 1 m, fans
+blowing ~5 m/s along +y from 25 s to 55 s, 40 ms uplink, 50 Hz mocap) for the paper's controllers
+plus ``px4_cascade``, in fast lock-step mode across the cores, prints the table (with the wind-axis
+ratio MaxAE_y / PI) and writes results.json, table.md/csv, plots and tlogs into a folder it names
+(``./runs/demo-YYYYmmdd-HHMMSS``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from gcs.trials.cli import check_controllers, default_out_dir, execute
+from gcs.trials.config import load_trial
+
+DEMO_TRIAL = "hover_wind"
+DEMO_CONTROLLERS = ("pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default=None, help="output folder (default ./runs/demo-<time>)")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
+    parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_trial(DEMO_TRIAL).select(list(DEMO_CONTROLLERS))
+    check_controllers(cfg)
+    out_dir = Path(args.out) if getattr(args, "out", None) else default_out_dir("demo")
+    print(f"gcs demo: {cfg.name} — {cfg.description}", file=sys.stdout)
+    print(f"gcs demo: {len(cfg.entries)} controllers, {cfg.duration_s:g} s simulated each, writing to {out_dir}",
+          file=sys.stdout, flush=True)
+    return execute(cfg, out_dir, seeds=1, realtime=False, jobs=getattr(args, "jobs", None),
+                   plots=not getattr(args, "no_plots", False), quiet=getattr(args, "quiet", False))

@@ -1,0 +1,336 @@
+"""Regenerate docs/REPRODUCTION.md: our trial numbers beside the papers' published rows.
+
+    python -m gcs.trials.reproduce                   # run every trial (fast mode), write the doc
+    python -m gcs.trials.reproduce --seeds 5         # campaigns: mean ± std over 5 turbulence seeds
+    python -m gcs.trials.reproduce --from-runs DIR   # rebuild the doc from an earlier run's results.json files
+
+Trials: ``hover_wind`` (seed 003 Tables I-IV), ``hover_wind_torque`` (Table V), ``step_ma2022``
+(seed 004 Table 2 indices), ``spiral_quad2kg`` (seed 002 Table 1 RMS). Outputs of each trial go to
+``DIR/<trial>/`` (results.json, tables, plots, tlogs); the document goes to ``docs/REPRODUCTION.md``.
+
+Verdict rule (stated in the document): a row *agrees* when our wind-axis ratio MaxAE_y / MaxAE_y(PI)
+is within ±25 % of the paper's ratio, otherwise it *differs* and the likely reason is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+from plant_sim.configfile import REPO_ROOT, ConfigError
+
+DOC_PATH = REPO_ROOT / "docs" / "REPRODUCTION.md"
+AGREE_TOLERANCE = 0.25
+
+
+@dataclass(frozen=True)
+class PaperRow:
+    label: str                          # our run label in the trial
+    paper_name: str
+    table: str
+    mae_cm: tuple[float, float, float]
+    rms_cm: tuple[float, float, float]
+    max_cm: tuple[float, float, float]
+
+
+# seed 003, Tables I-IV ([x y z] cm; the "MSE (cm)" column is an RMS)
+HOVER_ROWS = (
+    PaperRow("pi", "PI", "I", (0.94, 3.58, 0.53), (1.13, 5.25, 0.72), (2.81, 15.63, 2.67)),
+    PaperRow("adrc", "ADRC", "I", (0.88, 2.16, 0.85), (1.13, 3.68, 1.23), (3.31, 16.0, 6.38)),
+    PaperRow("adrc", "ADRC (second run)", "III", (0.50, 1.518, 1.01), (0.65, 2.23, 1.27), (2.15, 7.45, 3.69)),
+    PaperRow("mrac", "MRAC", "I", (0.45, 1.72, 1.02), (0.55, 2.69, 1.29), (1.86, 9.50, 4.01)),
+    PaperRow("imrac", "I-MRAC", "II", (0.58, 1.44, 0.51), (0.77, 2.07, 0.67), (2.24, 8.01, 2.44)),
+    PaperRow("pi_eso", "PI + ESO", "IV", (0.78, 1.65, 0.68), (0.97, 2.23, 0.90), (3.07, 8.66, 3.13)),
+    PaperRow("pi_do", "PI + DO", "IV", (0.67, 1.53, 0.53), (0.89, 2.24, 0.68), (2.39, 9.85, 2.55)),
+    PaperRow("pi_adaptive", "PI + Adaptive", "IV", (0.62, 1.14, 0.59), (0.79, 2.21, 0.80), (2.12, 9.57, 3.67)),
+)
+# seed 003, Table V (PI with tr95 = 2 s, with and without the attitude ESO)
+TORQUE_ROWS = (
+    PaperRow("pi_tr2", "PI_pos (tr95 = 2 s)", "V", (0.56, 2.31, 0.53), (0.75, 3.94, 0.74), (2.72, 14.05, 3.52)),
+    PaperRow("pi_tr2+att_eso", "PI_pos + ESO_att", "V", (0.71, 1.95, 0.52), (0.94, 2.99, 0.69), (3.50, 7.78, 2.49)),
+)
+# seed 004, Table 2: ISE, ITAE, MIA (deg), VTF, RMSEEFD, RMSEETD
+STEP_ROWS = (
+    ("cascade PID", "px4_cascade", (2.3334, 2.4060, 19.5259, 3.3635, None, None)),
+    ("ADRC", "adrc", (1.8498, 1.9539, 23.8298, 3.0931, 1.8140, 4.0141)),
+    ("PPDSC", None, (1.6102, 1.2179, 22.3933, 2.9834, 1.5764, 3.2063)),
+    ("PPAISC", None, (1.69476, 1.2330, 15.0335, 2.2569, 0.6319, 2.1411)),
+)
+# seed 002, Table 1: RMS error (m) [x y z]
+SPIRAL_ROWS = (
+    ("FT generalized NDOB + TSMC (proposed)", None, (0.1418, 0.1471, 0.0346)),
+    ("adaptive backstepping", None, (0.1675, 0.4125, 0.2144)),
+    ("PD", None, (0.4993, 0.8987, 0.9023)),
+)
+
+TRIALS = ("hover_wind", "hover_wind_torque", "step_ma2022", "spiral_quad2kg")
+
+#: Likely reasons when a row differs from the paper (written after looking at the runs; see the
+#: document for the numbers they refer to). Keys are run labels.
+REASONS: dict[str, str] = {}
+
+
+# --- loading results -------------------------------------------------------------------------------
+
+def load_runs(results_json: Path) -> list[dict[str, Any]]:
+    with Path(results_json).open(encoding="utf-8") as fh:
+        return json.load(fh)["runs"]
+
+
+def by_label(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in runs:
+        out.setdefault((r.get("extra") or {}).get("label", r["controller"]), []).append(r)
+    return out
+
+
+def _mean_std(values: list[float | None]) -> tuple[float | None, float | None]:
+    vals = [v for v in values if v is not None and math.isfinite(v)]
+    if not vals:
+        return None, None
+    m = sum(vals) / len(vals)
+    s = math.sqrt(sum((v - m) ** 2 for v in vals) / len(vals))
+    return m, s
+
+
+def metric_stats(runs: list[dict[str, Any]], key: str, axis: int | None = None) -> tuple[float | None, float | None]:
+    vals = []
+    for r in runs:
+        v = r["metrics"].get(key)
+        if axis is not None:
+            v = None if v is None else v[axis]
+        vals.append(v)
+    return _mean_std(vals)
+
+
+def _f(v: float | None, digits: int = 2) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:.{digits}f}"
+
+
+def _pm(ms: tuple[float | None, float | None], n: int, digits: int = 2) -> str:
+    m, s = ms
+    if m is None:
+        return "–"
+    return f"{m:.{digits}f} ± {s:.{digits}f}" if n > 1 and s is not None else f"{m:.{digits}f}"
+
+
+def _vec3(runs: list[dict[str, Any]], key: str) -> str:
+    n = len(runs)
+    return " ".join(_pm(metric_stats(runs, key, i), n) for i in range(3))
+
+
+def _paper_vec(v: tuple[float, float, float]) -> str:
+    return " ".join(f"{x:g}" for x in v)
+
+
+# --- document sections ----------------------------------------------------------------------------
+
+def hover_section(runs: list[dict[str, Any]], rows: tuple[PaperRow, ...], baseline: str, title: str) -> tuple[str, list[str]]:
+    """A Markdown table: paper vs ours per row, with the wind-axis ratios; returns (text, differing labels)."""
+    groups = by_label(runs)
+    base_runs = groups.get(baseline, [])
+    base_ours = metric_stats(base_runs, "max_cm", 1)[0] if base_runs else None
+    base_paper = next(r for r in rows if r.label == baseline).max_cm[1]
+    lines = [f"### {title}", "",
+             "| controller (paper table) | source | MAE x y z (cm) | RMS x y z (cm) | MaxAE x y z (cm) | "
+             "MaxAE_y / PI | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    differing: list[str] = []
+    for row in rows:
+        ours = groups.get(row.label, [])
+        paper_ratio = row.max_cm[1] / base_paper
+        lines.append(f"| {row.paper_name} ({row.table}) | paper | {_paper_vec(row.mae_cm)} | {_paper_vec(row.rms_cm)} | "
+                     f"{_paper_vec(row.max_cm)} | {paper_ratio:.2f} | |")
+        if not ours:
+            lines.append(f"| `{row.label}` | ours | not run | | | | – |")
+            continue
+        crashed = sum(1 for r in ours if r["crashed"])
+        my_y = metric_stats(ours, "max_cm", 1)[0]
+        ratio = (my_y / base_ours) if (my_y is not None and base_ours) else None
+        if crashed:
+            verdict = f"**crashed** ({crashed}/{len(ours)})"
+            differing.append(row.label)
+        elif row.label == baseline:
+            err = abs(my_y - row.max_cm[1]) / row.max_cm[1]
+            verdict = f"calibrated ({err * 100:.0f} % off 15.63 cm)" if baseline == "pi" else \
+                      f"prediction ({(my_y / row.max_cm[1] - 1) * 100:+.0f} % on MaxAE_y)"
+        elif ratio is not None and abs(ratio - paper_ratio) <= AGREE_TOLERANCE * paper_ratio:
+            verdict = "agrees"
+        else:
+            verdict = "**differs**"
+            differing.append(row.label)
+        lines.append(f"| `{row.label}` | ours (n={len(ours)}) | {_vec3(ours, 'mae_cm')} | {_vec3(ours, 'rms_cm')} | "
+                     f"{_vec3(ours, 'max_cm')} | {_f(ratio)} | {verdict} |")
+    extra = [label for label in groups if label not in {r.label for r in rows}]
+    for label in extra:
+        ours = groups[label]
+        my_y = metric_stats(ours, "max_cm", 1)[0]
+        ratio = (my_y / base_ours) if (my_y is not None and base_ours) else None
+        lines.append(f"| `{label}` (not in the paper) | ours (n={len(ours)}) | {_vec3(ours, 'mae_cm')} | "
+                     f"{_vec3(ours, 'rms_cm')} | {_vec3(ours, 'max_cm')} | {_f(ratio)} | – |")
+    return "\n".join(lines) + "\n", sorted(set(differing), key=differing.index)
+
+
+def step_section(runs: list[dict[str, Any]]) -> str:
+    groups = by_label(runs)
+    keys = ("ise", "itae", "mia_deg", "vtf", "rmse_force_est_N", "rmse_torque_est_Nm")
+    lines = ["| controller | source | ISE (m²s) | ITAE (m s²) | MIA (deg) | VTF (N²) | RMSE F̂ (N) | RMSE τ̂ (N m) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, ours_label, vals in STEP_ROWS:
+        lines.append(f"| {name} | paper | " + " | ".join(_f(v, 4) for v in vals) + " |")
+        if ours_label and ours_label in groups:
+            rs = groups[ours_label]
+            lines.append(f"| `{ours_label}` | ours (n={len(rs)}) | "
+                         + " | ".join(_pm(metric_stats(rs, k), len(rs), 4) for k in keys) + " |")
+    paired = {o for _, o, _ in STEP_ROWS if o}
+    for label, rs in groups.items():
+        if label not in paired:
+            lines.append(f"| `{label}` | ours (n={len(rs)}) | "
+                         + " | ".join(_pm(metric_stats(rs, k), len(rs), 4) for k in keys) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def spiral_section(runs: list[dict[str, Any]]) -> str:
+    groups = by_label(runs)
+    lines = ["| controller | source | RMS x y z (m) |", "|---|---|---|"]
+    for name, _, vals in SPIRAL_ROWS:
+        lines.append(f"| {name} | paper | " + " ".join(f"{v:.4f}" for v in vals) + " |")
+    for label, rs in groups.items():
+        cells = []
+        for i in range(3):
+            m, s = metric_stats(rs, "rms_cm", i)
+            cells.append("–" if m is None else (f"{m / 100:.4f}" + (f" ± {s / 100:.4f}" if len(rs) > 1 else "")))
+        crashed = sum(1 for r in rs if r["crashed"])
+        lines.append(f"| `{label}`{' (crashed)' if crashed else ''} | ours (n={len(rs)}) | " + " ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def reasons_block(differing: list[str]) -> str:
+    if not differing:
+        return "Every row agrees within the stated tolerance.\n"
+    out = []
+    for label in differing:
+        out.append(f"- `{label}`: {REASONS.get(label, 'no explanation written yet: investigate before trusting this row.')}")
+    return "\n".join(out) + "\n"
+
+
+def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_s: float | None,
+                   notes: dict[str, str] | None = None) -> str:
+    from gcs.trials.config import load_trial
+
+    hover_cfg = load_trial("hover_wind")
+    parts = [
+        "# Reproduction of the paper's hover-in-wind results",
+        "",
+        f"Generated by `{command}` on {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}"
+        + (f" in {wall_s:.0f} s wall" if wall_s else "") + f"; {seeds} turbulence seed(s) per controller"
+        " (mean ± population std when more than one). Do not edit by hand: rerun the command.",
+        "",
+        "## Scenario and the one calibrated constant",
+        "",
+        f"`configs/trials/hover_wind.toml`: {hover_cfg.description}",
+        f"Metrics window {hover_cfg.metrics.window_s[0]:g}–{hover_cfg.metrics.window_s[1]:g} s of simulated time,"
+        " per axis, position error = true position (sim) − reference, in cm.",
+        "",
+        f"**Calibration (done once):** the vehicle's air-relative drag coefficients (linear, quadratic and rotor"
+        f" H-force, hence also the centre-of-pressure torque) are multiplied by `drag_gain = {hover_cfg.drag_gain:g}`"
+        " so that `pi` (tr95 = 3 s) gives MaxAE_y within ±20 % of the paper's 15.63 cm. Nothing else was tuned"
+        " to the tables: every other row is a prediction.",
+        "",
+        f"Verdict rule: a row agrees when our MaxAE_y / MaxAE_y(PI) is within ±{AGREE_TOLERANCE * 100:.0f} % of the"
+        " paper's ratio. Ratios are taken against the PI row of the same table.",
+        "",
+    ]
+    differing_all: list[str] = []
+    if "hover_wind" in run_dirs:
+        text, diff = hover_section(load_runs(run_dirs["hover_wind"] / "results.json"), HOVER_ROWS, "pi",
+                                   "Tables I–IV (seed 003): force-disturbance rejection, `hover_wind`")
+        parts += ["## Hover in wind", "", text, ""]
+        differing_all += diff
+    if "hover_wind_torque" in run_dirs:
+        text, diff = hover_section(load_runs(run_dirs["hover_wind_torque"] / "results.json"), TORQUE_ROWS,
+                                   "pi_tr2", "Table V (seed 003): torque rejection, `hover_wind_torque`")
+        parts += [text, ""]
+        differing_all += diff
+    if differing_all:
+        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all), ""]
+    if "step_ma2022" in run_dirs:
+        parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
+                  "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
+                  " with `px4_cascade` and its ADRC with ours. Indices as defined in `gcs/trials/metrics.py`.",
+                  "", step_section(load_runs(run_dirs["step_ma2022"] / "results.json")), ""]
+    if "spiral_quad2kg" in run_dirs:
+        parts += ["## Spiral with time-varying disturbances (seed 002 Table 1), `spiral_quad2kg`", "",
+                  "Seed 002's controllers are not implemented here; the rows give its published RMS errors for"
+                  " scale, next to what our controllers achieve on the same spiral and disturbances.",
+                  "", spiral_section(load_runs(run_dirs["spiral_quad2kg"] / "results.json")), ""]
+    for title, text in (notes or {}).items():
+        parts += [f"## {title}", "", text.rstrip(), ""]
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...] = TRIALS) -> dict[str, Path]:
+    from gcs.trials.cli import check_controllers, execute
+    from gcs.trials.config import load_trial
+
+    dirs = {}
+    for name in trials:
+        cfg = load_trial(name)
+        check_controllers(cfg)
+        out = out_root / name
+        code = execute(cfg, out, seeds=seeds, realtime=False, jobs=jobs, plots=True, quiet=False)
+        if code != 0:
+            print(f"reproduce: trial {name} had failures (exit {code}); its rows may be missing", file=sys.stderr)
+        if (out / "results.json").exists():
+            dirs[name] = out
+    return dirs
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m gcs.trials.reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=3, help="turbulence seeds per controller (default 3)")
+    parser.add_argument("--out", default=None, help="folder for the trial outputs (default runs/reproduce-<time>)")
+    parser.add_argument("--from-runs", default=None, help="skip running: use DIR/<trial>/results.json")
+    parser.add_argument("--doc", default=str(DOC_PATH), help="where to write the document")
+    parser.add_argument("--jobs", type=int, default=None)
+    parser.add_argument("--trials", default=",".join(TRIALS), help="comma-separated subset of the trials")
+    args = parser.parse_args(argv)
+    trials = tuple(t for t in args.trials.split(",") if t)
+    t0 = time.monotonic()
+    try:
+        if args.from_runs:
+            root = Path(args.from_runs)
+            dirs = {t: root / t for t in trials if (root / t / "results.json").exists()}
+            seeds = max((len(v) for t in dirs for v in by_label(load_runs(dirs[t] / "results.json")).values()),
+                        default=1)
+        else:
+            if args.seeds < 1:
+                raise ConfigError("--seeds", None, f"must be >= 1 (got {args.seeds})")
+            root = Path(args.out) if args.out else Path("runs") / f"reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+            dirs = run_all(root, args.seeds, args.jobs, trials)
+            seeds = args.seeds
+    except ConfigError as exc:
+        print(f"reproduce: config error: {exc}", file=sys.stderr)
+        return 2
+    if not dirs:
+        print("reproduce: no results to report", file=sys.stderr)
+        return 1
+    command = "python -m gcs.trials.reproduce" + (f" --seeds {args.seeds}" if not args.from_runs else
+                                                  f" --from-runs {args.from_runs}")
+    doc = build_document(dirs, seeds=seeds, command=command,
+                         wall_s=None if args.from_runs else time.monotonic() - t0)
+    Path(args.doc).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.doc).write_text(doc, encoding="utf-8")
+    print(f"reproduce: wrote {args.doc} (trial outputs in {root})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
