@@ -278,8 +278,8 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
 
     dist = root.section("disturbance", required=False)
     disturbance = DisturbanceConfig(
-        force_ned_N=dist.vector("force_ned_N", 3, (0.0, 0.0, 0.0)),
-        torque_frd_Nm=dist.vector("torque_frd_Nm", 3, (0.0, 0.0, 0.0)),
+        force_ned_N=dist.vector("force_ned_N", 3, [0.0, 0.0, 0.0]),
+        torque_frd_Nm=dist.vector("torque_frd_Nm", 3, [0.0, 0.0, 0.0]),
         force_sines=_sines(dist, "force_sines"),
         torque_sines=_sines(dist, "torque_sines"),
         start_s=dist.number("start_s", 0.0, min=0.0),
@@ -288,7 +288,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
 
     ref = root.section("reference", required=False)
     kind = ref.string("kind", "hover", choices=REFERENCE_KINDS)
-    position = ref.vector("position_ned", 3, (0.0, 0.0, -1.0))
+    position = ref.vector("position_ned", 3, [0.0, 0.0, -1.0])
     if position[2] > -0.2:
         raise ref.error("position_ned", f"the hover point must be at least 0.2 m up (NED z <= -0.2, got {position[2]:g})")
     reference = ReferenceConfig(
@@ -296,7 +296,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         position_ned=position,
         yaw_rad=math.radians(ref.number("yaw_deg", 0.0, min=-180.0, max=180.0)),
         step_time_s=ref.number("step_time_s", 0.0, min=0.0),
-        step_to_ned=ref.vector("step_to_ned", 3, position),
+        step_to_ned=ref.vector("step_to_ned", 3, list(position)),
         start_time_s=ref.number("start_time_s", 0.0, min=0.0),
         radius_m=ref.number("radius_m", 15.0, min=0.0),
         omega_rad_s=ref.number("omega_rad_s", 0.2),
@@ -307,7 +307,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         raise ConfigError(path, "reference.step_to_ned", "the step target must be at least 0.2 m up")
 
     met = root.section("metrics", required=False)
-    window = met.vector("window_s", 2, (min(20.0, duration), duration), check=lambda v: v >= 0.0,
+    window = met.vector("window_s", 2, [min(20.0, duration), duration], check=lambda v: v >= 0.0,
                         check_reason="times must be >= 0")
     if not window[0] < window[1]:
         raise met.error("window_s", f"must be [start, end] with start < end (got {list(window)})")

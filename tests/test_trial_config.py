@@ -1,0 +1,115 @@
+"""Trial files: the canonical ones load; malformed ones are rejected with file, key and reason (exit 2)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gcs.cli import main as gcs_main
+from gcs.trials.config import dumps_toml, load_trial, vehicle_document, vehicle_params
+from plant_sim.configfile import REPO_ROOT, ConfigError
+
+GOOD = """
+name = "tiny"
+duration_s = 10.0
+seed = 3
+controllers = ["pi", "pi_eso"]
+[vehicle]
+name = "mk_quad"
+[link]
+uplink_delay_ms = 40
+[reference]
+position_ned = [0.0, 0.0, -1.0]
+[metrics]
+window_s = [5.0, 10.0]
+[calibration]
+drag_gain = 2.0
+[controller.pi]
+tr95_s = 2.0
+[[run]]
+label = "pi+att_eso"
+controller = "pi"
+attitude_eso = true
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "trial.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_good_file_loads_with_entries_overrides_and_units(tmp_path):
+    cfg = load_trial(write(tmp_path, GOOD))
+    assert cfg.name == "tiny" and cfg.duration_s == 10.0 and cfg.seed == 3
+    assert cfg.link.uplink_delay_s == pytest.approx(0.040)
+    assert [e.label for e in cfg.entries] == ["pi", "pi_eso", "pi+att_eso"]
+    assert cfg.entries[0].overrides == {"tr95_s": 2.0}
+    assert cfg.entries[2].overrides == {"tr95_s": 2.0} and cfg.entries[2].attitude_eso is True
+    assert cfg.metrics.window_s == (5.0, 10.0)
+    picked = cfg.select(["pi_eso", "px4_cascade"])
+    assert [e.label for e in picked.entries] == ["pi_eso", "px4_cascade"]
+
+
+def test_drag_gain_scales_every_drag_coefficient_of_the_vehicle(tmp_path):
+    cfg = load_trial(write(tmp_path, GOOD))
+    base = load_trial(write(tmp_path, GOOD.replace("drag_gain = 2.0", "drag_gain = 1.0"), "b.toml"))
+    p, p0 = vehicle_params(cfg), vehicle_params(base)
+    assert p.drag_quadratic_Ns2_per_m2[1] == pytest.approx(2.0 * p0.drag_quadratic_Ns2_per_m2[1])
+    assert p.drag_linear_Ns_per_m[0] == pytest.approx(2.0 * p0.drag_linear_Ns_per_m[0])
+    assert p.rotor_drag_coeff_Ns_per_m == pytest.approx(2.0 * p0.rotor_drag_coeff_Ns_per_m)
+    assert p.mass_kg == p0.mass_kg
+    # the written vehicle file (used by --realtime) parses back to the same parameters
+    doc, _ = vehicle_document(cfg)
+    out = write(tmp_path, dumps_toml(doc), "vehicle.toml")
+    from plant_sim.params import load_vehicle
+    again = load_vehicle(out)
+    assert again.drag_quadratic_Ns2_per_m2 == p.drag_quadratic_Ns2_per_m2
+    assert again.inertia == p.inertia and again.mocap == p.mocap
+
+
+@pytest.mark.parametrize("edit, key, reason", [
+    (("uplink_delay_ms = 40", "uplink_delay_ms = -5"), "link.uplink_delay_ms", "must be >= 0"),
+    (("uplink_delay_ms = 40", "uplink_dealy_ms = 40"), "link.uplink_dealy_ms", "unknown key"),
+    (("duration_s = 10.0", "duration_s = \"long\""), "duration_s", "must be a number"),
+    (("window_s = [5.0, 10.0]", "window_s = [5.0, 30.0]"), "metrics.window_s", "after duration_s"),
+    (("drag_gain = 2.0", "drag_gain = 0"), "calibration.drag_gain", "must be > 0"),
+    (("position_ned = [0.0, 0.0, -1.0]", "position_ned = [0.0, 0.0]"), "reference.position_ned", "list of 3"),
+    (('name = "mk_quad"', 'name = "no_such_quad"'), None, "no vehicles preset"),
+])
+def test_malformed_files_name_file_key_and_reason(tmp_path, edit, key, reason):
+    path = write(tmp_path, GOOD.replace(*edit))
+    with pytest.raises(ConfigError) as info:
+        load_trial(path)
+    if key is not None:
+        assert info.value.key == key
+        assert str(path) in str(info.value)
+    assert reason in str(info.value)
+
+
+def test_cli_exit_code_2_with_the_promised_message(tmp_path, capsys):
+    path = write(tmp_path, GOOD.replace("uplink_delay_ms = 40", "uplink_delay_ms = -5"))
+    assert gcs_main(["trial", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: key 'link.uplink_delay_ms': must be >= 0" in err
+
+
+def test_cli_subprocess_rejects_broken_toml_with_exit_2(tmp_path):
+    path = write(tmp_path, "name = \n[[[")
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "trial", str(path), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
+    assert proc.returncode == 2, proc.stderr
+    assert str(path) in proc.stderr and "not valid TOML" in proc.stderr
+    assert not (tmp_path / "o").exists()   # nothing was started or written
+
+
+@pytest.mark.parametrize("name", ["hover_wind", "hover_wind_torque", "step_ma2022", "spiral_quad2kg"])
+def test_bundled_trials_load(name):
+    cfg = load_trial(name)
+    assert cfg.entries and cfg.metrics.window_s[1] <= cfg.duration_s
+    if name == "hover_wind":
+        assert cfg.duration_s == 80.0 and cfg.reference.position_ned == (0.0, 0.0, -1.0)
+        assert cfg.link.uplink_delay_s == pytest.approx(0.040)
