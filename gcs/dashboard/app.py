@@ -57,12 +57,14 @@ class StationHandle(Protocol):
 
 
 def known_controller_names() -> tuple[str, ...]:
-    """The registry's controller names, or the contract's list if the registry is absent."""
+    """The names ``c`` cycles through in flight: the registry's GCS-loop controllers
+    (``px4_onboard`` hands control to the vehicle, so it is not in the in-flight cycle)."""
     try:
         from gcs.control.registry import CONTROLLER_NAMES
+        names = tuple(CONTROLLER_NAMES)
     except Exception:
-        return FALLBACK_CONTROLLER_NAMES
-    return tuple(CONTROLLER_NAMES)
+        names = FALLBACK_CONTROLLER_NAMES
+    return tuple(n for n in names if n != "px4_onboard")
 
 
 def next_controller(current: str, names: Sequence[str]) -> str | None:
@@ -150,6 +152,7 @@ class DashboardApp(App[int]):
         self._last_rendered_t: float | None = None
         self._ui_event_t = 0.0
         self._quitting = False
+        self._shown: dict[str, Text] = {}
 
     # ---- layout -------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -215,36 +218,39 @@ class DashboardApp(App[int]):
 
     def render_snapshot(self, snap: StationSnapshot) -> None:
         """Draw every panel from ``snap``."""
-        link_panel = self.query_one("#link-panel", Static)
-        link_panel.update(fmt.link_text(snap.link))
-        link_panel.set_class(snap.link.link_lost, "lost")
+        self._show("link-panel", fmt.link_text(snap.link))
+        self.query_one("#link-panel", Static).set_class(snap.link.link_lost, "lost")
 
         mode = self.query_one("#flight-mode", Static)
         mode_name = snap.vehicle.flight_mode or "UNKNOWN"
-        mode.update(Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
+        self._show("flight-mode", Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
         mode_class = f"mode-{fmt.flight_mode_class(mode_name)}"
         if mode_class not in mode.classes:
             mode.set_classes(mode_class)
-        self.query_one("#vehicle-panel", Static).update(fmt.vehicle_text(snap))
-
-        self.query_one("#controller-panel", Static).update(
-            fmt.controller_text(snap.controller, loop_jitter_p99_ms=snap.loop_jitter_p99_ms))
-        self.query_one("#motion-panel", Static).update(fmt.motion_text(snap.motion))
-        self.query_one("#wind-panel", Static).update(fmt.wind_text(snap.sim_wind_ned,
-                                                                   snap.sim_fans_on))
-        rec = self.query_one("#recording-panel", Static)
-        rec.update(fmt.recording_text(snap.tlog_path))
-        rec.set_class(bool(snap.tlog_path), "recording")
+        self._show("vehicle-panel", fmt.vehicle_text(snap))
+        self._show("controller-panel",
+                   fmt.controller_text(snap.controller, loop_jitter_p99_ms=snap.loop_jitter_p99_ms))
+        self._show("motion-panel", fmt.motion_text(snap.motion))
+        self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on))
+        self._show("recording-panel", fmt.recording_text(snap.tlog_path))
+        self.query_one("#recording-panel", Static).set_class(bool(snap.tlog_path), "recording")
 
         self.history.add(snap)
         err, dist = self.history.error_plot(), self.history.disturbance_plot()
         self.query_one("#error-plot", TracePlot).data = err
         self.query_one("#disturbance-plot", TracePlot).data = dist
-        self.query_one("#error-legend", Static).update(legend_text("position error", err))
-        self.query_one("#disturbance-legend", Static).update(legend_text("F̂_d estimate", dist))
+        self._show("error-legend", legend_text("position error", err))
+        self._show("disturbance-legend", legend_text("F̂_d estimate", dist))
 
         for event in fmt.new_events(snap.events, self._seen_events):
             self.log_event(event)
+
+    def _show(self, widget_id: str, content: Text) -> None:
+        """Update a Static only when its content changed (saves re-rendering unchanged panels)."""
+        if self._shown.get(widget_id) == content:
+            return
+        self._shown[widget_id] = content
+        self.query_one(f"#{widget_id}", Static).update(content)
 
     def log_event(self, event: Event) -> None:
         """Append one line to the event log (station events and the dashboard's own)."""
