@@ -234,7 +234,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     wind table (checked by building it once with plant_sim.wind.load_wind) and unknown keys.
     """
     path = resolve_config(name_or_path, "trials")
-    root = load_toml(path)
+    root = _load_with_base(path)
     name = root.string("name", path.stem)
     description = root.string("description", "")
     duration = root.positive("duration_s")
@@ -370,11 +370,40 @@ def _check_wind(cfg: TrialConfig) -> None:
     """Build the wind once so a bad [wind] table fails at load time with the sim's message."""
     if not cfg.wind:
         return
-    try:
-        from plant_sim.wind import load_wind
-    except ImportError:  # the sim is not installed in this checkout: checked again when a run starts
-        return
-    load_wind(cfg.wind_section())
+    from plant_sim.wind import load_wind
+    load_wind(cfg.wind_section(), cfg.seed)
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``: tables merge key by key, everything else (lists too) replaces."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _load_with_base(path: Path, depth: int = 0) -> Section:
+    """Parse a trial file; ``base = "other_trial"`` inherits that file's tables (this file wins).
+
+    Inheritance keeps derived trials (e.g. Table V's) on exactly the canonical scenario, including the
+    calibrated drag gain. ``[[run]]`` and ``controllers`` are not inherited.
+    """
+    root = load_toml(path)
+    if not root.has("base"):
+        return root
+    base_name = root.string("base")
+    if depth > 4:
+        raise root.error("base", "trial inheritance is nested too deep (a cycle?)")
+    base_path = resolve_config(base_name if not base_name.endswith(".toml") else path.parent / base_name, "trials")
+    if Path(base_path).resolve() == Path(path).resolve():
+        raise root.error("base", "a trial cannot be its own base")
+    base = _load_with_base(Path(base_path), depth + 1)
+    base_data = {k: v for k, v in base._data.items() if k not in ("run", "controllers", "base", "name", "description")}
+    own = {k: v for k, v in root._data.items() if k != "base"}
+    return Section(_merge(base_data, own), Path(path), "")
 
 
 # --- the vehicle a trial flies --------------------------------------------------------------------
