@@ -1,0 +1,296 @@
+"""The ground station's MAVLink link: parser + encoder + heartbeat + state + commands + tlog.
+
+``GcsLink(transport, clock)`` speaks MAVLink 2 (dialect common) through any Transport
+(``send(bytes)``, ``recv() -> list[bytes]``). Call :meth:`GcsLink.poll` to drain and parse what
+has arrived (updates :attr:`state`, matches COMMAND_ACKs, answers TIMESYNC) and
+:meth:`GcsLink.service` once per tick (own HEARTBEAT at 1 Hz, TIMESYNC probes, command
+retries, rate bookkeeping). Malformed input is counted (``stats.malformed``), never raised.
+
+Link statistics: per-message receive rates (Hz, over ~1 s windows), loss % from MAVLink
+sequence-number gaps of the vehicle's components, and a one-way delay estimate = half the
+TIMESYNC round trip (ms).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
+from gcs.link.state import VehicleState  # noqa: E402
+from gcs.link.tlog import TlogWriter  # noqa: E402
+
+Clock = Callable[[], float]
+
+# SET_ATTITUDE_TARGET type_mask: ignore body roll/pitch/yaw rates (attitude + thrust only)
+ATTITUDE_TARGET_IGNORE_RATES = 1 | 2 | 4
+# SET_POSITION_TARGET_LOCAL_NED type_mask bits
+POS_IGNORE = 1 | 2 | 4
+VEL_IGNORE = 8 | 16 | 32
+ACC_IGNORE = 64 | 128 | 256
+YAW_RATE_IGNORE = 2048
+
+
+@dataclass
+class LinkStats:
+    """Counters and measured quality of the link (see module docstring for units)."""
+
+    frames_in: int = 0
+    frames_out: int = 0
+    bytes_in: int = 0
+    malformed: int = 0            # bad CRC, bad prefix, undecodable, parser exceptions
+    foreign: int = 0              # well-formed frames from systems other than the target
+    lost: int = 0                 # frames missing according to sequence numbers
+    delay_s: float | None = None  # one-way estimate (half the TIMESYNC round trip), smoothed
+    rtt_s: float | None = None
+    rx_rates_hz: dict[str, float] = field(default_factory=dict)
+    setpoints_out: int = 0
+    tx_setpoint_rate_hz: float = 0.0
+
+    @property
+    def loss_pct(self) -> float:
+        total = self.frames_in + self.lost
+        return 100.0 * self.lost / total if total else 0.0
+
+
+class _Capture:
+    """A file-like sink for pymavlink's encoder: keeps the last frame written."""
+
+    __slots__ = ("frame",)
+
+    def __init__(self) -> None:
+        self.frame = b""
+
+    def write(self, data: bytes) -> None:
+        self.frame = bytes(data)
+
+
+class GcsLink:
+    """MAVLink 2 endpoint of the ground station over one transport.
+
+    Own ids ``sysid``/``compid`` (default 245/190, like mavsdk_server; never 255/0 which
+    MAVSDK ignores); the vehicle is ``target_system``/``target_component`` (PX4: 1/1).
+    ``tlog`` (a :class:`TlogWriter` or None) receives every frame in both directions.
+    """
+
+    def __init__(self, transport, clock: Clock, sysid: int = 245, compid: int = 190,
+                 tlog: TlogWriter | None = None, *, target_system: int = 1, target_component: int = 1,
+                 heartbeat_period_s: float = 1.0, timesync_period_s: float = 1.0,
+                 command_timeout_s: float = 0.5, command_retries: int = 3) -> None:
+        if not (1 <= sysid <= 254) or not (1 <= compid <= 254) or sysid == 255:
+            raise ValueError(f"GCS sysid/compid must be 1..254 (got {sysid}/{compid})")
+        self.transport = transport
+        self.clock = clock
+        self.sysid = sysid
+        self.compid = compid
+        self.target_system = target_system
+        self.target_component = target_component
+        self.tlog = tlog
+        self.heartbeat_period_s = heartbeat_period_s
+        self.timesync_period_s = timesync_period_s
+        self._sink = _Capture()
+        self.mav = mavlink.MAVLink(self._sink, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.parser.robust_parsing = True
+        # UDP and in-memory pipes carry whole frames per datagram; streams (TCP, serial) do not
+        self._datagrams = bool(getattr(transport, "datagrams", True))
+        self.state = VehicleState()
+        self.stats = LinkStats()
+        self.commands = CommandSender(self._send_command_long, timeout_s=command_timeout_s,
+                                      retries=command_retries)
+        self.message_hooks: list[Callable[[object, float], None]] = []
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._next_heartbeat = -math.inf
+        self._next_timesync = -math.inf
+        self._rate_counts: dict[str, int] = {}
+        self._rate_window_start: float | None = None
+        self._setpoints_in_window = 0
+        self._ack_log: list[tuple[float, int, int]] = []  # recent (t, command, result) for diagnostics
+
+    # ---- receive ---------------------------------------------------------------------------
+    def poll(self) -> list:
+        """Drain the transport, parse, update state/commands/stats; returns the new messages."""
+        now = self.clock()
+        out = []
+        for chunk in self.transport.recv():
+            self.stats.bytes_in += len(chunk)
+            try:
+                msgs = self.parser.parse_buffer(chunk)
+            except Exception:  # pymavlink can raise on hostile bytes even when robust
+                self.stats.malformed += 1
+                self._reset_parser()
+                continue
+            if self._datagrams and self.parser.buf_len() > 0:
+                # a datagram ends with a partial frame: drop it rather than glue it to the next one
+                self.stats.malformed += 1
+                self._reset_parser()
+            if not msgs:
+                continue
+            for msg in msgs:
+                if self._accept(msg, now):
+                    out.append(msg)
+        return out
+
+    def _reset_parser(self) -> None:
+        self.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
+        self.parser.robust_parsing = True
+
+    def _accept(self, msg, now: float) -> bool:
+        try:
+            mtype = msg.get_type()
+            if mtype == "BAD_DATA":
+                self.stats.malformed += 1
+                return False
+            src_sys = msg.get_srcSystem()
+            src_comp = msg.get_srcComponent()
+            if self.tlog is not None:
+                self.tlog.write(msg.get_msgbuf())
+            if src_sys != self.target_system:
+                self.stats.foreign += 1
+                return False
+            self.stats.frames_in += 1
+            self._count_sequence(src_sys, src_comp, msg.get_seq())
+            self._rate_counts[mtype] = self._rate_counts.get(mtype, 0) + 1
+            if mtype == "COMMAND_ACK":
+                if src_comp == self.target_component and self._ack_is_for_us(msg):
+                    self.commands.on_ack(msg.command, msg.result, now, getattr(msg, "result_param2", None))
+                    self._ack_log.append((now, msg.command, msg.result))
+                    del self._ack_log[:-20]
+            elif mtype == "TIMESYNC":
+                self._on_timesync(msg, now)
+            elif src_comp == self.target_component:
+                self.state.update(msg, now)
+            for hook in self.message_hooks:
+                hook(msg, now)
+            return True
+        except Exception:  # a message with nonsense fields must never take the station down
+            self.stats.malformed += 1
+            return False
+
+    def _ack_is_for_us(self, msg) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.sysid) and tc in (0, self.compid)
+
+    def _count_sequence(self, sysid: int, compid: int, seq: int) -> None:
+        key = (sysid, compid)
+        last = self._last_seq.get(key)
+        self._last_seq[key] = seq
+        if last is None:
+            return
+        gap = (seq - last - 1) % 256
+        if gap < 128:  # a larger "gap" is a restart or reordering, not loss
+            self.stats.lost += gap
+
+    def _on_timesync(self, msg, now: float) -> None:
+        now_ns = int(now * 1e9)
+        if msg.tc1 == 0:  # a request from the vehicle: answer with our time
+            self.send(self.mav.timesync_encode(now_ns, msg.ts1))
+            return
+        # a reply to our probe: ts1 is the time we sent it (our clock, ns)
+        rtt = (now_ns - msg.ts1) * 1e-9
+        if 0.0 <= rtt < 10.0:
+            self.stats.rtt_s = rtt if self.stats.rtt_s is None else 0.8 * self.stats.rtt_s + 0.2 * rtt
+            self.stats.delay_s = self.stats.rtt_s / 2.0
+
+    # ---- send ------------------------------------------------------------------------------
+    def send(self, msg) -> bytes:
+        """Encode ``msg`` (a pymavlink message object), write it to the transport and the tlog."""
+        self.mav.send(msg)
+        frame = self._sink.frame
+        self.transport.send(frame)
+        self.stats.frames_out += 1
+        if self.tlog is not None:
+            self.tlog.write(frame)
+        return frame
+
+    def _send_command_long(self, command: int, params: tuple[float, ...], confirmation: int) -> None:
+        self.send(self.mav.command_long_encode(self.target_system, self.target_component, command,
+                                               confirmation, *params))
+
+    def command(self, command: int, *params: float, timeout_s: float | None = None, retries: int | None = None,
+                callback: Callable[[CommandHandle], None] | None = None) -> CommandHandle:
+        """Send COMMAND_LONG now; the returned handle completes on a later poll/service."""
+        return self.commands.send(command, params, self.clock(), timeout_s=timeout_s, retries=retries,
+                                  callback=callback)
+
+    def send_heartbeat(self) -> None:
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                            mavlink.MAV_STATE_ACTIVE))
+
+    def send_attitude_target(self, q_wxyz, thrust: float, time_boot_ms: int | None = None,
+                             body_rates_frd=None) -> None:
+        """SET_ATTITUDE_TARGET: attitude q (body FRD → NED, w x y z) + normalized thrust 0..1."""
+        if body_rates_frd is None:
+            mask = ATTITUDE_TARGET_IGNORE_RATES
+            rates = (0.0, 0.0, 0.0)
+        else:
+            mask = 0
+            rates = tuple(float(r) for r in body_rates_frd)
+        t_ms = int(self.clock() * 1000) & 0xFFFFFFFF if time_boot_ms is None else time_boot_ms
+        self.send(self.mav.set_attitude_target_encode(
+            t_ms, self.target_system, self.target_component, mask,
+            [float(q_wxyz[0]), float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3])],
+            rates[0], rates[1], rates[2], float(thrust)))
+        self.stats.setpoints_out += 1
+        self._setpoints_in_window += 1
+
+    def send_position_target(self, position_ned, velocity_ned=None, accel_ned=None, yaw: float = 0.0) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED): position (+ optional vel/acc ff), yaw (rad)."""
+        mask = YAW_RATE_IGNORE
+        vel = velocity_ned if velocity_ned is not None else (0.0, 0.0, 0.0)
+        acc = accel_ned if accel_ned is not None else (0.0, 0.0, 0.0)
+        if velocity_ned is None:
+            mask |= VEL_IGNORE
+        if accel_ned is None:
+            mask |= ACC_IGNORE
+        t_ms = int(self.clock() * 1000) & 0xFFFFFFFF
+        self.send(self.mav.set_position_target_local_ned_encode(
+            t_ms, self.target_system, self.target_component, mavlink.MAV_FRAME_LOCAL_NED, mask,
+            float(position_ned[0]), float(position_ned[1]), float(position_ned[2]),
+            float(vel[0]), float(vel[1]), float(vel[2]), float(acc[0]), float(acc[1]), float(acc[2]),
+            float(yaw), 0.0))
+        self.stats.setpoints_out += 1
+        self._setpoints_in_window += 1
+
+    # ---- periodic --------------------------------------------------------------------------
+    def service(self, now: float | None = None) -> None:
+        """Once per tick: heartbeat at 1 Hz, TIMESYNC probe, command retries, rate windows."""
+        now = self.clock() if now is None else now
+        if now >= self._next_heartbeat:
+            self.send_heartbeat()
+            late = now - self._next_heartbeat
+            self._next_heartbeat = (now if late > self.heartbeat_period_s else self._next_heartbeat) \
+                + self.heartbeat_period_s
+        if self.timesync_period_s > 0 and now >= self._next_timesync:
+            self.send(self.mav.timesync_encode(0, int(now * 1e9)))
+            self._next_timesync = now + self.timesync_period_s
+        self.commands.tick(now)
+        self._update_rates(now)
+
+    def _update_rates(self, now: float) -> None:
+        if self._rate_window_start is None:
+            self._rate_window_start = now
+            return
+        span = now - self._rate_window_start
+        if span < 1.0:
+            return
+        self.stats.rx_rates_hz = {name: n / span for name, n in self._rate_counts.items()}
+        self.stats.tx_setpoint_rate_hz = self._setpoints_in_window / span
+        self._rate_counts = {}
+        self._setpoints_in_window = 0
+        self._rate_window_start = now
+
+    def heartbeat_age(self, now: float | None = None) -> float:
+        return self.state.age("heartbeat", self.clock() if now is None else now)
+
+    def close(self) -> None:
+        self.transport.close()
+        if self.tlog is not None:
+            self.tlog.close()

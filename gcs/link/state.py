@@ -1,0 +1,281 @@
+"""What the ground station knows about the vehicle, and how old each piece is.
+
+:class:`VehicleState` is updated from decoded MAVLink messages (``update(msg, now)``); every
+group of fields remembers the station-clock time it was received, so the control loop and the
+dashboard can ask ``state.age("position", now)`` (seconds, ``inf`` if never received).
+
+Frames and units: positions/velocities local NED (m, m/s); quaternion (w, x, y, z) body FRD →
+NED; angles in rad (``attitude_rpy``); battery in volts / fraction 0..1. PX4's ``custom_mode``
+is decoded by :func:`px4_mode_name`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+# PX4 main modes (custom_mode byte 2) and AUTO sub modes (byte 3): px4_custom_mode.h
+PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
+                  7: "STABILIZED", 8: "RATTITUDE", 9: "SIMPLE", 10: "TERMINATION"}
+PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5: "RTL", 6: "LAND",
+                      8: "FOLLOW_TARGET", 9: "PRECLAND", 10: "VTOL_TAKEOFF"}
+PX4_POSCTL_SUB_MODES = {0: "POSCTL", 1: "ORBIT", 2: "SLOW"}
+
+# The (main, sub) pairs to request a mode with DO_SET_MODE (param2, param3).
+PX4_MODE_REQUEST = {"MANUAL": (1, 0), "ALTCTL": (2, 0), "POSCTL": (3, 0), "OFFBOARD": (6, 0),
+                    "STABILIZED": (7, 0), "ACRO": (5, 0), "TAKEOFF": (4, 2), "HOLD": (4, 3),
+                    "MISSION": (4, 4), "RTL": (4, 5), "LAND": (4, 6)}
+
+LANDED_STATES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
+SYSTEM_STATUS = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
+                 6: "EMERGENCY", 7: "POWEROFF", 8: "FLIGHT_TERMINATION"}
+
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_SYS_STATUS_PREARM_CHECK = 1 << 28
+MAV_TYPE_GCS = 6
+
+# SYS_STATUS sensor bits worth naming when unhealthy (MAV_SYS_STATUS_SENSOR)
+SENSOR_NAMES = {1: "gyro", 2: "accel", 4: "mag", 8: "baro", 32: "gps", 64: "optical flow",
+                128: "vision position", 256: "laser position", 1 << 16: "rc receiver",
+                1 << 21: "AHRS", 1 << 25: "battery", 1 << 15: "motor outputs"}
+
+
+def px4_mode_name(custom_mode: int, base_mode: int = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) -> str:
+    """PX4 flight-mode name from HEARTBEAT.custom_mode (byte 2 main mode, byte 3 sub mode).
+
+    AUTO sub modes are returned by their own name ("HOLD", "LAND", "TAKEOFF", "RTL", "MISSION");
+    unknown values give "UNKNOWN(main,sub)"; without CUSTOM_MODE_ENABLED, "UNKNOWN".
+    """
+    if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return "UNKNOWN"
+    main = (custom_mode >> 16) & 0xFF
+    sub = (custom_mode >> 24) & 0xFF
+    if main == 4:
+        name = PX4_AUTO_SUB_MODES.get(sub)
+    elif main == 3:
+        name = PX4_POSCTL_SUB_MODES.get(sub)
+    else:
+        name = PX4_MAIN_MODES.get(main)
+    return name if name is not None else f"UNKNOWN({main},{sub})"
+
+
+def px4_custom_mode(name: str) -> int:
+    """The custom_mode value PX4 reports for a mode name (inverse of :func:`px4_mode_name`)."""
+    main, sub = PX4_MODE_REQUEST[name]
+    return (main << 16) | (sub << 24)
+
+
+@dataclass(frozen=True)
+class StatusText:
+    t: float          # station clock, s
+    severity: int     # MAV_SEVERITY 0 emergency .. 7 debug
+    text: str
+
+
+def _finite(*values: float) -> bool:
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+
+
+class VehicleState:
+    """Latest vehicle telemetry with receive times (station clock, s) per field group.
+
+    Field groups (``age(group, now)``): "heartbeat", "position" (LOCAL_POSITION_NED),
+    "attitude" (ATTITUDE_QUATERNION or ATTITUDE), "landed" (EXTENDED_SYS_STATE),
+    "battery" (SYS_STATUS / BATTERY_STATUS), "sys_status", "home", "statustext".
+    Messages with non-finite numbers are counted in ``rejected`` and change nothing.
+    """
+
+    GROUPS = ("heartbeat", "position", "attitude", "landed", "battery", "sys_status", "home", "statustext")
+
+    def __init__(self, statustext_history: int = 50) -> None:
+        self.received_at: dict[str, float] = {}
+        self.rejected = 0
+        # HEARTBEAT
+        self.vehicle_type: int | None = None
+        self.autopilot: int | None = None
+        self.base_mode = 0
+        self.custom_mode = 0
+        self.system_status_code: int | None = None
+        self.armed = False
+        self.flight_mode = "UNKNOWN"
+        # LOCAL_POSITION_NED
+        self.position_ned: tuple[float, float, float] | None = None
+        self.velocity_ned: tuple[float, float, float] | None = None
+        self.position_time_boot_ms: int | None = None
+        # ATTITUDE_QUATERNION / ATTITUDE
+        self.q_wxyz: tuple[float, float, float, float] | None = None
+        self.body_rates_frd: tuple[float, float, float] | None = None
+        self.attitude_rpy: tuple[float, float, float] | None = None
+        # EXTENDED_SYS_STATE
+        self.landed_state_code = 0
+        # battery
+        self.battery_v: float | None = None
+        self.battery_remaining: float | None = None   # 0..1
+        self.battery_current_A: float | None = None
+        # SYS_STATUS
+        self.sensors_present = 0
+        self.sensors_enabled = 0
+        self.sensors_health = 0
+        # HOME_POSITION (local NED part)
+        self.home_ned: tuple[float, float, float] | None = None
+        self.statustexts: deque[StatusText] = deque(maxlen=statustext_history)
+        self._handlers = {
+            "HEARTBEAT": self._on_heartbeat,
+            "LOCAL_POSITION_NED": self._on_local_position,
+            "ATTITUDE_QUATERNION": self._on_attitude_quaternion,
+            "ATTITUDE": self._on_attitude,
+            "EXTENDED_SYS_STATE": self._on_extended_sys_state,
+            "SYS_STATUS": self._on_sys_status,
+            "BATTERY_STATUS": self._on_battery_status,
+            "HOME_POSITION": self._on_home_position,
+            "STATUSTEXT": self._on_statustext,
+        }
+
+    # ---- queries -------------------------------------------------------------------------
+    def age(self, group: str, now: float) -> float:
+        """Seconds since ``group`` was last received (``inf`` if never)."""
+        t = self.received_at.get(group)
+        return math.inf if t is None else now - t
+
+    def has(self, group: str) -> bool:
+        return group in self.received_at
+
+    @property
+    def landed_state(self) -> str:
+        return LANDED_STATES.get(self.landed_state_code, "UNDEFINED")
+
+    @property
+    def system_status(self) -> str:
+        if self.system_status_code is None:
+            return "UNKNOWN"
+        return SYSTEM_STATUS.get(self.system_status_code, f"UNKNOWN({self.system_status_code})")
+
+    @property
+    def ready_to_arm(self) -> bool:
+        """SYS_STATUS pre-arm check bit (MAVSDK's ``is_armable``)."""
+        return bool(self.sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
+
+    def unhealthy_sensors(self) -> list[str]:
+        """Names of sensors that are present and enabled but reported unhealthy."""
+        bad = self.sensors_present & self.sensors_enabled & ~self.sensors_health
+        return [name for bit, name in SENSOR_NAMES.items() if bad & bit]
+
+    @property
+    def yaw(self) -> float:
+        """Heading from the quaternion (rad, NED), 0 if unknown."""
+        if self.q_wxyz is None:
+            return 0.0
+        w, x, y, z = self.q_wxyz
+        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+    # ---- updates -------------------------------------------------------------------------
+    def update(self, msg: object, now: float) -> bool:
+        """Apply one decoded message received at station time ``now``; True if it was used."""
+        handler = self._handlers.get(msg.get_type())  # type: ignore[attr-defined]
+        if handler is None:
+            return False
+        try:
+            used = handler(msg, now)
+        except (AttributeError, TypeError, ValueError):
+            used = False
+        if not used:
+            self.rejected += 1
+        return used
+
+    def _stamp(self, group: str, now: float) -> bool:
+        self.received_at[group] = now
+        return True
+
+    def _on_heartbeat(self, m, now: float) -> bool:
+        if m.type == MAV_TYPE_GCS:  # another ground station on the link, not the vehicle
+            return True
+        self.vehicle_type = m.type
+        self.autopilot = m.autopilot
+        self.base_mode = m.base_mode
+        self.custom_mode = m.custom_mode
+        self.system_status_code = m.system_status
+        self.armed = bool(m.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        self.flight_mode = px4_mode_name(m.custom_mode, m.base_mode)
+        return self._stamp("heartbeat", now)
+
+    def _on_local_position(self, m, now: float) -> bool:
+        if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
+            return False
+        self.position_ned = (float(m.x), float(m.y), float(m.z))
+        self.velocity_ned = (float(m.vx), float(m.vy), float(m.vz))
+        self.position_time_boot_ms = m.time_boot_ms
+        return self._stamp("position", now)
+
+    def _on_attitude_quaternion(self, m, now: float) -> bool:
+        q = (m.q1, m.q2, m.q3, m.q4)
+        if not _finite(*q, m.rollspeed, m.pitchspeed, m.yawspeed):
+            return False
+        n = math.sqrt(sum(c * c for c in q))
+        if not 0.5 < n < 1.5:
+            return False
+        w, x, y, z = (c / n for c in q)
+        self.q_wxyz = (w, x, y, z)
+        self.body_rates_frd = (float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed))
+        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        self.attitude_rpy = (roll, pitch, yaw)
+        return self._stamp("attitude", now)
+
+    def _on_attitude(self, m, now: float) -> bool:
+        if not _finite(m.roll, m.pitch, m.yaw):
+            return False
+        if self.age("attitude", now) < 0.2 and self.q_wxyz is not None:
+            return True  # the quaternion stream is fresher and richer; keep it
+        cr, sr = math.cos(m.roll / 2), math.sin(m.roll / 2)
+        cp, sp = math.cos(m.pitch / 2), math.sin(m.pitch / 2)
+        cy, sy = math.cos(m.yaw / 2), math.sin(m.yaw / 2)
+        self.q_wxyz = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                       cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+        self.attitude_rpy = (float(m.roll), float(m.pitch), float(m.yaw))
+        if _finite(m.rollspeed, m.pitchspeed, m.yawspeed):
+            self.body_rates_frd = (float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed))
+        return self._stamp("attitude", now)
+
+    def _on_extended_sys_state(self, m, now: float) -> bool:
+        self.landed_state_code = int(m.landed_state)
+        return self._stamp("landed", now)
+
+    def _on_sys_status(self, m, now: float) -> bool:
+        self.sensors_present = int(m.onboard_control_sensors_present)
+        self.sensors_enabled = int(m.onboard_control_sensors_enabled)
+        self.sensors_health = int(m.onboard_control_sensors_health)
+        self._stamp("sys_status", now)
+        if m.voltage_battery not in (0, 0xFFFF):  # mV; UINT16_MAX = unknown
+            self.battery_v = m.voltage_battery / 1000.0
+            if 0 <= m.battery_remaining <= 100:
+                self.battery_remaining = m.battery_remaining / 100.0
+            if m.current_battery >= 0:
+                self.battery_current_A = m.current_battery / 100.0  # cA
+            self._stamp("battery", now)
+        return True
+
+    def _on_battery_status(self, m, now: float) -> bool:
+        cells = [v for v in m.voltages if v != 0xFFFF]
+        if cells:
+            self.battery_v = sum(cells) / 1000.0 if len(cells) > 1 or cells[0] > 5000 else cells[0] / 1000.0
+        if 0 <= m.battery_remaining <= 100:
+            self.battery_remaining = m.battery_remaining / 100.0
+        if m.current_battery >= 0:
+            self.battery_current_A = m.current_battery / 100.0
+        return self._stamp("battery", now)
+
+    def _on_home_position(self, m, now: float) -> bool:
+        if not _finite(m.x, m.y, m.z):
+            return False
+        self.home_ned = (float(m.x), float(m.y), float(m.z))
+        return self._stamp("home", now)
+
+    def _on_statustext(self, m, now: float) -> bool:
+        text = m.text
+        if isinstance(text, (bytes, bytearray)):
+            text = bytes(text).split(b"\0", 1)[0].decode("utf-8", "replace")
+        self.statustexts.append(StatusText(now, int(m.severity), str(text).rstrip("\0")))
+        return self._stamp("statustext", now)

@@ -1,0 +1,94 @@
+"""Bytes in, bytes out over any pymavlink connection URL (the ``Transport`` shape of docs/ARCHITECTURE.md).
+
+``MavutilTransport("udpin:0.0.0.0:14540")`` binds and answers the peer it heard (PX4 SITL's
+offboard API port); ``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:``, serial devices, etc.
+work the same. Only pymavlink's raw ``recv()``/``write()`` are used: parsing is done by
+:class:`gcs.link.connection.GcsLink`, so fast (in-memory) and UDP runs share one code path.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 before pymavlink is imported
+
+DEFAULT_URL = "udpin:0.0.0.0:14540"
+_KNOWN_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:", "uds:", "unix:",
+                   "mcast:", "ws:", "wss:", "wsserver:", "/dev/", "COM")
+
+
+def check_url(url: str) -> None:
+    """Raise ValueError with a helpful message if ``url`` is not a pymavlink connection string."""
+    if not isinstance(url, str) or not url:
+        raise ValueError("connection URL is empty")
+    if "://" in url:
+        raise ValueError(f"{url!r}: pymavlink URLs have no '//' (e.g. udpin:0.0.0.0:14540, udpout:127.0.0.1:14580)")
+    if not url.startswith(_KNOWN_PREFIXES):
+        raise ValueError(f"{url!r}: unknown connection type (use udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, "
+                         "tcpin:HOST:PORT or a serial device)")
+    if url.startswith(("udpin:", "udpout:", "udp:", "tcp:", "tcpin:", "udpbcast:", "mcast:")):
+        parts = url.split(":")
+        if len(parts) != 3 or not parts[1] or not parts[2].isdigit() or not 0 < int(parts[2]) < 65536:
+            raise ValueError(f"{url!r}: expected TYPE:HOST:PORT with a port 1-65535 "
+                             "(udpin needs a host, e.g. udpin:0.0.0.0:14540)")
+
+
+class MavutilTransport:
+    """A Transport over ``pymavlink.mavutil.mavlink_connection(url)``; ``recv()`` never blocks."""
+
+    def __init__(self, url: str = DEFAULT_URL, *, source_system: int = 245, source_component: int = 190,
+                 max_reads_per_call: int = 1000) -> None:
+        check_url(url)
+        from pymavlink import mavutil
+
+        self.url = url
+        # one MAVLink frame never spans two UDP datagrams; TCP/serial are byte streams
+        self.datagrams = url.startswith(("udpin:", "udpout:", "udp:", "udpbcast:", "mcast:"))
+        self._max_reads = max_reads_per_call
+        try:
+            self._conn = mavutil.mavlink_connection(url, source_system=source_system,
+                                                    source_component=source_component, dialect="common",
+                                                    autoreconnect=url.startswith("tcp:"))
+        except OSError as exc:
+            raise OSError(f"cannot open {url}: {exc}") from exc
+        self.bytes_in = 0
+        self.bytes_out = 0
+        self.errors = 0
+        self._closed = False
+
+    def recv(self) -> list[bytes]:
+        """Everything that has arrived (one item per datagram/read), without waiting."""
+        if self._closed:
+            return []
+        chunks: list[bytes] = []
+        for _ in range(self._max_reads):
+            try:
+                data = self._conn.recv(65535)
+            except OSError:
+                self.errors += 1
+                break
+            if not data:
+                break
+            if isinstance(data, str):  # some pymavlink paths return "" / str
+                data = data.encode("latin-1")
+            chunks.append(bytes(data))
+            self.bytes_in += len(data)
+        return chunks
+
+    def send(self, data: bytes) -> None:
+        """Write one or more MAVLink frames (udpin: to every peer heard so far; dropped before that)."""
+        if self._closed or not data:
+            return
+        try:
+            self._conn.write(data)
+            self.bytes_out += len(data)
+        except OSError:
+            self.errors += 1
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            try:
+                self._conn.close()
+            except OSError:
+                pass

@@ -1,0 +1,603 @@
+"""The offboard session: a small explicit state machine, non-blocking and clock-driven.
+
+Flight sequence (``takeoff(alt_m)`` from the ground)::
+
+    IDLE → PREFLIGHT → STREAMING (≥ stream_s of setpoints) → ARMING → ENTERING_OFFBOARD
+         → TAKEOFF (minimum-jerk reference to the hover point) → HOVER
+    HOVER → LANDING (GCS descent) or PX4_LANDING (AUTO.LAND) → DISARMING → LANDED
+
+Other states: ARMED (armed on the ground, streaming idle), HOLD (the vehicle's own Hold,
+GCS not streaming), TELEMETRY_LOST (controller frozen, last setpoint repeated; Hold is
+commanded after ``hold_after_loss_s``), KILLED, DISARMED (disarmed while airborne), FAILED
+(with :attr:`OffboardSession.failure`).
+
+The session decides *what* the station streams each tick (:attr:`OffboardSession.output`:
+"none", "idle" = level attitude + idle thrust, "control" = the position controller tracking
+:attr:`OffboardSession.reference`, "last" = repeat the last setpoint) and sends the commands
+(arm, mode changes, disarm) through the link's non-blocking command sender. Controller
+freeze/reset are asked of the station through :class:`ControlHooks`.
+Frames/units: NED, metres, seconds (station clock); altitude = −z.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from gcs.link.commands import (FORCE_DISARM_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE,
+                               CommandHandle, CommandResult)
+from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, PX4_MODE_REQUEST
+
+Vec3 = tuple[float, float, float]
+
+# severities (MAV_SEVERITY)
+SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
+
+IDLE, PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD = (
+    "IDLE", "PREFLIGHT", "STREAMING", "ARMING", "ARMED", "ENTERING_OFFBOARD")
+TAKEOFF, HOVER, LANDING, PX4_LANDING, DISARMING, LANDED = (
+    "TAKEOFF", "HOVER", "LANDING", "PX4_LANDING", "DISARMING", "LANDED")
+HOLD, TELEMETRY_LOST, KILLED, DISARMED, FAILED = "HOLD", "TELEMETRY_LOST", "KILLED", "DISARMED", "FAILED"
+
+CONTROL_STATES = (TAKEOFF, HOVER, LANDING)          # the GCS position loop flies the vehicle
+AIRBORNE_STATES = CONTROL_STATES + (TELEMETRY_LOST, PX4_LANDING, HOLD)
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Tunables of the session (SI units, NED)."""
+
+    stream_s: float = 1.2                 # setpoints streamed before arming / OFFBOARD (PX4 wants ≥ 1 s)
+    preflight_timeout_s: float = 10.0
+    max_telemetry_age_s: float = 0.5      # preflight: position/attitude fresher than this
+    min_battery_v: float = 0.0            # preflight: 0 disables the voltage check
+    min_battery_fraction: float = 0.15    # preflight: if the vehicle reports remaining charge
+    arm_attempts: int = 3
+    offboard_attempts: int = 15           # DO_SET_MODE OFFBOARD retries on TEMPORARILY_REJECTED
+    retry_interval_s: float = 0.3
+    mode_confirm_timeout_s: float = 3.0   # heartbeat must show the mode within this time
+    idle_thrust: float = 0.05             # normalized thrust streamed on the ground
+    takeoff_speed_mps: float = 0.6        # peak speed of the minimum-jerk climb
+    min_takeoff_s: float = 2.5
+    hover_tolerance_m: float = 0.15       # TAKEOFF → HOVER when the reference ended and error < this
+    land_speed_mps: float = 0.4
+    land_mode: str = "gcs"                # "gcs" descent or "px4" (AUTO.LAND)
+    touchdown_alt_m: float = 0.06
+    touchdown_speed_mps: float = 0.15
+    touchdown_confirm_s: float = 0.4
+    telemetry_timeout_s: float = 0.3      # position older than this → TELEMETRY_LOST (freeze)
+    hold_after_loss_s: float = 1.0        # ... and after this long, command Hold and stop streaming
+    low_alt_m: float = 0.3                # shutdown below this height lands instead of holding
+    hover_point_ned: Vec3 | None = None   # default: x, y where the take-off starts
+
+
+@dataclass(frozen=True)
+class ReferencePoint:
+    """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""
+
+    position_ned: Vec3
+    velocity_ned: Vec3 = (0.0, 0.0, 0.0)
+    accel_ned: Vec3 = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+
+
+class MinimumJerkSegment:
+    """Rest-to-rest minimum-jerk path p(t) = p0 + (p1 − p0)·(10τ³ − 15τ⁴ + 6τ⁵), τ = (t − t0)/T."""
+
+    def __init__(self, p0: Vec3, p1: Vec3, t0: float, duration_s: float) -> None:
+        self.p0 = p0
+        self.p1 = p1
+        self.t0 = t0
+        self.duration_s = max(duration_s, 1e-3)
+
+    @classmethod
+    def with_peak_speed(cls, p0: Vec3, p1: Vec3, t0: float, peak_speed: float, min_s: float = 0.0
+                        ) -> "MinimumJerkSegment":
+        distance = math.dist(p0, p1)
+        return cls(p0, p1, t0, max(min_s, 1.875 * distance / max(peak_speed, 1e-3)))  # peak v = 1.875 D / T
+
+    @property
+    def t_end(self) -> float:
+        return self.t0 + self.duration_s
+
+    def sample(self, t: float) -> tuple[Vec3, Vec3, Vec3]:
+        T = self.duration_s
+        tau = min(max((t - self.t0) / T, 0.0), 1.0)
+        s = tau ** 3 * (10 - 15 * tau + 6 * tau * tau)
+        ds = 30 * tau * tau * (1 - tau) ** 2 / T
+        dds = 60 * tau * (1 - 3 * tau + 2 * tau * tau) / (T * T)
+        d = tuple(b - a for a, b in zip(self.p0, self.p1))
+        return (tuple(a + s * di for a, di in zip(self.p0, d)),  # type: ignore[return-value]
+                tuple(ds * di for di in d), tuple(dds * di for di in d))
+
+
+class ControlHooks(Protocol):
+    def freeze_controller(self, frozen: bool) -> None: ...
+    def reset_controller(self, keep_output: bool) -> None: ...
+
+
+class OffboardSession:
+    """The flight state machine; call :meth:`update` once per station tick (after the link poll)."""
+
+    def __init__(self, link, hooks: ControlHooks, config: SessionConfig | None = None,
+                 on_event: Callable[[int, str], None] | None = None) -> None:
+        self.link = link
+        self.hooks = hooks
+        self.config = config or SessionConfig()
+        self.on_event = on_event or (lambda severity, text: None)
+        self.state = IDLE
+        self.state_since = link.clock()
+        self.failure: str | None = None
+        self.output = "none"
+        self.reference: ReferencePoint | None = None
+        self.target_alt_m = 1.0
+        self.hover_point: Vec3 | None = None
+        self.ground_z: float | None = None
+        self.flight_started_at: float | None = None
+        self._goal = "none"          # "arm" or "fly": how far the ground sequence goes
+        self._segment: MinimumJerkSegment | None = None
+        self._pending: CommandHandle | None = None
+        self._attempts = 0
+        self._retry_at = 0.0
+        self._stream_since: float | None = None
+        self._touchdown_since: float | None = None
+        self._lost_since: float | None = None
+        self._state_before_loss = HOVER
+        self._mode_seen = False
+        self._landing_requested = False
+        self._yaw = 0.0
+
+    # ---- helpers ---------------------------------------------------------------------------
+    @property
+    def vehicle(self):
+        return self.link.state
+
+    def _event(self, severity: int, text: str) -> None:
+        self.on_event(severity, text)
+
+    def _enter(self, state: str, now: float, text: str | None = None, severity: int = SEV_INFO) -> None:
+        self.state = state
+        self.state_since = now
+        self._attempts = 0
+        self._pending = None
+        self._retry_at = now
+        self._mode_seen = False
+        if text:
+            self._event(severity, text)
+
+    def _fail(self, now: float, reason: str) -> None:
+        self.failure = reason
+        airborne = self.altitude_m() is not None and self.altitude_m() > self.config.low_alt_m
+        self._enter(FAILED, now, f"session failed: {reason}", SEV_ERROR)
+        if self.vehicle.armed and not airborne:
+            self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+        elif self.vehicle.armed:
+            self._request_mode("HOLD")
+        self.output = "none"
+
+    def altitude_m(self) -> float | None:
+        p = self.vehicle.position_ned
+        if p is None:
+            return None
+        ground = self.ground_z if self.ground_z is not None else (
+            self.vehicle.home_ned[2] if self.vehicle.home_ned is not None else 0.0)
+        return ground - p[2]
+
+    def _request_mode(self, name: str) -> CommandHandle:
+        main, sub = PX4_MODE_REQUEST[name]
+        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.vehicle.armed else 0)
+        return self.link.command(MAV_CMD_DO_SET_MODE, float(base), float(main), float(sub))
+
+    def _hold_reference_here(self) -> ReferencePoint:
+        p = self.vehicle.position_ned or (0.0, 0.0, 0.0)
+        return ReferencePoint(p, yaw=self.vehicle.yaw)
+
+    def telemetry_fresh(self, now: float) -> bool:
+        return self.vehicle.age("position", now) <= self.config.telemetry_timeout_s
+
+    def preflight_problems(self, now: float) -> list[str]:
+        """Reasons the vehicle is not ready for an offboard flight (empty = ready)."""
+        c, v = self.config, self.vehicle
+        problems = []
+        if v.age("heartbeat", now) > 3.0:
+            problems.append("no vehicle heartbeat")
+        if v.age("position", now) > c.max_telemetry_age_s:
+            problems.append("no fresh LOCAL_POSITION_NED")
+        elif v.position_ned is None or not all(math.isfinite(x) and abs(x) < 1e4 for x in v.position_ned):
+            problems.append("position invalid")
+        if v.age("attitude", now) > c.max_telemetry_age_s:
+            problems.append("no fresh attitude")
+        if v.battery_v is not None and c.min_battery_v > 0 and v.battery_v < c.min_battery_v:
+            problems.append(f"battery {v.battery_v:.2f} V below {c.min_battery_v:.2f} V")
+        if v.battery_remaining is not None and v.battery_remaining < c.min_battery_fraction:
+            problems.append(f"battery {100 * v.battery_remaining:.0f}% below {100 * c.min_battery_fraction:.0f}%")
+        return problems
+
+    def _new_flight(self) -> None:
+        self.ground_z = None
+        self.hover_point = None
+        self.reference = None
+        self._segment = None
+
+    # ---- requests (from the pilot, the script or the dashboard) ----------------------------
+    def arm(self) -> None:
+        """Arm on the ground (preflight and a setpoint stream first); stays ARMED streaming idle."""
+        if self.state in (IDLE, LANDED, FAILED, DISARMED):
+            self._goal = "arm"
+            self.failure = None
+            self._new_flight()
+            self._enter(PREFLIGHT, self.link.clock(), "arming requested")
+
+    def takeoff(self, alt_m: float | None = None) -> None:
+        """Fly to the hover point ``alt_m`` above the ground (or re-enter offboard from Hold)."""
+        now = self.link.clock()
+        if alt_m is not None:
+            if not (math.isfinite(alt_m) and 0.2 <= alt_m <= 50.0):
+                self._event(SEV_ERROR, f"take-off altitude {alt_m} m refused (0.2..50 m)")
+                return
+            self.target_alt_m = float(alt_m)
+        self._goal = "fly"
+        self._landing_requested = False
+        if self.state in (IDLE, LANDED, FAILED, DISARMED):
+            self.failure = None
+            self._new_flight()
+            self._enter(PREFLIGHT, now, f"take-off to {self.target_alt_m:.2f} m requested")
+        elif self.state == ARMED:
+            self._segment = None
+            self._enter(ENTERING_OFFBOARD, now, "switching to OFFBOARD")
+        elif self.state == HOLD and self.vehicle.armed:
+            # back under GCS control from the vehicle's Hold: stream first, then OFFBOARD
+            self.hooks.reset_controller(keep_output=False)
+            self._segment = None
+            self.reference = self._hold_reference_here()
+            self._enter(ENTERING_OFFBOARD, now, "resuming offboard control from Hold")
+        elif self.state == HOVER:
+            self._begin_climb(now)
+            self._enter(TAKEOFF, now, f"moving to {self.target_alt_m:.2f} m")
+
+    def hold(self) -> None:
+        """Hand the vehicle to PX4's Hold (AUTO.LOITER); the GCS stops streaming once accepted."""
+        now = self.link.clock()
+        if self.vehicle.armed and self.state not in (KILLED,):
+            self._pending = None
+            self._enter(HOLD, now, "Hold requested")
+            self._pending = self._request_mode("HOLD")
+
+    def land(self) -> None:
+        """Land: GCS-controlled descent (``land_mode = "gcs"``) or PX4 AUTO.LAND."""
+        now = self.link.clock()
+        if self.state in (IDLE, LANDED, KILLED, DISARMED):
+            return
+        if self.state in (PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, FAILED) \
+                and (self.altitude_m() or 0.0) < self.config.low_alt_m:
+            self._enter(DISARMING, now, "on the ground: disarming")
+            return
+        if self.config.land_mode == "px4" or self.state in (HOLD, TELEMETRY_LOST):
+            self._enter(PX4_LANDING, now, "landing (PX4 LAND)")
+            self._pending = self._request_mode("LAND")
+            return
+        self._begin_descent(now)
+        self._enter(LANDING, now, "landing (GCS descent)")
+
+    def disarm(self) -> None:
+        """Disarm (refused by the vehicle while airborne; use :meth:`kill` to force)."""
+        if self.vehicle.armed or self.state not in (IDLE, LANDED):
+            self._enter(DISARMING, self.link.clock(), "disarm requested")
+
+    def kill(self) -> None:
+        """Forced disarm (ARM_DISARM param2 21196): motors stop even in flight."""
+        now = self.link.clock()
+        self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC)
+        self.output = "none"
+        self._enter(KILLED, now, "KILL: forced disarm sent", SEV_CRITICAL)
+
+    # ---- references ------------------------------------------------------------------------
+    def _begin_climb(self, now: float) -> None:
+        """Minimum-jerk path from where we are (or the current reference) to the hover point."""
+        p = self.vehicle.position_ned or (0.0, 0.0, 0.0)
+        if self.ground_z is None:
+            on_ground = self.state in (STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, PREFLIGHT) and \
+                not (self.vehicle.landed_state == "IN_AIR")
+            self.ground_z = p[2] if on_ground else (self.vehicle.home_ned[2] if self.vehicle.home_ned else 0.0)
+        hp = self.config.hover_point_ned
+        x, y = (hp[0], hp[1]) if hp is not None else (p[0], p[1])
+        if self.hover_point is not None and hp is None and self.state in CONTROL_STATES:
+            x, y = self.hover_point[0], self.hover_point[1]
+        self.hover_point = (x, y, self.ground_z - self.target_alt_m)
+        start = self.reference.position_ned if (self.reference is not None and self.state in CONTROL_STATES) else p
+        self._segment = MinimumJerkSegment.with_peak_speed(start, self.hover_point, now,
+                                                           self.config.takeoff_speed_mps, self.config.min_takeoff_s)
+        self._yaw = self.vehicle.yaw
+
+    def _begin_descent(self, now: float) -> None:
+        p = self.reference.position_ned if self.reference is not None else (self.vehicle.position_ned or (0, 0, 0))
+        ground = self.ground_z if self.ground_z is not None else 0.0
+        below = (p[0], p[1], ground + 0.3)  # aim 0.3 m below ground so contact happens at speed ≈ land speed
+        distance = below[2] - p[2]
+        self._segment = _ConstantSpeedDescent(p, below, now, self.config.land_speed_mps) if distance > 0 else None
+        self._touchdown_since = None
+
+    def _reference_now(self, now: float) -> ReferencePoint:
+        yaw = self._yaw
+        if self._segment is None:
+            p = self.hover_point or self._hold_reference_here().position_ned
+            return ReferencePoint(p, yaw=yaw)
+        pos, vel, acc = self._segment.sample(now)
+        return ReferencePoint(pos, vel, acc, yaw)
+
+    # ---- the tick --------------------------------------------------------------------------
+    def update(self, now: float) -> None:
+        """Advance the state machine one tick; sets :attr:`output` and :attr:`reference`."""
+        v = self.vehicle
+        # vehicle-side surprises first
+        if self.state in AIRBORNE_STATES + (ARMED, DISARMING) and v.has("heartbeat") and not v.armed \
+                and v.age("heartbeat", now) < 1.5 and now - self.state_since > 1.5:
+            alt = self.altitude_m()
+            if alt is not None and alt > self.config.low_alt_m:
+                self.output = "none"
+                self._enter(DISARMED, now, f"vehicle disarmed in the air ({alt:.2f} m)", SEV_CRITICAL)
+            else:
+                self.output = "none"
+                self._enter(LANDED, now, "landed and disarmed")
+            return
+        handler = getattr(self, "_tick_" + self.state.lower())
+        handler(now)
+
+    def _tick_idle(self, now: float) -> None:
+        self.output = "none"
+
+    _tick_landed = _tick_idle
+    _tick_disarmed = _tick_idle
+    _tick_killed = _tick_idle
+
+    def _tick_failed(self, now: float) -> None:
+        self.output = "none"
+
+    def _tick_preflight(self, now: float) -> None:
+        self.output = "none"
+        problems = self.preflight_problems(now)
+        if not problems:
+            self._event(SEV_INFO, "preflight checks passed")
+            self._enter(STREAMING, now)
+            self._stream_since = now
+            self.reference = self._hold_reference_here()
+            return
+        if now - self.state_since > self.config.preflight_timeout_s:
+            self._fail(now, "preflight: " + "; ".join(problems))
+
+    def _tick_streaming(self, now: float) -> None:
+        self.output = "idle"
+        if now - (self._stream_since or now) >= self.config.stream_s:
+            if self.vehicle.armed:
+                self._enter(ARMED if self._goal == "arm" else ENTERING_OFFBOARD, now)
+            else:
+                self._enter(ARMING, now, "arming")
+
+    def _tick_arming(self, now: float) -> None:
+        self.output = "idle"
+        if self.vehicle.armed:
+            self.flight_started_at = now
+            if self._goal == "fly":
+                self._enter(ENTERING_OFFBOARD, now, "armed; switching to OFFBOARD")
+            else:
+                self._enter(ARMED, now, "armed")
+            return
+        self._drive_command(now, self.config.arm_attempts, "arming",
+                            lambda: self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 1.0))
+
+    def _tick_armed(self, now: float) -> None:
+        self.output = "idle"
+
+    def _tick_entering_offboard(self, now: float) -> None:
+        airborne = (self.altitude_m() or 0.0) > self.config.low_alt_m
+        if self._segment is None:
+            self._begin_climb(now)
+        if airborne:  # resuming in the air: stream the controller holding the current point
+            self.output = "control"
+            if self.reference is None or self.state_since == now:
+                self.reference = self._hold_reference_here()
+        else:
+            self.output = "idle"
+        h = self._pending
+        if self.vehicle.flight_mode == "OFFBOARD" or (h is not None and h.accepted):
+            self.hooks.reset_controller(keep_output=airborne)
+            self._begin_climb(now)
+            self._enter(TAKEOFF, now, f"OFFBOARD; flying to {self.target_alt_m:.2f} m")
+            self.output = "control"
+            self.reference = self._reference_now(now)
+            return
+        self._drive_command(now, self.config.offboard_attempts, "OFFBOARD", lambda: self._request_mode("OFFBOARD"))
+
+    def _drive_command(self, now: float, attempts: int, what: str, send: Callable[[], CommandHandle]) -> None:
+        """Send a command, retry on rejection/timeout after ``retry_interval_s``, fail after ``attempts``."""
+        h = self._pending
+        if h is None:
+            if now >= self._retry_at:
+                self._attempts += 1
+                self._pending = send()
+            return
+        if not h.done or h.accepted:
+            return
+        reason = h.result.value
+        last_text = self.vehicle.statustexts[-1].text if self.vehicle.statustexts else ""
+        if self._attempts >= attempts:
+            self._fail(now, f"{what} {reason} after {self._attempts} attempts"
+                       + (f" (vehicle says: {last_text})" if last_text else ""))
+            return
+        if h.result in (CommandResult.DENIED, CommandResult.UNSUPPORTED) and what == "arming":
+            self._fail(now, f"{what} {reason}" + (f" (vehicle says: {last_text})" if last_text else ""))
+            return
+        self._event(SEV_NOTICE, f"{what} {reason}; retrying")
+        self._pending = None
+        self._retry_at = now + self.config.retry_interval_s
+
+    def _check_offboard_kept(self, now: float) -> bool:
+        """In control states: notice the vehicle leaving OFFBOARD (failsafe, pilot) and stop fighting it."""
+        mode = self.vehicle.flight_mode
+        if mode == "OFFBOARD":
+            self._mode_seen = True
+            return True
+        if self._mode_seen or now - self.state_since > self.config.mode_confirm_timeout_s:
+            self.output = "none"
+            self._enter(HOLD, now, f"vehicle left OFFBOARD (now {mode}); GCS stopped streaming", SEV_WARNING)
+            return False
+        return True
+
+    def _check_telemetry(self, now: float) -> bool:
+        if self.telemetry_fresh(now):
+            return True
+        self._state_before_loss = self.state
+        self._lost_since = now
+        self.hooks.freeze_controller(True)
+        self.output = "last"
+        self._enter(TELEMETRY_LOST, now, "TELEMETRY LOST: controller frozen, repeating last setpoint", SEV_CRITICAL)
+        return False
+
+    def _tick_takeoff(self, now: float) -> None:
+        self.output = "control"
+        if not self._check_telemetry(now) or not self._check_offboard_kept(now):
+            return
+        self.reference = self._reference_now(now)
+        seg = self._segment
+        p = self.vehicle.position_ned
+        if seg is not None and now >= seg.t_end and p is not None and self.hover_point is not None \
+                and math.dist(p, self.hover_point) < self.config.hover_tolerance_m:
+            self._segment = None
+            self._enter(HOVER, now, f"hovering at {self.target_alt_m:.2f} m")
+            self._mode_seen = True
+
+    def _tick_hover(self, now: float) -> None:
+        self.output = "control"
+        if not self._check_telemetry(now) or not self._check_offboard_kept(now):
+            return
+        self.reference = self._reference_now(now)
+
+    def _tick_landing(self, now: float) -> None:
+        self.output = "control"
+        if not self._check_telemetry(now) or not self._check_offboard_kept(now):
+            return
+        self.reference = self._reference_now(now)
+        alt = self.altitude_m()
+        vel = self.vehicle.velocity_ned
+        low = alt is not None and alt < self.config.touchdown_alt_m and vel is not None \
+            and abs(vel[2]) < self.config.touchdown_speed_mps
+        if self.vehicle.landed_state == "ON_GROUND" and self.vehicle.age("landed", now) < 1.0 and alt is not None \
+                and alt < 3 * self.config.touchdown_alt_m:
+            low = True
+        if low:
+            self._touchdown_since = self._touchdown_since if self._touchdown_since is not None else now
+            if now - self._touchdown_since >= self.config.touchdown_confirm_s:
+                self._enter(DISARMING, now, "touchdown; disarming")
+                self.output = "idle"
+        else:
+            self._touchdown_since = None
+
+    def _tick_px4_landing(self, now: float) -> None:
+        h = self._pending
+        self.output = "none" if (h is not None and h.accepted) else ("last" if self.reference else "none")
+        if h is not None and h.done and not h.accepted:
+            if self._attempts < 5:
+                self._pending = self._request_mode("LAND")
+                self._attempts += 1
+            else:
+                self._event(SEV_ERROR, f"PX4 LAND {h.result.value}")
+        # the vehicle disarms itself after touchdown (handled in update()); nothing else to do
+
+    def _tick_hold(self, now: float) -> None:
+        h = self._pending
+        if h is not None and h.done and not h.accepted and self._attempts < 5:
+            self._attempts += 1
+            self._pending = self._request_mode("HOLD")
+        # keep streaming the last setpoint until PX4 accepted Hold, then go silent (PX4 holds)
+        accepted = (h is None) or h.accepted or self.vehicle.flight_mode == "HOLD"
+        self.output = "none" if accepted or now - self.state_since > 2.0 else "last"
+
+    def _tick_telemetry_lost(self, now: float) -> None:
+        if self.telemetry_fresh(now):
+            self.hooks.freeze_controller(False)
+            self.hooks.reset_controller(keep_output=True)  # bumpless: continue from the last output
+            previous = self._state_before_loss
+            self._enter(previous, now, f"telemetry back after {now - (self._lost_since or now):.2f} s; resuming",
+                        SEV_NOTICE)
+            self._mode_seen = True
+            self.output = "control"
+            self.reference = self._reference_now(now)
+            return
+        if now - (self._lost_since or now) >= self.config.hold_after_loss_s:
+            self.hooks.freeze_controller(False)
+            self.output = "none"
+            self._enter(HOLD, now, "telemetry still lost: commanding Hold", SEV_CRITICAL)
+            self._pending = self._request_mode("HOLD")
+            return
+        self.output = "last"
+
+    def _tick_disarming(self, now: float) -> None:
+        self.output = "idle" if self.vehicle.armed else "none"
+        if not self.vehicle.armed and self.vehicle.has("heartbeat"):
+            self.output = "none"
+            self._enter(LANDED, now, "disarmed")
+            return
+        h = self._pending
+        if h is None or (h.done and not h.accepted and self._attempts < 10 and now >= self._retry_at):
+            self._attempts += 1
+            self._pending = self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+            self._retry_at = now + self.config.retry_interval_s
+        elif h.done and not h.accepted and self._attempts >= 10:
+            self._fail(now, f"disarm {h.result.value}")
+
+    # ---- shutdown --------------------------------------------------------------------------
+    def shutdown_request(self) -> str:
+        """What shutdown should do now: "hold", "land", "disarm" or "nothing" (and starts it)."""
+        now = self.link.clock()
+        v = self.vehicle
+        if not v.armed:
+            self.output = "none"
+            return "nothing"
+        alt = self.altitude_m()
+        if self.state in (PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, DISARMING) and (alt or 0.0) < self.config.low_alt_m:
+            self._enter(DISARMING, now, "shutdown: disarming on the ground")
+            return "disarm"
+        if alt is not None and alt < self.config.low_alt_m:
+            self._enter(PX4_LANDING, now, "shutdown: low, landing (PX4 LAND)", SEV_WARNING)
+            self._pending = self._request_mode("LAND")
+            return "land"
+        self._enter(HOLD, now, "shutdown: handing the vehicle to PX4 Hold", SEV_WARNING)
+        self._pending = self._request_mode("HOLD")
+        return "hold"
+
+
+class _ConstantSpeedDescent:
+    """Straight descent at ``speed`` m/s with a smooth (minimum-jerk) start; NED, clock seconds."""
+
+    def __init__(self, p0: Vec3, p1: Vec3, t0: float, speed: float, ramp_s: float = 1.0) -> None:
+        self.p0 = p0
+        self.p1 = p1
+        self.t0 = t0
+        self.speed = speed
+        self.ramp_s = ramp_s
+        self.distance = math.dist(p0, p1)
+        self.direction = tuple((b - a) / self.distance for a, b in zip(p0, p1)) if self.distance > 0 else (0, 0, 0)
+        ramp_distance = 0.5 * speed * ramp_s  # distance covered while the speed ramps up (smoothstep area)
+        self.t_end = t0 + ramp_s + max(self.distance - ramp_distance, 0.0) / max(speed, 1e-3)
+
+    def sample(self, t: float) -> tuple[Vec3, Vec3, Vec3]:
+        dt = max(t - self.t0, 0.0)
+        if dt < self.ramp_s:  # speed follows a smoothstep 3τ² − 2τ³ from 0 to v
+            tau = dt / self.ramp_s
+            s = self.speed * self.ramp_s * (tau ** 3 - 0.5 * tau ** 4)
+            v = self.speed * (3 * tau * tau - 2 * tau ** 3)
+            a = self.speed * (6 * tau - 6 * tau * tau) / self.ramp_s
+        else:
+            s = 0.5 * self.speed * self.ramp_s + self.speed * (dt - self.ramp_s)
+            v, a = self.speed, 0.0
+        if s >= self.distance:
+            s, v, a = self.distance, 0.0, 0.0
+        d = self.direction
+        return (tuple(p + s * di for p, di in zip(self.p0, d)), tuple(v * di for di in d),  # type: ignore[return-value]
+                tuple(a * di for di in d))
+
+
+__all__ = ["OffboardSession", "SessionConfig", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
+           "CONTROL_STATES", "AIRBORNE_STATES"]

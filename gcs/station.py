@@ -1,0 +1,454 @@
+"""The ground station: one object ticked at 50 Hz by ``gcs fly``, the dashboard and the trial runners.
+
+``GroundStation.tick()`` is one control period:
+
+1. take pilot/dashboard requests queued since the last tick (thread-safe),
+2. drain the transport → :class:`gcs.link.state.VehicleState` (``GcsLink.poll``), heartbeat,
+   TIMESYNC and command retries (``GcsLink.service``),
+3. advance the :class:`gcs.offboard.OffboardSession`,
+4. the control step: latest state → ``controller.update`` → u_T (seed 003 eq. 6: u_T = u_t + u_d)
+   → ``gcs.control.setpoint`` → SET_ATTITUDE_TARGET (or SET_POSITION_TARGET_LOCAL_NED for the
+   ``px4_onboard`` controller) → send.
+
+It is driven by a clock callable (``time.monotonic`` in real time, the simulated clock in fast
+mode) and never sleeps or blocks, so a lock-step runner can call ``tick()`` as fast as it likes.
+Frames/units: NED world, FRD body, quaternions (w, x, y, z) body → NED, SI.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs import snapshot as snap
+from gcs.link.connection import GcsLink
+from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
+from gcs.offboard import CONTROL_STATES, OffboardSession, ReferencePoint, SessionConfig
+
+Vec3 = tuple[float, float, float]
+G_MPS2 = 9.80665
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One control tick for the trial runners (station clock s, NED m, N, normalized thrust)."""
+
+    t: float
+    session_state: str
+    position_ned: Vec3 | None          # measured (latest LOCAL_POSITION_NED)
+    velocity_ned: Vec3 | None
+    reference_ned: Vec3 | None         # the reference position tracked
+    u_T: Vec3 | None                   # commanded world force (seed 003 eq. 6)
+    u_d: Vec3 | None                   # disturbance compensation, −F̂_d
+    disturbance_force_ned: Vec3 | None  # F̂_d
+    setpoint_q_wxyz: tuple[float, float, float, float] | None
+    setpoint_thrust: float | None      # normalized 0..1 as sent
+    output: str                        # what was sent: "none", "idle", "control", "last"
+
+
+def _vec(v) -> Vec3 | None:
+    if v is None:
+        return None
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _level_q(yaw: float) -> tuple[float, float, float, float]:
+    return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+
+
+def _rpy_deg(q) -> Vec3 | None:
+    if q is None:
+        return None
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
+
+
+class GroundStation:
+    """Link + offboard session + position controller, stepped by :meth:`tick` at ``rate_hz``.
+
+    Parameters: ``transport`` (bytes in/out), ``clock`` (seconds), ``controller_name`` (a name of
+    ``gcs.control.registry.CONTROLLER_NAMES``), ``vehicle_params`` (``plant_sim.params.VehicleParams``:
+    mass and thrust curve — the model the GCS knows, seed 003 Assumptions 1 & 2). Keyword options:
+    ``tlog_path`` (+ ``tlog_time_base`` "unix_wall_us" or "simulated_us"), ``session_config``,
+    ``controller_config`` (TOML path) / ``controller_overrides``, ``sysid``/``compid``,
+    ``on_step`` (called with a :class:`StepRecord` every tick), ``simctl`` (the sim's side-channel
+    client, optional).
+    """
+
+    def __init__(self, transport, clock: Callable[[], float], controller_name: str, vehicle_params, *,
+                 tlog_path: str | Path | None = None, tlog_time_base: str | None = None,
+                 session_config: SessionConfig | None = None, controller_config: str | Path | None = None,
+                 controller_overrides: dict | None = None, sysid: int = 245, compid: int = 190,
+                 rate_hz: float = 50.0, on_step: Callable[[StepRecord], None] | None = None,
+                 simctl=None, event_history: int = 200) -> None:
+        from gcs.control import registry
+
+        self.clock = clock
+        self.vehicle_params = vehicle_params
+        self.rate_hz = float(rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.on_step = on_step
+        self.simctl = simctl
+        self._registry = registry
+        self._controller_config = controller_config
+        self._controller_overrides = controller_overrides
+        self.controller = self._make_controller(controller_name)  # raises ConfigError on a bad name/config
+        self.controller_name = controller_name
+        self.tlog_path = Path(tlog_path) if tlog_path is not None else None
+        tlog = None
+        if self.tlog_path is not None:
+            base = tlog_time_base or TIME_BASE_WALL
+            tlog = TlogWriter(self.tlog_path, time_source=clock if base == TIME_BASE_SIMULATED else None,
+                              time_base=base)
+        self.link = GcsLink(transport, clock, sysid=sysid, compid=compid, tlog=tlog)
+        self.events: deque[snap.Event] = deque(maxlen=event_history)
+        self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
+        self.link.message_hooks.append(self._on_message)
+        self._lock = threading.RLock()
+        self._requests: deque[tuple[str, tuple]] = deque()
+        self.last_output = None            # the controller's last ControlOutput
+        self.last_step: StepRecord | None = None
+        self._last_setpoint: tuple | None = None  # ("att", q, thrust) or ("pos", ref)
+        self._last_control_t: float | None = None
+        self._frozen = False
+        self.ticks = 0
+        self.loop_jitter_p99_ms: float | None = None
+        self.shutting_down = False
+        self.closed = False
+        self._sim_wind: Vec3 | None = None
+        self._sim_fans: bool | None = None
+
+    # ---- controller --------------------------------------------------------------------------
+    def _make_controller(self, name: str):
+        kwargs = {}
+        if self._controller_config is not None:
+            kwargs["config"] = self._controller_config
+        if self._controller_overrides:
+            kwargs["overrides"] = self._controller_overrides
+        return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz, **kwargs)
+
+    @property
+    def controller_kind(self) -> str:
+        return getattr(self.controller, "kind", "attitude")
+
+    def measurement(self):
+        """The controller's view of the vehicle now (gcs.control.base.Measurement), or None."""
+        from gcs.control.base import Measurement
+
+        st = self.link.state
+        if st.position_ned is None or st.velocity_ned is None:
+            return None
+        return Measurement(t=self.clock(), position_ned=st.position_ned, velocity_ned=st.velocity_ned,
+                           q_wxyz=st.q_wxyz or (1.0, 0.0, 0.0, 0.0),
+                           battery_v=st.battery_v if st.battery_v is not None else self.vehicle_params.battery_full_V)
+
+    # ControlHooks (called by the session)
+    def freeze_controller(self, frozen: bool) -> None:
+        self._frozen = frozen
+        self.controller.freeze(frozen)
+
+    def reset_controller(self, keep_output: bool) -> None:
+        meas = self.measurement()
+        if meas is None:
+            return
+        previous = self.last_output.force_ned if (keep_output and self.last_output is not None) else None
+        self.controller.reset(meas, previous_output=previous)
+        self._last_control_t = None
+
+    def _switch_controller(self, name: str) -> None:
+        new = self._make_controller(name)
+        meas = self.measurement()
+        if meas is not None:
+            previous = self.last_output.force_ned if self.last_output is not None else None
+            new.reset(meas, previous_output=previous)  # bumpless: the new law starts from the old output
+        if self._frozen:
+            new.freeze(True)
+        self.controller = new
+        self.controller_name = name
+        self._gcs_event(5, f"controller switched to {name}")
+
+    # ---- events ------------------------------------------------------------------------------
+    def _gcs_event(self, severity: int, text: str) -> None:
+        self.events.append(snap.Event(self.clock(), severity, "gcs", text))
+
+    def _on_message(self, msg, now: float) -> None:
+        if msg.get_type() == "STATUSTEXT":
+            st = self.link.state.statustexts
+            if st:
+                self.events.append(snap.Event(now, st[-1].severity, "vehicle", st[-1].text))
+
+    # ---- thread-safe requests (dashboard keys, scripts) ---------------------------------------
+    def _request(self, what: str, *args) -> None:
+        self._requests.append((what, args))  # deque.append is atomic; drained at the next tick
+
+    def arm(self) -> None:
+        self._request("arm")
+
+    def takeoff(self, alt_m: float | None = None) -> None:
+        self._request("takeoff", alt_m)
+
+    def hold(self) -> None:
+        self._request("hold")
+
+    def land(self) -> None:
+        self._request("land")
+
+    def disarm(self) -> None:
+        self._request("disarm")
+
+    def kill(self) -> None:
+        """Forced disarm: acted on immediately (not at the next tick)."""
+        with self._lock:
+            self.session.kill()
+
+    def set_controller(self, name: str) -> None:
+        """Switch the position controller in flight, bumplessly (unknown name → ValueError)."""
+        if name not in self._registry.CONTROLLER_NAMES:
+            raise ValueError(f"unknown controller {name!r} (known: {', '.join(self._registry.CONTROLLER_NAMES)})")
+        self._request("controller", name)
+
+    def cycle_controller(self) -> str:
+        names = [n for n in self._registry.CONTROLLER_NAMES if n != "px4_onboard"]
+        i = names.index(self.controller_name) if self.controller_name in names else -1
+        name = names[(i + 1) % len(names)]
+        self.set_controller(name)
+        return name
+
+    def toggle_fans(self) -> bool | None:
+        """Toggle the bundled sim's fans through the side channel; returns the new state or None."""
+        if self.simctl is None:
+            self._gcs_event(4, "no sim side channel: cannot toggle fans")
+            return None
+        on = not bool(self._sim_fans)
+        try:
+            self.simctl.set_fans(on)
+        except Exception as exc:  # a side-channel problem must not disturb the flight
+            self._gcs_event(4, f"fan toggle failed: {exc}")
+            return None
+        self._sim_fans = on
+        self._gcs_event(6, f"sim fans {'on' if on else 'off'}")
+        return on
+
+    def _drain_requests(self) -> None:
+        while self._requests:
+            what, args = self._requests.popleft()
+            try:
+                if what == "controller":
+                    self._switch_controller(args[0])
+                else:
+                    getattr(self.session, what)(*args)
+            except Exception as exc:
+                self._gcs_event(3, f"{what} failed: {exc}")
+
+    # ---- the tick ----------------------------------------------------------------------------
+    def tick(self) -> StepRecord:
+        """One control period (see module docstring); returns (and stores) the step record."""
+        with self._lock:
+            if self.closed:
+                raise RuntimeError("station is shut down")
+            now = self.clock()
+            self._drain_requests()
+            self.link.poll()
+            self.link.service(now)
+            self.session.update(now)
+            record = self._control_step(now)
+            self.ticks += 1
+            self.last_step = record
+        if self.on_step is not None:
+            self.on_step(record)
+        return record
+
+    def _control_step(self, now: float) -> StepRecord:
+        session = self.session
+        out = session.output
+        st = self.link.state
+        ref = session.reference
+        q_sp = thrust_sp = None
+        if out == "idle":
+            q_sp, thrust_sp = _level_q(st.yaw if st.q_wxyz is not None else 0.0), session.config.idle_thrust
+            self.link.send_attitude_target(q_sp, thrust_sp)
+            self._last_setpoint = ("att", q_sp, thrust_sp)
+        elif out == "control" and ref is not None:
+            if self.controller_kind == "onboard_position":
+                self.link.send_position_target(ref.position_ned, ref.velocity_ned, ref.accel_ned, ref.yaw)
+                self._last_setpoint = ("pos", ref)
+                self.last_output = None
+            else:
+                q_sp, thrust_sp = self._attitude_control(now, ref)
+                if q_sp is not None:
+                    self.link.send_attitude_target(q_sp, thrust_sp)
+                    self._last_setpoint = ("att", q_sp, thrust_sp)
+        elif out == "last" and self._last_setpoint is not None:
+            if self._last_setpoint[0] == "att":
+                _, q_sp, thrust_sp = self._last_setpoint
+                self.link.send_attitude_target(q_sp, thrust_sp)
+            else:
+                r = self._last_setpoint[1]
+                self.link.send_position_target(r.position_ned, r.velocity_ned, r.accel_ned, r.yaw)
+        if out != "control":
+            self._last_control_t = None
+        lo = self.last_output if out in ("control", "last") else None
+        return StepRecord(
+            t=now, session_state=session.state, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
+            reference_ned=ref.position_ned if ref is not None else None,
+            u_T=_vec(lo.force_ned) if lo is not None else None,
+            u_d=_vec(getattr(lo, "u_d", None)) if lo is not None else None,
+            disturbance_force_ned=_vec(getattr(lo, "disturbance_force_ned", None)) if lo is not None else None,
+            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out)
+
+    def _attitude_control(self, now: float, ref: ReferencePoint):
+        from gcs.control.base import Reference
+
+        meas = self.measurement()
+        if meas is None:
+            return None, None
+        dt = self.dt if self._last_control_t is None else min(max(now - self._last_control_t, 0.25 * self.dt),
+                                                                4.0 * self.dt)
+        self._last_control_t = now
+        reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
+                              accel_ned=ref.accel_ned, yaw=ref.yaw)
+        output = self.controller.update(meas, reference, dt)
+        self.last_output = output
+        q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
+        return q, thrust
+
+    def _setpoint(self, force_ned, yaw: float, battery_v: float):
+        """u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust (seed 003 eq. 3, P_V⁻¹)."""
+        sp = self._setpoint_builder().build(force_ned, yaw, battery_v)
+        return tuple(float(c) for c in sp.q_wxyz), float(sp.thrust)
+
+    def _setpoint_builder(self):
+        builder = getattr(self, "_builder", None)
+        if builder is None:
+            from gcs.control import setpoint
+
+            builder = setpoint.SetpointBuilder(self.vehicle_params)
+            self._builder = builder
+        return builder
+
+    # ---- views -------------------------------------------------------------------------------
+    def snapshot(self) -> snap.StationSnapshot:
+        """A consistent read-only picture for the dashboard (safe to call from another thread)."""
+        with self._lock:
+            return self._build_snapshot()
+
+    def _build_snapshot(self) -> snap.StationSnapshot:
+        now = self.clock()
+        st = self.link.state
+        stats = self.link.stats
+        hb_age = st.age("heartbeat", now)
+        connected = hb_age < 3.0
+        reasons = []
+        if not st.ready_to_arm and st.has("sys_status"):
+            reasons.append("vehicle pre-arm checks failing")
+        reasons += [f"{s} unhealthy" for s in st.unhealthy_sensors()]
+        if self.session.state in ("IDLE", "LANDED", "FAILED"):
+            reasons += self.session.preflight_problems(now) if connected else ["no vehicle heartbeat"]
+        if self.session.failure:
+            reasons.append(self.session.failure)
+        flight_time = 0.0
+        if self.session.flight_started_at is not None and st.armed:
+            flight_time = now - self.session.flight_started_at
+        link = snap.LinkSummary(
+            connected=connected, link_lost=st.has("heartbeat") and not connected,
+            heartbeat_age_s=None if math.isinf(hb_age) else hb_age,
+            rx_rates_hz=dict(stats.rx_rates_hz), loss_pct=stats.loss_pct,
+            delay_ms=None if stats.delay_s is None else 1000.0 * stats.delay_s,
+            tx_rate_hz=stats.tx_setpoint_rate_hz)
+        vehicle = snap.VehicleSummary(
+            armed=st.armed, flight_mode=st.flight_mode, landed_state=st.landed_state,
+            system_status=st.system_status,
+            failsafe=st.system_status in ("CRITICAL", "EMERGENCY") or self.session.state == "TELEMETRY_LOST",
+            ready_to_arm=st.ready_to_arm and not reasons, not_ready_reasons=tuple(dict.fromkeys(reasons)),
+            battery_v=st.battery_v, battery_pct=None if st.battery_remaining is None else 100.0 * st.battery_remaining,
+            flight_time_s=flight_time)
+        step = self.last_step
+        ref = self.session.reference if self.session.state in CONTROL_STATES + ("TELEMETRY_LOST",) else None
+        motion = snap.MotionSummary(
+            position_ned=_vec(st.position_ned), velocity_ned=_vec(st.velocity_ned),
+            attitude_rpy_deg=_rpy_deg(st.q_wxyz),
+            setpoint_position_ned=_vec(ref.position_ned) if ref is not None else None,
+            setpoint_attitude_rpy_deg=_rpy_deg(step.setpoint_q_wxyz) if step is not None else None,
+            setpoint_thrust=step.setpoint_thrust if step is not None else None)
+        lo = self.last_output
+        gains = {}
+        try:
+            gains = dict(self.controller.key_gains())
+        except Exception:
+            pass
+        controller = snap.ControllerSummary(
+            name=self.controller_name, key_gains=gains,
+            force_ned_N=_vec(lo.force_ned) if lo is not None else None,
+            disturbance_force_ned_N=_vec(getattr(lo, "disturbance_force_ned", None)) if lo is not None else None,
+            disturbance_torque_frd_Nm=_vec(getattr(lo, "disturbance_torque_frd", None)) if lo is not None else None)
+        extra = {"malformed_frames": float(stats.malformed), "frames_in": float(stats.frames_in),
+                 "frames_out": float(stats.frames_out)}
+        if self.session.target_alt_m:
+            extra["target_alt_m"] = self.session.target_alt_m
+        return snap.StationSnapshot(
+            t=now, session_state=self.session.state, link=link, vehicle=vehicle, motion=motion,
+            controller=controller, events=tuple(list(self.events)[-30:]),
+            tlog_path=str(self.tlog_path) if self.tlog_path is not None else None,
+            sim_wind_ned=self._sim_wind, sim_fans_on=self._sim_fans,
+            loop_jitter_p99_ms=self.loop_jitter_p99_ms, extra=extra)
+
+    # ---- shutdown ----------------------------------------------------------------------------
+    def begin_shutdown(self) -> str:
+        """Start leaving the vehicle safe (Hold, or landing if low, or disarm on the ground).
+
+        Non-blocking; keep ticking until :attr:`shutdown_complete` (or use :meth:`shutdown`).
+        Returns what was started: "hold", "land", "disarm" or "nothing".
+        """
+        with self._lock:
+            self.shutting_down = True
+            self._shutdown_action = self.session.shutdown_request()
+            self._shutdown_started = self.clock()
+            return self._shutdown_action
+
+    @property
+    def shutdown_complete(self) -> bool:
+        action = getattr(self, "_shutdown_action", None)
+        if action is None:
+            return False
+        if action == "nothing":
+            return True
+        h = self.session._pending
+        if action == "disarm":
+            return not self.link.state.armed
+        return h is None or h.done
+
+    def shutdown(self, timeout_s: float = 2.0, sleep: Callable[[float], None] | None = None) -> str:
+        """Real-time shutdown: begin, tick until the vehicle confirmed (or ``timeout_s``), close.
+
+        Never leaves a streaming-then-silent vehicle: Hold/Land is commanded before the stream
+        stops, and even if that command is lost PX4's offboard-loss failsafe (COM_OF_LOSS_T)
+        takes over.
+        """
+        import time
+
+        sleep = sleep or time.sleep
+        if self.closed:
+            return getattr(self, "_shutdown_action", "nothing")
+        action = self.begin_shutdown()
+        t0 = self.clock()
+        while not self.shutdown_complete and self.clock() - t0 < timeout_s:
+            self.tick()
+            sleep(self.dt)
+        h = self.session._pending
+        if h is not None and h.done:
+            self._gcs_event(6 if h.accepted else 3, f"shutdown {action}: {h.result.value}")
+        self.close()
+        return action
+
+    def close(self) -> None:
+        with self._lock:
+            if not self.closed:
+                self.closed = True
+                self.link.close()
