@@ -122,6 +122,7 @@ class GroundStation:
         self.loop_jitter_p99_ms: float | None = None
         self.shutting_down = False
         self.closed = False
+        self.runner = None                 # set by gcs.realtime.RealtimeRunner
         self._sim_wind: Vec3 | None = None
         self._sim_fans: bool | None = None
 
@@ -147,7 +148,7 @@ class GroundStation:
             return None
         return Measurement(t=self.clock(), position_ned=st.position_ned, velocity_ned=st.velocity_ned,
                            q_wxyz=st.q_wxyz or (1.0, 0.0, 0.0, 0.0),
-                           battery_v=st.battery_v if st.battery_v is not None else self.vehicle_params.battery_full_V)
+                           battery_v=st.battery_v if st.battery_v is not None else math.nan)
 
     # ControlHooks (called by the session)
     def freeze_controller(self, frozen: bool) -> None:
@@ -158,16 +159,14 @@ class GroundStation:
         meas = self.measurement()
         if meas is None:
             return
-        previous = self.last_output.force_ned if (keep_output and self.last_output is not None) else None
-        self.controller.reset(meas, previous_output=previous)
+        self.controller.reset(meas, previous_output=self.last_output if keep_output else None)
         self._last_control_t = None
 
     def _switch_controller(self, name: str) -> None:
         new = self._make_controller(name)
         meas = self.measurement()
         if meas is not None:
-            previous = self.last_output.force_ned if self.last_output is not None else None
-            new.reset(meas, previous_output=previous)  # bumpless: the new law starts from the old output
+            new.reset(meas, previous_output=self.last_output)  # bumpless: the new law starts from the old output
         if self._frozen:
             new.freeze(True)
         self.controller = new
@@ -434,6 +433,9 @@ class GroundStation:
         import time
 
         sleep = sleep or time.sleep
+        runner = self.runner
+        if runner is not None and getattr(runner, "running", False):
+            runner.stop()  # this method ticks on its own from here on
         if self.closed:
             return getattr(self, "_shutdown_action", "nothing")
         action = self.begin_shutdown()

@@ -1,0 +1,308 @@
+"""`gcs fly`: fly a PX4 quadrotor from the ground station (dashboard, or a scripted --headless flight).
+
+    gcs fly [--connect URL] [--controller NAME] [--sim] [--vehicle NAME] [--headless]
+            [--hover-alt M] [--hover-s S] [--tlog FILE] [--wind FILE]
+
+``--sim`` starts the bundled vehicle (``plant-sim serve``) as a child process whose offboard
+link sends to the port of ``--connect`` (PX4 SITL convention: the vehicle binds 14580 and sends
+to 14540) and stops it on exit. ``--headless`` flies take off → hover ``--hover-s`` s → land →
+disarm and exits 0, or non-zero with a message saying what failed. Without it the Textual
+dashboard opens. Exit codes: 0 success, 1 runtime failure, 2 bad input (unknown controller,
+bad config, bad URL).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from plant_sim.configfile import ConfigError
+
+DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
+SITL_API_PORT, SITL_API_REMOTE, SITL_GCS_PORT, SITL_GCS_REMOTE = 14580, 14540, 18570, 14550
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", default=DEFAULT_CONNECT, metavar="URL",
+                   help="pymavlink connection URL (default %(default)s, PX4 SITL's offboard API port)")
+    p.add_argument("--controller", default="pi_eso", metavar="NAME", help="position controller (default %(default)s)")
+    p.add_argument("--controller-config", default=None, metavar="FILE", help="controller TOML (rule parameters)")
+    p.add_argument("--sim", action="store_true", help="start the bundled simulated vehicle (plant-sim serve)")
+    p.add_argument("--vehicle", default="mk_quad", metavar="NAME|FILE",
+                   help="vehicle model the GCS knows (mass, thrust curve); also flown by --sim (default %(default)s)")
+    p.add_argument("--wind", default=None, metavar="FILE", help="wind TOML for --sim")
+    p.add_argument("--headless", action="store_true", help="scripted flight: take off, hover, land, disarm, exit")
+    p.add_argument("--hover-alt", type=float, default=1.0, metavar="M", help="hover altitude, m (default %(default)s)")
+    p.add_argument("--hover-s", type=float, default=10.0, metavar="S", help="headless hover time, s (default %(default)s)")
+    p.add_argument("--land-mode", choices=("gcs", "px4"), default="gcs",
+                   help="gcs: descent under GCS control; px4: PX4 AUTO.LAND (default %(default)s)")
+    p.add_argument("--tlog", default=None, metavar="FILE", help="write a MAVLink .tlog of both directions")
+    p.add_argument("--sysid", type=int, default=245, help="GCS MAVLink system id (default %(default)s)")
+    p.add_argument("--compid", type=int, default=190, help="GCS MAVLink component id (default %(default)s)")
+    p.add_argument("--summary-json", default=None, metavar="FILE", help="headless: write a flight summary (JSON)")
+    p.add_argument("--timeout", type=float, default=60.0, metavar="S",
+                   help="headless: give up on a phase (take-off, landing) after this long (default %(default)s)")
+    sim = p.add_argument_group("bundled sim (--sim)")
+    sim.add_argument("--sim-api-port", type=int, default=None, help="port the sim binds for the offboard link")
+    sim.add_argument("--sim-gcs-port", type=int, default=None, help="port the sim binds for the QGC/MAVProxy link")
+    sim.add_argument("--sim-gcs-remote", type=int, default=None, help="port the sim's QGC link sends to (14550)")
+    sim.add_argument("--sim-control-port", type=int, default=None, help="sim side-channel port (wind, fans)")
+    sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
+                     help="extra argument for plant-sim serve (repeatable), e.g. --sim-arg=--uplink-delay-ms=40")
+
+
+def _free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+    finally:
+        s.close()
+
+
+def _udp_port_of(url: str) -> tuple[str, int] | None:
+    parts = url.split(":")
+    if len(parts) == 3 and parts[0] in ("udpin", "udp") and parts[2].isdigit():
+        return parts[1], int(parts[2])
+    return None
+
+
+def fail(message: str, code: int = 1) -> int:
+    print(f"gcs fly: {message}", file=sys.stderr)
+    return code
+
+
+class SimProcess:
+    """`plant-sim serve` as a child process (started, waited for, stopped)."""
+
+    def __init__(self, argv: list[str], control_port: int | None) -> None:
+        self.argv = argv
+        self.control_port = control_port
+        self.proc: subprocess.Popen | None = None
+        self.output: list[str] = []
+
+    def start(self, ready_timeout_s: float = 30.0) -> None:
+        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     bufsize=1)
+        ready = threading.Event()
+
+        def reader() -> None:
+            assert self.proc is not None and self.proc.stdout is not None
+            for line in self.proc.stdout:
+                self.output.append(line.rstrip())
+                del self.output[:-200]
+                ready.set()
+            ready.set()
+
+        threading.Thread(target=reader, name="plant-sim-output", daemon=True).start()
+        if not ready.wait(ready_timeout_s) or self.proc.poll() is not None:
+            tail = "\n".join(self.output[-10:])
+            self.stop()
+            raise RuntimeError(f"plant-sim serve did not start: {' '.join(self.argv)}\n{tail}")
+
+    def stop(self) -> None:
+        p = self.proc
+        if p is None or p.poll() is not None:
+            return
+        p.terminate()  # SIGTERM: the sim exits cleanly
+        try:
+            p.wait(5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
+    default_ports = connect_port == SITL_API_REMOTE
+    api_port = args.sim_api_port or (SITL_API_PORT if default_ports else _free_udp_port())
+    gcs_port = args.sim_gcs_port or (SITL_GCS_PORT if default_ports else _free_udp_port())
+    gcs_remote = args.sim_gcs_remote or (SITL_GCS_REMOTE if default_ports else _free_udp_port())
+    control_port = args.sim_control_port if args.sim_control_port else _free_udp_port()
+    argv = [sys.executable, "-m", "plant_sim.cli", "serve", "--vehicle", args.vehicle,
+            "--api-port", str(api_port), "--api-remote", str(connect_port),
+            "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote), "--control-port", str(control_port)]
+    if args.wind:
+        argv += ["--wind", args.wind]
+    argv += list(args.sim_arg)
+    return argv, control_port
+
+
+def _make_simctl(port: int | None):
+    if port is None:
+        return None
+    try:
+        from plant_sim import simctl
+    except ImportError:
+        return None
+    for name in ("SimControlClient", "SimCtlClient", "Client"):
+        cls = getattr(simctl, name, None)
+        if cls is not None:
+            try:
+                return cls(port=port)
+            except TypeError:
+                try:
+                    return cls(("127.0.0.1", port))
+                except Exception:
+                    return None
+            except Exception:
+                return None
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcs.control.registry import CONTROLLER_NAMES
+    from gcs.link.transport import MavutilTransport, check_url
+    from gcs.offboard import SessionConfig
+    from gcs.realtime import RealtimeRunner, install_signal_handlers
+    from gcs.station import GroundStation
+    from plant_sim.params import load_vehicle
+
+    # ---- bad input first (exit 2), before anything starts --------------------------------------
+    if args.controller not in CONTROLLER_NAMES:
+        return fail(f"unknown controller {args.controller!r} (known: {', '.join(CONTROLLER_NAMES)})", 2)
+    try:
+        check_url(args.connect)
+    except ValueError as exc:
+        return fail(f"--connect: {exc}", 2)
+    if not (math.isfinite(args.hover_alt) and 0.2 <= args.hover_alt <= 50):
+        return fail(f"--hover-alt must be 0.2..50 m (got {args.hover_alt})", 2)
+    if not (math.isfinite(args.hover_s) and args.hover_s >= 0):
+        return fail(f"--hover-s must be >= 0 (got {args.hover_s})", 2)
+    params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
+    if args.wind and not Path(args.wind).is_file():
+        raise ConfigError(args.wind, None, "no such file")
+    session_config = SessionConfig(land_mode=args.land_mode)
+    if args.sim and _udp_port_of(args.connect) is None:
+        return fail("--sim needs a UDP --connect URL (udpin:HOST:PORT) the sim can send to", 2)
+
+    # the station is built (controller config checked) before the sim starts
+    transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
+    sim: SimProcess | None = None
+    try:
+        station = GroundStation(transport, time.monotonic, args.controller, params, tlog_path=args.tlog,
+                                session_config=session_config, controller_config=args.controller_config,
+                                sysid=args.sysid, compid=args.compid)
+    except Exception:
+        transport.close()
+        raise
+    try:
+        if args.sim:
+            argv, control_port = _sim_argv(args, _udp_port_of(args.connect)[1])
+            sim = SimProcess(argv, control_port)
+            sim.start()
+            station.simctl = _make_simctl(control_port)
+        runner = RealtimeRunner(station).start()
+        restore = install_signal_handlers(runner) if threading.current_thread() is threading.main_thread() \
+            else (lambda: None)
+        try:
+            if args.headless:
+                return headless_flight(station, runner, args)
+            from gcs.dashboard.app import run_dashboard
+
+            restore()  # the dashboard handles Ctrl+C itself (quit → shutdown)
+            return run_dashboard(runner, hover_alt_m=args.hover_alt, controllers=list(CONTROLLER_NAMES))
+        finally:
+            restore()
+            if not station.closed:
+                runner.shutdown()
+    except RuntimeError as exc:
+        return fail(str(exc), 1)
+    finally:
+        if not station.closed:
+            station.close()
+        if sim is not None:
+            sim.stop()
+
+
+def _wait(runner, predicate, timeout_s: float) -> str | None:
+    """Wait (main thread) until predicate() is True; returns None, "signal" or "timeout"."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if runner.stop_requested.is_set():
+            return "signal"
+        if time.monotonic() > deadline:
+            return "timeout"
+        if not runner.running:
+            return "loop stopped"
+        time.sleep(0.02)
+    return None
+
+
+def headless_flight(station, runner, args) -> int:
+    """Take off to --hover-alt, hover --hover-s s, land, disarm; exit code 0 on success."""
+    session = station.session
+    summary: dict = {"controller": args.controller, "hover_alt_m": args.hover_alt, "ok": False}
+    errors: list[tuple[float, float, float]] = []
+
+    def record(step) -> None:
+        if step.session_state == "HOVER" and step.position_ned is not None and step.reference_ned is not None:
+            errors.append(tuple(p - r for p, r in zip(step.position_ned, step.reference_ned)))
+
+    def finish(code: int, message: str) -> int:
+        summary["ok"] = code == 0
+        summary["message"] = message
+        summary["final_state"] = session.state
+        summary["failure"] = session.failure
+        p99 = runner.jitter_ms()[1]
+        summary["loop_jitter_p99_ms"] = p99
+        if errors:
+            import numpy as np
+
+            e = np.abs(np.array(errors))
+            settle = min(len(e) // 3, int(2.0 * station.rate_hz))  # skip the first 2 s of the hover
+            e = e[settle:]
+            summary["hover_samples"] = int(len(e))
+            summary["hover_max_abs_err_m"] = [float(x) for x in e.max(axis=0)]
+            summary["hover_mean_abs_err_m"] = [float(x) for x in e.mean(axis=0)]
+        if args.summary_json:
+            Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")
+        print(("gcs fly: " if code else "") + message, file=sys.stderr if code else sys.stdout, flush=True)
+        return code
+
+    def aborted(why: str, phase: str) -> int:
+        if why == "signal":
+            action = runner.shutdown()
+            return finish(130, f"interrupted during {phase}: vehicle left in {action.upper()}")
+        events = "; ".join(e.text for e in list(station.events)[-5:])
+        runner.shutdown()
+        return finish(1, f"{phase} failed ({why}); session {session.state}"
+                      + (f": {session.failure}" if session.failure else "") + (f" — recent events: {events}"
+                                                                                 if events else ""))
+
+    print(f"gcs fly: connecting on {args.connect}, controller {args.controller}", flush=True)
+    why = _wait(runner, lambda: station.link.state.has("heartbeat") and station.link.state.has("position"),
+                args.timeout)
+    if why:
+        return aborted(why if why != "timeout" else "no vehicle heartbeat/position", "connect")
+    station.takeoff(args.hover_alt)
+    bad_states = ("FAILED", "KILLED", "DISARMED", "HOLD", "LANDED")
+    why = _wait(runner, lambda: session.state == "HOVER" or (session.state in bad_states
+                                                              and time.monotonic() - session.state_since > 0.1),
+                args.timeout)
+    if why or session.state != "HOVER":
+        return aborted(why or session.state.lower(), "take-off")
+    print(f"gcs fly: hovering at {args.hover_alt:.2f} m for {args.hover_s:.1f} s", flush=True)
+    station.on_step = record
+    t_end = time.monotonic() + args.hover_s
+    why = _wait(runner, lambda: time.monotonic() >= t_end or session.state not in ("HOVER", "TELEMETRY_LOST"),
+                args.hover_s + 5.0)
+    station.on_step = None
+    if why or session.state not in ("HOVER",):
+        return aborted(why or session.state.lower(), "hover")
+    station.land()
+    print("gcs fly: landing", flush=True)
+    why = _wait(runner, lambda: session.state in ("LANDED", "FAILED", "KILLED", "DISARMED", "HOLD"), args.timeout)
+    if why or session.state != "LANDED":
+        return aborted(why or session.state.lower(), "landing")
+    runner.shutdown()
+    return finish(0, "flight complete: took off, hovered, landed, disarmed")
+
+
+__all__ = ["add_arguments", "run", "headless_flight"]
