@@ -1,0 +1,254 @@
+"""Vehicle parameters of the simulated quadrotor, read from ``configs/vehicles/*.toml``.
+
+Everything is SI inside :class:`VehicleParams` (kg, m, s, N, N·m, V, A, rad); the TOML files may use
+degrees where the key says so (``*_deg_s``), converted here at the edge. Frames: body FRD.
+
+Reading goes through :class:`plant_sim.configfile.Section`, so a bad file gives
+``ConfigError(file, key, reason)`` (unknown key, missing key, negative mass, non-positive-definite
+inertia, ...), which the command-line tools turn into exit code 2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+from plant_sim.thrust_curve import ThrustCurve
+
+G_MPS2 = 9.80665  # standard gravity, m/s²
+
+
+@dataclass(frozen=True)
+class AutopilotGains:
+    """PX4-like onboard attitude + rate controller settings (PX4 parameter names in comments).
+
+    Rates in rad/s, gains dimensionless in PX4's normalized-torque units (torque ∈ [−1, 1]).
+    """
+
+    att_p: tuple[float, float, float] = (4.0, 4.0, 2.8)          # MC_ROLL_P, MC_PITCH_P, MC_YAW_P
+    yaw_weight: float = 0.4                                      # MC_YAW_WEIGHT
+    rate_max_rad_s: tuple[float, float, float] = (math.radians(220.0), math.radians(220.0),
+                                                 math.radians(200.0))  # MC_*RATE_MAX
+    rate_p: tuple[float, float, float] = (0.15, 0.15, 0.2)       # MC_ROLLRATE_P, MC_PITCHRATE_P, MC_YAWRATE_P
+    rate_i: tuple[float, float, float] = (0.2, 0.2, 0.1)         # MC_*RATE_I
+    rate_d: tuple[float, float, float] = (0.003, 0.003, 0.0)     # MC_*RATE_D (on measured angular accel.)
+    rate_ff: tuple[float, float, float] = (0.0, 0.0, 0.0)        # MC_*RATE_FF
+    rate_k: tuple[float, float, float] = (1.0, 1.0, 1.0)         # MC_*RATE_K (multiplies P, I, D)
+    rate_int_lim: tuple[float, float, float] = (0.3, 0.3, 0.3)   # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM
+    yaw_torque_cutoff_hz: float = 2.0                            # MC_YAW_TQ_CUTOFF
+    dgyro_cutoff_hz: float = 30.0                                # IMU_DGYRO_CUTOFF (D-term derivative filter)
+    thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes
+    eso_bandwidth_hz: float = 4.0                                # attitude ESO poles (all at 2π·f), seed 003 Table V
+    eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
+
+
+@dataclass(frozen=True)
+class MocapParams:
+    """Motion-capture sensor: sample rate, white Gaussian noise (1σ), latency."""
+
+    rate_hz: float = 50.0
+    position_noise_m: float = 0.0005
+    attitude_noise_rad: float = 0.002
+    latency_s: float = 0.005
+    velocity_noise_mps: float = 0.01      # noise on the onboard EKF-like velocity estimate
+    velocity_delay_s: float = 0.02        # delay of the onboard EKF-like velocity estimate
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Physical parameters of one quadrotor (SI units, body frame FRD)."""
+
+    name: str
+    mass_kg: float
+    inertia: tuple[tuple[float, float, float], ...]   # 3×3 kg·m², body FRD about the CoM
+    # rotors (quad-X, PX4 motor order: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW)
+    arm_length_m: float               # CoM to rotor axis
+    max_thrust_N: float               # per rotor, at command 1 and v_ref_V
+    min_thrust_N: float               # per rotor, lower saturation while armed (idle)
+    v_ref_V: float                    # battery voltage at which max_thrust_N holds
+    thrust_quadratic_factor: float    # THR_MDL_FAC of the real motors (0 linear .. 1 quadratic)
+    torque_coeff_m: float             # rotor yaw reaction torque per newton of thrust, N·m/N
+    esc_tau_up_s: float               # ESC/motor first-order lag time constant when speeding up
+    esc_tau_down_s: float             # ... when slowing down
+    rotor_radius_m: float             # propeller radius (induced power → battery current)
+    # aerodynamics (body FRD, on the air-relative velocity)
+    drag_linear_Ns_per_m: tuple[float, float, float]
+    drag_quadratic_Ns2_per_m2: tuple[float, float, float]
+    rotor_drag_coeff_Ns_per_m: float  # H-force per rotor: −k·(ω/ω_max)·v_inplane
+    cop_offset_m: tuple[float, float, float]  # centre of pressure relative to CoM, body FRD
+    # battery
+    battery_cells: int
+    battery_capacity_Ah: float
+    cell_full_V: float
+    cell_empty_V: float
+    cell_resistance_ohm: float
+    power_efficiency: float           # induced (ideal) power / electrical power
+    avionics_power_W: float
+    air_density_kgpm3: float = 1.225
+    gains: AutopilotGains = field(default_factory=AutopilotGains)
+    mocap: MocapParams = field(default_factory=MocapParams)
+    rotor_count: int = 4
+    source_file: str = ""
+
+    @property
+    def thrust_curve(self) -> ThrustCurve:
+        """The per-rotor P_V model (seed 003 Assumption 1) of this vehicle's motors."""
+        return ThrustCurve(self.max_thrust_N, self.v_ref_V, self.thrust_quadratic_factor)
+
+    @property
+    def inertia_matrix(self) -> np.ndarray:
+        """Inertia tensor as a 3×3 numpy array, kg·m², body FRD."""
+        return np.array(self.inertia, dtype=float)
+
+    @property
+    def weight_N(self) -> float:
+        return self.mass_kg * G_MPS2
+
+    @property
+    def battery_full_V(self) -> float:
+        return self.battery_cells * self.cell_full_V
+
+    def hover_thrust_norm(self, voltage_V: float | None = None) -> float:
+        """Normalized collective thrust that balances gravity at ``voltage_V`` (full battery if None).
+
+        Assumes the autopilot's THR_MDL_FAC equals the motors' factor, so per-motor normalized
+        thrust is linear in newtons: T_i = max_thrust_N · (V/v_ref)² · t.
+        """
+        v = self.battery_full_V if voltage_V is None else voltage_V
+        return self.weight_N / (self.rotor_count * self.max_thrust_N * self.thrust_curve.voltage_scale(v))
+
+
+def _vec3(sec: Section, key: str, default=None, *, positive: bool = False, nonneg: bool = False
+          ) -> tuple[float, float, float]:
+    if positive:
+        return sec.vector(key, 3, default, check=lambda v: v > 0, check_reason="must be > 0 (all three)")
+    if nonneg:
+        return sec.vector(key, 3, default, check=lambda v: v >= 0, check_reason="must be >= 0 (all three)")
+    return sec.vector(key, 3, default)
+
+
+def _inertia(sec: Section) -> tuple[tuple[float, float, float], ...]:
+    diag = sec.vector("inertia_diag_kgm2", 3)
+    ixy, ixz, iyz = sec.vector("inertia_products_kgm2", 3, [0.0, 0.0, 0.0])
+    J = np.array([[diag[0], ixy, ixz], [ixy, diag[1], iyz], [ixz, iyz, diag[2]]])
+    eig = np.linalg.eigvalsh(J)
+    if not eig.min() > 0.0:
+        key = "inertia_diag_kgm2" if min(diag) <= 0 else "inertia_products_kgm2"
+        raise sec.error(key, f"inertia must be positive definite (eigenvalues {np.round(eig, 6).tolist()})")
+    return tuple(tuple(float(v) for v in row) for row in J)
+
+
+def _gains(sec: Section) -> AutopilotGains:
+    d = AutopilotGains()
+    rate_max_deg = tuple(math.degrees(v) for v in d.rate_max_rad_s)
+    g = AutopilotGains(
+        att_p=_vec3(sec, "att_p", list(d.att_p), nonneg=True),
+        yaw_weight=sec.number("yaw_weight", d.yaw_weight, min=0.0, max=1.0),
+        rate_max_rad_s=tuple(math.radians(v) for v in _vec3(sec, "rate_max_deg_s", list(rate_max_deg),
+                                                               positive=True)),
+        rate_p=_vec3(sec, "rate_p", list(d.rate_p), nonneg=True),
+        rate_i=_vec3(sec, "rate_i", list(d.rate_i), nonneg=True),
+        rate_d=_vec3(sec, "rate_d", list(d.rate_d), nonneg=True),
+        rate_ff=_vec3(sec, "rate_ff", list(d.rate_ff), nonneg=True),
+        rate_k=_vec3(sec, "rate_k", list(d.rate_k), positive=True),
+        rate_int_lim=_vec3(sec, "rate_int_lim", list(d.rate_int_lim), nonneg=True),
+        yaw_torque_cutoff_hz=sec.positive("yaw_torque_cutoff_hz", d.yaw_torque_cutoff_hz),
+        dgyro_cutoff_hz=sec.positive("dgyro_cutoff_hz", d.dgyro_cutoff_hz),
+        thr_mdl_fac=sec.number("thr_mdl_fac", d.thr_mdl_fac, min=0.0, max=1.0),
+        eso_bandwidth_hz=sec.positive("eso_bandwidth_hz", d.eso_bandwidth_hz),
+        eso_torque_limit_Nm=sec.positive("eso_torque_limit_Nm", d.eso_torque_limit_Nm),
+    )
+    sec.done()
+    return g
+
+
+def _mocap(sec: Section) -> MocapParams:
+    d = MocapParams()
+    m = MocapParams(
+        rate_hz=sec.positive("rate_hz", d.rate_hz),
+        position_noise_m=sec.number("position_noise_m", d.position_noise_m, min=0.0),
+        attitude_noise_rad=sec.number("attitude_noise_rad", d.attitude_noise_rad, min=0.0),
+        latency_s=sec.number("latency_s", d.latency_s, min=0.0, max=1.0),
+        velocity_noise_mps=sec.number("velocity_noise_mps", d.velocity_noise_mps, min=0.0),
+        velocity_delay_s=sec.number("velocity_delay_s", d.velocity_delay_s, min=0.0, max=1.0),
+    )
+    sec.done()
+    return m
+
+
+def vehicle_from_section(root: Section, name: str) -> VehicleParams:
+    """Build :class:`VehicleParams` from a parsed vehicle TOML (see ``configs/vehicles/mk_quad.toml``)."""
+    body = root.section("body")
+    mass = body.positive("mass_kg")
+    inertia = _inertia(body)
+    cop = _vec3(body, "cop_offset_m")
+    body.done()
+
+    rot = root.section("rotors")
+    count = rot.integer("count", 4, min=4, max=4)
+    arm = rot.positive("arm_length_m")
+    tmax = rot.positive("max_thrust_N")
+    tmin = rot.number("min_thrust_N", min=0.0)
+    if tmin >= tmax:
+        raise rot.error("min_thrust_N", f"must be < max_thrust_N ({tmax:g})")
+    v_ref = rot.positive("v_ref_V")
+    fac = rot.number("quadratic_factor", min=0.0, max=1.0)
+    kq = rot.number("torque_coeff_m", min=0.0)
+    tau_up = rot.positive("esc_tau_up_s")
+    tau_down = rot.positive("esc_tau_down_s", tau_up)
+    radius = rot.positive("radius_m")
+    rot.done()
+
+    aero = root.section("aero")
+    lin = _vec3(aero, "drag_linear_Ns_per_m", nonneg=True)
+    quad = _vec3(aero, "drag_quadratic_Ns2_per_m2", nonneg=True)
+    kh = aero.number("rotor_drag_coeff_Ns_per_m", min=0.0)
+    rho = aero.positive("air_density_kgpm3", 1.225)
+    aero.done()
+
+    bat = root.section("battery")
+    cells = bat.integer("cells", min=1, max=14)
+    cap = bat.positive("capacity_Ah")
+    full = bat.positive("cell_full_V")
+    empty = bat.positive("cell_empty_V")
+    if empty >= full:
+        raise bat.error("cell_empty_V", f"must be < cell_full_V ({full:g})")
+    res = bat.number("cell_resistance_ohm", min=0.0)
+    eff = bat.number("power_efficiency", min=0.05, max=1.0)
+    avionics = bat.number("avionics_power_W", min=0.0)
+    bat.done()
+
+    gains = _gains(root.section("autopilot", required=False))
+    mocap = _mocap(root.section("mocap", required=False))
+    root.raw("description", "")
+    root.done()
+    if mass * G_MPS2 >= count * tmax * (cells * full / v_ref) ** 2:
+        raise root.error("body.mass_kg", f"vehicle cannot hover: weight {mass * G_MPS2:.2f} N exceeds "
+                         f"total thrust {count * tmax:.2f} N")
+    return VehicleParams(
+        name=name, mass_kg=mass, inertia=inertia, arm_length_m=arm, max_thrust_N=tmax, min_thrust_N=tmin,
+        v_ref_V=v_ref, thrust_quadratic_factor=fac, torque_coeff_m=kq, esc_tau_up_s=tau_up,
+        esc_tau_down_s=tau_down, rotor_radius_m=radius, drag_linear_Ns_per_m=lin,
+        drag_quadratic_Ns2_per_m2=quad, rotor_drag_coeff_Ns_per_m=kh, cop_offset_m=cop,
+        battery_cells=cells, battery_capacity_Ah=cap, cell_full_V=full, cell_empty_V=empty,
+        cell_resistance_ohm=res, power_efficiency=eff, avionics_power_W=avionics, air_density_kgpm3=rho,
+        gains=gains, mocap=mocap, rotor_count=count, source_file=str(root.file),
+    )
+
+
+def load_vehicle(name_or_path: str | Path) -> VehicleParams:
+    """Load a vehicle preset by name (``mk_quad``, ``ma2022``, ``quad2kg``) or from a TOML file path.
+
+    Raises :class:`ConfigError` naming the file, the key and the reason for any problem.
+    """
+    path = resolve_config(name_or_path, "vehicles")
+    root = load_toml(path)
+    return vehicle_from_section(root, Path(path).stem)
+
+
+__all__ = ["AutopilotGains", "ConfigError", "G_MPS2", "MocapParams", "VehicleParams", "load_vehicle",
+           "vehicle_from_section"]

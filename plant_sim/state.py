@@ -1,0 +1,70 @@
+"""Plain records the simulated vehicle hands out (SI units, NED world, FRD body, q = (w, x, y, z))."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TrueState:
+    """The simulator's true state at time ``t`` (s)."""
+
+    t: float
+    position_ned: np.ndarray        # (3,) m
+    velocity_ned: np.ndarray        # (3,) m/s
+    q_wxyz: np.ndarray              # (4,) body FRD → world NED
+    omega_frd: np.ndarray           # (3,) rad/s, body rates
+    accel_ned: np.ndarray           # (3,) m/s², total acceleration (gravity included; 0 while landed)
+    landed: bool                    # resting on the ground (z = 0)
+    rotor_thrust_N: np.ndarray      # (4,) N, PX4 motor order (1 FR, 2 RL, 3 FL, 4 RR)
+    battery_voltage_V: float        # terminal voltage under load
+    battery_current_A: float
+    armed: bool = False
+    battery_remaining: float = 1.0  # state of charge 0..1
+    motor_command: np.ndarray | None = None  # (4,) lagged motor commands 0..1 (after the ESC)
+
+
+@dataclass(frozen=True)
+class Truth:
+    """Ground truth of the disturbances, for scoring observers.
+
+    ``*_ned_N`` / ``*_frd_Nm`` are the values at the last physics step; ``*_mean_*`` are averages
+    over the physics steps of the last ``advance()`` call (what a 50 Hz observer should see).
+    The force is the aerodynamic force (drag + rotor H-force) in world NED, N (seed 003 eq. 4's
+    F_drag); the torque is its moment about the CoM in body FRD, N·m.
+    """
+
+    wind_ned: np.ndarray
+    force_dist_ned_N: np.ndarray
+    torque_dist_frd_Nm: np.ndarray
+    wind_mean_ned: np.ndarray | None = None
+    force_dist_mean_ned_N: np.ndarray | None = None
+    torque_dist_mean_frd_Nm: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class MocapSample:
+    """One motion-capture measurement: the pose captured at ``t`` (s), with noise."""
+
+    t: float
+    position_ned: np.ndarray   # (3,) m
+    q_wxyz: np.ndarray         # (4,)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The onboard (EKF-like) estimate sent as telemetry.
+
+    position: latest available mocap sample; velocity: true velocity delayed by
+    ``MocapParams.velocity_delay_s`` plus white noise (as PX4's EKF fusing IMU + vision would give);
+    q and body rates: the true ones (the IMU makes them good). ``t`` is the estimate's time (s).
+    """
+
+    t: float
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    q_wxyz: np.ndarray
+    omega_frd: np.ndarray
+    position_time: float       # capture time of the mocap sample behind position_ned (s)

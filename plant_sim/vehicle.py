@@ -1,0 +1,598 @@
+"""SimVehicle: the simulated PX4 quadrotor's physics and onboard attitude control (no MAVLink, no modes).
+
+One numba kernel (:func:`advance_kernel`) advances N physics steps of the whole model:
+PX4-like attitude P → rate PID → quad-X mixer → ESC lag → thrust (P_V with battery voltage) →
+rotor wrench + aerodynamic wrench (air-relative drag, rotor H-force, centre of pressure) → rigid
+body on SE(3) with ground contact, plus the optional attitude ESO and the battery. The wind for the
+chunk is sampled beforehand (vectorized); the mocap sensor and the EKF-like estimate are made in
+Python from a ring buffer of the true states the kernel writes.
+
+Frames and units: world NED, body FRD, q = (w, x, y, z) body → world, SI units.
+See docs/ARCHITECTURE.md (plant_sim section) for the API contract.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+from plant_sim import battery as bat_mod
+from plant_sim.aero import aero_wrench
+from plant_sim.autopilot.attitude_control import attitude_rate_setpoint
+from plant_sim.autopilot.attitude_eso import eso_gains, eso_torque_estimate, eso_update
+from plant_sim.autopilot.mixer import MIX_PITCH, MIX_ROLL, MIX_YAW, mix_quad_x
+from plant_sim.autopilot.rate_control import rate_pid
+from plant_sim.battery import electrical_power, open_circuit_voltage, terminal_voltage
+from plant_sim.dynamics import ground_contact, quat_to_rot, rotation_step, translation_step
+from plant_sim.mocap import Mocap
+from plant_sim.params import G_MPS2, MocapParams, VehicleParams
+from plant_sim.rotors import (QUAD_X_SPIN, command_from_normalized_thrust, esc_alpha, esc_step,
+                              rotor_positions_frd, rotor_wrench, thrust_from_command, voltage_scale)
+from plant_sim.state import Estimate, MocapSample, TrueState, Truth
+from plant_sim.wind import WindField
+
+# ---- packed scalar parameters (index constants are compile-time constants in the kernel) ----
+P_MASS, P_G, P_TMAX, P_TMIN_N, P_VREF, P_FAC, P_FAC_AP, P_KQ, P_A_UP, P_A_DOWN = range(10)
+P_KH, P_CAP_AS, P_CELLS, P_CELL_FULL, P_CELL_EMPTY, P_RPACK, P_IND, P_EFF, P_AVI = range(10, 19)
+P_YAW_W, P_A_DGYRO, P_A_YAWTQ, P_ESO_L1, P_ESO_L2, P_ESO_LIM, P_DRAIN = range(19, 26)
+P_SCALE_R, P_SCALE_P, P_SCALE_Y = range(26, 29)
+P_SIZE = 29
+# gain rows
+G_ATT_P, G_RATE_MAX, G_KP, G_KI, G_KD, G_KFF, G_INT_LIM = range(7)
+# controller memory
+C_INT, C_ACC, C_WPREV, C_YAWF, C_SATP, C_SATN, C_UMODEL = 0, 3, 6, 9, 10, 13, 16
+C_SIZE = 20
+# targets
+T_MODE, T_Q, T_THR, T_RATES, T_YAWFF = 0, 1, 5, 6, 9
+T_SIZE = 10
+MODE_ATTITUDE, MODE_RATES = 0.0, 1.0
+# flags
+F_ARMED, F_LANDED, F_ESO = 0, 1, 2
+# battery state
+B_CHARGE, B_V, B_I = 0, 1, 2
+# kernel outputs
+O_F, O_TAU, O_FSUM, O_TAUSUM, O_WSUM, O_ACC, O_T, O_ESO_TAU = 0, 3, 6, 9, 12, 15, 18, 22
+O_SIZE = 25
+
+
+@njit(cache=True)
+def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin, drag_quad,
+                   cop, wind, ring, ring_pos, out):
+    """Advance the full vehicle model by n physics steps of h seconds (all arrays updated in place).
+
+    wind: (n, 3) NED m/s at the start of each step; ring: (N, 13) history, row (ring_pos + k) % N
+    receives the state after step k. out: truth/diagnostics (see O_* indices; sums accumulate).
+    """
+    R = np.empty((3, 3))
+    T = np.empty(4)
+    Tm = np.empty(4)
+    tm = np.empty(4)
+    ucmd = np.zeros(4)
+    tau_n = np.zeros(3)
+    acc = np.empty(3)
+    satp = ctrl[C_SATP:C_SATP + 3]
+    satn = ctrl[C_SATN:C_SATN + 3]
+    integ = ctrl[C_INT:C_INT + 3]
+    m = P[P_MASS]
+    tmax = P[P_TMAX]
+    nring = ring.shape[0]
+    for k in range(n):
+        quat_to_rot(x[6], x[7], x[8], x[9], R)
+        vs = voltage_scale(bat[B_V], P[P_VREF])
+        armed = flags[F_ARMED] != 0.0
+        landed = flags[F_LANDED] != 0.0
+        # measured angular acceleration: filtered derivative of the gyro (PX4 IMU_DGYRO_CUTOFF)
+        for i in range(3):
+            raw = (x[10 + i] - ctrl[C_WPREV + i]) / h
+            ctrl[C_ACC + i] += P[P_A_DGYRO] * (raw - ctrl[C_ACC + i])
+            ctrl[C_WPREV + i] = x[10 + i]
+            acc[i] = ctrl[C_ACC + i]
+        if armed:
+            if targets[T_MODE] == MODE_ATTITUDE:
+                sp_p, sp_q, sp_r = attitude_rate_setpoint(
+                    x[6], x[7], x[8], x[9], targets[T_Q], targets[T_Q + 1], targets[T_Q + 2], targets[T_Q + 3],
+                    targets[T_YAWFF], G[G_ATT_P], P[P_YAW_W], G[G_RATE_MAX])
+                sp_p += targets[T_RATES]
+                sp_q += targets[T_RATES + 1]
+                sp_r += targets[T_RATES + 2]
+            else:
+                sp_p, sp_q, sp_r = targets[T_RATES], targets[T_RATES + 1], targets[T_RATES + 2]
+            rate_pid(x[10], x[11], x[12], sp_p, sp_q, sp_r, acc, integ, satp, satn, landed, h,
+                     G[G_KP], G[G_KI], G[G_KD], G[G_KFF], G[G_INT_LIM], tau_n)
+            ctrl[C_YAWF] += P[P_A_YAWTQ] * (tau_n[2] - ctrl[C_YAWF])  # MC_YAW_TQ_CUTOFF low-pass
+            tau_n[2] = ctrl[C_YAWF]
+            if flags[F_ESO] != 0.0 and vs > 0.0:
+                # seed 003 Table V: subtract the estimated torque disturbance (u_d = −τ̂_d)
+                ex, ey, ez = eso_torque_estimate(eso, J)
+                lim = P[P_ESO_LIM]
+                ex = min(max(ex, -lim), lim)
+                ey = min(max(ey, -lim), lim)
+                ez = min(max(ez, -lim), lim)
+                tau_n[0] -= ex / (P[P_SCALE_R] * vs)
+                tau_n[1] -= ey / (P[P_SCALE_P] * vs)
+                tau_n[2] -= ez / (P[P_SCALE_Y] * vs)
+            mix_quad_x(targets[T_THR], tau_n[0], tau_n[1], tau_n[2], P[P_TMIN_N], 1.0, tm, satp, satn)
+            for i in range(4):
+                ucmd[i] = command_from_normalized_thrust(tm[i], P[P_FAC_AP])
+        else:
+            for i in range(4):
+                ucmd[i] = 0.0
+            for i in range(3):
+                integ[i] = 0.0
+                satp[i] = 0.0
+                satn[i] = 0.0
+            ctrl[C_YAWF] = 0.0
+        # ESC/motor lag (exact discretization) and thrust (seed 003 Assumption 1, P_V)
+        for i in range(4):
+            u[i] = esc_step(u[i], ucmd[i], P[P_A_UP], P[P_A_DOWN])
+            T[i] = thrust_from_command(u[i], vs, tmax, P[P_FAC])
+            ctrl[C_UMODEL + i] = esc_step(ctrl[C_UMODEL + i], ucmd[i], P[P_A_UP], P[P_A_DOWN])
+            Tm[i] = thrust_from_command(ctrl[C_UMODEL + i], vs, tmax, P[P_FAC_AP])
+        fz_b, rtx, rty, rtz = rotor_wrench(T, pos, spin, P[P_KQ])
+        # aerodynamics on the air-relative velocity (seed 003 eq. 4: F_drag(v, v_wind))
+        fax, fay, faz, tax, tay, taz = aero_wrench(R, x[3] - wind[k, 0], x[4] - wind[k, 1], x[5] - wind[k, 2],
+                                                   T, drag_lin, drag_quad, P[P_KH], tmax, cop)
+        fx = R[0, 2] * fz_b + fax
+        fy = R[1, 2] * fz_b + fay
+        fz = R[2, 2] * fz_b + faz + m * P[P_G]
+        # attitude ESO: measured rates + the torque the autopilot expects from its commands
+        if flags[F_ESO] != 0.0 and armed:
+            _, mtx, mty, mtz = rotor_wrench(Tm, pos, spin, P[P_KQ])
+            eso_update(eso, x[10], x[11], x[12], mtx, mty, mtz, J, Jinv, P[P_ESO_L1], P[P_ESO_L2], h)
+        # battery: load power → terminal voltage (sag) → charge drawn
+        p_el = electrical_power(T, P[P_IND], P[P_EFF], P[P_AVI])
+        emf = open_circuit_voltage(bat[B_CHARGE], P[P_CAP_AS], P[P_CELLS], P[P_CELL_FULL], P[P_CELL_EMPTY])
+        v_term = terminal_voltage(emf, P[P_RPACK], p_el)
+        bat[B_V] = v_term
+        bat[B_I] = p_el / v_term if v_term > 0.0 else 0.0
+        if P[P_DRAIN] != 0.0:
+            bat[B_CHARGE] += bat[B_I] * h
+        # rigid body + ground contact
+        on_ground = landed
+        if on_ground:
+            on_ground = ground_contact(x, True, fz)
+        if not on_ground:
+            translation_step(x, fx / m, fy / m, fz / m, h)
+            rotation_step(x, rtx + tax, rty + tay, rtz + taz, J, Jinv, h)
+            on_ground = ground_contact(x, False, fz)
+        flags[F_LANDED] = 1.0 if on_ground else 0.0
+        # ground truth and history
+        out[O_F], out[O_F + 1], out[O_F + 2] = fax, fay, faz
+        out[O_TAU], out[O_TAU + 1], out[O_TAU + 2] = tax, tay, taz
+        out[O_FSUM] += fax
+        out[O_FSUM + 1] += fay
+        out[O_FSUM + 2] += faz
+        out[O_TAUSUM] += tax
+        out[O_TAUSUM + 1] += tay
+        out[O_TAUSUM + 2] += taz
+        out[O_WSUM] += wind[k, 0]
+        out[O_WSUM + 1] += wind[k, 1]
+        out[O_WSUM + 2] += wind[k, 2]
+        if on_ground:
+            out[O_ACC], out[O_ACC + 1], out[O_ACC + 2] = 0.0, 0.0, 0.0
+        else:
+            out[O_ACC], out[O_ACC + 1], out[O_ACC + 2] = fx / m, fy / m, fz / m
+        row = (ring_pos + k) % nring
+        for i in range(13):
+            ring[row, i] = x[i]
+    for i in range(4):
+        out[O_T + i] = T[i]
+    ex, ey, ez = eso_torque_estimate(eso, J)
+    out[O_ESO_TAU], out[O_ESO_TAU + 1], out[O_ESO_TAU + 2] = ex, ey, ez
+
+
+# ---------------------------------------------------------------------------------------------
+# numba's on-disk cache keys a function on its own file only; the kernel inlines functions from
+# the other plant_sim modules, so drop the whole plant_sim cache when any of their sources change.
+_KERNEL_SOURCES = ("vehicle.py", "dynamics.py", "rotors.py", "aero.py", "battery.py",
+                   "autopilot/attitude_control.py", "autopilot/rate_control.py", "autopilot/mixer.py",
+                   "autopilot/attitude_eso.py")
+
+
+def _invalidate_stale_kernel_cache() -> None:
+    here = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for name in _KERNEL_SOURCES:
+        try:
+            digest.update((here / name).read_bytes())
+        except OSError:
+            return
+    stamp_dir = here / "__pycache__"
+    stamp = stamp_dir / "kernel_sources.sha256"
+    value = digest.hexdigest()
+    try:
+        if stamp.is_file() and stamp.read_text().strip() == value:
+            return
+        for folder in (here / "__pycache__", here / "autopilot" / "__pycache__"):
+            if folder.is_dir():
+                for f in list(folder.glob("*.nbi")) + list(folder.glob("*.nbc")):
+                    f.unlink(missing_ok=True)
+        stamp_dir.mkdir(exist_ok=True)
+        stamp.write_text(value)
+    except OSError:
+        pass  # read-only install: numba's own checks still apply
+
+
+_invalidate_stale_kernel_cache()
+
+
+def _finite(values, n: int) -> np.ndarray | None:
+    try:
+        a = np.asarray(values, dtype=float).reshape(n)
+    except (TypeError, ValueError):
+        return None
+    return a if np.all(np.isfinite(a)) else None
+
+
+class SimVehicle:
+    """The simulated quadrotor: physics + onboard PX4-like attitude/rate control.
+
+    ``params``: vehicle; ``wind``: a WindField (None = still air); ``seed``: sensor noise seed;
+    ``rate_hz``: physics rate (1 kHz default; the onboard controllers run every physics step);
+    ``attitude_eso``: the seed 003 Table V torque-disturbance observer on (switchable later via the
+    ``attitude_eso`` property); ``battery_drain``: False holds the state of charge constant;
+    ``mocap``: overrides the vehicle file's MocapParams.
+    """
+
+    CHUNK_S = 0.5  # longest kernel call (s): bounds the ring buffer size
+
+    def __init__(self, params: VehicleParams, wind: WindField | None = None, seed: int = 0,
+                 rate_hz: float = 1000.0, attitude_eso: bool = False, battery_drain: bool = True,
+                 mocap: MocapParams | None = None) -> None:
+        if not (math.isfinite(rate_hz) and 50.0 <= rate_hz <= 20000.0):
+            raise ValueError(f"rate_hz must be in [50, 20000] Hz (got {rate_hz})")
+        self.params = params
+        self.wind = wind
+        self.seed = int(seed)
+        self.rate_hz = float(rate_hz)
+        self.h = 1.0 / self.rate_hz
+        self.battery_drain = bool(battery_drain)
+        self.mocap_params = mocap if mocap is not None else params.mocap
+        self._chunk = max(1, int(round(self.CHUNK_S * self.rate_hz)))
+        delay_steps = int(round(max(self.mocap_params.velocity_delay_s, 0.0) * self.rate_hz))
+        self._ring = np.zeros((self._chunk + delay_steps + 16, 13))
+        self._pack_constants()
+        self._eso_on = bool(attitude_eso)
+        self.reset()
+
+    # ---------------------------------------------------------------- setup
+    def _pack_constants(self) -> None:
+        p, g = self.params, self.params.gains
+        self._pos = rotor_positions_frd(p.arm_length_m)
+        self._spin = QUAD_X_SPIN.copy()
+        self._J = p.inertia_matrix
+        self._Jinv = np.linalg.inv(self._J)
+        self._drag_lin = np.array(p.drag_linear_Ns_per_m, dtype=float)
+        self._drag_quad = np.array(p.drag_quadratic_Ns2_per_m2, dtype=float)
+        self._cop = np.array(p.cop_offset_m, dtype=float)
+        l1, l2 = eso_gains(g.eso_bandwidth_hz)
+        P = np.zeros(P_SIZE)
+        P[P_MASS] = p.mass_kg
+        P[P_G] = G_MPS2
+        P[P_TMAX] = p.max_thrust_N
+        P[P_TMIN_N] = p.min_thrust_N / p.max_thrust_N
+        P[P_VREF] = p.v_ref_V
+        P[P_FAC] = p.thrust_quadratic_factor
+        P[P_FAC_AP] = g.thr_mdl_fac
+        P[P_KQ] = p.torque_coeff_m
+        P[P_A_UP] = esc_alpha(self.h, p.esc_tau_up_s)
+        P[P_A_DOWN] = esc_alpha(self.h, p.esc_tau_down_s)
+        P[P_KH] = p.rotor_drag_coeff_Ns_per_m
+        P[P_CAP_AS] = p.battery_capacity_Ah * 3600.0
+        P[P_CELLS] = p.battery_cells
+        P[P_CELL_FULL] = p.cell_full_V
+        P[P_CELL_EMPTY] = p.cell_empty_V
+        P[P_RPACK] = p.cell_resistance_ohm * p.battery_cells
+        P[P_IND] = bat_mod.induced_power_coeff(p.air_density_kgpm3, p.rotor_radius_m)
+        P[P_EFF] = p.power_efficiency
+        P[P_AVI] = p.avionics_power_W
+        P[P_YAW_W] = g.yaw_weight
+        P[P_A_DGYRO] = 1.0 - math.exp(-2.0 * math.pi * g.dgyro_cutoff_hz * self.h)
+        P[P_A_YAWTQ] = 1.0 - math.exp(-2.0 * math.pi * g.yaw_torque_cutoff_hz * self.h)
+        P[P_ESO_L1], P[P_ESO_L2] = l1, l2
+        P[P_ESO_LIM] = g.eso_torque_limit_Nm
+        P[P_DRAIN] = 1.0 if self.battery_drain else 0.0
+        # physical torque (N·m) per unit normalized torque at full voltage scale, per axis
+        P[P_SCALE_R] = float(np.sum(MIX_ROLL * -self._pos[:, 1])) * p.max_thrust_N
+        P[P_SCALE_P] = float(np.sum(MIX_PITCH * self._pos[:, 0])) * p.max_thrust_N
+        P[P_SCALE_Y] = float(np.sum(MIX_YAW * self._spin)) * p.torque_coeff_m * p.max_thrust_N
+        if P[P_SCALE_Y] <= 0.0:
+            P[P_SCALE_Y] = 1e-9
+        self._P = P
+        G = np.zeros((7, 3))
+        G[G_ATT_P] = g.att_p
+        G[G_RATE_MAX] = g.rate_max_rad_s
+        k = np.array(g.rate_k)
+        G[G_KP] = k * np.array(g.rate_p)
+        G[G_KI] = k * np.array(g.rate_i)
+        G[G_KD] = k * np.array(g.rate_d)
+        G[G_KFF] = np.array(g.rate_ff)
+        G[G_INT_LIM] = g.rate_int_lim
+        self._G = G
+
+    def reset(self, position_ned=(0.0, 0.0, 0.0), yaw: float = 0.0, hovering: bool = False) -> None:
+        """Put the vehicle at ``position_ned`` (m) with heading ``yaw`` (rad), level and at rest.
+
+        Default: on the ground (z is clamped to ≤ 0), disarmed, motors stopped, full battery.
+        ``hovering=True``: armed, motors already at the equilibrium command, attitude target level at
+        ``yaw`` with the hover thrust — a vehicle in steady hover at that point (for trials/tests).
+        """
+        pos = _finite(position_ned, 3)
+        if pos is None:
+            raise ValueError(f"position_ned must be 3 finite numbers (got {position_ned!r})")
+        yaw = float(yaw) if math.isfinite(float(yaw)) else 0.0
+        self._step = 0
+        self._t_requested = 0.0
+        self.x = np.zeros(13)
+        self.x[0:3] = pos
+        self.x[2] = min(self.x[2], 0.0)
+        self.x[6] = math.cos(0.5 * yaw)
+        self.x[9] = math.sin(0.5 * yaw)
+        self.u = np.zeros(4)
+        self.ctrl = np.zeros(C_SIZE)
+        self.eso = np.zeros(6)
+        self.bat = np.zeros(3)
+        self.targets = np.zeros(T_SIZE)
+        self.targets[T_Q:T_Q + 4] = self.x[6:10]
+        self.flags = np.zeros(3)
+        self.flags[F_ESO] = 1.0 if self._eso_on else 0.0
+        self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
+        self._out = np.zeros(O_SIZE)
+        self._truth_mean = np.zeros(9)
+        emf = self._emf()
+        self.bat[B_V] = bat_mod.terminal_voltage(emf, self._P[P_RPACK], self.params.avionics_power_W)
+        self.bat[B_I] = self.params.avionics_power_W / self.bat[B_V]
+        self._ring[:] = self.x
+        self._ring_pos = 0
+        self._history_steps = 0
+        self._rng_mocap = np.random.default_rng(np.random.SeedSequence([self.seed, 1]))
+        self._rng_est = np.random.default_rng(np.random.SeedSequence([self.seed, 2]))
+        self._mocap = Mocap(self.mocap_params, self._rng_mocap)
+        self._mocap.reset(0.0)
+        self._mocap_ready: deque[MocapSample] = deque(maxlen=4096)
+        if self.wind is not None:
+            self.wind.reset()
+        if hovering:
+            t_eq, u_eq, v_eq, i_eq = self._equilibrium()
+            self.flags[F_ARMED] = 1.0
+            self.flags[F_LANDED] = 0.0
+            self.u[:] = u_eq
+            self.ctrl[C_UMODEL:C_UMODEL + 4] = u_eq
+            self.targets[T_THR] = t_eq
+            self.bat[B_V], self.bat[B_I] = v_eq, i_eq
+        self._capture_mocap_now()
+
+    # ---------------------------------------------------------------- commands
+    @property
+    def t(self) -> float:
+        """Simulated time, s."""
+        return self._step * self.h
+
+    @property
+    def armed(self) -> bool:
+        return self.flags[F_ARMED] != 0.0
+
+    def set_armed(self, armed: bool) -> None:
+        """Arm (motors spin at idle / follow the setpoint) or disarm (motor commands go to zero)."""
+        armed = bool(armed)
+        if armed and not self.armed:
+            self.ctrl[C_INT:C_INT + 3] = 0.0
+            self.ctrl[C_YAWF] = 0.0
+            self.eso[:3] = self.x[10:13]
+            self.eso[3:] = 0.0
+        self.flags[F_ARMED] = 1.0 if armed else 0.0
+
+    def set_attitude_target(self, q_wxyz, thrust_norm: float, body_rates_frd=None, yaw_rate_ff: float = 0.0) -> bool:
+        """Track attitude ``q_wxyz`` (body → NED) with normalized collective thrust 0..1.
+
+        ``body_rates_frd`` (rad/s), if given, is added as a rate feed-forward (NaN axes count as 0);
+        ``yaw_rate_ff`` (rad/s) is a feed-forward about the world z axis (PX4's yaw_sp_move_rate).
+        Non-unit quaternions are normalized; NaN/zero quaternions or NaN thrust are ignored
+        (returns False, the previous target stays). Thrust is clamped to [0, 1].
+        """
+        q = _finite(q_wxyz, 4)
+        thrust = float(thrust_norm) if isinstance(thrust_norm, (int, float, np.floating)) else math.nan
+        if q is None or not math.isfinite(thrust):
+            return False
+        n = float(np.linalg.norm(q))
+        if n < 1e-6:
+            return False
+        q = q / n
+        if q[0] < 0:
+            q = -q
+        ff = np.zeros(3)
+        if body_rates_frd is not None:
+            try:
+                ff = np.nan_to_num(np.asarray(body_rates_frd, dtype=float).reshape(3), nan=0.0,
+                                   posinf=0.0, neginf=0.0)
+            except (TypeError, ValueError):
+                return False
+        yff = float(yaw_rate_ff) if yaw_rate_ff is not None and math.isfinite(float(yaw_rate_ff)) else 0.0
+        self.targets[T_MODE] = MODE_ATTITUDE
+        self.targets[T_Q:T_Q + 4] = q
+        self.targets[T_THR] = min(max(thrust, 0.0), 1.0)
+        self.targets[T_RATES:T_RATES + 3] = ff
+        self.targets[T_YAWFF] = yff
+        return True
+
+    def set_rate_target(self, rates_frd, thrust_norm: float) -> bool:
+        """Track body rates (FRD, rad/s) with normalized collective thrust 0..1 (acro-like).
+
+        NaN input is ignored (returns False); thrust is clamped to [0, 1].
+        """
+        r = _finite(rates_frd, 3)
+        thrust = float(thrust_norm) if isinstance(thrust_norm, (int, float, np.floating)) else math.nan
+        if r is None or not math.isfinite(thrust):
+            return False
+        self.targets[T_MODE] = MODE_RATES
+        self.targets[T_RATES:T_RATES + 3] = r
+        self.targets[T_THR] = min(max(thrust, 0.0), 1.0)
+        self.targets[T_YAWFF] = 0.0
+        return True
+
+    @property
+    def attitude_eso(self) -> bool:
+        """Whether the onboard attitude ESO (seed 003 Table V) is rejecting torque disturbances."""
+        return self._eso_on
+
+    @attitude_eso.setter
+    def attitude_eso(self, on: bool) -> None:
+        on = bool(on)
+        if on and not self._eso_on:
+            self.eso[:3] = self.x[10:13]
+            self.eso[3:] = 0.0
+        self._eso_on = on
+        self.flags[F_ESO] = 1.0 if on else 0.0
+
+    def set_fans(self, on: bool) -> bool:
+        """Switch the wind field's fan schedules on/off now (live toggle); False if there are none."""
+        return self.wind.set_fans(on, self.t) if self.wind is not None else False
+
+    # ---------------------------------------------------------------- stepping
+    def advance(self, dt: float) -> None:
+        """Integrate ``dt`` seconds (rounded to whole physics steps; fractions carry over)."""
+        try:
+            dt = float(dt)
+        except (TypeError, ValueError):
+            return
+        if not (dt > 0.0 and math.isfinite(dt)):
+            return
+        self._t_requested += dt
+        n_total = int(round(self._t_requested * self.rate_hz)) - self._step
+        if n_total <= 0:
+            return
+        out = self._out
+        out[O_FSUM:O_WSUM + 3] = 0.0
+        steps_done = 0
+        nring = self._ring.shape[0]
+        while n_total > 0:
+            n = min(n_total, self._chunk)
+            if self.wind is not None:
+                times = (self._step + np.arange(n)) * self.h
+                wind = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
+            else:
+                wind = self._zero_wind(n)
+            step0 = self._step
+            advance_kernel(n, self.h, self.x, self.u, self.ctrl, self.eso, self.bat, self.targets, self.flags,
+                           self._P, self._G, self._J, self._Jinv, self._pos, self._spin, self._drag_lin,
+                           self._drag_quad, self._cop, wind, self._ring, self._ring_pos, out)
+            self._step += n
+            for tc in self._mocap.capture_times(self._step * self.h):
+                s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1
+                if s <= 0:
+                    continue
+                row = self._ring[(self._ring_pos + s - 1) % nring]
+                self._mocap.capture(tc, row[0:3].copy(), row[6:10].copy())
+            self._ring_pos = (self._ring_pos + n) % nring
+            self._history_steps += n
+            steps_done += n
+            n_total -= n
+        self._truth_mean = out[O_FSUM:O_WSUM + 3] / steps_done
+        self._mocap_ready.extend(self._mocap.release(self.t))
+
+    def _zero_wind(self, n: int) -> np.ndarray:
+        z = getattr(self, "_zeros", None)
+        if z is None or z.shape[0] < n:
+            z = self._zeros = np.zeros((max(n, self._chunk), 3))
+        return z[:n]
+
+    def _capture_mocap_now(self) -> None:
+        for tc in self._mocap.capture_times(self.t):
+            self._mocap.capture(tc, self.x[0:3].copy(), self.x[6:10].copy())
+        self._mocap_ready.extend(self._mocap.release(self.t))
+
+    # ---------------------------------------------------------------- outputs
+    @property
+    def state(self) -> TrueState:
+        """The true state now (copies)."""
+        x = self.x
+        return TrueState(
+            t=self.t, position_ned=x[0:3].copy(), velocity_ned=x[3:6].copy(), q_wxyz=x[6:10].copy(),
+            omega_frd=x[10:13].copy(), accel_ned=self._out[O_ACC:O_ACC + 3].copy(),
+            landed=bool(self.flags[F_LANDED]), rotor_thrust_N=self._out[O_T:O_T + 4].copy(),
+            battery_voltage_V=float(self.bat[B_V]), battery_current_A=float(self.bat[B_I]),
+            armed=self.armed, battery_remaining=self.battery_remaining, motor_command=self.u.copy())
+
+    @property
+    def truth(self) -> Truth:
+        """Disturbance ground truth: last physics step and mean over the last advance()."""
+        o, mean = self._out, self._truth_mean
+        wind_now = self.wind.at(max(self.t - self.h, 0.0)) if self.wind is not None else np.zeros(3)
+        return Truth(wind_ned=wind_now, force_dist_ned_N=o[O_F:O_F + 3].copy(),
+                     torque_dist_frd_Nm=o[O_TAU:O_TAU + 3].copy(), wind_mean_ned=mean[6:9].copy(),
+                     force_dist_mean_ned_N=mean[0:3].copy(), torque_dist_mean_frd_Nm=mean[3:6].copy())
+
+    @property
+    def eso_torque_estimate_frd_Nm(self) -> np.ndarray | None:
+        """The attitude ESO's torque-disturbance estimate τ̂_d (body FRD, N·m); None when it is off."""
+        if not self._eso_on:
+            return None
+        return np.array(eso_torque_estimate(self.eso, self._J))
+
+    def mocap_samples(self) -> list[MocapSample]:
+        """Mocap samples that became available since the last call (oldest first)."""
+        out = list(self._mocap_ready)
+        self._mocap_ready.clear()
+        return out
+
+    def estimate(self) -> Estimate:
+        """Onboard EKF-like estimate (see :class:`plant_sim.state.Estimate`)."""
+        mp = self.mocap_params
+        latest = self._mocap.latest
+        if latest is None:
+            pos, pos_t = self.x[0:3].copy(), self.t
+        else:
+            pos, pos_t = latest.position_ned.copy(), latest.t
+        d = int(round(mp.velocity_delay_s * self.rate_hz))
+        if d <= 0 or self._history_steps <= d:
+            vel = self.x[3:6].copy()
+        else:
+            vel = self._ring[(self._ring_pos - 1 - d) % self._ring.shape[0], 3:6].copy()
+        if mp.velocity_noise_mps > 0:
+            vel = vel + self._rng_est.normal(0.0, mp.velocity_noise_mps, 3)
+        return Estimate(t=self.t, position_ned=pos, velocity_ned=vel, q_wxyz=self.x[6:10].copy(),
+                        omega_frd=self.x[10:13].copy(), position_time=pos_t)
+
+    # ---------------------------------------------------------------- battery / equilibrium
+    def _emf(self) -> float:
+        p = self.params
+        return float(open_circuit_voltage(self.bat[B_CHARGE], self._P[P_CAP_AS], float(p.battery_cells),
+                                          p.cell_full_V, p.cell_empty_V))
+
+    @property
+    def battery_voltage_V(self) -> float:
+        return float(self.bat[B_V])
+
+    @property
+    def battery_current_A(self) -> float:
+        return float(self.bat[B_I])
+
+    @property
+    def battery_remaining(self) -> float:
+        """State of charge, 0..1."""
+        return float(min(max(1.0 - self.bat[B_CHARGE] / self._P[P_CAP_AS], 0.0), 1.0))
+
+    def _equilibrium(self) -> tuple[float, float, float, float]:
+        """(thrust_norm, motor command, voltage V, current A) for level hover in still air now."""
+        p = self.params
+        T_each = p.weight_N / 4.0
+        T = np.full(4, T_each)
+        p_el = float(electrical_power(T, self._P[P_IND], p.power_efficiency, p.avionics_power_W))
+        v = float(terminal_voltage(self._emf(), self._P[P_RPACK], p_el))
+        y = T_each / (p.max_thrust_N * float(voltage_scale(v, p.v_ref_V)))
+        u = float(command_from_normalized_thrust(y, p.thrust_quadratic_factor))  # motor command (true curve)
+        f_ap = p.gains.thr_mdl_fac
+        t_norm = f_ap * u * u + (1.0 - f_ap) * u   # what the autopilot's THR_MDL_FAC maps to u
+        return t_norm, u, v, p_el / v
+
+    def hover_thrust_norm(self) -> float:
+        """Normalized collective thrust that holds a level hover in still air at the current battery state."""
+        return self._equilibrium()[0]
+
+
+__all__ = ["SimVehicle"]

@@ -1,0 +1,349 @@
+"""Wind fields: composable, seeded, vectorized in time.
+
+Every field has ``sample(t) -> (n, 3)``: wind velocity in world NED, m/s, at the times ``t`` (s,
+1-D array). Fields add up with ``+`` (or :class:`WindSum`). Random fields take an explicit seed and
+give the same signal however the time axis is chunked (they generate on their own fixed grid).
+
+- :class:`ConstantWind` — a constant vector.
+- :class:`WindSchedule` — fans: on at t_on, off at t_off, each switch followed by a first-order
+  ramp with time constant τ; ``set_fans(on, t)`` adds a live switch (dashboard key).
+- :class:`SumOfSines` — Σ A_k sin(2π f_k t + φ_k) per axis (seed 000's turbulence: low frequencies
+  large, higher ones smaller, all ≤ 10 Hz).
+- :class:`DrydenTurbulence` — MIL-F-8785C Dryden spectra with intensity σ and length scale L.
+- :func:`load_wind` builds any of these from a TOML table (``configs/winds/*.toml``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+
+from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+
+
+def _as_times(t) -> np.ndarray:
+    return np.atleast_1d(np.asarray(t, dtype=float))
+
+
+class WindField:
+    """Base class: a wind velocity field over time (NED, m/s)."""
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """Wind velocity, NED m/s, shape (n, 3), at times ``t`` (s)."""
+        raise NotImplementedError
+
+    def at(self, t: float) -> np.ndarray:
+        """Wind velocity (3,) NED m/s at one time t (s)."""
+        return self.sample(np.array([float(t)]))[0]
+
+    def reset(self) -> None:
+        """Forget any random state: the field replays from its seed."""
+
+    def __add__(self, other: "WindField") -> "WindSum":
+        return WindSum([self, other])
+
+    def schedules(self) -> list["WindSchedule"]:
+        """The switchable fan schedules inside this field (for live on/off)."""
+        return []
+
+    def set_fans(self, on: bool, t: float) -> bool:
+        """Switch every fan schedule in this field on/off at time t; False if there is none."""
+        found = self.schedules()
+        for s in found:
+            s.set_fans(on, t)
+        return bool(found)
+
+
+class ConstantWind(WindField):
+    """A constant wind vector (NED, m/s)."""
+
+    def __init__(self, velocity_ned_mps: Sequence[float]) -> None:
+        self.velocity = np.asarray(velocity_ned_mps, dtype=float).reshape(3)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.velocity, (_as_times(t).size, 3)).copy()
+
+
+class WindSchedule(WindField):
+    """Fans switched on and off, each switch followed by a first-order ramp.
+
+    level(t) relaxes towards 1 (on) or 0 (off) with time constant ``ramp_tau_s`` after each switch;
+    wind = velocity_ned_mps · level. ``set_fans(on, t)`` adds a switch at time t (live toggling;
+    switches must come in time order).
+    """
+
+    def __init__(self, velocity_ned_mps: Sequence[float], t_on_s: float | None = None,
+                 t_off_s: float | None = None, ramp_tau_s: float = 0.5) -> None:
+        if ramp_tau_s < 0 or not math.isfinite(ramp_tau_s):
+            raise ValueError("ramp_tau_s must be >= 0")
+        self.velocity = np.asarray(velocity_ned_mps, dtype=float).reshape(3)
+        self.ramp_tau_s = float(ramp_tau_s)
+        self._initial: list[tuple[float, bool]] = []
+        if t_on_s is not None:
+            self._initial.append((float(t_on_s), True))
+        if t_off_s is not None:
+            if t_on_s is not None and t_off_s < t_on_s:
+                raise ValueError("t_off_s must be >= t_on_s")
+            self._initial.append((float(t_off_s), False))
+        self.reset()
+
+    def reset(self) -> None:
+        self._events = list(self._initial)
+        self._rebuild()
+
+    def schedules(self) -> list["WindSchedule"]:
+        return [self]
+
+    def set_fans(self, on: bool, t: float) -> bool:
+        """Switch the fans on or off at time t (s); later scheduled switches are dropped."""
+        t = float(t)
+        self._events = [e for e in self._events if e[0] < t] + [(t, bool(on))]
+        self._rebuild()
+        return True
+
+    def fans_on(self, t: float) -> bool:
+        """Whether the fans are commanded on at time t."""
+        state = False
+        for te, on in self._events:
+            if te <= t:
+                state = on
+        return state
+
+    def _decay(self, dt: np.ndarray) -> np.ndarray:
+        if self.ramp_tau_s <= 0.0:
+            return np.zeros_like(dt)
+        return np.exp(-dt / self.ramp_tau_s)
+
+    def _rebuild(self) -> None:
+        times = np.array([e[0] for e in self._events], dtype=float)
+        targets = np.array([1.0 if e[1] else 0.0 for e in self._events])
+        levels = np.zeros(len(times))  # level reached at each switch instant
+        for j in range(1, len(times)):
+            d = self._decay(np.array([times[j] - times[j - 1]]))[0]
+            levels[j] = targets[j - 1] + (levels[j - 1] - targets[j - 1]) * d
+        self._times, self._targets, self._levels = times, targets, levels
+
+    def level(self, t: np.ndarray) -> np.ndarray:
+        """Fan level 0..1 at times t."""
+        t = _as_times(t)
+        if self._times.size == 0:
+            return np.zeros(t.size)
+        idx = np.searchsorted(self._times, t, side="right") - 1
+        safe = np.maximum(idx, 0)
+        tgt = self._targets[safe]
+        lev = tgt + (self._levels[safe] - tgt) * self._decay(np.maximum(t - self._times[safe], 0.0))
+        return np.where(idx >= 0, lev, 0.0)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        return self.level(t)[:, None] * self.velocity[None, :]
+
+
+class SumOfSines(WindField):
+    """mean + Σ_k A_k ⊙ sin(2π f_k t + φ_k), per NED axis (seed 000's disturbance setup).
+
+    amplitudes_mps: (k, 3); frequencies_hz: (k,); phases_rad: (k, 3), or drawn uniformly from the seed.
+    """
+
+    def __init__(self, amplitudes_mps, frequencies_hz, phases_rad=None, mean_ned_mps=(0.0, 0.0, 0.0),
+                 seed: int = 0) -> None:
+        self.amplitudes = np.asarray(amplitudes_mps, dtype=float).reshape(-1, 3)
+        self.frequencies = np.asarray(frequencies_hz, dtype=float).reshape(-1)
+        if self.frequencies.size != self.amplitudes.shape[0]:
+            raise ValueError("one frequency per amplitude row")
+        if phases_rad is None:
+            phases_rad = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, self.amplitudes.shape)
+        self.phases = np.asarray(phases_rad, dtype=float).reshape(self.amplitudes.shape)
+        self.mean = np.asarray(mean_ned_mps, dtype=float).reshape(3)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = _as_times(t)
+        arg = 2.0 * math.pi * t[:, None, None] * self.frequencies[None, :, None] + self.phases[None]
+        return self.mean[None, :] + np.sum(self.amplitudes[None] * np.sin(arg), axis=1)
+
+
+class DrydenTurbulence(WindField):
+    """Dryden turbulence (MIL-F-8785C forms) on the NED axes, seeded and stateful.
+
+    Axis x uses the longitudinal spectrum, H(s) ∝ 1/(1 + (L/V)s); axes y and z the lateral/vertical
+    one, H(s) ∝ (1 + √3 (L/V) s)/(1 + (L/V) s)². V is the mean airspeed (m/s) that converts the
+    spatial spectrum into time (Taylor's frozen turbulence). Each filter is discretized on a fixed grid
+    of ``grid_dt_s`` and its gain scaled so the output standard deviation is exactly σ (per axis);
+    samples between grid points are interpolated linearly.
+    """
+
+    _BLOCK_S = 10.0
+
+    def __init__(self, sigma_mps: Sequence[float], length_scale_m: Sequence[float] | float = 200.0,
+                 airspeed_mps: float = 5.0, seed: int = 0, grid_dt_s: float = 0.01) -> None:
+        self.sigma = np.broadcast_to(np.asarray(sigma_mps, dtype=float), (3,)).copy()
+        self.length = np.broadcast_to(np.asarray(length_scale_m, dtype=float), (3,)).copy()
+        if np.any(self.sigma < 0) or np.any(self.length <= 0) or not airspeed_mps > 0 or not grid_dt_s > 0:
+            raise ValueError("Dryden: sigma >= 0, length scale > 0, airspeed > 0, grid_dt > 0 required")
+        self.airspeed = float(airspeed_mps)
+        self.seed = int(seed)
+        self.h = float(grid_dt_s)
+        self._filters = [self._design(axis) for axis in range(3)]
+        self.reset()
+
+    def _design(self, axis: int) -> tuple[np.ndarray, np.ndarray]:
+        T = self.length[axis] / self.airspeed
+        if axis == 0:
+            num, den = [1.0], [T, 1.0]
+        else:
+            num, den = [math.sqrt(3.0) * T, 1.0], [T * T, 2.0 * T, 1.0]
+        b, a, _ = signal.cont2discrete((num, den), self.h, method="bilinear")
+        b = np.atleast_1d(np.squeeze(b))
+        # output variance for unit-variance white input = Σ impulse response²
+        n = int(max(50.0 * T / self.h, 1000))
+        imp = np.zeros(n)
+        imp[0] = 1.0
+        g = signal.lfilter(b, a, imp)
+        scale = self.sigma[axis] / math.sqrt(float(np.sum(g * g)))
+        return b * scale, a
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._zi = [signal.lfilter_zi(b, a) * 0.0 for b, a in self._filters]
+        # burn-in: start from the stationary distribution
+        burn = int(max(20.0 * float(np.max(self.length)) / self.airspeed / self.h, 100))
+        self._extend_block(burn)
+        self._t0 = 0.0
+        self._values = np.zeros((0, 3))
+        self._extend_block(int(self._BLOCK_S / self.h) + 1, keep=True)
+
+    def _extend_block(self, n: int, keep: bool = False) -> None:
+        noise = self._rng.standard_normal((n, 3))
+        out = np.empty((n, 3))
+        for axis, (b, a) in enumerate(self._filters):
+            out[:, axis], self._zi[axis] = signal.lfilter(b, a, noise[:, axis], zi=self._zi[axis])
+        if keep:
+            self._values = np.concatenate([self._values, out]) if self._values.size else out
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = _as_times(t)
+        if t.size == 0:
+            return np.zeros((0, 3))
+        t_max = float(np.max(t))
+        while self._t0 + (len(self._values) - 1) * self.h < t_max:
+            self._extend_block(int(self._BLOCK_S / self.h), keep=True)
+        k = (t - self._t0) / self.h
+        k = np.clip(k, 0.0, len(self._values) - 1.000001)
+        i = k.astype(np.int64)
+        frac = (k - i)[:, None]
+        return self._values[i] * (1.0 - frac) + self._values[i + 1] * frac
+
+
+class WindSum(WindField):
+    """The sum of several wind fields."""
+
+    def __init__(self, fields: Sequence[WindField]) -> None:
+        self.fields = list(fields)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = _as_times(t)
+        out = np.zeros((t.size, 3))
+        for f in self.fields:
+            out += f.sample(t)
+        return out
+
+    def reset(self) -> None:
+        for f in self.fields:
+            f.reset()
+
+    def schedules(self) -> list[WindSchedule]:
+        return [s for f in self.fields for s in f.schedules()]
+
+    def __add__(self, other: WindField) -> "WindSum":
+        return WindSum(self.fields + [other])
+
+
+# short names used in the issue / configs
+Constant = ConstantWind
+Schedule = WindSchedule
+Dryden = DrydenTurbulence
+Sum = WindSum
+
+WIND_KINDS = ("constant", "schedule", "sines", "dryden", "sum")
+
+
+def _component_seed(sec: Section, seed: int | None, index: int) -> int:
+    own = sec.integer("seed", 0, min=0)
+    if seed is None:
+        return own
+    return int(np.random.SeedSequence([int(seed), own, index]).generate_state(1)[0])
+
+
+def load_wind(section: Section, seed: int | None = None, _index: int = 0) -> WindField:
+    """Build a wind field from a TOML table (see ``configs/winds/*.toml``).
+
+    ``kind`` selects the type: ``constant`` (velocity_ned_mps), ``schedule`` (velocity_ned_mps,
+    t_on_s, t_off_s, ramp_tau_s), ``sines`` (amplitudes_mps = [[ax, ay, az], ...], frequencies_hz,
+    optional phases_rad, mean_ned_mps, seed), ``dryden`` (sigma_mps, length_scale_m, airspeed_mps,
+    seed, grid_dt_s) or ``sum`` (``[[<table>.parts]]``, each one of these). ``seed``, when given
+    (a trial's run seed), replaces the random components' seeds by seeds derived from it.
+    Errors are ConfigError naming file, key and reason.
+    """
+    kind = section.string("kind", choices=WIND_KINDS)
+    try:
+        if kind == "constant":
+            field: WindField = ConstantWind(section.vector("velocity_ned_mps", 3))
+        elif kind == "schedule":
+            t_on = section.number("t_on_s", None, min=0.0)
+            t_off = section.number("t_off_s", None, min=0.0)
+            if t_on is not None and t_off is not None and t_off < t_on:
+                raise section.error("t_off_s", f"must be >= t_on_s ({t_on:g})")
+            field = WindSchedule(section.vector("velocity_ned_mps", 3), t_on, t_off,
+                                 section.number("ramp_tau_s", 0.5, min=0.0))
+        elif kind == "sines":
+            amps = section.raw("amplitudes_mps")
+            if (not isinstance(amps, list) or not amps or not all(
+                    isinstance(r, list) and len(r) == 3 and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                                               for v in r) for r in amps)):
+                raise section.error("amplitudes_mps", "must be a non-empty list of [x, y, z] amplitude triples")
+            freqs = section.vector("frequencies_hz", len(amps), check=lambda f: 0 <= f <= 1000,
+                                   check_reason="frequencies must be in [0, 1000] Hz")
+            phases = section.raw("phases_rad", None)
+            if phases is not None:
+                try:
+                    phases = np.asarray(phases, dtype=float).reshape(len(amps), 3)
+                except (ValueError, TypeError):
+                    raise section.error("phases_rad", "must be a list of [x, y, z] triples, one per amplitude") from None
+            field = SumOfSines(amps, freqs, phases, section.vector("mean_ned_mps", 3, [0.0, 0.0, 0.0]),
+                               seed=_component_seed(section, seed, _index))
+        elif kind == "dryden":
+            field = DrydenTurbulence(
+                section.vector("sigma_mps", 3, check=lambda v: v >= 0, check_reason="must be >= 0"),
+                section.vector("length_scale_m", 3, [200.0, 200.0, 50.0], check=lambda v: v > 0,
+                               check_reason="must be > 0"),
+                section.positive("airspeed_mps", 5.0), seed=_component_seed(section, seed, _index),
+                grid_dt_s=section.positive("grid_dt_s", 0.01))
+        else:
+            parts = section.sections("parts")
+            if not parts:
+                raise section.error("parts", "a 'sum' wind needs at least one [[parts]] table")
+            field = WindSum([load_wind(p, seed, _index * 16 + i + 1) for i, p in enumerate(parts)])
+    except ValueError as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise section.error(None, str(exc)) from None
+    section.raw("description", "")
+    section.done()
+    return field
+
+
+def load_wind_file(name_or_path: str | Path, seed: int | None = None) -> WindField:
+    """Load ``configs/winds/NAME.toml`` (or a path): the field is the file's ``[wind]`` table."""
+    path = resolve_config(name_or_path, "winds")
+    root = load_toml(path)
+    field = load_wind(root.section("wind"), seed)
+    root.raw("description", "")
+    root.done()
+    return field
+
+
+__all__ = ["Constant", "ConstantWind", "Dryden", "DrydenTurbulence", "Schedule", "Sum", "SumOfSines",
+           "WindField", "WindSchedule", "WindSum", "load_wind", "load_wind_file"]
