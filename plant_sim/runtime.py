@@ -1,0 +1,172 @@
+"""SimRuntime: the one loop that runs the simulated PX4 — physics, inputs, commander, telemetry.
+
+The runtime is clock-independent: it advances the vehicle's *simulated* time with
+:meth:`SimRuntime.run_until`. Callers decide what "until" means:
+
+- real time (``plant-sim serve``): ``run_until(time.monotonic() - t0)`` then sleep until
+  :meth:`next_event_time` (or until a socket becomes readable);
+- fast lock-step (trials, tests): ``run_until(t_next_gcs_tick)`` on a MemoryPipe whose clock is
+  ``vehicle.t``.
+
+Both paths run exactly the same code. Between service points the vehicle integrates in one
+``advance()`` call; service points are at most ``input_period_s`` (4 ms) apart, and also at every
+telemetry due time, every due time of a delayed in-memory datagram and every commander step, so
+nothing is quantised coarser than the physics step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from plant_sim.autopilot.commander import Commander
+from plant_sim.autopilot.params_store import ParamStore
+from plant_sim.mavlink_endpoint import MavlinkEndpoint
+from plant_sim.telemetry import LocalEstimate, MocapEstimator
+
+
+class SimRuntime:
+    """Runs ``vehicle`` + ``commander`` + ``endpoint`` on the vehicle's simulated clock.
+
+    ``truth_sink(runtime)`` (optional) is called at every service point at ≥ ``truth_period_s``
+    spacing — the real-time truth log hooks in here.
+    """
+
+    def __init__(self, vehicle, endpoint: MavlinkEndpoint, commander: Commander, *,
+                 estimator: MocapEstimator | None = None, input_period_s: float = 0.004,
+                 truth_sink: Callable[["SimRuntime"], None] | None = None, truth_period_s: float = 0.02) -> None:
+        self.vehicle = vehicle
+        self.endpoint = endpoint
+        self.commander = commander
+        self.estimator = estimator
+        self.input_period_s = float(input_period_s)
+        rate = float(getattr(vehicle, "rate_hz", 1000.0) or 1000.0)
+        self.physics_dt = 1.0 / rate
+        self.truth_sink = truth_sink
+        self.truth_period_s = truth_period_s
+        self._next_truth = -math.inf
+        self.service_points = 0
+        self.last_mocap_samples: list = []
+        # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
+        self._inputs_predictable = all(hasattr(link.transport, "next_due") for link in endpoint.links)
+
+    # ------------------------------------------------------------------ construction helper
+    @classmethod
+    def build(cls, vehicle, transports, *, params: ParamStore | None = None,
+              rates_hz=None, sysid: int = 1, compid: int = 1, **kwargs) -> "SimRuntime":
+        """Wire estimate → commander → endpoint → runtime for ``vehicle`` and ``transports``
+        (a mapping name → Transport; "gcs" gets GCS-link rates, others API-link rates).
+
+        Uses the vehicle's own onboard estimate (``vehicle.estimate()``) when it has one, otherwise an
+        alpha-beta filter on ``vehicle.mocap_samples()``. MPC_THR_HOVER starts at the vehicle's true
+        hover thrust (PX4 users set it per airframe) unless ``params`` overrides it; the onboard hover
+        thrust estimator refines it in flight. Streams are phased to the mocap latency so each
+        LOCAL_POSITION_NED carries a fresh sample.
+        """
+        estimator = None
+        if hasattr(vehicle, "estimate"):
+            estimate = LocalEstimate()
+        else:
+            estimator = MocapEstimator()
+            estimate = estimator.estimate
+        params = params if params is not None else ParamStore()
+        hover = None
+        if hasattr(vehicle, "hover_thrust_norm") and "MPC_THR_HOVER" not in params.overridden:
+            hover = float(vehicle.hover_thrust_norm())
+        commander = Commander(vehicle, params, estimate, hover_thrust=hover)
+        mocap = getattr(vehicle, "mocap_params", None)
+        phase = float(getattr(mocap, "latency_s", 0.0) or 0.0)
+        endpoint = MavlinkEndpoint(vehicle, commander, transports, sysid=sysid, compid=compid,
+                                   rates_hz=rates_hz, estimate=estimate, stream_phase_s=phase)
+        runtime = cls(vehicle, endpoint, commander, estimator=estimator, **kwargs)
+        runtime._refresh_estimate(force=True)
+        return runtime
+
+    # ------------------------------------------------------------------ the loop
+    @property
+    def t(self) -> float:
+        """Simulated time, s."""
+        return float(self.vehicle.t)
+
+    @property
+    def estimate(self) -> LocalEstimate:
+        return self.commander.estimate
+
+    def _refresh_estimate(self, force: bool = False) -> None:
+        """Update the shared onboard estimate when a new mocap sample arrived (or ``force``).
+
+        The runtime is the consumer of ``vehicle.mocap_samples()``; the samples of the last
+        service point stay available as :attr:`last_mocap_samples`.
+        """
+        samples = self.vehicle.mocap_samples()
+        if samples:
+            self.last_mocap_samples = samples
+        if self.estimator is not None:
+            if samples:
+                self.estimator.feed(samples)
+            return
+        if not (samples or force):
+            return
+        est = self.vehicle.estimate()
+        target = self.commander.estimate
+        p, v, q = est.position_ned, est.velocity_ned, est.q_wxyz
+        target.t = float(est.position_time)
+        target.position_ned = (float(p[0]), float(p[1]), float(p[2]))
+        target.velocity_ned = (float(v[0]), float(v[1]), float(v[2]))
+        target.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        target.samples += 1
+
+    def service(self) -> None:
+        """Everything that happens at one instant: estimate, inputs, commander, telemetry."""
+        self.service_points += 1
+        self._refresh_estimate(force=self.commander.next_step_time() <= self.t)
+        self.endpoint.poll()
+        self.commander.update()
+        self.endpoint.emit_due()
+        if self.truth_sink is not None and self.t >= self._next_truth:
+            self._next_truth = self.t + self.truth_period_s
+            self.truth_sink(self)
+
+    def next_event_time(self) -> float:
+        """Next simulated time something is due (telemetry, commander, a delayed datagram), capped
+        at ``input_period_s`` from now."""
+        t = self.t
+        nxt = self.endpoint.next_due()
+        if not self._inputs_predictable and t + self.input_period_s < nxt:
+            nxt = t + self.input_period_s
+        cmd_next = self.commander.next_step_time()
+        if cmd_next < nxt:
+            nxt = cmd_next
+        for link in self.endpoint.links:
+            due = getattr(link.transport, "next_due", None)
+            if due is not None:
+                d = due()
+                if d is not None and d < nxt:
+                    nxt = d
+        return nxt
+
+    def run_until(self, t_end: float) -> None:
+        """Advance simulated time to ``t_end`` (s), servicing inputs/outputs along the way."""
+        self.service()
+        dt_phys = self.physics_dt
+        vehicle = self.vehicle
+        while True:
+            t = float(vehicle.t)
+            remaining = t_end - t
+            if remaining < 0.5 * dt_phys:
+                break
+            target = self.next_event_time()
+            if target > t_end:
+                target = t_end
+            # align on the physics grid, at least one step
+            steps = max(1, int(math.ceil((target - t) / dt_phys - 1e-6)))
+            vehicle.advance(steps * dt_phys)
+            self.service()
+
+    def stats(self) -> dict[str, float]:
+        out: dict[str, float] = dict(self.endpoint.stats())
+        out["service_points"] = self.service_points
+        return out
+
+
+__all__ = ["SimRuntime"]

@@ -1,0 +1,331 @@
+"""Telemetry side of the simulated PX4: a fast MAVLink 2 frame encoder, the per-link stream
+scheduler (PX4-like default rates, changed by SET_MESSAGE_INTERVAL), and the onboard
+position/velocity estimate built from the vehicle's mocap samples.
+
+Why a hand-made encoder: pymavlink's ``msg.pack()`` costs ≈ 11–14 µs per message; the fast
+lock-step trials send ≈ 100 telemetry frames per simulated second and must run ≥ 100× real time.
+:class:`FrameEncoder` packs from pymavlink's own message metadata (struct layout, field order,
+CRC extra) and produces byte-identical frames (tested against ``pymavlink``) in ≈ 3 µs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from fastcrc.crc16 import mcrf4xx  # noqa: E402  (pymavlink's own CRC backend)
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+# --------------------------------------------------------------------------------------------
+# message ids used here
+MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+MSG_SYS_STATUS = mavlink.MAVLINK_MSG_ID_SYS_STATUS
+MSG_SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
+MSG_ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
+MSG_ATTITUDE_QUATERNION = mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION
+MSG_LOCAL_POSITION_NED = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+MSG_GLOBAL_POSITION_INT = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+MSG_ATTITUDE_TARGET = mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET
+MSG_VFR_HUD = mavlink.MAVLINK_MSG_ID_VFR_HUD
+MSG_BATTERY_STATUS = mavlink.MAVLINK_MSG_ID_BATTERY_STATUS
+MSG_AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+MSG_HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+MSG_EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
+MSG_STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
+
+
+# --------------------------------------------------------------------------------------------
+# encoder
+class _PackPlan:
+    """How to turn declaration-order arguments into the struct's wire-order values."""
+
+    __slots__ = ("cls", "msgid", "crc_extra", "struct", "items", "simple_order", "msgid_lo", "msgid_hi")
+
+    def __init__(self, cls: type) -> None:
+        self.cls = cls
+        self.msgid = cls.id
+        self.crc_extra = bytes([cls.crc_extra])
+        self.struct = cls.unpacker
+        wire_to_decl = [0] * len(cls.fieldnames)
+        for decl_index, wire_index in enumerate(cls.orders):
+            wire_to_decl[wire_index] = decl_index
+        items = []
+        for wire_index, decl_index in enumerate(wire_to_decl):
+            length = cls.array_lengths[wire_index]  # pymavlink: array_lengths is in wire order
+            is_char = cls.fieldtypes[decl_index] == "char"
+            items.append((decl_index, 0 if is_char else length, is_char))
+        self.items = tuple(items)
+        # fast path: no arrays, no strings → a plain permutation
+        self.simple_order = (tuple(i for i, _, _ in items)
+                             if all(n == 0 and not c for _, n, c in items) else None)
+        self.msgid_lo = cls.id & 0xFFFF
+        self.msgid_hi = cls.id >> 16
+
+    def wire_values(self, args: Sequence) -> list:
+        if self.simple_order is not None:
+            return [args[i] for i in self.simple_order]
+        out: list = []
+        for decl_index, length, is_char in self.items:
+            value = args[decl_index]
+            if length:
+                out.extend(value)
+            elif is_char:
+                out.append(value.encode("utf-8", "replace") if isinstance(value, str) else bytes(value))
+            else:
+                out.append(value)
+        return out
+
+
+_PLANS: dict[int, _PackPlan] = {}
+
+
+def pack_plan(msgid: int) -> _PackPlan:
+    """The cached packing plan of one message id of the common dialect."""
+    plan = _PLANS.get(msgid)
+    if plan is None:
+        plan = _PLANS[msgid] = _PackPlan(mavlink.mavlink_map[msgid])
+    return plan
+
+
+_HEADER = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+
+
+class FrameEncoder:
+    """MAVLink 2 framing for one link (its own sequence counter), unsigned.
+
+    ``encode(msgid, *fields)`` takes the fields in the order of pymavlink's ``*_encode`` functions
+    (declaration order) and returns one complete frame.
+    """
+
+    def __init__(self, sysid: int = 1, compid: int = 1) -> None:
+        self.sysid = sysid
+        self.compid = compid
+        self.seq = 0
+
+    def encode(self, msgid: int, *fields) -> bytes:
+        plan = _PLANS.get(msgid) or pack_plan(msgid)
+        payload = plan.struct.pack(*plan.wire_values(fields))
+        payload = payload.rstrip(b"\x00") or b"\x00"  # MAVLink 2 trailing-zero truncation
+        header = _HEADER.pack(0xFD, len(payload), 0, 0, self.seq, self.sysid, self.compid,
+                              plan.msgid_lo, plan.msgid_hi)
+        self.seq = (self.seq + 1) & 0xFF
+        body = header + payload
+        crc = mcrf4xx(plan.crc_extra, mcrf4xx(body[1:]))
+        return body + _CRC.pack(crc)
+
+
+# --------------------------------------------------------------------------------------------
+# stream rates
+#: PX4-like default rates (Hz) on the API/offboard link (PX4 "onboard" mavlink instance).
+API_LINK_RATES_HZ: dict[int, float] = {
+    MSG_HEARTBEAT: 1.0,
+    MSG_LOCAL_POSITION_NED: 50.0,
+    MSG_ATTITUDE_QUATERNION: 50.0,
+    MSG_ATTITUDE: 10.0,
+    MSG_ATTITUDE_TARGET: 10.0,
+    MSG_SYS_STATUS: 2.0,
+    MSG_EXTENDED_SYS_STATE: 2.0,
+    MSG_BATTERY_STATUS: 1.0,
+    MSG_HOME_POSITION: 0.5,
+    MSG_SYSTEM_TIME: 1.0,
+}
+#: PX4-like default rates (Hz) on the GCS link (PX4 "normal" mavlink instance, QGC/MAVProxy).
+GCS_LINK_RATES_HZ: dict[int, float] = {
+    MSG_HEARTBEAT: 1.0,
+    MSG_LOCAL_POSITION_NED: 10.0,
+    MSG_ATTITUDE_QUATERNION: 10.0,
+    MSG_ATTITUDE: 20.0,
+    MSG_GLOBAL_POSITION_INT: 5.0,
+    MSG_VFR_HUD: 4.0,
+    MSG_SYS_STATUS: 1.0,
+    MSG_EXTENDED_SYS_STATE: 1.0,
+    MSG_BATTERY_STATUS: 0.5,
+    MSG_HOME_POSITION: 0.5,
+    MSG_SYSTEM_TIME: 1.0,
+}
+#: What a fast lock-step trial needs (the rest only when a client asks for it).
+MINIMAL_RATES_HZ: dict[int, float] = {
+    MSG_HEARTBEAT: 1.0,
+    MSG_LOCAL_POSITION_NED: 50.0,
+    MSG_ATTITUDE_QUATERNION: 50.0,
+    MSG_SYS_STATUS: 1.0,
+    MSG_EXTENDED_SYS_STATE: 1.0,
+    MSG_BATTERY_STATUS: 0.5,
+}
+
+#: Messages the sim can stream periodically (SET_MESSAGE_INTERVAL on anything else → UNSUPPORTED).
+STREAMABLE = frozenset({MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_ATTITUDE, MSG_ATTITUDE_QUATERNION,
+                        MSG_LOCAL_POSITION_NED, MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE_TARGET, MSG_VFR_HUD,
+                        MSG_BATTERY_STATUS, MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE})
+
+
+class StreamSchedule:
+    """Periodic streams of one link: message id → interval (s), phase-locked due times.
+
+    ``due(now)`` returns the ids whose time has come, in ascending id order, and advances each by
+    whole intervals (no drift; if the caller fell behind by more than an interval the stream
+    skips ahead instead of bursting).
+    """
+
+    def __init__(self, rates_hz: dict[int, float], start_s: float = 0.0) -> None:
+        self._defaults = dict(rates_hz)
+        self._interval: dict[int, float] = {}
+        self._next: dict[int, float] = {}
+        self._start = start_s  # phase of every stream's grid, s
+        for msgid, hz in rates_hz.items():
+            self.set_rate(msgid, hz, start_s)
+        self._cached_next = self._compute_next()
+
+    def set_rate(self, msgid: int, rate_hz: float, now: float) -> None:
+        """rate_hz > 0 streams, 0 stops."""
+        if rate_hz > 0.0 and math.isfinite(rate_hz):
+            interval = 1.0 / rate_hz
+            self._interval[msgid] = interval
+            # stay on the schedule's phase grid: the first due time is the next grid instant
+            k = math.ceil((now - self._start) / interval - 1e-9) if now > self._start else 0
+            self._next[msgid] = self._start + k * interval
+        else:
+            self._interval.pop(msgid, None)
+            self._next.pop(msgid, None)
+        self._cached_next = self._compute_next()
+
+    def set_interval_us(self, msgid: int, interval_us: float, now: float) -> None:
+        """SET_MESSAGE_INTERVAL semantics: −1 off, 0 default rate, > 0 interval in µs."""
+        if interval_us < 0:
+            self.set_rate(msgid, 0.0, now)
+        elif interval_us == 0:
+            self.set_rate(msgid, self._defaults.get(msgid, 0.0), now)
+        else:
+            self.set_rate(msgid, 1e6 / interval_us, now)
+
+    def interval_s(self, msgid: int) -> float | None:
+        return self._interval.get(msgid)
+
+    def rates_hz(self) -> dict[int, float]:
+        return {m: 1.0 / i for m, i in self._interval.items()}
+
+    def _compute_next(self) -> float:
+        return min(self._next.values()) if self._next else math.inf
+
+    def next_due(self) -> float:
+        """Earliest due time of any stream (inf when nothing streams)."""
+        return self._cached_next
+
+    def due(self, now: float) -> list[int]:
+        if now < self._cached_next:
+            return []
+        out = []
+        nxt = self._next
+        for msgid in sorted(nxt):
+            t = nxt[msgid]
+            if t <= now + 1e-9:
+                out.append(msgid)
+                interval = self._interval[msgid]
+                t += interval
+                if t <= now:
+                    t = now + interval
+                nxt[msgid] = t
+        self._cached_next = self._compute_next()
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# onboard estimate
+@dataclass
+class LocalEstimate:
+    """The autopilot's local position estimate (NED, SI), built from mocap samples.
+
+    position_ned: m, the latest mocap position; velocity_ned: m/s, from an alpha-beta filter on the
+    mocap positions (or the vehicle's own velocity estimate when its samples carry one);
+    q_wxyz: latest mocap attitude (body FRD → NED); t: time of the latest sample, s.
+    """
+
+    t: float = -math.inf
+    position_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    velocity_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    samples: int = 0
+
+    def valid(self, now: float, timeout_s: float = 0.5) -> bool:
+        """True while the estimate is fed (a sample within ``timeout_s``)."""
+        return self.samples > 0 and now - self.t <= timeout_s
+
+
+class MocapEstimator:
+    """Alpha-beta filter on 50 Hz mocap positions → position + velocity (NED).
+
+    Constant-velocity prediction, correction ``x += α r``, ``v += β r / dt``; α = 0.7 and
+    β = α²/(2 − α) ≈ 0.38 (critically damped α-β filter), i.e. ≈ 1–2 samples of lag at 50 Hz.
+    """
+
+    def __init__(self, alpha: float = 0.7) -> None:
+        self.alpha = alpha
+        self.beta = alpha * alpha / (2.0 - alpha)
+        self.estimate = LocalEstimate()
+
+    def reset(self) -> None:
+        self.estimate = LocalEstimate()
+
+    def feed(self, samples: Sequence) -> LocalEstimate:
+        """Fuse mocap samples (objects with ``t``, ``position_ned``, ``q_wxyz``, optional
+        ``velocity_ned``); invalid (non-finite) samples are skipped."""
+        est = self.estimate
+        for s in samples:
+            p = s.position_ned
+            px, py, pz = float(p[0]), float(p[1]), float(p[2])
+            if not (math.isfinite(px) and math.isfinite(py) and math.isfinite(pz)):
+                continue
+            q = s.q_wxyz
+            given_v = getattr(s, "velocity_ned", None)
+            if est.samples == 0:
+                vx = vy = vz = 0.0
+                x, y, z = px, py, pz
+            else:
+                dt = float(s.t) - est.t
+                if dt <= 0.0:
+                    continue
+                ex, ey, ez = est.position_ned
+                vx, vy, vz = est.velocity_ned
+                x, y, z = ex + vx * dt, ey + vy * dt, ez + vz * dt  # predict
+                rx, ry, rz = px - x, py - y, pz - z
+                a, b = self.alpha, self.beta / dt
+                x, y, z = x + a * rx, y + a * ry, z + a * rz
+                vx, vy, vz = vx + b * rx, vy + b * ry, vz + b * rz
+            if given_v is not None:
+                vx, vy, vz = float(given_v[0]), float(given_v[1]), float(given_v[2])
+            est.t = float(s.t)
+            est.position_ned = (px, py, pz)  # report the measurement itself (like EKF2 with mocap)
+            est.velocity_ned = (vx, vy, vz)
+            est.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+            est.samples += 1
+            self._filtered_position = (x, y, z)
+        return est
+
+
+# --------------------------------------------------------------------------------------------
+# small math helpers
+def quaternion_to_euler(q: Sequence[float]) -> tuple[float, float, float]:
+    """(w,x,y,z) body→NED → (roll, pitch, yaw) in rad, ZYX convention (MAVLink ATTITUDE)."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    pitch = math.asin(max(-1.0, min(1.0, s)))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def yaw_of(q: Sequence[float]) -> float:
+    """Heading (rad) of a (w,x,y,z) body→NED quaternion."""
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+__all__ = ["FrameEncoder", "StreamSchedule", "MocapEstimator", "LocalEstimate", "pack_plan",
+           "API_LINK_RATES_HZ", "GCS_LINK_RATES_HZ", "MINIMAL_RATES_HZ", "STREAMABLE",
+           "quaternion_to_euler", "yaw_of", "mavlink"]
