@@ -265,3 +265,31 @@ def test_receive_rates_over_one_second_windows(rig):
             link.service()
         settle(link, peer, clock, 0.0, wall_s=0.01)
     assert link.stats.rx_rates_hz["LOCAL_POSITION_NED"] == pytest.approx(50.0, rel=0.1)
+
+
+def test_fast_frames_agree_with_pymavlink():
+    from gcs.link import frames
+
+    enc = mavlink.MAVLink(_Sink(), 1, 1)
+    enc.send(enc.local_position_ned_encode(77, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0))  # trailing zeros trimmed on the wire
+    pos = enc.file.frame
+    enc.send(enc.attitude_quaternion_encode(78, 0.5, 0.5, 0.5, 0.5, 0.1, 0.2, 0.3))
+    att = enc.file.frame
+    found, bad = frames.scan(pos + b"junk" + att)
+    assert bad == 1 and [f.msgid for f in found] == [32, 31]
+    assert frames.LOCAL_POSITION_NED.unpack_from(found[0].payload) == (77, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert found[1].raw == att and found[1].sysid == 1 and found[1].seq == 1
+    for i in range(len(att)):  # any single-byte corruption is caught by the CRC or the framing
+        mutated = bytearray(att)
+        mutated[i] ^= 0x5A
+        ok, _ = frames.scan(bytes(mutated))
+        assert not ok or ok[0].raw != att
+    # the fast encoder's setpoint is what pymavlink would decode, sequence numbers shared
+    out_mav = mavlink.MAVLink(_Sink(), 245, 190)
+    fe = frames.FrameEncoder(out_mav)
+    raw = fe.encode(82, frames.SET_ATTITUDE_TARGET.pack(5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.55, 1, 1, 7))
+    out_mav.send(out_mav.heartbeat_encode(6, 8, 0, 0, 4))
+    parser = mavlink.MAVLink(None, 1, 1)
+    m1, m2 = parser.parse_buffer(raw + out_mav.file.frame)
+    assert m1.get_type() == "SET_ATTITUDE_TARGET" and abs(m1.thrust - 0.55) < 1e-6 and m1.type_mask == 7
+    assert (m1.get_seq(), m2.get_seq()) == (0, 1) and m1.get_srcSystem() == 245

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from gcs.link import frames  # noqa: E402
 from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
 from gcs.link.state import VehicleState  # noqa: E402
 from gcs.link.tlog import TlogWriter  # noqa: E402
@@ -95,11 +96,8 @@ class GcsLink:
         self.timesync_period_s = timesync_period_s
         self._sink = _Capture()
         self.mav = mavlink.MAVLink(self._sink, srcSystem=sysid, srcComponent=compid)
-        self.mav.robust_parsing = True
+        self.encoder = frames.FrameEncoder(self.mav)
         self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-        self.parser.robust_parsing = True
-        # UDP and in-memory pipes carry whole frames per datagram; streams (TCP, serial) do not
-        self._datagrams = bool(getattr(transport, "datagrams", True))
         self.state = VehicleState()
         self.stats = LinkStats()
         self.commands = CommandSender(self._send_command_long, timeout_s=command_timeout_s,
@@ -111,67 +109,69 @@ class GcsLink:
         self._rate_counts: dict[str, int] = {}
         self._rate_window_start: float | None = None
         self._setpoints_in_window = 0
-        self._ack_log: list[tuple[float, int, int]] = []  # recent (t, command, result) for diagnostics
 
     # ---- receive ---------------------------------------------------------------------------
-    def poll(self) -> list:
-        """Drain the transport, parse, update state/commands/stats; returns the new messages."""
+    def poll(self) -> int:
+        """Drain the transport, check and apply every frame; returns the number of frames accepted.
+
+        The two 50 Hz streams (LOCAL_POSITION_NED, ATTITUDE_QUATERNION) are unpacked directly
+        (:mod:`gcs.link.frames`); other messages are decoded by pymavlink and passed to
+        :attr:`message_hooks` as ``hook(msg, now)``.
+        """
         now = self.clock()
-        out = []
+        accepted = 0
         for chunk in self.transport.recv():
             self.stats.bytes_in += len(chunk)
             try:
-                msgs = self.parser.parse_buffer(chunk)
-            except Exception:  # pymavlink can raise on hostile bytes even when robust
+                found, bad = frames.scan(chunk)
+            except Exception:  # never let hostile bytes take the station down
                 self.stats.malformed += 1
-                self._reset_parser()
                 continue
-            if self._datagrams and self.parser.buf_len() > 0:
-                # a datagram ends with a partial frame: drop it rather than glue it to the next one
-                self.stats.malformed += 1
-                self._reset_parser()
-            if not msgs:
-                continue
-            for msg in msgs:
-                if self._accept(msg, now):
-                    out.append(msg)
-        return out
+            self.stats.malformed += bad
+            for frame in found:
+                try:
+                    if self._on_frame(frame, now):
+                        accepted += 1
+                except Exception:  # nonsense field values in a well-formed frame
+                    self.stats.malformed += 1
+        return accepted
 
-    def _reset_parser(self) -> None:
-        self.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
-        self.parser.robust_parsing = True
-
-    def _accept(self, msg, now: float) -> bool:
-        try:
-            mtype = msg.get_type()
-            if mtype == "BAD_DATA":
-                self.stats.malformed += 1
-                return False
-            src_sys = msg.get_srcSystem()
-            src_comp = msg.get_srcComponent()
-            if self.tlog is not None:
-                self.tlog.write(msg.get_msgbuf())
-            if src_sys != self.target_system:
-                self.stats.foreign += 1
-                return False
-            self.stats.frames_in += 1
-            self._count_sequence(src_sys, src_comp, msg.get_seq())
-            self._rate_counts[mtype] = self._rate_counts.get(mtype, 0) + 1
-            if mtype == "COMMAND_ACK":
-                if src_comp == self.target_component and self._ack_is_for_us(msg):
-                    self.commands.on_ack(msg.command, msg.result, now, getattr(msg, "result_param2", None))
-                    self._ack_log.append((now, msg.command, msg.result))
-                    del self._ack_log[:-20]
-            elif mtype == "TIMESYNC":
-                self._on_timesync(msg, now)
-            elif src_comp == self.target_component:
-                self.state.update(msg, now)
-            for hook in self.message_hooks:
-                hook(msg, now)
-            return True
-        except Exception:  # a message with nonsense fields must never take the station down
-            self.stats.malformed += 1
+    def _on_frame(self, frame: frames.Frame, now: float) -> bool:
+        if self.tlog is not None:
+            self.tlog.write(frame.raw)
+        if frame.sysid != self.target_system:
+            self.stats.foreign += 1
             return False
+        stats = self.stats
+        stats.frames_in += 1
+        self._count_sequence(frame.sysid, frame.compid, frame.seq)
+        msgid = frame.msgid
+        self._rate_counts[msgid] = self._rate_counts.get(msgid, 0) + 1
+        from_autopilot = frame.compid == self.target_component
+        if msgid == frames.MSG_LOCAL_POSITION_NED:
+            if from_autopilot:
+                self.state.set_local_position(now, *frames.LOCAL_POSITION_NED.unpack_from(frame.payload))
+            return True
+        if msgid == frames.MSG_ATTITUDE_QUATERNION:
+            if from_autopilot:
+                self.state.set_attitude_quaternion(now, *frames.ATTITUDE_QUATERNION.unpack_from(frame.payload))
+            return True
+        try:
+            msg = self.parser.decode(bytearray(frame.raw))
+        except Exception:
+            stats.malformed += 1
+            return False
+        mtype = msg.get_type()
+        if mtype == "COMMAND_ACK":
+            if from_autopilot and self._ack_is_for_us(msg):
+                self.commands.on_ack(msg.command, msg.result, now, getattr(msg, "result_param2", None))
+        elif mtype == "TIMESYNC":
+            self._on_timesync(msg, now)
+        elif from_autopilot:
+            self.state.update(msg, now)
+        for hook in self.message_hooks:
+            hook(msg, now)
+        return True
 
     def _ack_is_for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -204,10 +204,7 @@ class GcsLink:
         """Encode ``msg`` (a pymavlink message object), write it to the transport and the tlog."""
         self.mav.send(msg)
         frame = self._sink.frame
-        self.transport.send(frame)
-        self.stats.frames_out += 1
-        if self.tlog is not None:
-            self.tlog.write(frame)
+        self._send_frame(frame)
         return frame
 
     def _send_command_long(self, command: int, params: tuple[float, ...], confirmation: int) -> None:
@@ -224,20 +221,26 @@ class GcsLink:
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                             mavlink.MAV_STATE_ACTIVE))
 
+    def _send_frame(self, frame: bytes) -> None:
+        self.transport.send(frame)
+        self.stats.frames_out += 1
+        if self.tlog is not None:
+            self.tlog.write(frame)
+
     def send_attitude_target(self, q_wxyz, thrust: float, time_boot_ms: int | None = None,
                              body_rates_frd=None) -> None:
         """SET_ATTITUDE_TARGET: attitude q (body FRD → NED, w x y z) + normalized thrust 0..1."""
         if body_rates_frd is None:
             mask = ATTITUDE_TARGET_IGNORE_RATES
-            rates = (0.0, 0.0, 0.0)
+            r0 = r1 = r2 = 0.0
         else:
             mask = 0
-            rates = tuple(float(r) for r in body_rates_frd)
+            r0, r1, r2 = (float(r) for r in body_rates_frd)
         t_ms = int(self.clock() * 1000) & 0xFFFFFFFF if time_boot_ms is None else time_boot_ms
-        self.send(self.mav.set_attitude_target_encode(
-            t_ms, self.target_system, self.target_component, mask,
-            [float(q_wxyz[0]), float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3])],
-            rates[0], rates[1], rates[2], float(thrust)))
+        payload = frames.SET_ATTITUDE_TARGET.pack(
+            t_ms, float(q_wxyz[0]), float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3]), r0, r1, r2, float(thrust),
+            self.target_system, self.target_component, mask)
+        self._send_frame(self.encoder.encode(frames.MSG_SET_ATTITUDE_TARGET, payload))
         self.stats.setpoints_out += 1
         self._setpoints_in_window += 1
 
@@ -251,11 +254,11 @@ class GcsLink:
         if accel_ned is None:
             mask |= ACC_IGNORE
         t_ms = int(self.clock() * 1000) & 0xFFFFFFFF
-        self.send(self.mav.set_position_target_local_ned_encode(
-            t_ms, self.target_system, self.target_component, mavlink.MAV_FRAME_LOCAL_NED, mask,
-            float(position_ned[0]), float(position_ned[1]), float(position_ned[2]),
+        payload = frames.SET_POSITION_TARGET_LOCAL_NED.pack(
+            t_ms, float(position_ned[0]), float(position_ned[1]), float(position_ned[2]),
             float(vel[0]), float(vel[1]), float(vel[2]), float(acc[0]), float(acc[1]), float(acc[2]),
-            float(yaw), 0.0))
+            float(yaw), 0.0, mask, self.target_system, self.target_component, mavlink.MAV_FRAME_LOCAL_NED)
+        self._send_frame(self.encoder.encode(frames.MSG_SET_POSITION_TARGET_LOCAL_NED, payload))
         self.stats.setpoints_out += 1
         self._setpoints_in_window += 1
 
@@ -281,7 +284,7 @@ class GcsLink:
         span = now - self._rate_window_start
         if span < 1.0:
             return
-        self.stats.rx_rates_hz = {name: n / span for name, n in self._rate_counts.items()}
+        self.stats.rx_rates_hz = {frames.MSG_NAME.get(i, str(i)): n / span for i, n in self._rate_counts.items()}
         self.stats.tx_setpoint_rate_hz = self._setpoints_in_window / span
         self._rate_counts = {}
         self._setpoints_in_window = 0

@@ -74,6 +74,9 @@ class StatusText:
     text: str
 
 
+_isfinite = math.isfinite
+
+
 def _finite(*values: float) -> bool:
     return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
@@ -107,7 +110,6 @@ class VehicleState:
         # ATTITUDE_QUATERNION / ATTITUDE
         self.q_wxyz: tuple[float, float, float, float] | None = None
         self.body_rates_frd: tuple[float, float, float] | None = None
-        self.attitude_rpy: tuple[float, float, float] | None = None
         # EXTENDED_SYS_STATE
         self.landed_state_code = 0
         # battery
@@ -165,9 +167,10 @@ class VehicleState:
     @property
     def yaw(self) -> float:
         """Heading from the quaternion (rad, NED), 0 if unknown."""
-        if self.q_wxyz is None:
+        q = self.q_wxyz
+        if q is None:
             return 0.0
-        w, x, y, z = self.q_wxyz
+        w, x, y, z = q
         return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
     # ---- updates -------------------------------------------------------------------------
@@ -200,29 +203,54 @@ class VehicleState:
         self.flight_mode = px4_mode_name(m.custom_mode, m.base_mode)
         return self._stamp("heartbeat", now)
 
-    def _on_local_position(self, m, now: float) -> bool:
-        if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
+    def set_local_position(self, now: float, time_boot_ms: int, x: float, y: float, z: float,
+                           vx: float, vy: float, vz: float) -> bool:
+        """LOCAL_POSITION_NED fields (m, m/s, NED); non-finite values are rejected."""
+        if not (_isfinite(x) and _isfinite(y) and _isfinite(z) and _isfinite(vx) and _isfinite(vy) and _isfinite(vz)):
+            self.rejected += 1
             return False
-        self.position_ned = (float(m.x), float(m.y), float(m.z))
-        self.velocity_ned = (float(m.vx), float(m.vy), float(m.vz))
-        self.position_time_boot_ms = m.time_boot_ms
-        return self._stamp("position", now)
+        self.position_ned = (x, y, z)
+        self.velocity_ned = (vx, vy, vz)
+        self.position_time_boot_ms = time_boot_ms
+        self.received_at["position"] = now
+        return True
 
-    def _on_attitude_quaternion(self, m, now: float) -> bool:
-        q = (m.q1, m.q2, m.q3, m.q4)
-        if not _finite(*q, m.rollspeed, m.pitchspeed, m.yawspeed):
+    def set_attitude_quaternion(self, now: float, time_boot_ms: int, w: float, x: float, y: float, z: float,
+                                rollspeed: float, pitchspeed: float, yawspeed: float) -> bool:
+        """ATTITUDE_QUATERNION fields (q body FRD → NED, rad/s); non-finite or non-unit q rejected."""
+        n2 = w * w + x * x + y * y + z * z
+        if not (0.25 < n2 < 2.25 and _isfinite(rollspeed) and _isfinite(pitchspeed) and _isfinite(yawspeed)):
+            self.rejected += 1  # NaN fails the comparison too
             return False
-        n = math.sqrt(sum(c * c for c in q))
-        if not 0.5 < n < 1.5:
-            return False
-        w, x, y, z = (c / n for c in q)
-        self.q_wxyz = (w, x, y, z)
-        self.body_rates_frd = (float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed))
+        n = math.sqrt(n2)
+        self.q_wxyz = (w / n, x / n, y / n, z / n)
+        self.body_rates_frd = (rollspeed, pitchspeed, yawspeed)
+        self.received_at["attitude"] = now
+        return True
+
+    @property
+    def attitude_rpy(self) -> tuple[float, float, float] | None:
+        """(roll, pitch, yaw) in rad from the latest quaternion (ZYX Euler angles)."""
+        if self.q_wxyz is None:
+            return None
+        w, x, y, z = self.q_wxyz
         roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
         pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
         yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        self.attitude_rpy = (roll, pitch, yaw)
-        return self._stamp("attitude", now)
+        return (roll, pitch, yaw)
+
+    def _on_local_position(self, m, now: float) -> bool:
+        return self.set_local_position(now, m.time_boot_ms, float(m.x), float(m.y), float(m.z),
+                                       float(m.vx), float(m.vy), float(m.vz)) or self._undo_reject()
+
+    def _on_attitude_quaternion(self, m, now: float) -> bool:
+        return self.set_attitude_quaternion(now, m.time_boot_ms, float(m.q1), float(m.q2), float(m.q3), float(m.q4),
+                                            float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed)) \
+            or self._undo_reject()
+
+    def _undo_reject(self) -> bool:
+        self.rejected -= 1  # update() counts the rejection itself
+        return False
 
     def _on_attitude(self, m, now: float) -> bool:
         if not _finite(m.roll, m.pitch, m.yaw):
@@ -234,7 +262,6 @@ class VehicleState:
         cy, sy = math.cos(m.yaw / 2), math.sin(m.yaw / 2)
         self.q_wxyz = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
                        cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-        self.attitude_rpy = (float(m.roll), float(m.pitch), float(m.yaw))
         if _finite(m.rollspeed, m.pitchspeed, m.yawspeed):
             self.body_rates_frd = (float(m.rollspeed), float(m.pitchspeed), float(m.yawspeed))
         return self._stamp("attitude", now)
@@ -259,8 +286,8 @@ class VehicleState:
 
     def _on_battery_status(self, m, now: float) -> bool:
         cells = [v for v in m.voltages if v != 0xFFFF]
-        if cells:
-            self.battery_v = sum(cells) / 1000.0 if len(cells) > 1 or cells[0] > 5000 else cells[0] / 1000.0
+        if cells:  # per-cell mV (a single entry may be the whole pack)
+            self.battery_v = sum(cells) / 1000.0
         if 0 <= m.battery_remaining <= 100:
             self.battery_remaining = m.battery_remaining / 100.0
         if m.current_battery >= 0:
