@@ -62,11 +62,12 @@ O_SIZE = 25
 
 @njit(cache=True)
 def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin, drag_quad,
-                   cop, wind, ring, ring_pos, out):
+                   cop, wind, ext, ring, ring_pos, out):
     """Advance the full vehicle model by n physics steps of h seconds (all arrays updated in place).
 
     wind: (n, 3) NED m/s at the start of each step; ring: (N, 13) history, row (ring_pos + k) % N
-    receives the state after step k. out: truth/diagnostics (see O_* indices; sums accumulate).
+    receives the state after step k. ext: (6,) extra disturbance, force NED (N) then torque FRD (N·m).
+    out: truth/diagnostics (see O_* indices; sums accumulate).
     """
     R = np.empty((3, 3))
     T = np.empty(4)
@@ -137,6 +138,12 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
         # aerodynamics on the air-relative velocity (seed 003 eq. 4: F_drag(v, v_wind))
         fax, fay, faz, tax, tay, taz = aero_wrench(R, x[3] - wind[k, 0], x[4] - wind[k, 1], x[5] - wind[k, 2],
                                                    T, drag_lin, drag_quad, P[P_KH], tmax, cop)
+        fax += ext[0]
+        fay += ext[1]
+        faz += ext[2]
+        tax += ext[3]
+        tay += ext[4]
+        taz += ext[5]
         fx = R[0, 2] * fz_b + fax
         fy = R[1, 2] * fz_b + fay
         fz = R[2, 2] * fz_b + faz + m * P[P_G]
@@ -343,6 +350,7 @@ class SimVehicle:
         self.flags[F_ESO] = 1.0 if self._eso_on else 0.0
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
+        self._ext = np.zeros(6)
         self._truth_mean = np.zeros(9)
         emf = self._emf()
         self.bat[B_V] = bat_mod.terminal_voltage(emf, self._P[P_RPACK], self.params.avionics_power_W)
@@ -449,6 +457,20 @@ class SimVehicle:
         self._eso_on = on
         self.flags[F_ESO] = 1.0 if on else 0.0
 
+    def set_external_disturbance(self, force_ned_N=(0.0, 0.0, 0.0), torque_frd_Nm=(0.0, 0.0, 0.0)) -> bool:
+        """Apply a constant extra force (world NED, N) and torque (body FRD, N·m) from now on.
+
+        For scripted disturbances such as seed 004's d_ξ, d_η; included in ``truth``. NaN input is
+        ignored (returns False). ``reset()`` clears it.
+        """
+        f = _finite(force_ned_N, 3)
+        tq = _finite(torque_frd_Nm, 3)
+        if f is None or tq is None:
+            return False
+        self._ext[0:3] = f
+        self._ext[3:6] = tq
+        return True
+
     def set_fans(self, on: bool) -> bool:
         """Switch the wind field's fan schedules on/off now (live toggle); False if there are none."""
         return self.wind.set_fans(on, self.t) if self.wind is not None else False
@@ -480,7 +502,7 @@ class SimVehicle:
             step0 = self._step
             advance_kernel(n, self.h, self.x, self.u, self.ctrl, self.eso, self.bat, self.targets, self.flags,
                            self._P, self._G, self._J, self._Jinv, self._pos, self._spin, self._drag_lin,
-                           self._drag_quad, self._cop, wind, self._ring, self._ring_pos, out)
+                           self._drag_quad, self._cop, wind, self._ext, self._ring, self._ring_pos, out)
             self._step += n
             for tc in self._mocap.capture_times(self._step * self.h):
                 s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1

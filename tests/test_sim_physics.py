@@ -1,0 +1,292 @@
+"""Physics of the simulated quadrotor: rigid body, gravity, ground, rotors/ESC, battery, drag, mocap."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from plant_sim.dynamics import quat_to_rot, rotation_step
+from plant_sim.params import G_MPS2, load_vehicle
+from plant_sim.rotors import esc_alpha, esc_step
+from plant_sim.vehicle import SimVehicle
+from plant_sim.wind import ConstantWind
+
+MK = load_vehicle("mk_quad")
+NO_AERO = dataclasses.replace(MK, drag_linear_Ns_per_m=(0.0, 0.0, 0.0), drag_quadratic_Ns2_per_m2=(0.0, 0.0, 0.0),
+                              rotor_drag_coeff_Ns_per_m=0.0)
+
+
+def _rot(x: np.ndarray) -> np.ndarray:
+    R = np.empty((3, 3))
+    quat_to_rot(x[6], x[7], x[8], x[9], R)
+    return R
+
+
+def test_free_fall_matches_g():
+    """Disarmed, no drag: z(t) = z0 + ½ g t² and v_z = g t (the integrator is exact for constant a)."""
+    v = SimVehicle(NO_AERO)
+    v.reset((0.0, 0.0, -100.0))
+    assert not v.state.landed
+    v.advance(2.0)
+    s = v.state
+    assert s.velocity_ned[2] == pytest.approx(G_MPS2 * 2.0, rel=1e-9)
+    assert s.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * 4.0, rel=1e-9)
+    assert s.accel_ned[2] == pytest.approx(G_MPS2, rel=1e-12)
+    assert np.allclose(s.position_ned[:2], 0.0) and np.allclose(s.omega_frd, 0.0)
+
+
+def test_hover_at_equilibrium_command_stays_within_1mm_for_10s():
+    """Still air, battery held (drain would lower the equilibrium over time): |Δp| < 1 mm for 10 s."""
+    v = SimVehicle(MK, battery_drain=False)
+    v.reset((0.0, 0.0, -1.0), yaw=0.3, hovering=True)
+    q0 = v.state.q_wxyz
+    v.set_attitude_target(q0, v.hover_thrust_norm())
+    worst = 0.0
+    for _ in range(500):
+        v.advance(0.02)
+        worst = max(worst, float(np.max(np.abs(v.state.position_ned - np.array([0.0, 0.0, -1.0])))))
+    assert worst < 1e-3
+    assert v.state.rotor_thrust_N.sum() == pytest.approx(MK.weight_N, rel=1e-6)
+
+
+def test_hover_command_wrong_by_one_percent_drifts():
+    """The same check fails when the command is off by 1 %: the hover test can fail."""
+    v = SimVehicle(MK, battery_drain=False)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 0.99 * v.hover_thrust_norm())
+    v.advance(10.0)
+    assert v.state.position_ned[2] > -1.0 + 0.05
+
+
+def test_rotation_stays_orthonormal_over_1e5_steps():
+    """‖RᵀR − I‖ < 1e-9 after 10⁵ RK4 steps of a tumbling body under a varying torque."""
+    J = np.diag([0.015, 0.014, 0.0294])
+    Jinv = np.linalg.inv(J)
+    x = np.zeros(13)
+    x[6] = 1.0
+    x[10:13] = (3.0, -2.0, 5.0)
+    worst = 0.0
+    for k in range(100_000):
+        tau = 0.01 * math.sin(0.001 * k)
+        rotation_step(x, tau, -tau, 0.5 * tau, J, Jinv, 1e-3)
+        if k % 1000 == 999:
+            R = _rot(x)
+            worst = max(worst, float(np.linalg.norm(R.T @ R - np.eye(3))))
+    assert worst < 1e-9
+    assert abs(np.linalg.det(_rot(x)) - 1.0) < 1e-9
+
+
+def test_torque_free_spin_conserves_angular_momentum_and_energy():
+    """Spin not about a principal axis (asymmetric body): world-frame R J ω constant to 1e-8 relative."""
+    J = np.array([[0.015, 0.001, 0.0], [0.001, 0.014, 0.0005], [0.0, 0.0005, 0.0294]])
+    Jinv = np.linalg.inv(J)
+    x = np.zeros(13)
+    x[6] = 1.0
+    x[10:13] = (2.0, 0.5, 6.0)
+    L0 = _rot(x) @ J @ x[10:13]
+    E0 = 0.5 * x[10:13] @ J @ x[10:13]
+    for _ in range(20_000):  # 20 s
+        rotation_step(x, 0.0, 0.0, 0.0, J, Jinv, 1e-3)
+    L1 = _rot(x) @ J @ x[10:13]
+    E1 = 0.5 * x[10:13] @ J @ x[10:13]
+    assert np.linalg.norm(L1 - L0) / np.linalg.norm(L0) < 1e-8
+    assert abs(E1 - E0) / E0 < 1e-8
+    assert not np.allclose(x[10:13], (2.0, 0.5, 6.0), atol=1e-2)  # the body did precess
+
+
+def test_esc_step_reaches_63_percent_at_tau():
+    """Motor command step idle → 1: (u(τ) − u₀)/(1 − u₀) = 1 − e⁻¹ at τ = 0.1 s (exact discretization)."""
+    v = SimVehicle(MK, battery_drain=False)
+    v.reset((0.0, 0.0, 0.0))
+    v.set_armed(True)
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 0.0)
+    v.advance(1.0)                      # settle at idle
+    u0 = float(v.state.motor_command[0])
+    assert 0.0 < u0 < 0.3
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 1.0)
+    v.advance(MK.esc_tau_up_s)
+    frac = (v.state.motor_command - u0) / (1.0 - u0)
+    assert np.allclose(frac, 1.0 - math.exp(-1.0), atol=2e-3)
+
+
+def test_esc_lag_asymmetric_up_and_down():
+    a_up, a_down = esc_alpha(1e-3, 0.02), esc_alpha(1e-3, 0.08)
+    u = 0.0
+    for _ in range(20):
+        u = esc_step(u, 1.0, a_up, a_down)
+    assert u == pytest.approx(1.0 - math.exp(-1.0), rel=1e-9)
+    for _ in range(80):
+        u = esc_step(u, 0.0, a_up, a_down)
+    assert u == pytest.approx((1.0 - math.exp(-1.0)) * math.exp(-1.0), rel=1e-9)
+
+
+def test_battery_drains_and_same_command_gives_less_thrust():
+    """P_V (seed 003 Assumption 1): holding the command, thrust falls as the battery voltage falls."""
+    small = dataclasses.replace(MK, battery_capacity_Ah=0.05)  # drains in seconds
+    v = SimVehicle(small)
+    v.reset((0.0, 0.0, -50.0), hovering=True)
+    cmd = v.hover_thrust_norm()
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), cmd)
+    v.advance(0.5)
+    s0 = v.state
+    v.advance(8.0)
+    s1 = v.state
+    assert s1.battery_remaining < s0.battery_remaining - 0.3
+    assert s1.battery_voltage_V < s0.battery_voltage_V - 0.5
+    assert s1.rotor_thrust_N.sum() < s0.rotor_thrust_N.sum() * 0.97
+    assert v.hover_thrust_norm() > cmd * 1.02
+    # sag: heavier load → lower terminal voltage than the open-circuit value
+    assert s0.battery_current_A > 5.0
+    assert s0.battery_voltage_V < MK.battery_full_V - s0.battery_current_A * MK.cell_resistance_ohm * 3.9
+
+
+def test_drag_force_and_torque_in_constant_wind_match_formula():
+    """Level hover at rest in a 5 m/s wind along +y: the documented formula (plant_sim/aero.py)
+
+    F = −(k_lin + k_quad‖v_a‖) v_a − k_H Σ sqrt(T_i/T_max) v_a,xy,  v_a = v − w,  τ = r_cp × F.
+    """
+    w = np.array([0.0, 5.0, 0.0])
+    v = SimVehicle(MK, wind=ConstantWind(w), battery_drain=False)
+    v.reset((0.0, 0.0, -5.0), hovering=True)
+    v.advance(0.001)
+    T = v.state.rotor_thrust_N
+    va = -w
+    speed = float(np.linalg.norm(va))
+    expected = -(np.array(MK.drag_linear_Ns_per_m) + np.array(MK.drag_quadratic_Ns2_per_m2) * speed) * va
+    expected[:2] -= MK.rotor_drag_coeff_Ns_per_m * np.sum(np.sqrt(T / MK.max_thrust_N)) * va[:2]
+    tr = v.truth
+    assert np.allclose(tr.force_dist_ned_N, expected, rtol=1e-3, atol=1e-6)
+    assert np.allclose(tr.torque_dist_frd_Nm, np.cross(MK.cop_offset_m, expected), rtol=1e-3, atol=1e-6)
+    assert tr.force_dist_ned_N[1] > 1.0          # pushes downwind (+y)
+    assert tr.torque_dist_frd_Nm[0] > 0.02       # and rolls the vehicle (CoP above the CoM)
+    assert np.allclose(tr.wind_ned, w)
+
+
+def test_steady_drag_terminal_velocity_in_constant_wind():
+    """Disarmed fall in a steady cross wind: the body drifts with the wind and falls at the terminal
+    speed where the documented drag balances gravity, (k_lin,z + k_quad,z v) v = m g.
+    (Centre of pressure at the CoM here: otherwise the cross wind tips the unpowered body over.)"""
+    w = np.array([0.0, 3.0, 0.0])
+    v = SimVehicle(dataclasses.replace(MK, cop_offset_m=(0.0, 0.0, 0.0)), wind=ConstantWind(w))
+    v.reset((0.0, 0.0, -5000.0))
+    v.advance(60.0)
+    s = v.state
+    kl, kq = MK.drag_linear_Ns_per_m[2], MK.drag_quadratic_Ns2_per_m2[2]
+    vt = (-kl + math.sqrt(kl * kl + 4.0 * kq * MK.weight_N)) / (2.0 * kq)
+    assert s.velocity_ned[2] == pytest.approx(vt, rel=1e-3)
+    assert s.velocity_ned[1] == pytest.approx(3.0, abs=1e-2)
+    assert np.allclose(v.truth.force_dist_ned_N, [0.0, 0.0, -MK.weight_N], atol=5e-3)
+
+
+def test_landing_contact_is_stable():
+    """Descend onto the ground with thrust below hover: touchdown, z = 0 exactly, no bounce or sinking."""
+    v = SimVehicle(MK, battery_drain=False)
+    v.reset((0.0, 0.0, -0.5), hovering=True)
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 0.8 * v.hover_thrust_norm())
+    zs, landed = [], []
+    for _ in range(200):  # 4 s
+        v.advance(0.02)
+        zs.append(v.state.position_ned[2])
+        landed.append(v.state.landed)
+    zs = np.array(zs)
+    assert np.all(zs <= 0.0)
+    first = landed.index(True)
+    assert all(landed[first:]), "lifted off again (bounce)"
+    assert np.all(zs[first:] == 0.0)
+    s = v.state
+    assert np.allclose(s.velocity_ned, 0.0) and np.allclose(s.omega_frd, 0.0)
+    assert np.allclose(s.accel_ned, 0.0)
+    # the rate integrators are frozen on the ground, then a normal take-off still works
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 1.2 * v.hover_thrust_norm())
+    v.advance(1.5)
+    s = v.state
+    assert not s.landed and s.position_ned[2] < -0.2
+    assert abs(s.position_ned[0]) < 0.05 and abs(s.position_ned[1]) < 0.05
+
+
+def test_disarmed_on_ground_stays_put():
+    v = SimVehicle(MK)
+    v.reset((1.0, 2.0, 0.0), yaw=1.0)
+    v.advance(3.0)
+    s = v.state
+    assert s.landed and not s.armed
+    assert np.allclose(s.position_ned, (1.0, 2.0, 0.0)) and np.allclose(s.rotor_thrust_N, 0.0)
+
+
+def test_mocap_rate_latency_and_noise():
+    mocap = dataclasses.replace(MK.mocap, position_noise_m=0.002, latency_s=0.03)
+    v = SimVehicle(MK, seed=4, battery_drain=False, mocap=mocap)
+    v.reset((0.5, -0.5, -1.0), hovering=True)
+    samples = []
+    for _ in range(500):  # 10 s in 20 ms steps
+        v.advance(0.02)
+        got = v.mocap_samples()
+        for s in got:
+            assert s.t <= v.t - 0.03 + 1e-9  # available only after the latency
+        samples += got
+    times = np.array([s.t for s in samples])
+    assert np.allclose(np.diff(times), 0.02)
+    assert times[-1] == pytest.approx(10.0 - 0.04)   # 9.98 s capture arrives at 10.01 s
+    err = np.array([s.position_ned for s in samples]) - np.array([0.5, -0.5, -1.0])
+    assert np.allclose(err.std(axis=0), 0.002, rtol=0.15)
+    assert np.all(np.abs(err.mean(axis=0)) < 0.0005)
+    assert all(abs(np.linalg.norm(s.q_wxyz) - 1.0) < 1e-12 for s in samples)
+    # deterministic per seed
+    v2 = SimVehicle(MK, seed=4, battery_drain=False, mocap=mocap)
+    v2.reset((0.5, -0.5, -1.0), hovering=True)
+    v2.advance(0.2)
+    first = v2.mocap_samples()
+    assert np.allclose(first[0].position_ned, samples[0].position_ned)
+
+
+def test_estimate_velocity_is_delayed_and_position_from_mocap():
+    v = SimVehicle(NO_AERO, battery_drain=False)
+    v.reset((0.0, 0.0, -100.0))     # disarmed, no drag: free fall, v_z = g t
+    v.advance(1.0)
+    e = v.estimate()
+    d = MK.mocap.velocity_delay_s
+    assert e.velocity_ned[2] == pytest.approx(G_MPS2 * (1.0 - d), abs=0.05)
+    assert e.position_time <= 1.0 - MK.mocap.latency_s + 1e-9
+    assert e.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * e.position_time ** 2, abs=0.01)
+
+
+def test_invalid_inputs_do_not_corrupt_state():
+    v = SimVehicle(MK, battery_drain=False)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    h = v.hover_thrust_norm()
+    assert not v.set_attitude_target((math.nan, 0.0, 0.0, 0.0), h)
+    assert not v.set_attitude_target((0.0, 0.0, 0.0, 0.0), h)
+    assert not v.set_attitude_target((1.0, 0.0, 0.0, 0.0), math.nan)
+    assert not v.set_attitude_target("garbage", h)
+    assert not v.set_rate_target((math.inf, 0.0, 0.0), h)
+    assert not v.set_external_disturbance((math.nan, 0, 0))
+    assert v.set_attitude_target((2.0, 0.0, 0.0, 0.0), h)          # normalized, accepted
+    v.advance(math.nan)
+    v.advance(-1.0)
+    assert v.t == 0.0
+    v.advance(2.0)
+    s = v.state
+    assert np.all(np.isfinite(s.position_ned)) and abs(s.position_ned[2] + 1.0) < 1e-3
+
+
+def test_external_disturbance_enters_dynamics_and_truth():
+    v = SimVehicle(NO_AERO, battery_drain=False)
+    v.reset((0.0, 0.0, -10.0), hovering=True)
+    v.set_external_disturbance((0.6, 0.0, 0.0), (0.0, 0.0, 0.0))
+    v.advance(0.5)
+    assert np.allclose(v.truth.force_dist_mean_ned_N, (0.6, 0.0, 0.0))
+    assert v.state.position_ned[0] > 0.5 * 0.6 / MK.mass_kg * 0.25 * 0.9
+
+
+def test_physics_rate_is_configurable():
+    """At 250 Hz the same free fall and hover equilibrium hold."""
+    v = SimVehicle(NO_AERO, rate_hz=250.0, battery_drain=False)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    v.advance(5.0)
+    assert abs(v.state.position_ned[2] + 1.0) < 1e-3
+    assert v.t == pytest.approx(5.0)
+    with pytest.raises(ValueError):
+        SimVehicle(MK, rate_hz=0.0)
