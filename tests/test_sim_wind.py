@@ -1,0 +1,130 @@
+"""Wind fields: constant, fan schedule with ramps and live toggling, sinusoids, Dryden, sums, TOML."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plant_sim.configfile import CONFIG_DIR, ConfigError, load_toml
+from plant_sim.wind import (ConstantWind, DrydenTurbulence, SumOfSines, WindSchedule, WindSum, load_wind,
+                            load_wind_file)
+
+
+def test_constant_wind_shape_and_value():
+    w = ConstantWind((1.0, 2.0, -0.5))
+    s = w.sample(np.linspace(0, 10, 7))
+    assert s.shape == (7, 3) and np.allclose(s, (1.0, 2.0, -0.5))
+    assert np.allclose(w.at(3.0), (1.0, 2.0, -0.5))
+
+
+def test_schedule_first_order_ramps_on_and_off():
+    tau = 0.5
+    w = WindSchedule((0.0, 5.0, 0.0), t_on_s=25.0, t_off_s=55.0, ramp_tau_s=tau)
+    y = w.sample(np.array([0.0, 24.99, 25.0, 25.0 + tau, 40.0, 55.0 + tau, 70.0]))[:, 1]
+    assert y[0] == 0.0 and y[1] == 0.0 and y[2] == pytest.approx(0.0)
+    assert y[3] == pytest.approx(5.0 * (1.0 - math.exp(-1.0)), rel=1e-9)     # 63 % at τ
+    assert y[4] == pytest.approx(5.0, rel=1e-9)
+    assert y[5] == pytest.approx(5.0 * math.exp(-1.0), rel=1e-6)              # 37 % left at τ after off
+    assert y[6] == pytest.approx(0.0, abs=1e-9)
+    assert w.fans_on(30.0) and not w.fans_on(60.0)
+
+
+def test_schedule_live_toggle_and_continuity():
+    w = WindSchedule((0.0, 4.0, 0.0), ramp_tau_s=1.0)    # no scheduled switches: off
+    assert np.allclose(w.sample(np.arange(0, 5.0, 0.5)), 0.0)
+    w.set_fans(True, 5.0)
+    w.set_fans(False, 6.0)
+    before, after = w.at(6.0 - 1e-9)[1], w.at(6.0 + 1e-9)[1]
+    assert before == pytest.approx(4.0 * (1.0 - math.exp(-1.0)), rel=1e-6)
+    assert after == pytest.approx(before, rel=1e-6)                 # no jump at the switch
+    assert w.at(7.0)[1] == pytest.approx(before * math.exp(-1.0), rel=1e-6)
+    # a field containing schedules forwards set_fans; fields without any report False
+    total = ConstantWind((1.0, 0.0, 0.0)) + WindSchedule((0.0, 2.0, 0.0), ramp_tau_s=0.0)
+    assert total.set_fans(True, 1.0)
+    assert np.allclose(total.at(1.5), (1.0, 2.0, 0.0))
+    assert not ConstantWind((0, 0, 0)).set_fans(True, 0.0)
+
+
+def test_sum_of_sines_matches_formula():
+    A = [[1.0, 0.5, 0.0], [0.2, 0.1, 0.3]]
+    f = [0.5, 4.0]
+    ph = [[0.0, 1.0, 2.0], [0.5, 0.0, -1.0]]
+    w = SumOfSines(A, f, ph, mean_ned_mps=(0.0, 1.0, 0.0))
+    t = np.linspace(0, 3, 301)
+    expect = np.array([1.0 * np.sin(2 * np.pi * 0.5 * t + 0.0) + 0.2 * np.sin(2 * np.pi * 4.0 * t + 0.5),
+                       1.0 + 0.5 * np.sin(2 * np.pi * 0.5 * t + 1.0) + 0.1 * np.sin(2 * np.pi * 4.0 * t),
+                       0.3 * np.sin(2 * np.pi * 4.0 * t - 1.0)]).T
+    assert np.allclose(w.sample(t), expect)
+    # random phases come from the seed
+    assert np.allclose(SumOfSines(A, f, seed=3).sample(t), SumOfSines(A, f, seed=3).sample(t))
+    assert not np.allclose(SumOfSines(A, f, seed=3).sample(t), SumOfSines(A, f, seed=4).sample(t))
+
+
+def test_dryden_has_the_specified_sigma():
+    """2000 s of turbulence, correlation time L/V = 1 s: sample std within 8 % of σ (≈ 3.5 standard
+    errors), mean within 4 standard errors of 0."""
+    sigma = np.array([0.5, 1.0, 0.25])
+    w = DrydenTurbulence(sigma, length_scale_m=(5.0, 5.0, 5.0), airspeed_mps=5.0, seed=11)
+    s = w.sample(np.arange(0.0, 2000.0, 0.01))
+    assert np.allclose(s.std(axis=0), sigma, rtol=0.08)
+    assert np.all(np.abs(s.mean(axis=0)) < 4.0 * sigma * math.sqrt(2.0 / 2000.0))
+    # it is coloured (correlated over ~L/V), not white
+    lag = 10  # 0.1 s
+    corr = [np.corrcoef(s[:-lag, i], s[lag:, i])[0, 1] for i in range(3)]
+    assert all(0.6 < c < 0.99 for c in corr)
+
+
+def test_dryden_seeded_and_independent_of_chunking():
+    a = DrydenTurbulence((0.5, 0.5, 0.5), 10.0, 5.0, seed=2)
+    b = DrydenTurbulence((0.5, 0.5, 0.5), 10.0, 5.0, seed=2)
+    t = np.arange(0.0, 30.0, 0.001)
+    whole = a.sample(t)
+    pieces = np.concatenate([b.sample(t[i:i + 20]) for i in range(0, t.size, 20)])
+    assert np.array_equal(whole, pieces)
+    c = DrydenTurbulence((0.5, 0.5, 0.5), 10.0, 5.0, seed=3)
+    assert not np.allclose(c.sample(t), whole)
+    a.reset()
+    assert np.array_equal(a.sample(t), whole)
+
+
+def test_sum_adds_components():
+    w = WindSum([ConstantWind((1.0, 0.0, 0.0)), WindSchedule((0.0, 5.0, 0.0), 1.0, None, 0.0)])
+    assert np.allclose(w.sample(np.array([0.5, 2.0])), [[1.0, 0.0, 0.0], [1.0, 5.0, 0.0]])
+
+
+def test_all_wind_presets_load():
+    names = sorted(p.stem for p in (CONFIG_DIR / "winds").glob("*.toml"))
+    assert "hover_wind" in names
+    for name in names:
+        field = load_wind_file(name)
+        s = field.sample(np.linspace(0.0, 80.0, 801))
+        assert s.shape == (801, 3) and np.all(np.isfinite(s))
+    hw = load_wind_file("hover_wind").sample(np.array([10.0, 40.0, 70.0]))
+    assert abs(hw[0, 1]) < 2.0 and 3.0 < hw[1, 1] < 7.0 and abs(hw[2, 1]) < 2.0
+
+
+def test_load_wind_seed_override_changes_turbulence_only():
+    a = load_wind_file("hover_wind", seed=1).sample(np.arange(0, 40, 0.1))
+    b = load_wind_file("hover_wind", seed=2).sample(np.arange(0, 40, 0.1))
+    c = load_wind_file("hover_wind", seed=1).sample(np.arange(0, 40, 0.1))
+    assert np.array_equal(a, c) and not np.allclose(a, b)
+
+
+@pytest.mark.parametrize("text, key, reason", [
+    ('[wind]\nkind = "breeze"\n', "wind.kind", "must be one of"),
+    ('[wind]\nkind = "constant"\nvelocity_ned_mps = [1.0, 2.0]\n', "wind.velocity_ned_mps", "list of 3"),
+    ('[wind]\nkind = "constant"\nvelocity_ned_mps = [1, 2, 3]\nspeed = 4\n', "wind.speed", "unknown key"),
+    ('[wind]\nkind = "schedule"\nvelocity_ned_mps = [0, 5, 0]\nt_on_s = 30.0\nt_off_s = 20.0\n',
+     "wind.t_off_s", "must be >="),
+    ('[wind]\nkind = "dryden"\nsigma_mps = [0.5, -1, 0.5]\n', "wind.sigma_mps", ">= 0"),
+    ('[wind]\nkind = "sum"\n', "wind.parts", "at least one"),
+    ('[wind]\nkind = "sum"\n[[wind.parts]]\nkind = "constant"\n', "wind.parts[0].velocity_ned_mps", "missing"),
+])
+def test_bad_wind_tables_are_rejected(tmp_path, text, key, reason):
+    path = tmp_path / "w.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_wind(load_toml(path).section("wind"))
+    assert info.value.key == key and reason in info.value.reason and str(path) in str(info.value)
