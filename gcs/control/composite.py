@@ -1,0 +1,114 @@
+"""The spine of seed 003 (eq. 6): u_T = u_t + u_d, one feedback law plus one disturbance estimator.
+
+"PI + DO", "PI + ESO", "ADRC" (= TD + ESO + state feedback), "MRAC", "I-MRAC", "PI + Adaptive" are
+configurations of this one class (see gcs.control.registry), not copies.
+
+One step (``update``), all forces in N, NED:
+1. guard the measurement (non-finite → hold the previous output, ``valid=False``, no state change);
+2. the estimator sees the force applied during the previous step (through the optional delay/lag
+   input model) and returns F̂_d;
+3. the feedback law gives u_t; on the first step after ``reset`` the integrator (or, without one,
+   the estimator) is moved so that u_T equals the previous output: bumpless;
+4. u_T = u_t − F̂_d, limited in tilt and thrust (``ForceLimits``), non-finite → hover;
+5. the feedback integrator advances with conditional anti-windup (frozen: nothing advances).
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
+from gcs.control.estimators.base import DisturbanceEstimator, InputModel, StepContext
+from gcs.control.setpoint import ForceLimits
+
+
+class ComposedController(PositionController):
+    """u_T = u_t + u_d with u_t from ``feedback`` and u_d = −F̂_d from ``estimator``."""
+
+    kind = "attitude"
+
+    def __init__(self, name: str, mass_kg: float, feedback, estimator: DisturbanceEstimator,
+                 limits: ForceLimits | None = None, input_model: InputModel | None = None,
+                 description: str = "") -> None:
+        super().__init__(name, mass_kg)
+        self.feedback = feedback
+        self.estimator = estimator
+        self.limits = limits or ForceLimits()
+        self.input_model = input_model or InputModel()
+        self.description = description
+        if hasattr(estimator, "bind"):
+            estimator.bind(feedback)
+        self._hover = hover_force(mass_kg)
+        self._u_prev: Vec3 = self._hover
+        self._t_prev = math.nan
+        self._saturated_prev = False
+        self._target: Vec3 | None = self._hover  # bumpless start from hover unless reset says otherwise
+        self.input_model.reset(self._hover)
+        self.last_output: ControlOutput | None = None
+
+    def set_limits(self, limits: ForceLimits) -> None:
+        """Update the output limits (e.g. the thrust range at the current battery voltage)."""
+        self.limits = limits
+
+    def freeze(self, frozen: bool) -> None:
+        super().freeze(frozen)
+        self.estimator.freeze(frozen)
+
+    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
+        target = self._hover
+        if previous_output is not None and is_finite3(previous_output.force_ned):
+            target = previous_output.force_ned
+        self.feedback.reset()
+        self.estimator.reset()
+        self.input_model.reset(target)
+        self._u_prev = target
+        self._t_prev = meas.t
+        self._saturated_prev = False
+        self._target = target
+
+    def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:
+        if not (is_finite3(meas.position_ned) and is_finite3(meas.velocity_ned)) or not is_finite3(ref.position_ned):
+            return self._hold_output(ref)
+        if not (dt > 0.0 and math.isfinite(dt)):
+            dt = 0.0
+        u_obs = self.input_model.step(self._t_prev if self._t_prev == self._t_prev else meas.t, self._u_prev, dt)
+        ctx = StepContext(meas, ref, dt, self._u_prev, u_obs, self._saturated_prev, self.feedback)
+        f_hat = self.estimator.update(ctx)
+        u_t = self.feedback.output(meas, ref)
+        if self._target is not None:
+            f_hat, u_t = self._make_bumpless(ctx, f_hat, u_t)
+        u_d = (-f_hat[0], -f_hat[1], -f_hat[2])                      # eq. 12 / 15 / 20
+        raw = (u_t[0] + u_d[0], u_t[1] + u_d[1], u_t[2] + u_d[2])    # eq. 6
+        valid = is_finite3(raw)
+        if not valid:
+            raw = self._hover
+        limited, cut = self.limits.apply(raw)
+        if not self.frozen:
+            excess = (raw[0] - limited[0], raw[1] - limited[1], raw[2] - limited[2])
+            self.feedback.advance(meas, ref, dt, excess)
+        self._u_prev = limited
+        self._t_prev = meas.t
+        self._saturated_prev = cut
+        out = ControlOutput(limited, u_t, u_d, f_hat, ref.yaw, cut, valid)
+        self.last_output = out
+        return out
+
+    def _make_bumpless(self, ctx: StepContext, f_hat: Vec3, u_t: Vec3) -> tuple[Vec3, Vec3]:
+        target = self._target
+        self._target = None
+        residual = tuple(target[i] - (u_t[i] - f_hat[i]) for i in range(3))
+        left = self.feedback.absorb(residual)
+        if any(abs(c) > 1e-12 for c in left):
+            f_hat = self.estimator.restart(ctx, (f_hat[0] - left[0], f_hat[1] - left[1], f_hat[2] - left[2]))
+        return f_hat, self.feedback.output(ctx.meas, ctx.ref)
+
+    def _hold_output(self, ref: Reference) -> ControlOutput:
+        last = self.last_output
+        f_hat = last.disturbance_force_ned if last else (0.0, 0.0, 0.0)
+        return ControlOutput(self._u_prev, self._u_prev, (0.0, 0.0, 0.0), f_hat, ref.yaw, self._saturated_prev, False)
+
+    def key_gains(self) -> dict[str, float]:
+        out = dict(self.feedback.key_gains())
+        for k, v in self.estimator.key_gains().items():
+            out[f"{self.estimator.name}.{k}"] = v
+        return out

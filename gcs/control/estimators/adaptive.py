@@ -1,0 +1,177 @@
+"""Model-reference adaptive disturbance rejection (seed 003 eq. 18–22): MRAC, I-MRAC, PI + Adaptive.
+
+Per axis (decoupled, identical models), with X = [p, v] (MRAC) or [p, v, s] (I-MRAC):
+
+    Ẋ_m = A_m X_m + B_m r (+ B u_ff)                  reference model, eq. 18
+    e   = X − X_m
+    F̂_d = Θ̂ᵀ Φ(X, u_T),   u_d = −Θ̂ᵀ Φ                eq. 19–20
+    dΘ̂/dt = Γ Proj(Θ̂, Φ (eᵀ P B − ν Φᵀ Θ̂ · c))        eq. 21–22 (optimal modification)
+
+P solves P A_m + A_mᵀ P = −Q (Q = q_scale·I, scipy), Γ = γ I (γ = 50), ν = 0.1, and
+c = −Bᵀ P A_m⁻¹ B > 0. Sign note: with eq. 21's sign convention (Θ̇ = +Γ Φ eᵀPB), the modification term
+printed in eq. 22 would *add* energy; Nguyen's optimal control modification (ref. [24]) is a damping
+term, which is what this implements (it shrinks Θ̂ along Φ in proportion to ν).
+
+Regressor Φ (configurable): "linear" v, "quadratic" |v|·v (drag, eq. 4), "constant" 1 (wind / trim),
+"thrust" u_T/(m g) (thrust-model error δ·u_T, made dimensionless so one γ suits all terms).
+PI + Adaptive = I-MRAC without the state-dependent terms (constant + thrust only).
+
+Projection (Lavretsky–Wise, per parameter): with f(θ) = ((1+ε) θ² − θmax²)/(ε θmax²), the update is
+scaled by (1 − f) when f > 0 and it points outward, so |θ| never exceeds θmax (a hard clamp also guards
+the discrete step). Adaptation stops while the output is saturated or the controller is frozen.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs.control.base import GRAVITY, Vec3
+from gcs.control.estimators.base import DisturbanceEstimator, StepContext
+from gcs.control.gains import discretize, lyapunov_p
+
+REGRESSOR_TERMS = ("linear", "quadratic", "constant", "thrust")
+
+
+class AdaptiveEstimator(DisturbanceEstimator):
+    """The adaptive part of MRAC / I-MRAC / PI + Adaptive; bind it to the feedback law it augments."""
+
+    name = "adaptive"
+
+    def __init__(self, mass_kg: float, *, gamma: float = 50.0, nu: float = 0.1, q_scale: float = 1.0,
+                 regressor: tuple[str, ...] = REGRESSOR_TERMS, theta_max: dict[str, float] | None = None,
+                 projection_epsilon: float = 0.1) -> None:
+        super().__init__(mass_kg)
+        for term in regressor:
+            if term not in REGRESSOR_TERMS:
+                raise ValueError(f"unknown regressor term {term!r} (known: {', '.join(REGRESSOR_TERMS)})")
+        if not regressor:
+            raise ValueError("the regressor needs at least one term")
+        self.gamma = gamma
+        self.nu = nu
+        self.q_scale = q_scale
+        self.regressor = tuple(regressor)
+        bounds = {"linear": 3.0, "quadratic": 1.0, "constant": 0.5 * mass_kg * GRAVITY,
+                  "thrust": 0.3 * mass_kg * GRAVITY}
+        bounds.update(theta_max or {})
+        self.theta_max = tuple(float(bounds[t]) for t in self.regressor)
+        self.eps = projection_epsilon
+        n = len(self.regressor)
+        self.theta = [[0.0] * n for _ in range(3)]       # Θ̂ per axis
+        self.xm: list[list[float]] = [[], [], []]        # reference-model state per axis
+        self._bound = False
+        self._dt = -1.0
+        self.last_error: Vec3 = (0.0, 0.0, 0.0)
+
+    # -- model ------------------------------------------------------------------------------
+    def bind(self, feedback) -> None:
+        """Build the reference model, P and c from the feedback law's closed loop (eq. 18, 21)."""
+        A_m, B_m, B = feedback.closed_loop()
+        self.A_m, self.B_m, self.B = A_m, B_m, B
+        self.P = lyapunov_p(A_m, self.q_scale)
+        self.PB = tuple(float(c) for c in self.P @ B)
+        self.c_mod = float(-(B @ self.P @ np.linalg.solve(A_m, B)))  # −Bᵀ P A_m⁻¹ B > 0
+        self.order = A_m.shape[0]
+        self._bound = True
+        self._dt = -1.0
+
+    def _matrices(self, dt: float) -> None:
+        inputs = np.column_stack([self.B_m, self.B])  # (r, u_ff)
+        ad, bd = discretize(self.A_m, inputs, dt)
+        self._ad = [list(map(float, row)) for row in ad]
+        self._bd = [list(map(float, row)) for row in bd]
+        self._dt = dt
+
+    def _phi(self, v: float, u: float) -> list[float]:
+        mg = self.mass_kg * GRAVITY
+        out = []
+        for term in self.regressor:
+            if term == "linear":
+                out.append(v)
+            elif term == "quadratic":
+                out.append(abs(v) * v)
+            elif term == "constant":
+                out.append(1.0)
+            else:
+                out.append(u / mg)
+        return out
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        if not self._bound:
+            self.bind(ctx.feedback)
+        fb = ctx.feedback
+        n = len(self.regressor)
+        self.theta = [[0.0] * n for _ in range(3)]
+        if "constant" in self.regressor:  # bumpless: start with the seed disturbance as the constant
+            k = self.regressor.index("constant")
+            for i in range(3):
+                self.theta[i][k] = min(max(fd0[i], -self.theta_max[k]), self.theta_max[k])
+        self.xm = [list(fb.state(ctx.meas, i)) for i in range(3)]
+        self.estimate = self._estimate(ctx)
+
+    def _resume(self, ctx: StepContext) -> None:
+        fb = ctx.feedback
+        self.xm = [list(fb.state(ctx.meas, i)) for i in range(3)]  # e = 0, Θ̂ kept
+        self.estimate = self._estimate(ctx)
+
+    def _estimate(self, ctx: StepContext) -> Vec3:
+        v, u = ctx.meas.velocity_ned, ctx.u_applied
+        out = []
+        for i in range(3):
+            phi = self._phi(v[i], u[i])
+            out.append(sum(t * f for t, f in zip(self.theta[i], phi)))  # eq. 19
+        return out[0], out[1], out[2]
+
+    def _step(self, ctx: StepContext) -> Vec3:
+        dt = ctx.dt
+        if dt <= 0.0:
+            return self.estimate
+        if dt != self._dt:
+            self._matrices(dt)
+        fb, meas = ctx.feedback, ctx.meas
+        v, u = meas.velocity_ned, ctx.u_applied
+        adapt = not ctx.saturated
+        g_dt = self.gamma * dt
+        PB, c, nu, eps = self.PB, self.c_mod, self.nu, self.eps
+        ff = fb.feedforward(ctx.ref)
+        r = ctx.ref.position_ned
+        out = []
+        errors = []
+        for i in range(3):
+            x = fb.state(meas, i)
+            xm = self.xm[i]
+            e_pb = 0.0
+            for j in range(self.order):
+                e_pb += (x[j] - xm[j]) * PB[j]
+            errors.append(x[0] - xm[0])
+            phi = self._phi(v[i], u[i])
+            th = self.theta[i]
+            if adapt and e_pb == e_pb:
+                fhat = sum(t * f for t, f in zip(th, phi))
+                common = e_pb - nu * c * fhat                                  # eq. 22
+                for k, f in enumerate(phi):
+                    y = f * common
+                    tmax = self.theta_max[k]
+                    tk = th[k]
+                    proj = ((1.0 + eps) * tk * tk - tmax * tmax) / (eps * tmax * tmax)
+                    if proj > 0.0 and y * tk > 0.0:                            # Proj, eq. 21
+                        y *= max(0.0, 1.0 - proj)
+                    th[k] = min(max(tk + g_dt * y, -tmax), tmax)
+            out.append(sum(t * f for t, f in zip(th, phi)))                    # eq. 19–20
+            # reference model to the next step (eq. 18), exact discretization
+            ad, bd = self._ad, self._bd
+            ri, ffi = r[i], ff[i]
+            if ri == ri:
+                self.xm[i] = [sum(ad[a][b] * xm[b] for b in range(self.order)) + bd[a][0] * ri + bd[a][1] * ffi
+                              for a in range(self.order)]
+        self.last_error = (errors[0], errors[1], errors[2])
+        return out[0], out[1], out[2]
+
+    def parameters(self) -> list[list[float]]:
+        """Θ̂ per axis (copies), in the regressor's order."""
+        return [list(t) for t in self.theta]
+
+    def key_gains(self) -> dict[str, float]:
+        return {"gamma": self.gamma, "nu": self.nu, "q_scale": self.q_scale, "c_mod": getattr(self, "c_mod", math.nan)}

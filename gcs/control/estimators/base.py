@@ -1,0 +1,141 @@
+"""What every disturbance estimator shares, and the input model the observers see.
+
+An estimator turns measurements and the force that was applied into F̂_d (N, NED), the lumped
+disturbance of seed 003 eq. 1/4 (drag, wind, thrust-model error); the controller then applies
+u_d = −F̂_d (eq. 12/15/20). Estimators are stepped once per control step, *before* the feedback law,
+with the force u_T applied during the previous step (causal: that is what moved the vehicle).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+from gcs.control.base import ZERO3, Measurement, Reference, Vec3
+
+
+@dataclass
+class StepContext:
+    """Everything an estimator may use in one step."""
+
+    meas: Measurement
+    ref: Reference
+    dt: float                 # s since the previous step
+    u_applied: Vec3           # u_T applied over the previous step, N, NED (after the output limits)
+    u_observed: Vec3          # the same force as the vehicle is believed to feel it (delay/lag model)
+    saturated: bool           # the previous output hit a limit
+    feedback: Any             # the feedback law (MRAC needs its closed-loop model and state)
+
+
+class InputModel:
+    """What the observers assume about the actuation path: a pure delay (link, s) followed by a
+    first-order lag (ESC + attitude loop, s). Both zero = the paper's observers (force felt at once).
+    """
+
+    def __init__(self, delay_s: float = 0.0, lag_s: float = 0.0) -> None:
+        self.delay_s = max(0.0, delay_s)
+        self.lag_s = max(0.0, lag_s)
+        self._queue: deque[tuple[float, Vec3]] = deque()
+        self._lagged: Vec3 | None = None
+        self._initial: Vec3 | None = None
+
+    @property
+    def identity(self) -> bool:
+        return self.delay_s == 0.0 and self.lag_s == 0.0
+
+    def reset(self, u: Vec3) -> None:
+        self._queue.clear()
+        self._lagged = u
+        self._initial: Vec3 | None = u
+
+    def step(self, t: float, u: Vec3, dt: float) -> Vec3:
+        """Push the force applied from time ``t`` on; return the force felt at ``t``."""
+        if self.identity:
+            return u
+        q = self._queue
+        q.append((t, u))
+        due = t - self.delay_s + 1e-9
+        while len(q) >= 2 and q[1][0] <= due:
+            q.popleft()
+        if q[0][0] <= due:
+            felt = q[0][1]
+        else:  # nothing old enough yet: the force from before the first sample
+            felt = self._initial if self._initial is not None else q[0][1]
+        if self.lag_s <= 0.0 or self._lagged is None:
+            self._lagged = felt
+            return felt
+        a = dt / (self.lag_s + dt) if dt > 0.0 else 0.0
+        lg = self._lagged
+        self._lagged = (lg[0] + a * (felt[0] - lg[0]), lg[1] + a * (felt[1] - lg[1]), lg[2] + a * (felt[2] - lg[2]))
+        return self._lagged
+
+
+class DisturbanceEstimator:
+    """Base class. Subclasses implement ``_start`` and ``_step``; freezing and resuming are shared."""
+
+    name = "none"
+
+    def __init__(self, mass_kg: float) -> None:
+        self.mass_kg = mass_kg
+        self.frozen = False
+        self.estimate: Vec3 = ZERO3
+        self._needs_start = True
+        self._seed: Vec3 = ZERO3
+
+    def reset(self, fd0: Vec3 = ZERO3) -> None:
+        """Restart; the first estimate will be ``fd0`` (N), for bumpless transfer."""
+        self._seed = fd0
+        self.estimate = fd0
+        self._needs_start = True
+
+    def restart(self, ctx: StepContext, fd0: Vec3) -> Vec3:
+        """Start now from ``fd0`` (N) using this step's context; returns the estimate."""
+        self._start(ctx, fd0)
+        self._needs_start = False
+        self._resume_pending = False
+        return self.estimate
+
+    def freeze(self, frozen: bool) -> None:
+        if self.frozen and not frozen:
+            self._resume_pending = True
+        self.frozen = frozen
+
+    def update(self, ctx: StepContext) -> Vec3:
+        """One step: returns F̂_d (N, NED)."""
+        if self._needs_start:
+            self._start(ctx, self._seed)
+            self._needs_start = False
+            self._resume_pending = False
+            return self.estimate
+        if self.frozen:
+            return self.estimate
+        if getattr(self, "_resume_pending", False):
+            self._resume(ctx)
+            self._resume_pending = False
+            return self.estimate
+        self.estimate = self._step(ctx)
+        return self.estimate
+
+    # -- for subclasses ----------------------------------------------------------------------
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        self.estimate = fd0
+
+    def _resume(self, ctx: StepContext) -> None:
+        """After a freeze: re-synchronise internal states to the measurement, keep F̂."""
+        self._start(ctx, self.estimate)
+
+    def _step(self, ctx: StepContext) -> Vec3:
+        return self.estimate
+
+    def key_gains(self) -> dict[str, float]:
+        return {}
+
+
+class NoEstimator(DisturbanceEstimator):
+    """u_d = 0 (the plain PI of eq. 7: only the integrator attenuates disturbances)."""
+
+    name = "none"
+
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        self.estimate = ZERO3

@@ -1,0 +1,60 @@
+"""Disturbance observer (seed 003 eq. 10–13): a first-order filter on the force disturbance.
+
+    F̂_d = z + η,   ż = −L z − L (u_T + m G + η),   η = m L v                      eq. 11
+
+so dF̂_d/dt = L (F*_d − F̂_d) with F*_d = m v̇ − u_T − m G, without differentiating v.
+L = 2π f (eq. 13). Discretized exactly for z (zero-order hold on u_T and η over a step).
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import GRAVITY, Vec3
+from gcs.control.estimators.base import DisturbanceEstimator, StepContext
+from gcs.control.gains import do_gain
+
+
+class DisturbanceObserver(DisturbanceEstimator):
+    name = "do"
+
+    def __init__(self, mass_kg: float, observer_hz: float = 1.1) -> None:
+        super().__init__(mass_kg)
+        self.observer_hz = observer_hz
+        self.L = do_gain(observer_hz)  # eq. 13
+        self.z = [0.0, 0.0, 0.0]
+        self._dt = -1.0
+        self._decay = 1.0
+
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        m, L, v = self.mass_kg, self.L, ctx.meas.velocity_ned
+        self.z = [fd0[i] - m * L * v[i] for i in range(3)]
+        self.estimate = fd0
+
+    def _step(self, ctx: StepContext) -> Vec3:
+        m, L = self.mass_kg, self.L
+        dt = ctx.dt
+        if dt <= 0.0:
+            return self.estimate
+        if dt != self._dt:
+            self._decay = math.exp(-L * dt)
+            self._dt = dt
+        a = self._decay
+        v, u = ctx.meas.velocity_ned, ctx.u_observed
+        z = self.z
+        out = []
+        for i in range(3):
+            eta = m * L * v[i]                                        # eq. 11
+            forcing = u[i] + eta + (m * GRAVITY if i == 2 else 0.0)   # u_T + m G + η
+            zi = a * z[i] - (1.0 - a) * forcing                       # exact: ż = −L(z + forcing)
+            if zi != zi:
+                zi = z[i]
+            z[i] = zi
+            out.append(zi + eta)
+        return out[0], out[1], out[2]
+
+    def _resume(self, ctx: StepContext) -> None:
+        self._start(ctx, self.estimate)
+
+    def key_gains(self) -> dict[str, float]:
+        return {"L": self.L, "observer_hz": self.observer_hz}

@@ -1,0 +1,109 @@
+"""ADRC feedback (seed 003 eq. 8–9) and its tracking differentiator.
+
+    u_t = m (v̇_ref − k2 (p − p_ref) − k1 (v − v_ref) − G)                          eq. 8
+
+so the tracking error obeys ë + k1 ė + k2 e = 0 with k1 = 4π ξt ft, k2 = 4π² ft² (section V-B:
+poles −2π ft (ξt ± j√(1−ξt²))). Eq. 9 prints the gain row as [k1·k2, k2]; with the section V-B
+numbers that literal reading would put the tracking poles at ≈ 1.4 Hz — faster than the 1.1 Hz
+observer, contradicting "half the observer frequency" — so the standard reading is used here.
+
+The tracking differentiator turns the (step) position target r into a smooth (p_ref, v_ref, v̇_ref):
+a critically damped second-order filter p̈_ref = ω²(r − p_ref) − 2 ξ_td ω ṗ_ref, discretized exactly,
+with ω set so its step reaches and stays within 95 % at tr95_s (the same criterion as PI).
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import GRAVITY, Measurement, Reference, Vec3
+from gcs.control.gains import AdrcGains, discretize
+
+import numpy as np
+
+
+class TrackingDifferentiator:
+    """Linear second-order TD per axis: r → (p_ref, v_ref, a_ref), units m, m/s, m/s²."""
+
+    def __init__(self, omega: float, xi: float = 1.0) -> None:
+        self.omega = omega
+        self.xi = xi
+        self.p = [0.0, 0.0, 0.0]
+        self.v = [0.0, 0.0, 0.0]
+        self._dt = -1.0
+        self._ad = self._bd = None
+
+    def _matrices(self, dt: float):
+        if dt != self._dt:
+            w, z = self.omega, self.xi
+            A = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+            B = np.array([0.0, w * w])
+            ad, bd = discretize(A, B, dt)
+            self._ad = tuple(tuple(float(x) for x in row) for row in ad)
+            self._bd = tuple(float(x) for x in bd[:, 0])
+            self._dt = dt
+        return self._ad, self._bd
+
+    def reset(self, position: Vec3, velocity: Vec3 = (0.0, 0.0, 0.0)) -> None:
+        self.p = [position[0], position[1], position[2]]
+        self.v = [velocity[0], velocity[1], velocity[2]]
+
+    def acceleration(self, r: Vec3) -> Vec3:
+        w2, c = self.omega * self.omega, 2.0 * self.xi * self.omega
+        return tuple(w2 * (r[i] - self.p[i]) - c * self.v[i] for i in range(3))  # type: ignore[return-value]
+
+    def advance(self, r: Vec3, dt: float) -> None:
+        if dt <= 0.0:
+            return
+        (a00, a01), (a10, a11) = self._matrices(dt)[0]
+        b0, b1 = self._bd
+        for i in range(3):
+            if r[i] != r[i]:
+                continue
+            p, v = self.p[i], self.v[i]
+            self.p[i] = a00 * p + a01 * v + b0 * r[i]
+            self.v[i] = a10 * p + a11 * v + b1 * r[i]
+
+
+class AdrcFeedback:
+    """Eq. 8 with the TD reference; no integrator (the ESO carries the disturbance)."""
+
+    name = "adrc"
+    has_integrator = False
+
+    def __init__(self, mass_kg: float, gains: AdrcGains, td_omega: float, td_xi: float = 1.0) -> None:
+        self.mass_kg = mass_kg
+        self.gains = gains
+        self.k1 = gains.k1
+        self.k2 = gains.k2
+        self.td = TrackingDifferentiator(td_omega, td_xi)
+        self._primed = False
+
+    def output(self, meas: Measurement, ref: Reference) -> Vec3:
+        if not self._primed:  # start the TD where the vehicle is: no initial kick
+            self.td.reset(meas.position_ned, meas.velocity_ned)
+            self._primed = True
+        m, k1, k2 = self.mass_kg, self.k1, self.k2
+        p, v = meas.position_ned, meas.velocity_ned
+        a_ref = self.td.acceleration(ref.position_ned)
+        pr, vr = self.td.p, self.td.v
+        ff_v, ff_a = ref.velocity_ned, ref.accel_ned
+        out = []
+        for i in range(3):
+            e_p = p[i] - pr[i]
+            e_v = v[i] - (vr[i] + ff_v[i])
+            out.append(m * (a_ref[i] + ff_a[i] - k2 * e_p - k1 * e_v))   # eq. 8
+        out[2] -= m * GRAVITY
+        return out[0], out[1], out[2]
+
+    def advance(self, meas: Measurement, ref: Reference, dt: float, excess: Vec3) -> None:
+        self.td.advance(ref.position_ned, dt)
+
+    def reset(self) -> None:
+        self._primed = False
+
+    def absorb(self, residual: Vec3) -> Vec3:
+        return residual
+
+    def key_gains(self) -> dict[str, float]:
+        return {"k1": self.k1, "k2": self.k2, "ft_hz": self.gains.ft_hz, "td_omega": self.td.omega}

@@ -1,0 +1,226 @@
+"""Controllers by name: ``make_controller(name, mass_kg, config=None, overrides=None, dt=0.02)``.
+
+Each name has a preset ``configs/controllers/<name>.toml`` that names the *rule parameters* of
+seed 003 section V (tr95_s, xi, observer_hz, gamma, nu, ...); the gains are computed from them in
+gcs.control.gains. ``config`` may be another TOML file with the same layout; ``overrides`` changes
+keys before reading, as a nested dict (``{"feedback": {"tr95_s": 2.0}}``) or dotted keys
+(``{"feedback.tr95_s": 2.0}``). Every problem is a plant_sim.configfile.ConfigError naming the
+file, the key and the reason (the CLIs turn it into exit code 2).
+
+Config layout::
+
+    description = "..."
+    [feedback]   law = "pi" | "pd" | "adrc" | "px4" | "onboard", + the law's rule parameters
+    [estimator]  kind = "none" | "do" | "eso" | "adaptive", + its parameters, input_delay_s, input_lag_s
+    [limits]     max_tilt_deg, min_thrust_g, max_thrust_g   (force-space output guards)
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Any
+
+from gcs.control.base import GRAVITY, PositionController
+from gcs.control.composite import ComposedController
+from gcs.control.estimators import AdaptiveEstimator, DisturbanceObserver, ExtendedStateObserver, InputModel, NoEstimator
+from gcs.control.estimators.adaptive import REGRESSOR_TERMS
+from gcs.control.feedback import AdrcFeedback, IMracFeedback, MracFeedback, PiFeedback
+from gcs.control.gains import adrc_gains, pd_gains, pi_gains, td_omega
+from gcs.control.px4 import Px4CascadeController, Px4OnboardController
+from gcs.control.setpoint import ForceLimits
+from plant_sim.autopilot.mc_pos_control import PositionControlParams
+from plant_sim.configfile import CONFIG_DIR, ConfigError, Section
+
+CONTROLLER_NAMES: tuple[str, ...] = (
+    "pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
+    "pi_tr2",
+)
+"""Every name ``make_controller`` accepts (DESIGN.md section 4 plus the extra variants)."""
+
+FEEDBACK_LAWS = ("pi", "pd", "adrc", "px4", "onboard")
+ESTIMATOR_KINDS = ("none", "do", "eso", "adaptive", "ndo", "ftsdo")
+
+
+def controller_config_path(name: str) -> Path:
+    return CONFIG_DIR / "controllers" / f"{name}.toml"
+
+
+def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
+                    overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
+                    hover_thrust_fn=None) -> PositionController:
+    """Build a controller. ``name`` must be in CONTROLLER_NAMES unless ``config`` points to a file.
+
+    ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
+    period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
+    """
+    if config is None:
+        if name not in CONTROLLER_NAMES:
+            raise ConfigError(name, None, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
+        path = controller_config_path(name)
+    else:
+        path = Path(config)
+    if not (isinstance(mass_kg, (int, float)) and math.isfinite(mass_kg) and mass_kg > 0):
+        raise ConfigError(path, "mass_kg", f"must be > 0 (got {mass_kg!r})")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ConfigError(path, "dt", f"must be > 0 (got {dt!r})")
+    root = _load(path, overrides)
+    return _build(name, float(mass_kg), root, dt, hover_thrust_fn)
+
+
+def _load(path: Path, overrides: dict[str, Any] | None) -> Section:
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(path, None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, None, f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(path, None, f"cannot read: {exc}") from None
+    if overrides:
+        data = copy.deepcopy(data)
+        for key, value in _flatten(overrides).items():
+            parts = key.split(".")
+            table = data
+            for part in parts[:-1]:
+                nxt = table.setdefault(part, {})
+                if not isinstance(nxt, dict):
+                    raise ConfigError(path, key, "override goes through a key that is not a table")
+                table = nxt
+            table[parts[-1]] = value
+    return Section(data, path, "")
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict):
+            out.update(_flatten(v, key))
+        else:
+            out[key] = v
+    return out
+
+
+def _limits(root: Section, mass_kg: float) -> ForceLimits:
+    lim = root.section("limits", required=False)
+    tilt = lim.number("max_tilt_deg", 45.0, min=1.0, max=89.0)
+    tmin = lim.number("min_thrust_g", 0.1, min=0.0, max=1.0)
+    tmax = lim.number("max_thrust_g", 1.8, min=1.0, max=10.0)
+    lim.done()
+    w = mass_kg * GRAVITY
+    return ForceLimits(math.radians(tilt), tmin * w, tmax * w)
+
+
+def _input_model(est: Section) -> InputModel:
+    return InputModel(est.number("input_delay_s", 0.0, min=0.0, max=1.0),
+                      est.number("input_lag_s", 0.0, min=0.0, max=2.0))
+
+
+def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn) -> PositionController:
+    description = root.string("description", "")
+    fb = root.section("feedback")
+    law = fb.string("law", choices=FEEDBACK_LAWS)
+
+    if law in ("px4", "onboard"):
+        params = _px4_params(fb)
+        fb.done()
+        est = root.section("estimator", required=False)
+        if est.has("kind") and est.string("kind") != "none":
+            raise est.error("kind", f"the {law!r} law has its own integrator; only kind = \"none\" is allowed")
+        est.done()
+        root.section("limits", required=False).done()  # PX4's own limits are feedback parameters
+        root.done()
+        if law == "px4":
+            return Px4CascadeController(name, m, params, hover_thrust_fn)
+        return Px4OnboardController(name, m, params)
+
+    est = root.section("estimator", required=False)
+    kind = est.string("kind", "none", choices=ESTIMATOR_KINDS)
+    observer_hz = None
+    if kind in ("do", "eso", "ndo"):
+        observer_hz = est.positive("observer_hz", 1.1)
+        if observer_hz > 0.5 / dt:
+            raise est.error("observer_hz", f"must be below the Nyquist frequency {0.5 / dt:g} Hz (got {observer_hz:g})")
+
+    if law == "pi":
+        gains = pi_gains(m, fb.positive("tr95_s", 3.0), _xi(fb, "xi", 0.9, strict=True),
+                         fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+        ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
+        feedback = IMracFeedback(m, gains, ilim) if kind == "adaptive" else PiFeedback(m, gains, ilim)
+    elif law == "pd":
+        gains = pd_gains(m, fb.positive("tr95_s", 3.0), _xi(fb, "xi", 0.9, strict=False))
+        feedback = MracFeedback(m, gains)
+    else:  # adrc
+        if kind != "eso":
+            raise est.error("kind", "ADRC needs kind = \"eso\" (its observer frequency sets the tracking gains)")
+        ag = adrc_gains(observer_hz, _xi(fb, "xi_t", 0.9, strict=False),
+                        fb.number("tracking_ratio", 0.5, min=0.05, max=2.0, min_exclusive=True))
+        feedback = AdrcFeedback(m, ag, td_omega(fb.positive("td_tr95_s", 3.0), _xi(fb, "td_xi", 1.0, strict=False)),
+                                _xi(fb, "td_xi", 1.0, strict=False))
+    fb.done()
+
+    if kind == "none":
+        estimator = NoEstimator(m)
+    elif kind == "do":
+        estimator = DisturbanceObserver(m, observer_hz)
+    elif kind == "eso":
+        estimator = ExtendedStateObserver(m, observer_hz)
+    elif kind == "adaptive":
+        estimator = _adaptive(est, m)
+    elif kind == "ndo":
+        from gcs.control.estimators.ndo import FiniteTimeNdo
+        estimator = FiniteTimeNdo(m, observer_hz, est.number("exponent", 0.5, min=0.05, max=0.99),
+                                  est.number("finite_time_gain_N", 0.3, min=0.0, max=50.0))
+    else:  # ftsdo
+        from gcs.control.estimators.ftsdo import FiniteTimeStableDo
+        estimator = FiniteTimeStableDo(m, est.positive("lambda_", 1.0), est.number("r", 9.0 / 7.0, min=1.0, max=2.0,
+                                                                                    min_exclusive=True),
+                                       est.number("prefilter_hz", 2.0, min=0.0, max=0.5 / dt))
+    input_model = _input_model(est)
+    est.done()
+    limits = _limits(root, m)
+    root.done()
+    return ComposedController(name, m, feedback, estimator, limits, input_model, description)
+
+
+def _xi(sec: Section, key: str, default: float, strict: bool) -> float:
+    xi = sec.number(key, default, min=0.0, max=1.0, min_exclusive=True)
+    if strict and xi >= 1.0:
+        raise sec.error(key, f"must be < 1 (the rule places a complex pole pair; got {xi:g})")
+    return xi
+
+
+def _adaptive(est: Section, m: float) -> AdaptiveEstimator:
+    regressor = est.raw("regressor", list(REGRESSOR_TERMS))
+    if (not isinstance(regressor, list) or not regressor
+            or not all(isinstance(t, str) and t in REGRESSOR_TERMS for t in regressor)):
+        raise est.error("regressor", f"must be a non-empty list of {', '.join(REGRESSOR_TERMS)} (got {regressor!r})")
+    tm = est.section("theta_max", required=False)
+    theta_max = {}
+    for term in REGRESSOR_TERMS:
+        if tm.has(term):
+            theta_max[term] = tm.positive(term)
+    tm.done()
+    return AdaptiveEstimator(m, gamma=est.positive("gamma", 50.0), nu=est.number("nu", 0.1, min=0.0, max=10.0),
+                             q_scale=est.positive("q_scale", 1.0), regressor=tuple(regressor), theta_max=theta_max,
+                             projection_epsilon=est.number("projection_epsilon", 0.1, min=0.001, max=1.0))
+
+
+_PX4_KEYS = ("xy_p", "z_p", "xy_vel_p", "xy_vel_i", "xy_vel_d", "z_vel_p", "z_vel_i", "z_vel_d", "vel_max_xy",
+             "vel_max_up", "vel_max_down", "tilt_max_deg", "thrust_min", "thrust_max", "thrust_xy_margin",
+             "hover_thrust", "vel_deriv_lpf_hz")
+
+
+def _px4_params(fb: Section) -> PositionControlParams:
+    defaults = PositionControlParams()
+    values = {k: fb.number(k, getattr(defaults, k), min=0.0) for k in _PX4_KEYS}
+    values["decouple_acc"] = fb.boolean("decouple_acc", defaults.decouple_acc)
+    try:
+        return PositionControlParams(**values)
+    except ValueError as exc:
+        raise fb.error(None, str(exc)) from None

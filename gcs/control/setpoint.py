@@ -1,0 +1,114 @@
+"""u_T (N, NED) → attitude setpoint: quaternion (body FRD → NED) + normalized collective thrust.
+
+Seed 003 eq. 3: u_T = R [0 0 −P_V(u)]ᵀ — thrust acts along body −z, so the body z axis is −u_T/‖u_T‖,
+the heading fixes the rest of R (PX4's bodyzToAttitude), and the collective thrust is P_V⁻¹(‖u_T‖)
+through the thrust model with the measured battery voltage.
+
+Guards, in order: a non-finite force (or yaw) falls back to hover (−m g straight up) and the last good
+yaw; the upward component is kept ≥ the minimum thrust; the tilt is limited (the horizontal part is
+cut, vertical priority, as PX4); the magnitude is limited to the maximum thrust keeping the vertical
+part first; finally the normalized thrust is clamped to [thrust_min_norm, thrust_max_norm].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from gcs.control.base import GRAVITY, Vec3
+from plant_sim.autopilot.mc_pos_control import bodyz_to_quaternion
+
+
+@dataclass(frozen=True)
+class ForceLimits:
+    """Output limits in force space: tilt (rad) and collective thrust range (N)."""
+
+    max_tilt_rad: float = math.radians(45.0)
+    thrust_min_N: float = 0.0
+    thrust_max_N: float = math.inf
+
+    def apply(self, u: Vec3) -> tuple[Vec3, bool]:
+        """Limit ``u`` (N, NED): returns (limited force, whether anything was cut)."""
+        ux, uy, uz = u
+        up = -uz
+        cut = False
+        if up < self.thrust_min_N:
+            up, cut = self.thrust_min_N, True
+        if up > self.thrust_max_N:
+            up, cut = self.thrust_max_N, True
+        h = math.hypot(ux, uy)
+        h_max = up * math.tan(self.max_tilt_rad) if self.max_tilt_rad < math.pi / 2 else math.inf
+        total_room = self.thrust_max_N * self.thrust_max_N - up * up
+        if total_room < h_max * h_max:
+            h_max = math.sqrt(max(total_room, 0.0))
+        if h > h_max:
+            scale = h_max / h if h > 0.0 else 0.0
+            ux, uy, cut = ux * scale, uy * scale, True
+        return (ux, uy, -up), cut
+
+
+@dataclass(frozen=True)
+class AttitudeSetpoint:
+    """What goes into SET_ATTITUDE_TARGET: q (w,x,y,z) body FRD → NED, thrust 0..1, plus diagnostics."""
+
+    q_wxyz: tuple[float, float, float, float]
+    thrust_norm: float
+    yaw: float                    # rad, the heading used
+    force_ned: Vec3               # N, the force after the guards (what the vehicle is asked for)
+    tilt_rad: float
+    limited: bool                 # a tilt/thrust limit acted
+    fallback: bool                # the input was not finite: hover was sent instead
+
+
+class SetpointBuilder:
+    """Turns forces into attitude setpoints for one vehicle (mass, thrust model, limits)."""
+
+    def __init__(self, mass_kg: float, thrust_model, *, max_tilt_deg: float = 45.0,
+                 thrust_min_norm: float = 0.05, thrust_max_norm: float = 1.0) -> None:
+        if not 0.0 < max_tilt_deg <= 90.0:
+            raise ValueError(f"max_tilt_deg must be in (0, 90] (got {max_tilt_deg})")
+        if not 0.0 <= thrust_min_norm < thrust_max_norm <= 1.0:
+            raise ValueError("need 0 <= thrust_min_norm < thrust_max_norm <= 1")
+        self.mass_kg = mass_kg
+        self.thrust_model = thrust_model
+        self.max_tilt_rad = math.radians(max_tilt_deg)
+        self.thrust_min_norm = thrust_min_norm
+        self.thrust_max_norm = thrust_max_norm
+        self._last_yaw = 0.0
+
+    def limits(self, voltage_V: float = math.nan) -> ForceLimits:
+        """The force-space limits matching this builder at ``voltage_V`` (for controller anti-windup)."""
+        tm = self.thrust_model
+        return ForceLimits(self.max_tilt_rad, tm.norm_to_force(self.thrust_min_norm, voltage_V),
+                           tm.norm_to_force(self.thrust_max_norm, voltage_V))
+
+    def build(self, force_ned: Vec3, yaw: float, voltage_V: float = math.nan) -> AttitudeSetpoint:
+        """u_T (N, NED) and heading (rad) → attitude setpoint. Never raises, never returns NaN."""
+        fallback = False
+        if not (all(math.isfinite(c) for c in force_ned)):
+            force_ned = (0.0, 0.0, -self.mass_kg * GRAVITY)
+            fallback = True
+        if math.isfinite(yaw):
+            self._last_yaw = yaw
+        else:
+            yaw = self._last_yaw
+            fallback = True
+        limited_force, limited = self.limits(voltage_V).apply(force_ned)
+        fx, fy, fz = limited_force
+        magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)
+        q = bodyz_to_quaternion((-fx, -fy, -fz), yaw)        # body z = −u_T/‖u_T‖ (eq. 3)
+        thrust = self.thrust_model.force_to_norm(magnitude, voltage_V)   # P_V⁻¹
+        if not math.isfinite(thrust):
+            thrust = self.thrust_model.hover_norm(voltage_V)
+            fallback = True
+        clamped = min(max(thrust, self.thrust_min_norm), self.thrust_max_norm)
+        limited = limited or clamped != thrust
+        tilt = math.acos(min(1.0, max(-1.0, -fz / magnitude))) if magnitude > 0.0 else 0.0
+        return AttitudeSetpoint(q, clamped, yaw, limited_force, tilt, limited, fallback)
+
+
+def body_thrust_axis(q_wxyz: tuple[float, float, float, float]) -> Vec3:
+    """Unit vector of body −z (the thrust direction) in NED for a body FRD → NED quaternion."""
+    w, x, y, z = q_wxyz
+    bz = (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
+    return -bz[0], -bz[1], -bz[2]
