@@ -27,6 +27,9 @@ import numpy as np
 
 Clock = Callable[[], float]
 
+#: Arrival times within 1 ns of the clock count as "now" (float noise of summed step times).
+_TIME_EPS_S = 1e-9
+
 
 class Transport(Protocol):
     """Bytes in, bytes out (see docs/ARCHITECTURE.md, "Transports")."""
@@ -104,7 +107,7 @@ class ImpairedQueue:
         q = self._queue
         if not q:
             return []
-        now = self._clock()
+        now = self._clock() + _TIME_EPS_S
         out: list[bytes] = []
         while q and q[0][0] <= now:
             out.append(q.popleft()[1])
@@ -123,7 +126,13 @@ class ImpairedQueue:
 
 
 class PipeEnd:
-    """One end of a MemoryPipe; a Transport."""
+    """One end of a MemoryPipe; a Transport.
+
+    ``arrivals_predictable``: nothing arrives except at :meth:`next_due` (the peer only sends
+    between lock-step runs), so a runner need not poll this end on a fixed period.
+    """
+
+    arrivals_predictable = True
 
     def __init__(self, outgoing: ImpairedQueue, incoming: ImpairedQueue, name: str) -> None:
         self._out = outgoing
@@ -195,11 +204,62 @@ class MemoryPipe:
         return min(times) if times else None
 
 
+class ImpairedTransport:
+    """Impairment around a real transport (e.g. UDP) on a clock: incoming datagrams are delayed /
+    dropped by ``incoming``, outgoing ones by ``outgoing``. Used by ``plant-sim serve`` for the
+    real-time rig (the vehicle's incoming direction is the uplink).
+
+    Delayed outgoing datagrams leave on a later :meth:`recv`/:meth:`send`/:meth:`pump` call at or
+    after their due time (the runtime polls at every :meth:`next_due`).
+    """
+
+    arrivals_predictable = False
+
+    def __init__(self, inner: Transport, clock: Clock, incoming: LinkImpairment, outgoing: LinkImpairment) -> None:
+        self.inner = inner
+        self._in = ImpairedQueue(clock, incoming)
+        self._out = ImpairedQueue(clock, outgoing)
+        self._direct_in = incoming.is_ideal
+        self._direct_out = outgoing.is_ideal
+
+    def fileno(self) -> int:
+        return self.inner.fileno()  # type: ignore[attr-defined]
+
+    def send(self, data: bytes) -> None:
+        if self._direct_out:
+            self.inner.send(data)
+            return
+        self._out.push(data)
+        self.pump()
+
+    def pump(self) -> None:
+        """Hand every due outgoing datagram to the inner transport."""
+        for data in self._out.pop_due():
+            self.inner.send(data)
+
+    def recv(self) -> list[bytes]:
+        if not self._direct_out:
+            self.pump()
+        fresh = self.inner.recv()
+        if self._direct_in:
+            return fresh
+        for data in fresh:
+            self._in.push(data)
+        return self._in.pop_due()
+
+    def next_due(self) -> float | None:
+        times = [t for t in (self._in.next_due(), self._out.next_due()) if t is not None]
+        return min(times) if times else None
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 def next_due(*ends: PipeEnd) -> float | None:
     """Earliest ``next_due()`` over several pipe ends (None when nothing is in flight)."""
     times = [t for t in (e.next_due() for e in ends) if t is not None]
     return min(times) if times else None
 
 
-__all__ = ["Clock", "Transport", "LinkImpairment", "ImpairedQueue", "PipeEnd", "MemoryPipe",
+__all__ = ["Clock", "Transport", "LinkImpairment", "ImpairedQueue", "PipeEnd", "MemoryPipe", "ImpairedTransport",
            "DEFAULT_UPLINK", "DEFAULT_DOWNLINK", "next_due"]

@@ -657,6 +657,11 @@ class MavlinkEndpoint:
         return (self.time_boot_ms(), p[0], p[1], p[2], v[0], v[1], v[2])
 
     def _attitude_source(self):
+        """(q_wxyz, omega_frd) now: the onboard estimate if it was refreshed this instant (it carries
+        the true attitude, as PX4's IMU-based attitude is good), else the vehicle's state."""
+        e = self.estimate
+        if e.omega_frd is not None and e.refreshed_at == self.now:
+            return e.q_wxyz, e.omega_frd
         state = self.vehicle.state
         return state.q_wxyz, state.omega_frd
 

@@ -46,9 +46,11 @@ class SimRuntime:
         self.truth_period_s = truth_period_s
         self._next_truth = -math.inf
         self.service_points = 0
+        self._last_service_t = -math.inf
         self.last_mocap_samples: list = []
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
-        self._inputs_predictable = all(hasattr(link.transport, "next_due") for link in endpoint.links)
+        self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
+                                       for link in endpoint.links)
 
     # ------------------------------------------------------------------ construction helper
     @classmethod
@@ -114,10 +116,17 @@ class SimRuntime:
         target.position_ned = (float(p[0]), float(p[1]), float(p[2]))
         target.velocity_ned = (float(v[0]), float(v[1]), float(v[2]))
         target.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        w = est.omega_frd
+        target.omega_frd = (float(w[0]), float(w[1]), float(w[2]))
+        target.refreshed_at = float(est.t)
         target.samples += 1
 
     def service(self) -> None:
         """Everything that happens at one instant: estimate, inputs, commander, telemetry."""
+        if self.t == self._last_service_t:  # already serviced this instant: only new input
+            self.endpoint.poll()
+            return
+        self._last_service_t = self.t
         self.service_points += 1
         self._refresh_estimate(force=self.commander.next_step_time() <= self.t)
         self.endpoint.poll()
@@ -141,7 +150,7 @@ class SimRuntime:
             due = getattr(link.transport, "next_due", None)
             if due is not None:
                 d = due()
-                if d is not None and d < nxt:
+                if d is not None and t + 1e-9 < d < nxt:
                     nxt = d
         return nxt
 

@@ -218,7 +218,7 @@ class StreamSchedule:
         return self._cached_next
 
     def due(self, now: float) -> list[int]:
-        if now < self._cached_next:
+        if now + 1e-9 < self._cached_next:
             return []
         out = []
         nxt = self._next
@@ -251,6 +251,8 @@ class LocalEstimate:
     velocity_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
     q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     samples: int = 0
+    omega_frd: tuple[float, float, float] | None = None  # body rates, rad/s (when the source has them)
+    refreshed_at: float = -math.inf  # simulated time the fields were last written, s
 
     def valid(self, now: float, timeout_s: float = 0.5) -> bool:
         """True while the estimate is fed (a sample within ``timeout_s``)."""

@@ -160,7 +160,7 @@ class Commander:
         self._takeoff_target_z = -2.5
         self._pos_dt = 1.0 / position_rate_hz
         self._next_pos_t = -math.inf
-        self._last_update_t: float | None = None
+        self._next_detector_t = -math.inf
         self.home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.home_yaw = 0.0
         self.home_set = False
@@ -475,9 +475,11 @@ class Commander:
         """Advance the commander to ``now`` (default ``vehicle.t``): land detection, failsafes,
         auto-disarm, and the position loop when a mode needs it."""
         now = self.now if now is None else now
-        self._update_land_detector(now)
+        if now >= self._next_detector_t:  # land detector + auto-disarm at 50 Hz (reads the true state)
+            self._next_detector_t = now + 0.02
+            self._update_land_detector(now)
+            self._check_auto_disarm(now)
         self._check_failsafes(now)
-        self._check_auto_disarm(now)
         if not self.armed:
             return
         mode = self.mode

@@ -1,0 +1,182 @@
+"""`plant-sim serve`: the simulated PX4 quadrotor in real time on the PX4 SITL UDP ports.
+
+    plant-sim serve [--vehicle NAME|FILE] [--wind FILE] [--realtime] [--attitude-eso]
+                    [--uplink-delay-ms 40] [--downlink-delay-ms 0] [--jitter-ms 0] [--loss 0] [--seed 0]
+                    [--api-port 14580 --api-remote 14540] [--gcs-port 18570 --gcs-remote 14550]
+                    [--truth-log FILE] [--control-port N] [--duration S] [--rate-hz 1000]
+
+Binds ``--api-port`` and sends to 127.0.0.1:``--api-remote`` (API/offboard link, MAVSDK or the
+project's ground station), binds ``--gcs-port`` and sends to ``--gcs-remote`` (QGC/MAVProxy).
+``--gcs-port 0`` disables the GCS link. Physics runs against the wall clock (``--realtime`` is the
+default and only behaviour of ``serve``; fast runs use :class:`plant_sim.runtime.SimRuntime`
+in-process). Prints one line starting with ``plant-sim: ready`` when the sockets are bound.
+SIGINT/SIGTERM stop it cleanly (exit 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import select
+import signal
+import sys
+import time
+
+from plant_sim.configfile import ConfigError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", default="mk_quad", metavar="NAME|FILE", help="vehicle preset or TOML (default %(default)s)")
+    p.add_argument("--wind", default=None, metavar="FILE", help="wind TOML (configs/winds/NAME or a path)")
+    p.add_argument("--realtime", action="store_true", help="run against the wall clock (the default)")
+    p.add_argument("--attitude-eso", action="store_true", help="onboard attitude ESO (seed 003 Table V)")
+    p.add_argument("--uplink-delay-ms", type=float, default=40.0, help="GCS→vehicle delay, ms (default %(default)s)")
+    p.add_argument("--downlink-delay-ms", type=float, default=0.0, help="vehicle→GCS delay, ms (default %(default)s)")
+    p.add_argument("--jitter-ms", type=float, default=0.0, help="extra uniform delay 0..J ms, both directions")
+    p.add_argument("--loss", type=float, default=0.0, help="datagram loss probability 0..1, both directions")
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise, wind and link impairment")
+    p.add_argument("--sysid", type=int, default=1, help="vehicle MAVLink system id (default %(default)s)")
+    p.add_argument("--api-port", type=int, default=14580, help="API/offboard link: bind port (default %(default)s)")
+    p.add_argument("--api-remote", type=int, default=14540, help="API/offboard link: send port (default %(default)s)")
+    p.add_argument("--gcs-port", type=int, default=18570, help="GCS link: bind port, 0 = off (default %(default)s)")
+    p.add_argument("--gcs-remote", type=int, default=14550, help="GCS link: send port (default %(default)s)")
+    p.add_argument("--remote-host", default="127.0.0.1", help="host the links send to (default %(default)s)")
+    p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth (JSON lines, 50 Hz)")
+    p.add_argument("--control-port", type=int, default=None, metavar="N",
+                   help="loopback JSON side channel (truth, wind, fans); default off")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
+    p.add_argument("--rate-hz", type=float, default=1000.0, help="physics rate, Hz (default %(default)s)")
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    def bad(flag: str, reason: str) -> None:
+        raise ConfigError("command line", flag, reason)
+
+    for flag in ("uplink_delay_ms", "downlink_delay_ms", "jitter_ms"):
+        value = getattr(args, flag)
+        if not (math.isfinite(value) and 0.0 <= value <= 10000.0):
+            bad("--" + flag.replace("_", "-"), f"must be within 0..10000 ms (got {value})")
+    if not (0.0 <= args.loss <= 1.0):
+        bad("--loss", f"must be within 0..1 (got {args.loss})")
+    for flag in ("api_port", "api_remote", "gcs_remote"):
+        if not 1 <= getattr(args, flag) <= 65535:
+            bad("--" + flag.replace("_", "-"), f"must be a UDP port 1..65535 (got {getattr(args, flag)})")
+    if not 0 <= args.gcs_port <= 65535:
+        bad("--gcs-port", f"must be 0 (off) or a UDP port (got {args.gcs_port})")
+    if args.control_port is not None and not 1 <= args.control_port <= 65535:
+        bad("--control-port", f"must be a UDP port 1..65535 (got {args.control_port})")
+    if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
+        bad("--duration", f"must be > 0 s (got {args.duration})")
+    if not (50.0 <= args.rate_hz <= 20000.0):
+        bad("--rate-hz", f"must be within 50..20000 Hz (got {args.rate_hz})")
+    if not 1 <= args.sysid <= 250:
+        bad("--sysid", f"must be 1..250 (got {args.sysid})")
+
+
+def build_runtime(args: argparse.Namespace):
+    """Vehicle + UDP links (with impairment) + runtime, from parsed arguments. Returns
+    ``(runtime, transports, control_server_or_None, truth_log_or_None)``."""
+    from plant_sim.link import ImpairedTransport, LinkImpairment
+    from plant_sim.params import load_vehicle
+    from plant_sim.runtime import SimRuntime
+    from plant_sim.simctl import SimControlServer
+    from plant_sim.truthlog import TruthLog
+    from plant_sim.udp import UdpTransport
+    from plant_sim.vehicle import SimVehicle
+    from plant_sim.wind import load_wind_file
+
+    params = load_vehicle(args.vehicle)
+    wind = load_wind_file(args.wind, seed=args.seed) if args.wind else None
+    vehicle = SimVehicle(params, wind=wind, seed=args.seed, rate_hz=args.rate_hz, attitude_eso=args.attitude_eso)
+    clock = lambda: vehicle.t  # noqa: E731  (simulated time; in real time it tracks the wall clock)
+    jitter = args.jitter_ms / 1000.0
+    transports = {}
+    opened = []
+    try:
+        specs = [("api", args.api_port, args.api_remote, 0)]
+        if args.gcs_port:
+            specs.append(("gcs", args.gcs_port, args.gcs_remote, 1))
+        for name, bind, remote, k in specs:
+            udp = UdpTransport(bind, remote, remote_host=args.remote_host)
+            opened.append(udp)
+            up = LinkImpairment(args.uplink_delay_ms / 1000.0, jitter, args.loss, seed=args.seed * 4 + 2 * k + 1)
+            down = LinkImpairment(args.downlink_delay_ms / 1000.0, jitter, args.loss, seed=args.seed * 4 + 2 * k + 2)
+            transports[name] = ImpairedTransport(udp, clock, incoming=up, outgoing=down)
+        truth_log = None
+        if args.truth_log:
+            truth_log = TruthLog(args.truth_log, {"vehicle": params.name, "seed": args.seed,
+                                                  "wind": args.wind, "rate_hz": args.rate_hz})
+        runtime = SimRuntime.build(vehicle, transports, sysid=args.sysid, truth_sink=truth_log)
+        control = SimControlServer(runtime, args.control_port) if args.control_port else None
+        if control is not None:
+            opened.append(control)
+    except Exception:
+        for item in opened:
+            item.close()
+        raise
+    return runtime, transports, control, truth_log
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum, frame) -> None:  # signal handler
+        self.requested = True
+
+
+def serve_forever(runtime, transports, control, duration_s: float | None, stop: _Stop,
+                  monotonic=time.monotonic) -> dict[str, float]:
+    """The real-time loop: advance to the wall clock, then wait for the next due event or input."""
+    fds = [t.fileno() for t in transports.values()]
+    if control is not None:
+        fds.append(control.fileno())
+    t0 = monotonic() - runtime.t
+    max_late = 0.0
+    while not stop.requested:
+        now = monotonic() - t0
+        if duration_s is not None and now >= duration_s:
+            runtime.run_until(duration_s)
+            break
+        runtime.run_until(now)
+        if control is not None:
+            control.poll()
+        wait = runtime.next_event_time() - (monotonic() - t0)
+        if wait > 0.0:
+            try:
+                select.select(fds, [], [], min(wait, 0.05))
+            except InterruptedError:
+                pass
+        else:
+            max_late = max(max_late, -wait)
+    return {"sim_s": runtime.t, "max_behind_s": max_late}
+
+
+def run(args: argparse.Namespace) -> int:
+    _check_args(args)
+    try:
+        runtime, transports, control, truth_log = build_runtime(args)
+    except OSError as exc:
+        print(f"plant-sim serve: cannot open the UDP ports: {exc}", file=sys.stderr)
+        return 1
+    stop = _Stop()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    links = " ".join(f"{name}=udp:{t.inner.bound[1]}->{t.inner.remote[0]}:{t.inner.remote[1]}"
+                     for name, t in transports.items())
+    extra = f" control=udp:127.0.0.1:{control.port}" if control is not None else ""
+    extra += f" truth_log={args.truth_log}" if args.truth_log else ""
+    print(f"plant-sim: ready vehicle={runtime.vehicle.params.name} sysid={args.sysid} {links}{extra} "
+          f"uplink_delay_ms={args.uplink_delay_ms:g} downlink_delay_ms={args.downlink_delay_ms:g}", flush=True)
+    try:
+        result = serve_forever(runtime, transports, control, args.duration, stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for t in transports.values():
+            t.close()
+        if control is not None:
+            control.close()
+        if truth_log is not None:
+            truth_log.close()
+    print(f"plant-sim: stopped at t={result['sim_s']:.3f} s; counters {runtime.stats()}", flush=True)
+    return 0

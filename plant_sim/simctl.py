@@ -1,0 +1,152 @@
+"""Loopback side channel of ``plant-sim serve`` (NOT MAVLink): JSON over UDP on ``--control-port``.
+
+Lets the dashboard read the wind and the ground truth and toggle the fans without touching the
+vehicle's MAVLink link. One JSON object per datagram, one reply per request:
+
+- ``{"cmd": "truth"}`` → ``{"ok": true, "truth": {...}}`` (see :func:`plant_sim.truthlog.truth_record`)
+- ``{"cmd": "wind"}`` → ``{"ok": true, "t": s, "wind_ned": [m/s x3]}``
+- ``{"cmd": "fans", "on": true}`` → ``{"ok": true, "fans": true}`` (``ok`` false if the wind has no fans)
+- ``{"cmd": "status"}`` → mode, armed, landed, hostile-input counters
+- ``{"id": ...}`` in a request is echoed back. Bad requests get ``{"ok": false, "error": "..."}``.
+
+Only loopback peers are answered; the server binds 127.0.0.1.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+from typing import Any
+
+from plant_sim.truthlog import truth_record
+
+_MAX = 65507
+
+
+class SimControlServer:
+    """Non-blocking server; call :meth:`poll` from the sim loop (it never raises on bad input)."""
+
+    def __init__(self, runtime, port: int, host: str = "127.0.0.1") -> None:
+        self.runtime = runtime
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((host, int(port)))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.counters = {"requests": 0, "bad_requests": 0, "refused_peers": 0}
+        self.fans_on: bool | None = None
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def poll(self) -> int:
+        handled = 0
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(_MAX)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                continue
+            if not addr[0].startswith("127."):
+                self.counters["refused_peers"] += 1
+                continue
+            reply = self.handle(data)
+            try:
+                self.sock.sendto(json.dumps(reply, separators=(",", ":")).encode()[:_MAX], addr)
+            except OSError:
+                pass
+            handled += 1
+        return handled
+
+    def handle(self, data: bytes) -> dict[str, Any]:
+        """Answer one request datagram (pure function of the request and the sim state)."""
+        self.counters["requests"] += 1
+        try:
+            req = json.loads(data.decode("utf-8"))
+            if not isinstance(req, dict):
+                raise ValueError("request must be a JSON object")
+            reply = self._dispatch(req)
+            if "id" in req:
+                reply["id"] = req["id"]
+            return reply
+        except (ValueError, UnicodeDecodeError, TypeError, KeyError) as exc:
+            self.counters["bad_requests"] += 1
+            return {"ok": False, "error": str(exc)[:200]}
+
+    def _dispatch(self, req: dict[str, Any]) -> dict[str, Any]:
+        cmd = req.get("cmd")
+        rt = self.runtime
+        if cmd == "truth":
+            return {"ok": True, "truth": truth_record(rt)}
+        if cmd == "wind":
+            truth = rt.vehicle.truth
+            return {"ok": True, "t": rt.t, "wind_ned": [float(x) for x in truth.wind_ned]}
+        if cmd == "fans":
+            on = req.get("on")
+            if not isinstance(on, bool):
+                raise ValueError("'on' must be true or false")
+            ok = bool(rt.vehicle.set_fans(on))
+            if ok:
+                self.fans_on = on
+            return {"ok": ok, "fans": on} if ok else {"ok": False, "error": "the wind field has no fans"}
+        if cmd == "status":
+            c = rt.commander
+            return {"ok": True, "t": rt.t, "mode": c.mode.name, "armed": c.armed, "landed": c.landed,
+                    "failsafe": c.failsafe, "fans": self.fans_on, "counters": rt.stats()}
+        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status)")
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class SimControlClient:
+    """Blocking client for the side channel: ``SimControlClient(port).truth()``.
+
+    Raises TimeoutError when the sim does not answer within ``timeout_s``, RuntimeError when it
+    answers ``ok: false``.
+    """
+
+    def __init__(self, port: int, host: str = "127.0.0.1", timeout_s: float = 0.5) -> None:
+        self.addr = (host, int(port))
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.settimeout(timeout_s)
+        self._id = 0
+
+    def request(self, cmd: str, **fields: Any) -> dict[str, Any]:
+        self._id += 1
+        req = {"cmd": cmd, "id": self._id, **fields}
+        self.sock.sendto(json.dumps(req).encode(), self.addr)
+        while True:
+            try:
+                data, _ = self.sock.recvfrom(_MAX)
+            except socket.timeout:
+                raise TimeoutError(f"plant-sim control port {self.addr[1]}: no answer to {cmd!r}") from None
+            reply = json.loads(data)
+            if reply.get("id") == self._id:
+                return reply
+
+    def _ok(self, reply: dict[str, Any]) -> dict[str, Any]:
+        if not reply.get("ok"):
+            raise RuntimeError(reply.get("error", "request failed"))
+        return reply
+
+    def truth(self) -> dict[str, Any]:
+        return self._ok(self.request("truth"))["truth"]
+
+    def wind(self) -> list[float]:
+        return self._ok(self.request("wind"))["wind_ned"]
+
+    def fans(self, on: bool) -> bool:
+        return bool(self._ok(self.request("fans", on=bool(on)))["fans"])
+
+    def status(self) -> dict[str, Any]:
+        return self._ok(self.request("status"))
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def __enter__(self) -> "SimControlClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
