@@ -137,23 +137,9 @@ def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
 def _make_simctl(port: int | None):
     if port is None:
         return None
-    try:
-        from plant_sim import simctl
-    except ImportError:
-        return None
-    for name in ("SimControlClient", "SimCtlClient", "Client"):
-        cls = getattr(simctl, name, None)
-        if cls is not None:
-            try:
-                return cls(port=port)
-            except TypeError:
-                try:
-                    return cls(("127.0.0.1", port))
-                except Exception:
-                    return None
-            except Exception:
-                return None
-    return None
+    from gcs.link.sidechannel import SimSideChannel
+
+    return SimSideChannel(port)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -257,6 +257,12 @@ class OffboardSession:
             self._begin_climb(now)
             self._enter(TAKEOFF, now, f"moving to {self.target_alt_m:.2f} m")
 
+    def follow(self, path) -> None:
+        """In HOVER, track ``path`` (anything with ``sample(t) -> (p, v, a)`` in NED m, m/s, m/s²)."""
+        if self.state == HOVER:
+            self._segment = path
+            self._event(SEV_INFO, "following a reference path")
+
     def hold(self) -> None:
         """Hand the vehicle to PX4's Hold (AUTO.LOITER); the GCS stops streaming once accepted."""
         now = self.link.clock()

@@ -87,7 +87,7 @@ class GroundStation:
                  session_config: SessionConfig | None = None, controller_config: str | Path | None = None,
                  controller_overrides: dict | None = None, sysid: int = 245, compid: int = 190,
                  rate_hz: float = 50.0, on_step: Callable[[StepRecord], None] | None = None,
-                 simctl=None, event_history: int = 200) -> None:
+                 simctl=None, event_history: int = 200, max_tilt_deg: float = 45.0) -> None:
         from gcs.control import registry
 
         self.clock = clock
@@ -96,7 +96,14 @@ class GroundStation:
         self.dt = 1.0 / self.rate_hz
         self.on_step = on_step
         self.simctl = simctl
+        from gcs.control.setpoint import SetpointBuilder
+        from gcs.control.thrust_model import make_thrust_model
+
         self._registry = registry
+        # the model the GCS knows (Assumptions 1 & 2): mass + thrust curve P_V with battery voltage
+        self.thrust_model = make_thrust_model(vehicle_params.mass_kg, vehicle_params)
+        self.setpoint_builder = SetpointBuilder(vehicle_params.mass_kg, self.thrust_model,
+                                                max_tilt_deg=max_tilt_deg)
         self._controller_config = controller_config
         self._controller_overrides = controller_overrides
         self.controller = self._make_controller(controller_name)  # raises ConfigError on a bad name/config
@@ -114,6 +121,7 @@ class GroundStation:
         self._lock = threading.RLock()
         self._requests: deque[tuple[str, tuple]] = deque()
         self.last_output = None            # the controller's last ControlOutput
+        self.last_setpoint = None          # the last gcs.control.setpoint.AttitudeSetpoint
         self.last_step: StepRecord | None = None
         self._last_setpoint: tuple | None = None  # ("att", q, thrust) or ("pos", ref)
         self._last_control_t: float | None = None
@@ -133,7 +141,8 @@ class GroundStation:
             kwargs["config"] = self._controller_config
         if self._controller_overrides:
             kwargs["overrides"] = self._controller_overrides
-        return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz, **kwargs)
+        return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz,
+                                              hover_thrust_fn=self.thrust_model.hover_norm, **kwargs)
 
     @property
     def controller_kind(self) -> str:
@@ -221,19 +230,30 @@ class GroundStation:
         return name
 
     def toggle_fans(self) -> bool | None:
-        """Toggle the bundled sim's fans through the side channel; returns the new state or None."""
+        """Toggle the bundled sim's fans through the side channel; returns the requested state or None."""
+        return self.set_fans(not bool(self._sim_fans))
+
+    def set_fans(self, on: bool) -> bool | None:
+        """Switch the bundled sim's fans (side channel, non-blocking); None without a sim."""
         if self.simctl is None:
-            self._gcs_event(4, "no sim side channel: cannot toggle fans")
+            self._gcs_event(4, "no sim side channel: cannot switch fans")
             return None
-        on = not bool(self._sim_fans)
+        with self._lock:
+            try:
+                self.simctl.set_fans(bool(on))
+            except Exception as exc:  # a side-channel problem must not disturb the flight
+                self._gcs_event(4, f"fan switch failed: {exc}")
+                return None
+            self._gcs_event(6, f"sim fans {'on' if on else 'off'} requested")
+        return bool(on)
+
+    def _poll_sim_side_channel(self, now: float) -> None:
         try:
-            self.simctl.set_fans(on)
-        except Exception as exc:  # a side-channel problem must not disturb the flight
-            self._gcs_event(4, f"fan toggle failed: {exc}")
-            return None
-        self._sim_fans = on
-        self._gcs_event(6, f"sim fans {'on' if on else 'off'}")
-        return on
+            self.simctl.poll(now)
+        except Exception:
+            return
+        self._sim_wind = getattr(self.simctl, "wind_ned", None)
+        self._sim_fans = getattr(self.simctl, "fans_on", None)
 
     def _drain_requests(self) -> None:
         while self._requests:
@@ -258,6 +278,8 @@ class GroundStation:
             self.link.service(now)
             self.session.update(now)
             record = self._control_step(now)
+            if self.simctl is not None:
+                self._poll_sim_side_channel(now)
             self.ticks += 1
             self.last_step = record
         if self.on_step is not None:
@@ -316,21 +338,16 @@ class GroundStation:
         output = self.controller.update(meas, reference, dt)
         self.last_output = output
         q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
+        if self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1:
+            # in the air: let a learned hover-thrust model see the thrust that acted (no-op with a curve)
+            self.thrust_model.observe(now, meas.velocity_ned, thrust * math.cos(self.last_setpoint.tilt_rad))
         return q, thrust
 
     def _setpoint(self, force_ned, yaw: float, battery_v: float):
         """u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust (seed 003 eq. 3, P_V⁻¹)."""
-        sp = self._setpoint_builder().build(force_ned, yaw, battery_v)
-        return tuple(float(c) for c in sp.q_wxyz), float(sp.thrust)
-
-    def _setpoint_builder(self):
-        builder = getattr(self, "_builder", None)
-        if builder is None:
-            from gcs.control import setpoint
-
-            builder = setpoint.SetpointBuilder(self.vehicle_params)
-            self._builder = builder
-        return builder
+        sp = self.setpoint_builder.build(force_ned, yaw, battery_v)
+        self.last_setpoint = sp
+        return sp.q_wxyz, sp.thrust_norm
 
     # ---- views -------------------------------------------------------------------------------
     def snapshot(self) -> snap.StationSnapshot:
@@ -454,3 +471,6 @@ class GroundStation:
             if not self.closed:
                 self.closed = True
                 self.link.close()
+                close = getattr(self.simctl, "close", None)
+                if close is not None:
+                    close()

@@ -1,0 +1,81 @@
+"""Non-blocking client of the bundled sim's side channel (plant_sim/simctl.py: JSON over loopback UDP).
+
+The ground station polls it from ``tick()`` — it must never wait — so requests are fired and
+replies are read whenever they have arrived: ``poll(now)`` asks for ``wind`` and ``status`` every
+``period_s`` and keeps the latest answers (:attr:`wind_ned` m/s NED, :attr:`fans_on`).
+``set_fans(on)`` sends the fan command (the dashboard's ``w`` key). Not MAVLink: only for the
+simulated vehicle, to show the wind it applies and to switch its fans.
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+
+
+class SimSideChannel:
+    """Fire-and-collect UDP JSON client of ``plant-sim serve --control-port PORT``."""
+
+    def __init__(self, port: int, host: str = "127.0.0.1", period_s: float = 0.5) -> None:
+        self.addr = (host, int(port))
+        self.period_s = period_s
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        self.wind_ned: tuple[float, float, float] | None = None
+        self.fans_on: bool | None = None
+        self.sim_status: dict = {}
+        self.replies = 0
+        self.errors = 0
+        self.last_reply_t: float | None = None
+        self._next_request = float("-inf")
+        self._now = 0.0
+
+    def _send(self, request: dict) -> None:
+        try:
+            self.sock.sendto(json.dumps(request).encode(), self.addr)
+        except OSError:
+            self.errors += 1
+
+    def poll(self, now: float) -> None:
+        """Read every reply that has arrived; request fresh wind/status every ``period_s``."""
+        self._now = now
+        while True:
+            try:
+                data = self.sock.recv(65507)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP port unreachable while the sim is not up
+                self.errors += 1
+                break
+            self._on_reply(data, now)
+        if now >= self._next_request:
+            self._next_request = now + self.period_s
+            self._send({"cmd": "wind"})
+            self._send({"cmd": "status"})
+
+    def _on_reply(self, data: bytes, now: float) -> None:
+        try:
+            reply = json.loads(data.decode("utf-8"))
+        except (ValueError, UnicodeDecodeError):
+            self.errors += 1
+            return
+        if not isinstance(reply, dict) or not reply.get("ok"):
+            self.errors += 1
+            return
+        self.replies += 1
+        self.last_reply_t = now
+        wind = reply.get("wind_ned")
+        if isinstance(wind, list) and len(wind) == 3 and all(isinstance(w, (int, float)) for w in wind):
+            self.wind_ned = (float(wind[0]), float(wind[1]), float(wind[2]))
+        if isinstance(reply.get("fans"), bool):
+            self.fans_on = reply["fans"]
+        if "mode" in reply:
+            self.sim_status = {k: reply[k] for k in ("mode", "armed", "landed", "failsafe") if k in reply}
+
+    def set_fans(self, on: bool) -> None:
+        """Ask the sim to switch its fans (the reply updates :attr:`fans_on`)."""
+        self._send({"cmd": "fans", "on": bool(on)})
+        self._next_request = self._now  # refresh the wind soon after
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,237 @@
+"""The offboard session + ground station against the real simulated PX4, lock-step on simulated time.
+
+The vehicle is plant_sim's SimVehicle + commander + MAVLink endpoint (SimRuntime) joined to the
+GroundStation by a MemoryPipe with the rig's 40 ms uplink delay; the same bytes a UDP flight would
+carry. A small transport wrapper can cut telemetry or drop chosen outgoing messages, to exercise
+telemetry loss and OFFBOARD rejection. Bounds are stated per test.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs.link.frames import MSG_SET_ATTITUDE_TARGET, scan
+from gcs.offboard import SessionConfig
+from gcs.station import GroundStation
+from plant_sim.link import LinkImpairment, MemoryPipe
+from plant_sim.params import load_vehicle
+from plant_sim.runtime import SimRuntime
+from plant_sim.vehicle import SimVehicle
+
+PARAMS = load_vehicle("mk_quad")
+RATE = 50.0
+
+
+class GatedTransport:
+    """A Transport wrapper: ``rx_open=False`` drops everything arriving; ``drop_tx`` drops msgids sent."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.rx_open = True
+        self.drop_tx: set[int] = set()
+        self.sent_msgids: list[int] = []
+
+    def send(self, data: bytes) -> None:
+        frames, _ = scan(data)
+        ids = [f.msgid for f in frames]
+        self.sent_msgids += ids
+        if self.drop_tx and any(i in self.drop_tx for i in ids):
+            return
+        self.inner.send(data)
+
+    def recv(self) -> list[bytes]:
+        got = self.inner.recv()
+        return got if self.rx_open else []
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+class Rig:
+    def __init__(self, controller: str = "px4_cascade", session_config: SessionConfig | None = None) -> None:
+        self.t = 0.0
+        clock = lambda: self.t  # noqa: E731
+        gcs_end, vehicle_end = MemoryPipe.pair(clock, LinkImpairment(delay_s=0.04), LinkImpairment())
+        self.vehicle = SimVehicle(PARAMS, seed=1)
+        self.vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
+        self.runtime = SimRuntime.build(self.vehicle, {"api": vehicle_end})
+        self.transport = GatedTransport(gcs_end)
+        self.station = GroundStation(self.transport, clock, controller, PARAMS, session_config=session_config)
+        self.states: list[str] = []
+        self.records = []
+
+    @property
+    def session(self):
+        return self.station.session
+
+    def step(self, seconds: float) -> None:
+        for _ in range(int(round(seconds * RATE))):
+            self.t += 1.0 / RATE
+            self.runtime.run_until(self.t)
+            rec = self.station.tick()
+            self.records.append(rec)
+            if not self.states or self.states[-1] != rec.session_state:
+                self.states.append(rec.session_state)
+
+    def run_until(self, predicate, timeout_s: float) -> bool:
+        end = self.t + timeout_s
+        while self.t < end:
+            self.step(0.02)
+            if predicate():
+                return True
+        return False
+
+    def true_position(self):
+        return tuple(float(x) for x in self.vehicle.state.position_ned)
+
+    def hover(self, alt: float = 1.0) -> None:
+        self.station.takeoff(alt)
+        assert self.run_until(lambda: self.session.state == "HOVER", 20.0), self.states
+
+
+def test_full_flight_takeoff_hover_land_disarm():
+    rig = Rig()
+    rig.station.takeoff(1.2)
+    assert rig.run_until(lambda: rig.session.state == "HOVER", 20.0), rig.states
+    assert rig.states[:6] == ["PREFLIGHT", "STREAMING", "ARMING", "ENTERING_OFFBOARD", "TAKEOFF", "HOVER"] or \
+        rig.states[:5] == ["STREAMING", "ARMING", "ENTERING_OFFBOARD", "TAKEOFF", "HOVER"]
+    # at least 1 s of setpoints went out before the arm command
+    first_arm = next(r.t for r in rig.records if r.session_state == "ARMING")
+    streamed = [r for r in rig.records if r.output == "idle" and r.t < first_arm]
+    assert len(streamed) >= RATE * 1.0
+    # the take-off reference is smooth: the climb rate of the reference never jumps
+    climb = [r for r in rig.records if r.session_state == "TAKEOFF"]
+    zs = [r.reference_ned[2] for r in climb]
+    vz = [(b - a) * RATE for a, b in zip(zs, zs[1:])]
+    assert max(abs(b - a) for a, b in zip(vz, vz[1:])) < 0.05  # m/s per tick: no steps in the reference
+    rig.step(3.0)
+    p = rig.true_position()
+    assert abs(p[2] + 1.2) < 0.05 and math.hypot(p[0], p[1]) < 0.05  # px4_cascade holds within 5 cm
+    assert rig.station.link.state.flight_mode == "OFFBOARD"
+    rig.station.land()
+    assert rig.run_until(lambda: rig.session.state == "LANDED", 20.0), rig.states
+    assert not rig.station.link.state.armed and rig.vehicle.state.landed
+    assert rig.states[-3:] == ["LANDING", "DISARMING", "LANDED"]
+
+
+def test_offboard_request_retried_while_vehicle_rejects_it():
+    """Setpoints are dropped on the way for the first seconds: PX4 answers TEMPORARILY_REJECTED to
+    OFFBOARD (no stream); the session retries until the stream gets through, then takes off."""
+    rig = Rig(session_config=SessionConfig(offboard_attempts=30, retry_interval_s=0.2))
+    rig.transport.drop_tx = {MSG_SET_ATTITUDE_TARGET}
+    rig.station.takeoff(1.0)
+    assert rig.run_until(lambda: rig.session.state == "ENTERING_OFFBOARD", 10.0), rig.states
+    rig.step(1.5)
+    assert rig.session.state == "ENTERING_OFFBOARD"
+    retries = [e.text for e in rig.station.events if "OFFBOARD temporarily rejected; retrying" in e.text]
+    assert len(retries) >= 3
+    rig.transport.drop_tx = set()
+    assert rig.run_until(lambda: rig.session.state == "HOVER", 20.0), rig.states
+
+
+def test_offboard_rejected_too_often_fails_clearly():
+    rig = Rig(session_config=SessionConfig(offboard_attempts=3, retry_interval_s=0.1))
+    rig.transport.drop_tx = {MSG_SET_ATTITUDE_TARGET}
+    rig.station.takeoff(1.0)
+    assert rig.run_until(lambda: rig.session.state == "FAILED", 15.0), rig.states
+    assert "OFFBOARD temporarily rejected after 3 attempts" in rig.session.failure
+    rig.step(1.0)
+    assert not rig.station.link.state.armed  # a failed start on the ground disarms
+
+
+def test_short_telemetry_loss_freezes_then_resumes_bumplessly():
+    rig = Rig("pi")
+    rig.hover()
+    rig.step(2.0)
+    force_before = rig.station.last_output.force_ned
+    rig.transport.rx_open = False
+    rig.step(0.6)  # longer than telemetry_timeout_s (0.3), shorter than hold_after_loss_s (1.0)
+    assert rig.session.state == "TELEMETRY_LOST" and rig.station.controller.frozen
+    lost = [r for r in rig.records if r.session_state == "TELEMETRY_LOST"]
+    assert lost and all(r.output == "last" for r in lost)  # the last setpoint keeps being sent
+    assert any("TELEMETRY LOST" in e.text for e in rig.station.events)
+    rig.transport.rx_open = True
+    rig.step(0.1)
+    assert rig.session.state == "HOVER" and not rig.station.controller.frozen
+    force_after = rig.station.last_output.force_ned
+    assert math.dist(force_before, force_after) < 2.0  # N: no kick on resume (hover force ~14.7 N)
+    assert rig.station.link.state.flight_mode == "OFFBOARD"
+
+
+def test_long_telemetry_loss_commands_hold_and_stops_streaming():
+    rig = Rig()
+    rig.hover()
+    rig.transport.rx_open = False
+    rig.step(1.6)
+    assert rig.session.state == "HOLD"
+    sent_before = rig.station.link.stats.setpoints_out
+    rig.step(1.0)
+    assert rig.station.link.stats.setpoints_out == sent_before  # silent on purpose: PX4 holds
+    rig.transport.rx_open = True
+    rig.step(1.5)
+    assert rig.station.link.state.flight_mode == "HOLD"
+    p = rig.true_position()
+    assert abs(p[2] + 1.0) < 0.3 and not rig.vehicle.state.landed  # still flying where it was
+    # and the pilot can take control back
+    rig.station.takeoff(1.0)
+    assert rig.run_until(lambda: rig.session.state == "HOVER", 15.0), rig.states
+    assert rig.station.link.state.flight_mode == "OFFBOARD"
+
+
+def test_kill_forces_disarm_in_flight():
+    rig = Rig()
+    rig.hover()
+    rig.station.kill()
+    rig.step(0.3)
+    assert rig.session.state == "KILLED" and not rig.runtime.commander.armed  # motors stopped in the air
+    handle = rig.station.link.commands.pending(400)
+    assert handle is None  # acknowledged (no longer pending)
+    assert rig.run_until(lambda: not rig.station.link.state.armed, 1.5)  # the next heartbeat says so
+    assert rig.session.state == "KILLED" and rig.station.link.stats.setpoints_out > 0
+
+
+def test_switch_controller_in_flight_is_bumpless():
+    rig = Rig("pi")
+    rig.hover()
+    rig.step(1.0)
+    before = rig.station.last_output.force_ned
+    rig.station.set_controller("px4_cascade")
+    rig.step(0.02)
+    after = rig.station.last_output.force_ned
+    assert rig.station.controller_name == "px4_cascade"
+    assert math.dist(before, after) < 1.5  # N
+    rig.step(3.0)
+    p = rig.true_position()
+    assert abs(p[2] + 1.0) < 0.1
+    with pytest.raises(ValueError, match="unknown controller 'nope'"):
+        rig.station.set_controller("nope")
+
+
+def test_shutdown_in_flight_leaves_vehicle_in_hold():
+    rig = Rig()
+    rig.hover()
+    action = rig.station.begin_shutdown()
+    assert action == "hold"
+    assert rig.run_until(lambda: rig.station.shutdown_complete, 3.0)
+    rig.station.close()
+    rig.runtime.run_until(rig.t + 3.0)  # the GCS is gone: the vehicle keeps holding by itself
+    commander_mode = rig.runtime.commander.mode.name
+    assert commander_mode in ("HOLD", "LOITER", "AUTO_LOITER")
+    assert abs(rig.true_position()[2] + 1.0) < 0.3
+
+
+def test_snapshot_is_complete_in_flight():
+    rig = Rig()
+    rig.hover()
+    rig.step(1.5)
+    s = rig.station.snapshot()
+    assert s.session_state == "HOVER" and s.vehicle.armed and s.vehicle.flight_mode == "OFFBOARD"
+    assert s.link.connected and not s.link.link_lost and s.link.heartbeat_age_s < 1.5
+    assert s.link.rx_rates_hz.get("LOCAL_POSITION_NED", 0) > 40 and s.link.tx_rate_hz > 40
+    assert s.link.delay_ms is not None and 15 < s.link.delay_ms < 40  # half of the 40 ms round trip
+    assert s.motion.setpoint_position_ned is not None and s.motion.setpoint_thrust is not None
+    assert s.controller.name == "px4_cascade" and s.controller.force_ned_N is not None
+    assert s.vehicle.battery_v and s.vehicle.battery_v > 10
+    assert s.events and s.events[-1].text.startswith("hovering")
