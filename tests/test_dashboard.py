@@ -183,12 +183,13 @@ async def _wait_until(pilot, predicate, timeout_s: float = 5.0) -> None:
 
 
 def _plain(app: DashboardApp, selector: str) -> str:
-    return str(app.query_one(selector, Static).content)
+    return str(app.screen_stack[0].query_one(selector, Static).content)
 
 
 def _log_text(app: DashboardApp) -> str:
     """The event log as one string, wrapped lines re-joined and spaces collapsed."""
-    text = " ".join(strip.text for strip in app.query_one("#event-log", RichLog).lines)
+    log = app.screen_stack[0].query_one("#event-log", RichLog)
+    text = " ".join(strip.text for strip in log.lines)
     return " ".join(text.split())
 
 
@@ -206,12 +207,15 @@ async def test_keys_hand_commands_to_the_station_in_order():
 
 
 async def test_kill_asks_first_and_escape_cancels():
-    handle = ReplayHandle(sample_flight(3))
+    handle = ReplayHandle(sample_flight(30, link_lost_after=20))
     app = DashboardApp(handle, refresh_hz=25.0)
     async with app.run_test(size=SIZE) as pilot:
-        await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("k")
         await _wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
+        # the panels keep refreshing underneath the modal (here: the link is lost meanwhile)
+        await _wait_until(pilot, lambda: handle.exhausted)
+        await pilot.pause(0.1)
+        assert "LINK LOST" in _plain(app, "#link-panel")
         await pilot.press("k", "enter")             # neither k again nor Enter confirms
         await pilot.pause(0.1)
         assert ("kill", ()) not in handle.commands

@@ -153,6 +153,7 @@ class DashboardApp(App[int]):
         self._ui_event_t = 0.0
         self._quitting = False
         self._shown: dict[str, Text] = {}
+        self._widgets: dict[str, Any] = {}
 
     # ---- layout -------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -189,7 +190,7 @@ class DashboardApp(App[int]):
         return panel
 
     def on_mount(self) -> None:
-        self.query_one("#status-panel", Static).update(
+        self._widget("status-panel").update(
             Text(f"t → take off to {self.hover_alt_m:.1f} m", style="dim"))
         self.refresh_from_station()
         self.set_interval(1.0 / self.refresh_hz, self.refresh_from_station)
@@ -219,9 +220,9 @@ class DashboardApp(App[int]):
     def render_snapshot(self, snap: StationSnapshot) -> None:
         """Draw every panel from ``snap``."""
         self._show("link-panel", fmt.link_text(snap.link))
-        self.query_one("#link-panel", Static).set_class(snap.link.link_lost, "lost")
+        self._widget("link-panel").set_class(snap.link.link_lost, "lost")
 
-        mode = self.query_one("#flight-mode", Static)
+        mode = self._widget("flight-mode")
         mode_name = snap.vehicle.flight_mode or "UNKNOWN"
         self._show("flight-mode", Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
         mode_class = f"mode-{fmt.flight_mode_class(mode_name)}"
@@ -233,12 +234,12 @@ class DashboardApp(App[int]):
         self._show("motion-panel", fmt.motion_text(snap.motion))
         self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on))
         self._show("recording-panel", fmt.recording_text(snap.tlog_path))
-        self.query_one("#recording-panel", Static).set_class(bool(snap.tlog_path), "recording")
+        self._widget("recording-panel").set_class(bool(snap.tlog_path), "recording")
 
         self.history.add(snap)
         err, dist = self.history.error_plot(), self.history.disturbance_plot()
-        self.query_one("#error-plot", TracePlot).data = err
-        self.query_one("#disturbance-plot", TracePlot).data = dist
+        self._widget("error-plot").data = err
+        self._widget("disturbance-plot").data = dist
         self._show("error-legend", legend_text("position error", err))
         self._show("disturbance-legend", legend_text("F̂_d estimate", dist))
 
@@ -250,22 +251,30 @@ class DashboardApp(App[int]):
         if self._shown.get(widget_id) == content:
             return
         self._shown[widget_id] = content
-        self.query_one(f"#{widget_id}", Static).update(content)
+        self._widget(widget_id).update(content)
+
+    def _widget(self, widget_id: str) -> Any:
+        """A widget of the main screen by id (works while a modal screen is on top)."""
+        widget = self._widgets.get(widget_id)
+        if widget is None:
+            widget = self.screen_stack[0].query_one(f"#{widget_id}")
+            self._widgets[widget_id] = widget
+        return widget
 
     def log_event(self, event: Event) -> None:
         """Append one line to the event log (station events and the dashboard's own)."""
-        self.query_one("#event-log", RichLog).write(fmt.event_line(event))
+        self._widget("event-log").write(fmt.event_line(event))
 
     def _log_outcome(self, outcome: CommandOutcome) -> None:
         severity = 6 if outcome.ok else 3
         self.log_event(Event(self._ui_event_t, severity, "ui", f"{outcome.label}: {outcome.detail}"))
-        self.query_one("#status-panel", Static).update(
+        self._widget("status-panel").update(
             Text(f"{outcome.label}: {outcome.detail}", style="" if outcome.ok else "red"))
 
     # ---- commands -----------------------------------------------------------------------
     def send(self, label: str, fn: Callable[..., Any], *args: Any) -> None:
         """Hand one command to the station's worker thread (never blocks the UI)."""
-        self.query_one("#status-panel", Static).update(Text(f"{label}: sending…", style="yellow"))
+        self._widget("status-panel").update(Text(f"{label}: sending…", style="yellow"))
         self.commands.submit(label, fn, *args)
 
     def _armed(self) -> bool:
