@@ -145,7 +145,7 @@ class SimRuntime:
             nxt = t + self.input_period_s
         cmd_next = self.commander.next_step_time()
         if cmd_next < nxt:
-            nxt = cmd_next
+            nxt = max(cmd_next, t)  # -inf = "step now" (a mode entered at an input-only service point)
         for link in self.endpoint.links:
             due = getattr(link.transport, "next_due", None)
             if due is not None:
