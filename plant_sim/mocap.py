@@ -17,21 +17,23 @@ from plant_sim.params import MocapParams
 from plant_sim.state import MocapSample
 
 
-def quat_perturb(q: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
-    """q ⊗ exp(rotvec/2): rotate q by a small body-frame rotation vector (rad); returns unit q."""
-    angle = float(np.linalg.norm(rotvec))
+def quat_perturb(q, rotvec) -> np.ndarray:
+    """q ⊗ exp(rotvec/2): rotate q by a small body-frame rotation vector (rad); returns unit q, w ≥ 0."""
+    rx, ry, rz = float(rotvec[0]), float(rotvec[1]), float(rotvec[2])
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    w, x, y, z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
     if angle < 1e-12:
-        return q.copy()
-    axis = rotvec / angle
-    s = math.sin(0.5 * angle)
-    dw, dx, dy, dz = math.cos(0.5 * angle), axis[0] * s, axis[1] * s, axis[2] * s
-    w, x, y, z = q
-    out = np.array([w * dw - x * dx - y * dy - z * dz,
-                    w * dx + x * dw + y * dz - z * dy,
-                    w * dy - x * dz + y * dw + z * dx,
-                    w * dz + x * dy - y * dx + z * dw])
-    out /= np.linalg.norm(out)
-    return out if out[0] >= 0 else -out
+        return np.array([w, x, y, z])
+    s = math.sin(0.5 * angle) / angle
+    dw, dx, dy, dz = math.cos(0.5 * angle), rx * s, ry * s, rz * s
+    ow = w * dw - x * dx - y * dy - z * dz
+    ox = w * dx + x * dw + y * dz - z * dy
+    oy = w * dy - x * dz + y * dw + z * dx
+    oz = w * dz + x * dy - y * dx + z * dw
+    n = math.sqrt(ow * ow + ox * ox + oy * oy + oz * oz)
+    if ow < 0:
+        n = -n
+    return np.array([ow / n, ox / n, oy / n, oz / n])
 
 
 class Mocap:
@@ -61,9 +63,9 @@ class Mocap:
     def capture(self, t: float, position_ned: np.ndarray, q_wxyz: np.ndarray) -> None:
         """Record a capture at time t from the true pose (noise added here)."""
         p = self.params
-        pos = position_ned + self.rng.normal(0.0, p.position_noise_m, 3) if p.position_noise_m > 0 else position_ned.copy()
-        q = quat_perturb(q_wxyz, self.rng.normal(0.0, p.attitude_noise_rad, 3)) if p.attitude_noise_rad > 0 \
-            else q_wxyz.copy()
+        noise = self.rng.standard_normal(6)
+        pos = position_ned + p.position_noise_m * noise[:3]
+        q = quat_perturb(q_wxyz, p.attitude_noise_rad * noise[3:]) if p.attitude_noise_rad > 0 else q_wxyz.copy()
         self._pending.append((t + p.latency_s, MocapSample(t, pos, q)))
 
     def release(self, now: float) -> list[MocapSample]:

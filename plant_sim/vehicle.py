@@ -365,6 +365,7 @@ class SimVehicle:
         self._mocap_ready: deque[MocapSample] = deque(maxlen=4096)
         if self.wind is not None:
             self.wind.reset()
+        self._wind_start = -1
         if hovering:
             t_eq, u_eq, v_eq, i_eq = self._equilibrium()
             self.flags[F_ARMED] = 1.0
@@ -494,11 +495,7 @@ class SimVehicle:
         nring = self._ring.shape[0]
         while n_total > 0:
             n = min(n_total, self._chunk)
-            if self.wind is not None:
-                times = (self._step + np.arange(n)) * self.h
-                wind = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
-            else:
-                wind = self._zero_wind(n)
+            wind = self._wind_samples(self._step, n) if self.wind is not None else self._zero_wind(n)
             step0 = self._step
             advance_kernel(n, self.h, self.x, self.u, self.ctrl, self.eso, self.bat, self.targets, self.flags,
                            self._P, self._G, self._J, self._Jinv, self._pos, self._spin, self._drag_lin,
@@ -516,6 +513,21 @@ class SimVehicle:
             n_total -= n
         self._truth_mean = out[O_FSUM:O_WSUM + 3] / steps_done
         self._mocap_ready.extend(self._mocap.release(self.t))
+
+    WIND_BLOCK_S = 0.2  # wind is sampled (vectorized) this far ahead, re-sampled if the field changes
+
+    def _wind_samples(self, step0: int, n: int) -> np.ndarray:
+        """Wind (n, 3) NED m/s at the starts of physics steps step0 … step0 + n − 1 (block-cached)."""
+        version = self.wind.version
+        start = getattr(self, "_wind_start", -1)
+        if (start < 0 or version != self._wind_version or step0 < start
+                or step0 + n > start + self._wind_cache.shape[0]):
+            m = max(n, int(round(self.WIND_BLOCK_S * self.rate_hz)))
+            times = (step0 + np.arange(m)) * self.h
+            self._wind_cache = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
+            self._wind_start, self._wind_version = step0, version
+            start = step0
+        return self._wind_cache[step0 - start:step0 - start + n]
 
     def _zero_wind(self, n: int) -> np.ndarray:
         z = getattr(self, "_zeros", None)

@@ -20,9 +20,38 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
+from numba import njit
 
 from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+
+
+def bilinear_biquad(num_s: Sequence[float], den_s: Sequence[float], h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Tustin (bilinear) discretization of H(s) = (b1 s + b0)/(a2 s² + a1 s + a0) at step h.
+
+    ``num_s = (b1, b0)``, ``den_s = (a2, a1, a0)``; returns (b, a), each of length 3, a[0] = 1.
+    """
+    b1, b0 = num_s
+    a2, a1, a0 = den_s
+    c = 2.0 / h
+    b = np.array([b1 * c + b0, 2.0 * b0, -b1 * c + b0])
+    a = np.array([a2 * c * c + a1 * c + a0, 2.0 * a0 - 2.0 * a2 * c * c, a2 * c * c - a1 * c + a0])
+    return b / a[0], a / a[0]
+
+
+@njit(cache=True)
+def biquad_filter(b, a, x, z):
+    """Filter x through the biquad (b, a) (transposed direct form II); z (2,) is the state, updated."""
+    y = np.empty_like(x)
+    z0 = z[0]
+    z1 = z[1]
+    for i in range(x.size):
+        yi = b[0] * x[i] + z0
+        z0 = b[1] * x[i] - a[1] * yi + z1
+        z1 = b[2] * x[i] - a[2] * yi
+        y[i] = yi
+    z[0] = z0
+    z[1] = z1
+    return y
 
 
 def _as_times(t) -> np.ndarray:
@@ -42,6 +71,11 @@ class WindField:
 
     def reset(self) -> None:
         """Forget any random state: the field replays from its seed."""
+
+    @property
+    def version(self) -> int:
+        """Changes whenever the field's future changes (live fan switches); lets users cache samples."""
+        return 0
 
     def __add__(self, other: "WindField") -> "WindSum":
         return WindSum([self, other])
@@ -82,6 +116,7 @@ class WindSchedule(WindField):
             raise ValueError("ramp_tau_s must be >= 0")
         self.velocity = np.asarray(velocity_ned_mps, dtype=float).reshape(3)
         self.ramp_tau_s = float(ramp_tau_s)
+        self._version = 0
         self._initial: list[tuple[float, bool]] = []
         if t_on_s is not None:
             self._initial.append((float(t_on_s), True))
@@ -94,6 +129,10 @@ class WindSchedule(WindField):
     def reset(self) -> None:
         self._events = list(self._initial)
         self._rebuild()
+
+    @property
+    def version(self) -> int:
+        return self._version
 
     def schedules(self) -> list["WindSchedule"]:
         return [self]
@@ -126,6 +165,7 @@ class WindSchedule(WindField):
             d = self._decay(np.array([times[j] - times[j - 1]]))[0]
             levels[j] = targets[j - 1] + (levels[j - 1] - targets[j - 1]) * d
         self._times, self._targets, self._levels = times, targets, levels
+        self._version += 1
 
     def level(self, t: np.ndarray) -> np.ndarray:
         """Fan level 0..1 at times t."""
@@ -176,6 +216,7 @@ class DrydenTurbulence(WindField):
     """
 
     _BLOCK_S = 10.0
+    _KEEP_S = 120.0
 
     def __init__(self, sigma_mps: Sequence[float], length_scale_m: Sequence[float] | float = 200.0,
                  airspeed_mps: float = 5.0, seed: int = 0, grid_dt_s: float = 0.01) -> None:
@@ -192,22 +233,21 @@ class DrydenTurbulence(WindField):
     def _design(self, axis: int) -> tuple[np.ndarray, np.ndarray]:
         T = self.length[axis] / self.airspeed
         if axis == 0:
-            num, den = [1.0], [T, 1.0]
+            b, a = bilinear_biquad((0.0, 1.0), (0.0, T, 1.0), self.h)            # 1/(1 + T s)
         else:
-            num, den = [math.sqrt(3.0) * T, 1.0], [T * T, 2.0 * T, 1.0]
-        b, a, _ = signal.cont2discrete((num, den), self.h, method="bilinear")
-        b = np.atleast_1d(np.squeeze(b))
-        # output variance for unit-variance white input = Σ impulse response²
+            b, a = bilinear_biquad((math.sqrt(3.0) * T, 1.0), (T * T, 2.0 * T, 1.0), self.h)
+        # output variance for unit-variance white input is Σ g_k² (g = impulse response): scale it to σ²
         n = int(max(50.0 * T / self.h, 1000))
         imp = np.zeros(n)
         imp[0] = 1.0
-        g = signal.lfilter(b, a, imp)
-        scale = self.sigma[axis] / math.sqrt(float(np.sum(g * g)))
+        g = biquad_filter(b, a, imp, np.zeros(2))
+        energy = float(np.sum(g * g))
+        scale = self.sigma[axis] / math.sqrt(energy) if energy > 0 else 0.0
         return b * scale, a
 
     def reset(self) -> None:
         self._rng = np.random.default_rng(self.seed)
-        self._zi = [signal.lfilter_zi(b, a) * 0.0 for b, a in self._filters]
+        self._zi = [np.zeros(2) for _ in range(3)]
         # burn-in: start from the stationary distribution
         burn = int(max(20.0 * float(np.max(self.length)) / self.airspeed / self.h, 100))
         self._extend_block(burn)
@@ -219,9 +259,13 @@ class DrydenTurbulence(WindField):
         noise = self._rng.standard_normal((n, 3))
         out = np.empty((n, 3))
         for axis, (b, a) in enumerate(self._filters):
-            out[:, axis], self._zi[axis] = signal.lfilter(b, a, noise[:, axis], zi=self._zi[axis])
+            out[:, axis] = biquad_filter(b, a, np.ascontiguousarray(noise[:, axis]), self._zi[axis])
         if keep:
             self._values = np.concatenate([self._values, out]) if self._values.size else out
+            excess = len(self._values) - int(self._KEEP_S / self.h)
+            if excess > 0:  # forget the distant past (queries before the buffer clamp to its start)
+                self._values = self._values[excess:]
+                self._t0 += excess * self.h
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = _as_times(t)
@@ -256,6 +300,10 @@ class WindSum(WindField):
 
     def schedules(self) -> list[WindSchedule]:
         return [s for f in self.fields for s in f.schedules()]
+
+    @property
+    def version(self) -> int:
+        return sum(f.version for f in self.fields)
 
     def __add__(self, other: WindField) -> "WindSum":
         return WindSum(self.fields + [other])

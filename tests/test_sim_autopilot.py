@@ -58,7 +58,7 @@ def test_roll_step_settles_with_bounded_overshoot():
 
 def test_pitch_step_in_real_aero_settles():
     """Full model (drag makes the accelerating vehicle pitch back): 10° pitch step, overshoot < 5 %,
-    90 % by 0.8 s; the rate integrator then holds it within ±0.6° after 1.5 s (measured ≈ 9.6°)."""
+    90 % by 0.8 s; the rate integrator then holds it within ±0.6° after 1.5 s (measured 9.55°)."""
     r = _step_response(MK, _quat_rpy(0.0, math.radians(10.0), 0.0), 1)
     assert r.max() < 10.5
     assert np.argmax(r > 9.0) < 800
