@@ -516,9 +516,13 @@ class OffboardSession:
         if h is not None and h.done and not h.accepted and self._attempts < 5:
             self._attempts += 1
             self._pending = self._request_mode("HOLD")
-        # keep streaming the last setpoint until PX4 accepted Hold, then go silent (PX4 holds)
-        accepted = (h is None) or h.accepted or self.vehicle.flight_mode == "HOLD"
-        self.output = "none" if accepted or now - self.state_since > 2.0 else "last"
+        # until PX4 confirms Hold, keep flying the vehicle (the controller keeps running on fresh
+        # telemetry); then go silent: PX4 holds on its own. Without telemetry: silent at once.
+        confirmed = h is None or h.accepted or self.vehicle.flight_mode == "HOLD"
+        if confirmed or not self.telemetry_fresh(now) or now - self.state_since > 2.0 or self.reference is None:
+            self.output = "none"
+        else:
+            self.output = "control"
 
     def _tick_telemetry_lost(self, now: float) -> None:
         if self.telemetry_fresh(now):
