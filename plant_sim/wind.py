@@ -251,6 +251,7 @@ class DrydenTurbulence(WindField):
         # burn-in: start from the stationary distribution
         burn = int(max(20.0 * float(np.max(self.length)) / self.airspeed / self.h, 100))
         self._extend_block(burn)
+        self._k0 = 0            # grid index of the first stored value
         self._t0 = 0.0
         self._values = np.zeros((0, 3))
         self._extend_block(int(self._BLOCK_S / self.h) + 1, keep=True)
@@ -262,10 +263,6 @@ class DrydenTurbulence(WindField):
             out[:, axis] = biquad_filter(b, a, np.ascontiguousarray(noise[:, axis]), self._zi[axis])
         if keep:
             self._values = np.concatenate([self._values, out]) if self._values.size else out
-            excess = len(self._values) - int(self._KEEP_S / self.h)
-            if excess > 0:  # forget the distant past (queries before the buffer clamp to its start)
-                self._values = self._values[excess:]
-                self._t0 += excess * self.h
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = _as_times(t)
@@ -278,7 +275,14 @@ class DrydenTurbulence(WindField):
         k = np.clip(k, 0.0, len(self._values) - 1.000001)
         i = k.astype(np.int64)
         frac = (k - i)[:, None]
-        return self._values[i] * (1.0 - frac) + self._values[i + 1] * frac
+        out = self._values[i] * (1.0 - frac) + self._values[i + 1] * frac
+        # forget the distant past (later queries earlier than t_max − KEEP_S clamp to the buffer start)
+        excess = int((t_max - self._KEEP_S - self._t0) / self.h)
+        if excess > int(self._BLOCK_S / self.h):
+            self._values = self._values[excess:]
+            self._k0 += excess
+            self._t0 = self._k0 * self.h
+        return out
 
 
 class WindSum(WindField):
