@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -25,7 +26,7 @@ from gcs.dashboard.app import ConfirmScreen, DashboardApp  # noqa: E402
 pytestmark = pytest.mark.e2e
 
 HOVER_ALT_M = 1.0
-FANS_CHECK = False
+FAN_WIND = Path(__file__).resolve().parents[1] / "configs" / "winds" / "fans_manual.toml"
 SIZE = (120, 40)
 
 
@@ -51,20 +52,14 @@ def live_station(udp_ports, tmp_path):
     argv = [sys.executable, "-m", "plant_sim.cli", "serve", "--vehicle", "mk_quad",
             "--api-port", str(api_port), "--api-remote", str(api_remote),
             "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote),
-            "--control-port", str(control_port)]
+            "--control-port", str(control_port), "--wind", str(FAN_WIND)]
     transport = MavutilTransport(f"udpin:127.0.0.1:{api_remote}")
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     station = None
     runner = None
     try:
-        simctl = None
-        try:
-            from plant_sim import simctl as simctl_module
-            client_cls = next(getattr(simctl_module, n) for n in
-                              ("SimControlClient", "SimCtlClient", "Client") if hasattr(simctl_module, n))
-            simctl = client_cls(port=control_port)
-        except (ImportError, StopIteration):
-            simctl = None
+        from gcs.link.sidechannel import SimSideChannel
+        simctl = SimSideChannel(control_port, period_s=0.2)
         station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle("mk_quad"),
                                 tlog_path=tmp_path / "dash.tlog", simctl=simctl)
         runner = RealtimeRunner(station).start()
@@ -111,15 +106,16 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         await pilot.press("t")
         await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD", "OFFBOARD", 10.0)
         await _wait_for(pilot, runner, lambda s: _alt(s) > 0.6 * HOVER_ALT_M, "altitude", 10.0)
-        assert "OFFBOARD" in str(app.query_one("#flight-mode").content)
+        assert "OFFBOARD" in str(app.screen_stack[0].query_one("#flight-mode").content)
 
-        # w toggles the bundled sim's fans over the side channel (pending: GroundStation.toggle_fans
-        # calls simctl.set_fans but SimControlClient names it fans(); enable once they agree)
-        if FANS_CHECK and station.simctl is not None:
-            await pilot.press("w")
-            await _wait_for(pilot, runner, lambda s: s.sim_fans_on is True, "fans on", 3.0)
-            await pilot.press("w")
-            await _wait_for(pilot, runner, lambda s: s.sim_fans_on is False, "fans off", 3.0)
+        # w toggles the bundled sim's fans over the side channel; the wind panel follows
+        await pilot.press("w")
+        await _wait_for(pilot, runner, lambda s: s.sim_fans_on is True and s.sim_wind_ned is not None
+                        and s.sim_wind_ned[1] > 1.0, "fans on and wind from the fans", 5.0)
+        await pilot.pause(0.2)
+        assert "fans ON" in str(app.screen_stack[0].query_one("#wind-panel").content)
+        await pilot.press("w")
+        await _wait_for(pilot, runner, lambda s: s.sim_fans_on is False, "fans off", 5.0)
 
         # kill asks first: nothing happens until confirmed, Esc cancels
         await pilot.press("k")
@@ -152,12 +148,12 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         try:
             await _wait_for(pilot, runner, lambda s: s.link.link_lost, "link lost", 8.0)
             await pilot.pause(0.2)
-            assert "LINK LOST" in str(app.query_one("#link-panel").content)
+            assert "LINK LOST" in str(app.screen_stack[0].query_one("#link-panel").content)
         finally:
             proc.send_signal(signal.SIGCONT)
         await _wait_for(pilot, runner, lambda s: s.link.connected, "link back", 8.0)
         await pilot.pause(0.2)
-        assert "LINK OK" in str(app.query_one("#link-panel").content)
+        assert "LINK OK" in str(app.screen_stack[0].query_one("#link-panel").content)
 
         await pilot.press("q")
         deadline = time.monotonic() + 10.0
