@@ -271,10 +271,11 @@ class DrydenTurbulence(WindField):
         t_max = float(np.max(t))
         while self._t0 + (len(self._values) - 1) * self.h < t_max:
             self._extend_block(int(self._BLOCK_S / self.h), keep=True)
-        k = (t - self._t0) / self.h
-        k = np.clip(k, 0.0, len(self._values) - 1.000001)
-        i = k.astype(np.int64)
-        frac = (k - i)[:, None]
+        # absolute grid position (independent of how much history is kept), then buffer row
+        k_abs = np.clip(t / self.h, float(self._k0), float(self._k0 + len(self._values) - 1) - 1e-6)
+        i_abs = np.floor(k_abs)
+        frac = (k_abs - i_abs)[:, None]
+        i = i_abs.astype(np.int64) - self._k0
         out = self._values[i] * (1.0 - frac) + self._values[i + 1] * frac
         # forget the distant past (later queries earlier than t_max − KEEP_S clamp to the buffer start)
         excess = int((t_max - self._KEEP_S - self._t0) / self.h)
