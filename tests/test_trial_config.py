@@ -28,7 +28,7 @@ window_s = [5.0, 10.0]
 [calibration]
 drag_gain = 2.0
 [controller.pi]
-tr95_s = 2.0
+feedback.tr95_s = 2.0
 [[run]]
 label = "pi+att_eso"
 controller = "pi"
@@ -47,8 +47,8 @@ def test_good_file_loads_with_entries_overrides_and_units(tmp_path):
     assert cfg.name == "tiny" and cfg.duration_s == 10.0 and cfg.seed == 3
     assert cfg.link.uplink_delay_s == pytest.approx(0.040)
     assert [e.label for e in cfg.entries] == ["pi", "pi_eso", "pi+att_eso"]
-    assert cfg.entries[0].overrides == {"tr95_s": 2.0}
-    assert cfg.entries[2].overrides == {"tr95_s": 2.0} and cfg.entries[2].attitude_eso is True
+    assert cfg.entries[0].overrides == {"feedback": {"tr95_s": 2.0}}
+    assert cfg.entries[2].overrides == {"feedback": {"tr95_s": 2.0}} and cfg.entries[2].attitude_eso is True
     assert cfg.metrics.window_s == (5.0, 10.0)
     picked = cfg.select(["pi_eso", "px4_cascade"])
     assert [e.label for e in picked.entries] == ["pi_eso", "px4_cascade"]

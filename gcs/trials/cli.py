@@ -51,6 +51,9 @@ def prepare(args: argparse.Namespace) -> TrialConfig:
             raise ConfigError("--controllers", None, "empty controller list")
         cfg = cfg.select(names)
     check_controllers(cfg)
+    if args.realtime:
+        from gcs.trials.realtime import check_realtime_supported
+        check_realtime_supported(cfg)
     return cfg
 
 

@@ -159,6 +159,7 @@ class TrialConfig:
     drag_gain: float                    # the one calibrated constant (seed 003 Table I, PI MaxAE_y)
     entries: tuple[ControllerEntry, ...]
     takeoff_s: float                    # when the vehicle must be holding the start point
+    controller_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # [controller.<name>]
 
     # --- helpers ---------------------------------------------------------------------------------
 
@@ -178,7 +179,7 @@ class TrialConfig:
             if not matches:
                 matches = [e for e in self.entries if e.name == wanted]
             if not matches:
-                overrides = {}
+                overrides = copy.deepcopy(self.controller_overrides.get(wanted, {}))
                 matches = [ControllerEntry(wanted, wanted, overrides)]
             for m in matches:
                 if m not in chosen:
@@ -216,15 +217,24 @@ def _sines(sec: Section, key: str) -> tuple[tuple[int, float, float, float], ...
 
 
 def _overrides(sec: Section) -> dict[str, Any]:
+    """Controller overrides as the registry takes them: nested tables of the controller file's keys
+    (``feedback.tr95_s = 2.0`` in TOML is ``{"feedback": {"tr95_s": 2.0}}``); checked by the registry."""
     out: dict[str, Any] = {}
     for key in list(sec.keys()):
         value = sec.raw(key)
-        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-            raise sec.error(key, f"controller override must be a number or a string, got {value!r}")
+        if isinstance(value, dict):
+            out[key] = _overrides(sec.section(key))
+            continue
+        if not isinstance(value, (bool, int, float, str)):
+            raise sec.error(key, f"controller override must be a number, a string or true/false, got {value!r}")
         if isinstance(value, float) and not math.isfinite(value):
             raise sec.error(key, "must be finite")
         out[key] = value
     return out
+
+
+def _merge_overrides(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    return _merge(base, over)
 
 
 def load_trial(name_or_path: str | Path) -> TrialConfig:
@@ -330,14 +340,14 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     for cname in list(per_controller.keys()):
         overrides_by_name[cname] = _overrides(per_controller.section(cname))
 
-    entries: list[ControllerEntry] = [ControllerEntry(c, c, dict(overrides_by_name.get(c, {})))
+    entries: list[ControllerEntry] = [ControllerEntry(c, c, copy.deepcopy(overrides_by_name.get(c, {})))
                                       for c in controller_names]
     for run in root.sections("run"):
         cname = run.string("controller")
         label = run.string("label", cname)
-        over = dict(overrides_by_name.get(cname, {}))
+        over = copy.deepcopy(overrides_by_name.get(cname, {}))
         if run.has("overrides"):
-            over.update(_overrides(run.section("overrides")))
+            over = _merge_overrides(over, _overrides(run.section("overrides")))
         eso = run.boolean("attitude_eso", None) if run.has("attitude_eso") else None
         run.done()
         if any(e.label == label for e in entries):
@@ -351,7 +361,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         name=name, file=path, description=description, duration_s=duration, seed=seed,
         vehicle=vehicle, attitude_eso=attitude_eso, wind=wind_raw, link=link, mocap=dict(mocap_raw),
         disturbance=disturbance, reference=reference, metrics=metrics, drag_gain=drag_gain,
-        entries=tuple(entries), takeoff_s=takeoff_s,
+        entries=tuple(entries), takeoff_s=takeoff_s, controller_overrides=overrides_by_name,
     )
     _check_wind(cfg)
     vehicle_params(cfg)  # a bad vehicle preset/file fails now, naming its own file and key

@@ -1,0 +1,65 @@
+"""Benchmark: the canonical 80 s hover_wind trial for pi_eso in fast lock-step mode.
+
+Everything a real flight does is included: the full sim (1 kHz physics, rotors, ESC lag, drag,
+Dryden wind, onboard attitude control, mocap), MAVLink 2 encoding/decoding both ways through the
+in-memory pipe with the 40 ms delay model, the ground station's link/session/controller, the
+per-tick recording and the tlog. Not included: plots and tables.
+
+    python bench/trial_speed.py [--controller pi_eso] [--profile]
+
+The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 100).
+``--profile`` prints the top functions by cumulative and by own time (cProfile).
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import pstats
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from gcs.trials.config import load_trial  # noqa: E402
+from gcs.trials.fast import run_fast  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--controller", default="pi_eso")
+    parser.add_argument("--trial", default="hover_wind")
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args()
+
+    cfg = load_trial(args.trial).select([args.controller])
+    entry = cfg.entries[0]
+    with tempfile.TemporaryDirectory() as tmp:
+        # warm-up: numba kernels load from cache / compile, imports settle (not timed)
+        t0 = time.perf_counter()
+        run_fast(cfg.with_duration(2.0), entry, cfg.seed)
+        warm = time.perf_counter() - t0
+        print(f"warm-up (2 s trial incl. JIT load/compile): {warm:.2f} s")
+        prof = cProfile.Profile() if args.profile else None
+        t0 = time.perf_counter()
+        if prof:
+            prof.enable()
+        result = run_fast(cfg, entry, cfg.seed, tlog_path=str(Path(tmp) / "bench.tlog"))
+        if prof:
+            prof.disable()
+        wall = time.perf_counter() - t0
+    m = result.metrics
+    print(f"{args.trial} / {args.controller}: sim {result.sim_s:.1f} s in {wall:.2f} s wall; crashed={result.crashed}; "
+          f"MaxAE [{m.max_cm[0]:.2f} {m.max_cm[1]:.2f} {m.max_cm[2]:.2f}] cm")
+    if prof:
+        stats = pstats.Stats(prof)
+        stats.sort_stats("cumulative").print_stats(30)
+        stats.sort_stats("tottime").print_stats(30)
+    print(f"trial_speed_x: {result.sim_s / wall:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
