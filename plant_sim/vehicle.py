@@ -314,13 +314,13 @@ class SimVehicle:
         G = np.zeros((7, 3))
         G[G_ATT_P] = g.att_p
         G[G_RATE_MAX] = g.rate_max_rad_s
-        k = np.array(g.rate_k)
-        G[G_KP] = k * np.array(g.rate_p)
-        G[G_KI] = k * np.array(g.rate_i)
-        G[G_KD] = k * np.array(g.rate_d)
         G[G_KFF] = np.array(g.rate_ff)
         G[G_INT_LIM] = g.rate_int_lim
         self._G = G
+        self._rate_gains = {"p": np.array(g.rate_p, dtype=float), "i": np.array(g.rate_i, dtype=float),
+                            "d": np.array(g.rate_d, dtype=float), "k": np.array(g.rate_k, dtype=float)}
+        self._apply_rate_gains()
+        self._yaw_tq_cutoff_hz = g.yaw_torque_cutoff_hz
 
     def reset(self, position_ned=(0.0, 0.0, 0.0), yaw: float = 0.0, hovering: bool = False) -> None:
         """Put the vehicle at ``position_ned`` (m) with heading ``yaw`` (rad), level and at rest.
@@ -471,6 +471,78 @@ class SimVehicle:
         self._ext[0:3] = f
         self._ext[3:6] = tq
         return True
+
+    # PX4 parameter name → (array, row/index, column or None, scale from the PX4 unit to SI)
+    def _param_slots(self) -> dict[str, tuple[np.ndarray, int, int | None, float]]:
+        deg = math.pi / 180.0
+        G, P = self._G, self._P
+        slots: dict[str, tuple[np.ndarray, int, int | None, float]] = {
+            "MC_ROLL_P": (G, G_ATT_P, 0, 1.0), "MC_PITCH_P": (G, G_ATT_P, 1, 1.0), "MC_YAW_P": (G, G_ATT_P, 2, 1.0),
+            "MC_YAW_WEIGHT": (P, P_YAW_W, None, 1.0),
+            "MC_ROLLRATE_MAX": (G, G_RATE_MAX, 0, deg), "MC_PITCHRATE_MAX": (G, G_RATE_MAX, 1, deg),
+            "MC_YAWRATE_MAX": (G, G_RATE_MAX, 2, deg),
+            "MC_RR_INT_LIM": (G, G_INT_LIM, 0, 1.0), "MC_PR_INT_LIM": (G, G_INT_LIM, 1, 1.0),
+            "MC_YR_INT_LIM": (G, G_INT_LIM, 2, 1.0),
+        }
+        for axis, prefix in enumerate(("MC_ROLLRATE", "MC_PITCHRATE", "MC_YAWRATE")):
+            slots[f"{prefix}_FF"] = (G, G_KFF, axis, 1.0)
+        return slots
+
+    def px4_params(self) -> dict[str, float]:
+        """Current onboard controller parameters by PX4 name (PX4 units: deg/s for *RATE_MAX)."""
+        out = {}
+        for name, (arr, row, col, scale) in self._param_slots().items():
+            value = arr[row] if col is None else arr[row, col]
+            out[name] = float(value) / scale
+        for axis, prefix in enumerate(("MC_ROLLRATE", "MC_PITCHRATE", "MC_YAWRATE")):
+            for suffix, key in (("P", "p"), ("I", "i"), ("D", "d"), ("K", "k")):
+                out[f"{prefix}_{suffix}"] = float(self._rate_gains[key][axis])
+        out["MC_YAW_TQ_CUTOFF"] = self._yaw_tq_cutoff_hz
+        return out
+
+    def set_param(self, name: str, value: float) -> bool:
+        """Change one onboard controller parameter by its PX4 name (MC_ROLL_P, MC_ROLLRATE_P, ...).
+
+        Returns False (and changes nothing) for an unknown name or a non-finite/negative value.
+        Rate gains follow PX4: effective P/I/D = MC_*RATE_K × MC_*RATE_P/I/D.
+        """
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            return False
+        if not math.isfinite(value) or value < 0.0:
+            return False
+        slots = self._param_slots()
+        if name in slots:
+            arr, row, col, scale = slots[name]
+            if name == "MC_YAW_WEIGHT" and value > 1.0:
+                return False
+            if name.endswith("RATE_MAX") and value <= 0.0:
+                return False
+            if col is None:
+                arr[row] = value * scale
+            else:
+                arr[row, col] = value * scale
+            return True
+        for axis, prefix in enumerate(("MC_ROLLRATE", "MC_PITCHRATE", "MC_YAWRATE")):
+            for suffix, key in (("P", "p"), ("I", "i"), ("D", "d"), ("K", "k")):
+                if name == f"{prefix}_{suffix}":
+                    if key == "k" and value <= 0.0:
+                        return False
+                    self._rate_gains[key][axis] = value
+                    self._apply_rate_gains()
+                    return True
+        if name == "MC_YAW_TQ_CUTOFF" and value > 0.0:
+            self._yaw_tq_cutoff_hz = value
+            self._P[P_A_YAWTQ] = 1.0 - math.exp(-2.0 * math.pi * value * self.h)
+            return True
+        return False
+
+    def _apply_rate_gains(self) -> None:
+        g = self._rate_gains
+        self._G[G_KP] = g["k"] * g["p"]
+        self._G[G_KI] = g["k"] * g["i"]
+        self._G[G_KD] = g["k"] * g["d"]
 
     def set_fans(self, on: bool) -> bool:
         """Switch the wind field's fan schedules on/off now (live toggle); False if there are none."""

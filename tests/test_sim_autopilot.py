@@ -187,3 +187,25 @@ def test_attitude_eso_is_switchable_live_and_quiet_in_still_air():
     assert np.max(np.abs(v.state.position_ned - (0.0, 0.0, -5.0))) < 1e-3
     v.attitude_eso = False
     assert v.eso_torque_estimate_frd_Nm is None
+
+
+def test_px4_params_can_be_read_and_changed_live():
+    v = SimVehicle(MK_NO_AERO, battery_drain=False)
+    params = v.px4_params()
+    assert params["MC_ROLL_P"] == 4.0 and params["MC_ROLLRATE_P"] == 0.15
+    assert params["MC_ROLLRATE_MAX"] == pytest.approx(220.0)
+    assert not v.set_param("MC_NO_SUCH", 1.0)
+    assert not v.set_param("MC_ROLL_P", math.nan)
+    assert not v.set_param("MC_YAW_WEIGHT", 2.0)
+    assert v.set_param("MC_ROLL_P", 8.0) and v.px4_params()["MC_ROLL_P"] == 8.0
+    # a faster attitude P gives a faster roll step: the parameter really reaches the controller
+    fast_v = SimVehicle(MK_NO_AERO, battery_drain=False)
+    fast_v.set_param("MC_ROLL_P", 8.0)
+    out = {}
+    for label, veh in (("default", SimVehicle(MK_NO_AERO, battery_drain=False)), ("fast", fast_v)):
+        veh.reset((0.0, 0.0, -50.0), hovering=True)
+        veh.set_attitude_target(_quat_rpy(math.radians(10.0), 0.0, 0.0), veh.hover_thrust_norm())
+        veh.advance(0.3)
+        out[label] = _euler_deg(veh.state.q_wxyz)[0]
+    assert out["fast"] > out["default"] + 0.5
+    assert v.set_param("MC_ROLLRATE_K", 2.0) and v.px4_params()["MC_ROLLRATE_K"] == 2.0
