@@ -104,14 +104,20 @@ class _UnpackPlan:
             if length:
                 args[decl_index] = list(values[pos:pos + length])
                 pos += length
-            elif is_char:
-                raw = values[pos]
-                args[decl_index] = raw.split(b"\x00", 1)[0].decode("utf-8", "replace")
+            elif is_char:  # pymavlink's constructors take the raw bytes and decode them
+                args[decl_index] = values[pos]
                 pos += 1
             else:
                 args[decl_index] = values[pos]
                 pos += 1
-        return self.cls(*args)
+        msg = self.cls(*args)
+        for decl_index, length, is_char in self.items:
+            if is_char:  # make sure char fields are str whatever the pymavlink version does
+                name = self.cls.fieldnames[decl_index]
+                value = getattr(msg, name)
+                if isinstance(value, (bytes, bytearray)):
+                    setattr(msg, name, bytes(value).split(b"\x00", 1)[0].decode("utf-8", "replace"))
+        return msg
 
 
 _UNPACK: dict[int, _UnpackPlan] = {}
@@ -286,6 +292,7 @@ class MavlinkEndpoint:
             "param_rejected": 0, "unsupported_frame": 0,
         }
         self.peers: dict[tuple[int, int], float] = {}
+        self._last_status: tuple = (commander.mode, commander.armed, commander.system_status)
         self._consumed_mAh = 0.0
         self._last_battery_t = now
         self._handlers = {
@@ -613,8 +620,15 @@ class MavlinkEndpoint:
         self._relay_events()
         sent = 0
         cache: dict[int, tuple] = {}
+        cmd = self.commander
+        status = (cmd.mode, cmd.armed, cmd.system_status)
+        status_changed = status != self._last_status
+        self._last_status = status
         for link in self.links:
-            for msgid in link.schedule.due(now):
+            due = link.schedule.due(now)
+            if status_changed and MSG_HEARTBEAT not in due and link.schedule.interval_s(MSG_HEARTBEAT):
+                due.insert(0, MSG_HEARTBEAT)  # announce mode/arming changes at once (1 Hz otherwise)
+            for msgid in due:
                 fields = cache.get(msgid)
                 if fields is None:
                     fields = cache[msgid] = self._build(msgid)
