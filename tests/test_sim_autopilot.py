@@ -209,3 +209,17 @@ def test_px4_params_can_be_read_and_changed_live():
         out[label] = _euler_deg(veh.state.q_wxyz)[0]
     assert out["fast"] > out["default"] + 0.5
     assert v.set_param("MC_ROLLRATE_K", 2.0) and v.px4_params()["MC_ROLLRATE_K"] == 2.0
+
+
+@pytest.mark.parametrize("name", ["mk_quad", "ma2022", "quad2kg"])
+def test_every_preset_hovers_and_holds_a_tilt(name):
+    """Each preset: equilibrium hover holds 1 mm for 2 s; a 10° roll step settles within ±1° by 1.5 s."""
+    params = load_vehicle(name)
+    v = SimVehicle(params, battery_drain=False)
+    v.reset((0.0, 0.0, -50.0), hovering=True)
+    v.advance(2.0)
+    assert np.max(np.abs(v.state.position_ned - (0.0, 0.0, -50.0))) < 1e-3
+    v.set_attitude_target(_quat_rpy(math.radians(10.0), 0.0, 0.0), v.hover_thrust_norm())
+    v.advance(1.5)
+    roll, pitch, _ = _euler_deg(v.state.q_wxyz)
+    assert abs(roll - 10.0) < 1.0 and abs(pitch) < 0.5
