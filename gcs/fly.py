@@ -23,7 +23,7 @@ import threading
 import time
 from pathlib import Path
 
-from plant_sim.configfile import ConfigError
+from plant_sim.configfile import resolve_config
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
 SITL_API_PORT, SITL_API_REMOTE, SITL_GCS_PORT, SITL_GCS_REMOTE = 14580, 14540, 18570, 14550
@@ -162,8 +162,8 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.hover_s) and args.hover_s >= 0):
         return fail(f"--hover-s must be >= 0 (got {args.hover_s})", 2)
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
-    if args.wind and not Path(args.wind).is_file():
-        raise ConfigError(args.wind, None, "no such file")
+    if args.wind:
+        args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
     session_config = SessionConfig(land_mode=args.land_mode)
     if args.sim and _udp_port_of(args.connect) is None:
         return fail("--sim needs a UDP --connect URL (udpin:HOST:PORT) the sim can send to", 2)

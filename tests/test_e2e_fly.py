@@ -1,0 +1,223 @@
+"""End to end: `gcs fly --headless` ⇄ `plant-sim serve` as separate processes over real UDP (free ports).
+
+- flights in a constant 5 m/s wind (configs/winds/constant_5ms_east.toml): take off to 1 m, hover,
+  land, disarm, for a representative set of controllers run in parallel; each must hold the hover
+  point within the bound stated in HOVER_BOUND_M after the first 2 s of the hover;
+- failsafe: SIGKILL the ground station mid-hover → the vehicle leaves OFFBOARD within
+  COM_OF_LOSS_T (1 s) + margin and keeps flying (seen by a pymavlink listener on the sim's GCS link
+  port), and the killed station's tlog reads back;
+- SIGINT mid-hover → the station puts the vehicle in Hold (or landing) and exits;
+- bad input → exit 2 with the promised message, before anything starts.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from gcs.link.state import px4_mode_name  # noqa: E402
+from gcs.link.tlog import read_tlog  # noqa: E402
+
+pytestmark = pytest.mark.e2e
+
+REPO = Path(__file__).resolve().parent.parent
+ENV = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}
+COM_OF_LOSS_T = 1.0
+# controller -> max |position − hover point| per axis (m) after 2 s of hover in 5 m/s wind
+HOVER_BOUND_M = {"px4_cascade": 0.25, "pi_eso": 0.25, "px4_onboard": 0.30}
+
+
+def gcs(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "gcs.cli", *args], cwd=REPO, env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, **kw)
+
+
+def start_sim(api_port: int, api_remote: int, gcs_port: int, gcs_remote: int, *extra: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "plant_sim.cli", "serve", "--api-port", str(api_port),
+                             "--api-remote", str(api_remote), "--gcs-port", str(gcs_port),
+                             "--gcs-remote", str(gcs_remote), *extra],
+                            cwd=REPO, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    line = proc.stdout.readline()
+    assert "ready" in line, line + proc.stdout.read()
+    return proc
+
+
+def wait_for_line(proc: subprocess.Popen, needle: str, timeout_s: float) -> list[str]:
+    lines = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line.rstrip())
+        if needle in line:
+            return lines
+    raise AssertionError(f"{needle!r} not seen; output: {lines}")
+
+
+def stop(proc: subprocess.Popen | None) -> None:
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+
+
+class Listener:
+    """A pymavlink ground station on the sim's QGC link: records (wall time, mode, armed) and altitude."""
+
+    def __init__(self, port: int) -> None:
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250, source_component=1)
+        self.heartbeats: list[tuple[float, str, bool]] = []
+        self.altitudes: list[tuple[float, float]] = []
+
+    def pump(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            now = time.monotonic()
+            if msg.get_type() == "HEARTBEAT" and msg.get_srcSystem() == 1:
+                self.heartbeats.append((now, px4_mode_name(msg.custom_mode, msg.base_mode),
+                                        bool(msg.base_mode & 128)))
+            elif msg.get_type() == "LOCAL_POSITION_NED":
+                self.altitudes.append((now, -msg.z))
+
+    def modes_since(self, t: float) -> list[tuple[float, str, bool]]:
+        return [h for h in self.heartbeats if h[0] >= t]
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def test_unknown_controller_exits_2_with_the_known_names():
+    proc = gcs("fly", "--headless", "--controller", "nope", "--connect", "udpin:127.0.0.1:9")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert "unknown controller 'nope' (known: pi, pi_do, pi_eso, adrc" in out and "px4_onboard" in out
+
+
+def test_bad_controller_config_exits_2_naming_file_and_key(tmp_path):
+    bad = tmp_path / "bad_pi.toml"
+    bad.write_text('[feedback]\nlaw = "pi"\ntr95_s = -3.0\n')
+    proc = gcs("fly", "--headless", "--controller", "pi", "--controller-config", str(bad),
+               "--connect", "udpin:127.0.0.1:9")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert str(bad) in out and "feedback.tr95_s" in out and "must be > 0" in out
+
+
+def test_bad_connect_url_exits_2():
+    proc = gcs("fly", "--headless", "--connect", "udpin://0.0.0.0:14540")
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "no '//'" in out
+
+
+def test_flights_in_constant_wind_hold_the_hover_point(udp_ports, tmp_path):
+    names = list(HOVER_BOUND_M)
+    procs = {}
+    try:
+        for name in names:
+            connect, gcs_port, gcs_remote, control = udp_ports(4)
+            procs[name] = gcs("fly", "--sim", "--headless", "--controller", name, "--connect",
+                              f"udpin:127.0.0.1:{connect}", "--wind", "constant_5ms_east", "--hover-alt", "1.0",
+                              "--hover-s", "6", "--sim-gcs-port", str(gcs_port), "--sim-gcs-remote", str(gcs_remote),
+                              "--sim-control-port", str(control), "--summary-json", str(tmp_path / f"{name}.json"),
+                              "--tlog", str(tmp_path / f"{name}.tlog"), "--timeout", "40")
+        outputs = {name: p.communicate(timeout=120)[0] for name, p in procs.items()}
+    finally:
+        for p in procs.values():
+            stop(p)
+    failures = []
+    for name in names:
+        out = outputs[name]
+        summary = json.loads((tmp_path / f"{name}.json").read_text()) if (tmp_path / f"{name}.json").exists() else {}
+        if procs[name].returncode != 0:
+            failures.append(f"{name}: exit {procs[name].returncode}: {out.strip()[-400:]}")
+            continue
+        assert "flight complete: took off, hovered, landed, disarmed" in out
+        assert summary["final_state"] == "LANDED" and summary["hover_samples"] > 150
+        err = summary["hover_max_abs_err_m"]
+        if max(err) > HOVER_BOUND_M[name]:
+            failures.append(f"{name}: hover error {['%.3f' % e for e in err]} m > {HOVER_BOUND_M[name]} m")
+        types = {m.get_type() for _, m in read_tlog(tmp_path / f"{name}.tlog")}
+        assert {"HEARTBEAT", "LOCAL_POSITION_NED", "COMMAND_LONG", "COMMAND_ACK"} <= types
+    assert not failures, "\n".join(failures)
+
+
+@pytest.fixture
+def sim_and_listener(udp_ports):
+    api_port, connect, gcs_port, gcs_remote = udp_ports(4)
+    listener = Listener(gcs_remote)
+    sim = start_sim(api_port, connect, gcs_port, gcs_remote)
+    yield connect, listener, sim
+    stop(sim)
+    listener.close()
+
+
+def fly_to_hover(connect: int, *extra: str) -> subprocess.Popen:
+    proc = gcs("fly", "--headless", "--controller", "px4_cascade", "--connect", f"udpin:127.0.0.1:{connect}",
+               "--hover-alt", "1.0", "--hover-s", "60", *extra)
+    wait_for_line(proc, "hovering at", 40.0)
+    return proc
+
+
+def test_sigkill_mid_hover_vehicle_leaves_offboard_and_keeps_flying(sim_and_listener, tmp_path):
+    connect, listener, sim = sim_and_listener
+    tlog = tmp_path / "killed.tlog"
+    station = fly_to_hover(connect, "--tlog", str(tlog))
+    try:
+        listener.pump(1.5)
+        assert listener.heartbeats and listener.heartbeats[-1][1] == "OFFBOARD"
+        station.send_signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        station.wait(5)
+        listener.pump(4.0)
+    finally:
+        stop(station)
+    after = listener.modes_since(t_kill)
+    left = [h for h in after if h[1] != "OFFBOARD"]
+    assert left, f"vehicle never left OFFBOARD: {after}"
+    # COM_OF_LOSS_T + margin (the QGC link heartbeat is 1 Hz, so detection takes up to 1 s more)
+    assert left[0][0] - t_kill <= COM_OF_LOSS_T + 1.3
+    assert left[0][1] in ("HOLD", "POSCTL", "LAND", "ALTCTL") and left[0][2]  # a failsafe mode, still armed
+    alts = [a for t, a in listener.altitudes if t >= t_kill]
+    assert alts and min(alts) > 0.6 and max(alts) < 1.5  # no crash, no fly-away
+    # the SIGKILLed station's tlog is readable and holds both directions
+    records = read_tlog(tlog)
+    sources = {m.get_srcSystem() for _, m in records}
+    assert {1, 245} <= sources
+    assert sum(1 for _, m in records if m.get_type() == "SET_ATTITUDE_TARGET") > 200
+
+
+def test_sigint_mid_hover_leaves_vehicle_in_hold(sim_and_listener):
+    connect, listener, sim = sim_and_listener
+    station = fly_to_hover(connect)
+    try:
+        listener.pump(1.0)
+        station.send_signal(signal.SIGINT)
+        t_int = time.monotonic()
+        out, _ = station.communicate(timeout=10)
+        listener.pump(2.5)
+    finally:
+        stop(station)
+    assert station.returncode == 130
+    assert "interrupted during hover: vehicle left in HOLD" in out
+    after = listener.modes_since(t_int)
+    assert after and after[-1][1] in ("HOLD", "LAND") and after[-1][2]
+    assert after[0][0] - t_int < 2.0 and after[0][1] != "OFFBOARD" or after[1][1] != "OFFBOARD"
+    alts = [a for t, a in listener.altitudes if t >= t_int]
+    assert alts and min(alts) > 0.6
