@@ -10,6 +10,7 @@ inertia, ...), which the command-line tools turn into exit code 2.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,6 +112,18 @@ class VehicleParams:
     @property
     def battery_full_V(self) -> float:
         return self.battery_cells * self.cell_full_V
+
+    def with_drag_scale(self, scale: float) -> "VehicleParams":
+        """A copy with every aerodynamic coefficient (body drag, rotor H-force) multiplied by ``scale``.
+
+        The single wind/drag gain a trial calibrates (reference/paper_results.md §2).
+        """
+        if not (scale >= 0.0 and math.isfinite(scale)):
+            raise ValueError(f"drag scale must be a finite number >= 0 (got {scale})")
+        return dataclasses.replace(
+            self, drag_linear_Ns_per_m=tuple(scale * v for v in self.drag_linear_Ns_per_m),
+            drag_quadratic_Ns2_per_m2=tuple(scale * v for v in self.drag_quadratic_Ns2_per_m2),
+            rotor_drag_coeff_Ns_per_m=scale * self.rotor_drag_coeff_Ns_per_m)
 
     def hover_thrust_norm(self, voltage_V: float | None = None) -> float:
         """Normalized collective thrust that balances gravity at ``voltage_V`` (full battery if None).

@@ -56,8 +56,8 @@ F_ARMED, F_LANDED, F_ESO = 0, 1, 2
 # battery state
 B_CHARGE, B_V, B_I = 0, 1, 2
 # kernel outputs
-O_F, O_TAU, O_FSUM, O_TAUSUM, O_WSUM, O_ACC, O_T, O_ESO_TAU = 0, 3, 6, 9, 12, 15, 18, 22
-O_SIZE = 25
+O_F, O_TAU, O_FSUM, O_TAUSUM, O_WSUM, O_ACC, O_T, O_ESO_TAU, O_W = 0, 3, 6, 9, 12, 15, 18, 22, 25
+O_SIZE = 28
 
 
 @njit(cache=True)
@@ -189,6 +189,8 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
             ring[row, i] = x[i]
     for i in range(4):
         out[O_T + i] = T[i]
+    if n > 0:
+        out[O_W], out[O_W + 1], out[O_W + 2] = wind[n - 1, 0], wind[n - 1, 1], wind[n - 1, 2]
     ex, ey, ez = eso_torque_estimate(eso, J)
     out[O_ESO_TAU], out[O_ESO_TAU + 1], out[O_ESO_TAU + 2] = ex, ey, ez
 
@@ -596,7 +598,10 @@ class SimVehicle:
                 or step0 + n > start + self._wind_cache.shape[0]):
             m = max(n, int(round(self.WIND_BLOCK_S * self.rate_hz)))
             times = (step0 + np.arange(m)) * self.h
-            self._wind_cache = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
+            w = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
+            if not np.all(np.isfinite(w)):  # a broken field must not poison the state
+                w = np.nan_to_num(w, nan=0.0, posinf=0.0, neginf=0.0)
+            self._wind_cache = w
             self._wind_start, self._wind_version = step0, version
             start = step0
         return self._wind_cache[step0 - start:step0 - start + n]
@@ -628,8 +633,7 @@ class SimVehicle:
     def truth(self) -> Truth:
         """Disturbance ground truth: last physics step and mean over the last advance()."""
         o, mean = self._out, self._truth_mean
-        wind_now = self.wind.at(max(self.t - self.h, 0.0)) if self.wind is not None else np.zeros(3)
-        return Truth(wind_ned=wind_now, force_dist_ned_N=o[O_F:O_F + 3].copy(),
+        return Truth(wind_ned=o[O_W:O_W + 3].copy(), force_dist_ned_N=o[O_F:O_F + 3].copy(),
                      torque_dist_frd_Nm=o[O_TAU:O_TAU + 3].copy(), wind_mean_ned=mean[6:9].copy(),
                      force_dist_mean_ned_N=mean[0:3].copy(), torque_dist_mean_frd_Nm=mean[3:6].copy())
 

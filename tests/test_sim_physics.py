@@ -290,3 +290,29 @@ def test_physics_rate_is_configurable():
     assert v.t == pytest.approx(5.0)
     with pytest.raises(ValueError):
         SimVehicle(MK, rate_hz=0.0)
+
+
+def test_drag_scale_scales_the_wind_force():
+    w = ConstantWind((0.0, 5.0, 0.0))
+    forces = []
+    for scale in (1.0, 2.0):
+        v = SimVehicle(MK.with_drag_scale(scale), wind=w, battery_drain=False)
+        v.reset((0.0, 0.0, -5.0), hovering=True)
+        v.advance(0.001)
+        forces.append(v.truth.force_dist_ned_N[1])
+    assert forces[1] == pytest.approx(2.0 * forces[0], rel=1e-6)
+    with pytest.raises(ValueError):
+        MK.with_drag_scale(-1.0)
+
+
+def test_nan_wind_field_does_not_corrupt_state():
+    class BrokenWind(ConstantWind):
+        def sample(self, t):
+            out = super().sample(t)
+            out[::7] = math.nan
+            return out
+
+    v = SimVehicle(MK, wind=BrokenWind((0.0, 1.0, 0.0)), battery_drain=False)
+    v.reset((0.0, 0.0, -5.0), hovering=True)
+    v.advance(1.0)
+    assert np.all(np.isfinite(v.state.position_ned)) and np.all(np.isfinite(v.truth.force_dist_ned_N))
