@@ -86,7 +86,7 @@ def seeds_for(cfg: TrialConfig, n_seeds: int) -> list[int]:
 
 
 def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, tlog_dir: Path | None = None,
-                 jobs: int | None = None, progress: TextIO | None = sys.stderr) -> tuple[list[RunResult], list[str]]:
+                 jobs: int | None = None, progress: TextIO | None = None) -> tuple[list[RunResult], list[str]]:
     """Run every entry of ``cfg`` for every seed; returns (results in entry/seed order, failures).
 
     ``failures`` holds one message per run that raised. With ``jobs == 1`` (or one task) everything

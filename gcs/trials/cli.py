@@ -67,11 +67,12 @@ def check_controllers(cfg: TrialConfig) -> None:
 
 
 def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs: int | None,
-            plots: bool, quiet: bool, stream=sys.stdout) -> int:
+            plots: bool, quiet: bool, stream=None) -> int:
     """Run the campaign and write every output; returns the exit code."""
     from gcs.trials.campaign import run_campaign, seeds_for
     from gcs.trials.report import aggregate, table_rows, text_table, write_outputs
 
+    stream = stream if stream is not None else sys.stdout
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     results, failures = run_campaign(cfg, seeds_for(cfg, seeds), realtime=realtime, tlog_dir=out_dir / "tlogs",
