@@ -334,7 +334,11 @@ class SimVehicle:
         pos = _finite(position_ned, 3)
         if pos is None:
             raise ValueError(f"position_ned must be 3 finite numbers (got {position_ned!r})")
-        yaw = float(yaw) if math.isfinite(float(yaw)) else 0.0
+        try:
+            yaw = float(yaw)
+        except (TypeError, ValueError):
+            raise ValueError(f"yaw must be a number in rad (got {yaw!r})") from None
+        yaw = yaw if math.isfinite(yaw) else 0.0
         self._step = 0
         self._t_requested = 0.0
         self.x = np.zeros(13)
@@ -423,7 +427,12 @@ class SimVehicle:
                                    posinf=0.0, neginf=0.0)
             except (TypeError, ValueError):
                 return False
-        yff = float(yaw_rate_ff) if yaw_rate_ff is not None and math.isfinite(float(yaw_rate_ff)) else 0.0
+        try:
+            yff = float(yaw_rate_ff) if yaw_rate_ff is not None else 0.0
+        except (TypeError, ValueError):
+            return False
+        if not math.isfinite(yff):
+            yff = 0.0
         self.targets[T_MODE] = MODE_ATTITUDE
         self.targets[T_Q:T_Q + 4] = q
         self.targets[T_THR] = min(max(thrust, 0.0), 1.0)
