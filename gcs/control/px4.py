@@ -57,24 +57,38 @@ class Px4CascadeController(PositionController):
         if abs(th - self.pc.hover_thrust) > 1e-9:
             self.pc.update_hover_thrust(th)  # bumpless, like PX4 when its estimator updates
         th = self.pc.hover_thrust
+        kwargs = dict(position_sp=ref.position_ned, velocity_sp=ref.velocity_ned, acceleration_sp=ref.accel_ned,
+                      yaw_sp=ref.yaw, yaw=_yaw_of(meas.q_wxyz))
         if self._pending is not None and is_finite3(self._pending):
-            # integrator so that (zero errors) the first output equals the previous force:
-            # force = m (acc_sp − G) and acc_sp = vel_int at zero error
-            f = self._pending
-            self.pc.set_velocity_integral((f[0] / m, f[1] / m, f[2] / m + GRAVITY))
+            self._absorb(meas, kwargs, self._pending, th)
             self._pending = None
-        if self.frozen:
-            self.pc.frozen = True
-        out = self.pc.update(dt, meas.position_ned, meas.velocity_ned, position_sp=ref.position_ned,
-                             velocity_sp=ref.velocity_ned, acceleration_sp=ref.accel_ned, yaw_sp=ref.yaw,
-                             yaw=_yaw_of(meas.q_wxyz))
+        self.pc.frozen = self.frozen
+        out = self.pc.update(dt, meas.position_ned, meas.velocity_ned, **kwargs)
         scale = m * GRAVITY / th
         force = (out.thrust_ned[0] * scale, out.thrust_ned[1] * scale, out.thrust_ned[2] * scale)
         vi = self.pc.velocity_integral
-        f_hat = (-m * vi[0], -m * vi[1], -m * (vi[2] - 0.0))  # the integrator's disturbance estimate
+        f_hat = (-m * vi[0], -m * vi[1], -m * vi[2])  # the integrator's disturbance estimate
         result = ControlOutput(force, force, (0.0, 0.0, 0.0), f_hat, out.yaw_sp, False, out.valid)
         self.last_output = result
         return result
+
+    def _absorb(self, meas: Measurement, kwargs: dict, target, th: float) -> None:
+        """Bumpless start: set the velocity integrator so this step's force equals ``target`` (N).
+
+        force = m (acc_sp − G) (PX4's thrust ↔ acceleration map), so a force change δF needs an
+        acceleration (integrator) change δF/m. Two passes cover the non-linear limits."""
+        m = self.mass_kg
+        f = target
+        self.pc.set_velocity_integral((f[0] / m, f[1] / m, f[2] / m + GRAVITY))
+        frozen = self.pc.frozen
+        self.pc.frozen = True
+        for _ in range(2):
+            trial = self.pc.update(0.0, meas.position_ned, meas.velocity_ned, **kwargs)
+            scale = m * GRAVITY / th
+            vi = self.pc.velocity_integral
+            self.pc.set_velocity_integral(tuple(vi[i] + (target[i] - trial.thrust_ned[i] * scale) / m
+                                                for i in range(3)))
+        self.pc.frozen = frozen
 
     def key_gains(self) -> dict[str, float]:
         p = self.params

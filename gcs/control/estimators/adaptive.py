@@ -13,7 +13,8 @@ printed in eq. 22 would *add* energy; Nguyen's optimal control modification (ref
 term, which is what this implements (it shrinks Θ̂ along Φ in proportion to ν).
 
 Regressor Φ (configurable): "linear" v, "quadratic" |v|·v (drag, eq. 4), "constant" 1 (wind / trim),
-"thrust" u_T/(m g) (thrust-model error δ·u_T, made dimensionless so one γ suits all terms).
+"thrust" u_T/(m g) (thrust-model error δ·u_T, made dimensionless so one γ suits all terms; used on
+the vertical axis only, where u_T is large and δ identifiable — see ``__init__``).
 PI + Adaptive = I-MRAC without the state-dependent terms (constant + thrust only).
 
 Projection (Lavretsky–Wise, per parameter): with f(θ) = ((1+ε) θ² − θmax²)/(ε θmax²), the update is
@@ -57,6 +58,12 @@ class AdaptiveEstimator(DisturbanceEstimator):
         bounds.update(theta_max or {})
         self.theta_max = tuple(float(bounds[t]) for t in self.regressor)
         self.eps = projection_epsilon
+        # the thrust-model error δ·u_T (eq. 4) acts along u_T, i.e. (in hover) vertically; on the
+        # horizontal axes u_T is small and correlated with the disturbance itself, so a free
+        # horizontal δ is not identifiable and drifts (it changes the loop gain). The thrust term is
+        # therefore used on z only; horizontal δ·u_T is left to the constant term.
+        self._k_shared = -1
+        self._k_thrust = self.regressor.index("thrust") if "thrust" in self.regressor else -1
         n = len(self.regressor)
         self.theta = [[0.0] * n for _ in range(3)]       # Θ̂ per axis
         self.xm: list[list[float]] = [[], [], []]        # reference-model state per axis
@@ -83,7 +90,7 @@ class AdaptiveEstimator(DisturbanceEstimator):
         self._bd = [list(map(float, row)) for row in bd]
         self._dt = dt
 
-    def _phi(self, v: float, u: float) -> list[float]:
+    def _phi(self, v: float, u: float, axis: int = 2) -> list[float]:
         mg = self.mass_kg * GRAVITY
         out = []
         for term in self.regressor:
@@ -94,7 +101,7 @@ class AdaptiveEstimator(DisturbanceEstimator):
             elif term == "constant":
                 out.append(1.0)
             else:
-                out.append(u / mg)
+                out.append(u / mg if axis == 2 else 0.0)
         return out
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -120,7 +127,7 @@ class AdaptiveEstimator(DisturbanceEstimator):
         v, u = ctx.meas.velocity_ned, ctx.u_applied
         out = []
         for i in range(3):
-            phi = self._phi(v[i], u[i])
+            phi = self._phi(v[i], u[i], i)
             out.append(sum(t * f for t, f in zip(self.theta[i], phi)))  # eq. 19
         return out[0], out[1], out[2]
 
@@ -134,11 +141,15 @@ class AdaptiveEstimator(DisturbanceEstimator):
         v, u = meas.velocity_ned, ctx.u_applied
         adapt = not ctx.saturated
         g_dt = self.gamma * dt
-        PB, c, nu, eps = self.PB, self.c_mod, self.nu, self.eps
+        PB, c, nu = self.PB, self.c_mod, self.nu
         ff = fb.feedforward(ctx.ref)
         r = ctx.ref.position_ned
         out = []
         errors = []
+        commons = []
+        phis = []
+        shared_y = 0.0
+        ks = self._k_shared
         for i in range(3):
             x = fb.state(meas, i)
             xm = self.xm[i]
@@ -146,28 +157,42 @@ class AdaptiveEstimator(DisturbanceEstimator):
             for j in range(self.order):
                 e_pb += (x[j] - xm[j]) * PB[j]
             errors.append(x[0] - xm[0])
-            phi = self._phi(v[i], u[i])
+            phi = self._phi(v[i], u[i], i)
+            phis.append(phi)
             th = self.theta[i]
-            if adapt and e_pb == e_pb:
-                fhat = sum(t * f for t, f in zip(th, phi))
-                common = e_pb - nu * c * fhat                                  # eq. 22
+            fhat = sum(t * f for t, f in zip(th, phi))
+            common = e_pb - nu * c * fhat                                       # eq. 22
+            commons.append(common)
+            if ks >= 0:
+                shared_y += phi[ks] * common
+            if adapt and common == common:
                 for k, f in enumerate(phi):
-                    y = f * common
-                    tmax = self.theta_max[k]
-                    tk = th[k]
-                    proj = ((1.0 + eps) * tk * tk - tmax * tmax) / (eps * tmax * tmax)
-                    if proj > 0.0 and y * tk > 0.0:                            # Proj, eq. 21
-                        y *= max(0.0, 1.0 - proj)
-                    th[k] = min(max(tk + g_dt * y, -tmax), tmax)
-            out.append(sum(t * f for t, f in zip(th, phi)))                    # eq. 19–20
+                    if k == ks:
+                        continue
+                    th[k] = self._projected(th[k], f * common, k, g_dt)        # eq. 21
             # reference model to the next step (eq. 18), exact discretization
             ad, bd = self._ad, self._bd
             ri, ffi = r[i], ff[i]
             if ri == ri:
                 self.xm[i] = [sum(ad[a][b] * xm[b] for b in range(self.order)) + bd[a][0] * ri + bd[a][1] * ffi
                               for a in range(self.order)]
+        if ks >= 0 and adapt and shared_y == shared_y:
+            shared = self._projected(self.theta[0][ks], shared_y, ks, g_dt)
+            for i in range(3):
+                self.theta[i][ks] = shared
+        for i in range(3):
+            out.append(sum(t * f for t, f in zip(self.theta[i], phis[i])))      # eq. 19–20
         self.last_error = (errors[0], errors[1], errors[2])
         return out[0], out[1], out[2]
+
+    def _projected(self, theta: float, y: float, k: int, g_dt: float) -> float:
+        """One step of dθ/dt = γ Proj(θ, y) with the per-parameter bound θmax[k], then a hard clamp."""
+        tmax = self.theta_max[k]
+        eps = self.eps
+        f = ((1.0 + eps) * theta * theta - tmax * tmax) / (eps * tmax * tmax)
+        if f > 0.0 and y * theta > 0.0:
+            y *= max(0.0, 1.0 - f)
+        return min(max(theta + g_dt * y, -tmax), tmax)
 
     def parameters(self) -> list[list[float]]:
         """Θ̂ per axis (copies), in the regressor's order."""

@@ -8,6 +8,7 @@ with the force u_T applied during the previous step (causal: that is what moved 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
@@ -29,13 +30,17 @@ class StepContext:
 
 
 class InputModel:
-    """What the observers assume about the actuation path: a pure delay (link, s) followed by a
-    first-order lag (ESC + attitude loop, s). Both zero = the paper's observers (force felt at once).
+    """What the observers assume about the actuation path: a pure delay (link + measurement, s)
+    followed by a first-order lag per axis: ``lag_z_s`` for the vertical force (ESC/motor lag) and
+    ``lag_xy_s`` for the horizontal force, which needs the attitude loop to tilt the thrust first
+    (slower). All zero = the paper's observers (the commanded force is felt at once).
     """
 
-    def __init__(self, delay_s: float = 0.0, lag_s: float = 0.0) -> None:
+    def __init__(self, delay_s: float = 0.0, lag_z_s: float = 0.0, lag_xy_s: float | None = None) -> None:
         self.delay_s = max(0.0, delay_s)
-        self.lag_s = max(0.0, lag_s)
+        self.lag_z_s = max(0.0, lag_z_s)
+        self.lag_xy_s = self.lag_z_s if lag_xy_s is None else max(0.0, lag_xy_s)
+        self.lag_s = max(self.lag_z_s, self.lag_xy_s)
         self._queue: deque[tuple[float, Vec3]] = deque()
         self._lagged: Vec3 | None = None
         self._initial: Vec3 | None = None
@@ -65,9 +70,10 @@ class InputModel:
         if self.lag_s <= 0.0 or self._lagged is None:
             self._lagged = felt
             return felt
-        a = dt / (self.lag_s + dt) if dt > 0.0 else 0.0
+        axy = 1.0 - math.exp(-dt / self.lag_xy_s) if (dt > 0.0 and self.lag_xy_s > 0.0) else (1.0 if dt > 0.0 else 0.0)
+        az = 1.0 - math.exp(-dt / self.lag_z_s) if (dt > 0.0 and self.lag_z_s > 0.0) else (1.0 if dt > 0.0 else 0.0)
         lg = self._lagged
-        self._lagged = (lg[0] + a * (felt[0] - lg[0]), lg[1] + a * (felt[1] - lg[1]), lg[2] + a * (felt[2] - lg[2]))
+        self._lagged = (lg[0] + axy * (felt[0] - lg[0]), lg[1] + axy * (felt[1] - lg[1]), lg[2] + az * (felt[2] - lg[2]))
         return self._lagged
 
 

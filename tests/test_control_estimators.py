@@ -1,0 +1,122 @@
+"""Disturbance estimators on a known plant (seed 003 eq. 1), constant and sinusoidal disturbances.
+
+The plant is gcs.control.plant.DelayedLagPlant (m p̈ = F + m G + F_d at 500 Hz inside 50 Hz control
+steps). A fixed P-D law keeps it near hover; the estimator is stepped exactly as the controllers
+step it (StepContext with the force applied over the previous step) and compared with the truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs.control.base import GRAVITY, Reference
+from gcs.control.estimators import DisturbanceObserver, ExtendedStateObserver, InputModel, StepContext
+from gcs.control.plant import DelayedLagPlant
+
+MASS = 1.5
+DT = 0.02
+
+
+def _run(estimator, disturbance, seconds, *, delay_s=0.0, lag_s=0.0, input_model=None, freeze_between=None):
+    """Returns [(t, true F_d, estimate)] per step."""
+    plant = DelayedLagPlant(MASS, delay_s=delay_s, lag_s=lag_s, dt=DT, disturbance=disturbance,
+                            position_ned=(0.0, 0.0, -1.0))
+    model = input_model or InputModel()
+    hover = (0.0, 0.0, -MASS * GRAVITY)
+    model.reset(hover)
+    ref = Reference((0.0, 0.0, -1.0))
+    meas = plant.measure()
+    u_prev = hover
+    estimator.reset()
+    rows = []
+    t_prev = 0.0
+    for k in range(int(round(seconds / DT))):
+        if freeze_between is not None:
+            estimator.freeze(freeze_between[0] <= meas.t < freeze_between[1])
+        u_obs = model.step(t_prev, u_prev, DT)
+        est = estimator.update(StepContext(meas, ref, DT, u_prev, u_obs, False, None))
+        rows.append((meas.t, disturbance(meas.t - DT), est))
+        p, v = meas.position_ned, meas.velocity_ned
+        # a soft P-D hold plus a slow excitation, known to the estimator only through u
+        u = tuple(-4.0 * (p[i] - ref.position_ned[i]) - 4.0 * v[i] + 0.5 * math.sin(0.7 * meas.t + i)
+                  for i in range(3))
+        u = (u[0], u[1], u[2] - MASS * GRAVITY)
+        t_prev, u_prev = meas.t, u
+        meas = plant.step(u)
+    return rows
+
+
+def _max_error_after(rows, t_from, axis=None):
+    axes = range(3) if axis is None else [axis]
+    return max(abs(r[2][i] - r[1][i]) for r in rows if r[0] >= t_from for i in axes)
+
+
+def step_force(t):
+    return (1.0, -2.0, 0.5) if t >= 1.0 else (0.0, 0.0, 0.0)
+
+
+def sine_force(t):
+    return (0.0, 1.0 * math.sin(2 * math.pi * 0.2 * t), 0.0)
+
+
+@pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
+def test_constant_step_disturbance_is_estimated(cls):
+    rows = _run(cls(MASS, observer_hz=1.1), step_force, 5.0)
+    # the DO is a first-order filter at 2π·1.1 rad/s (τ ≈ 0.14 s), the ESO a triple pole there:
+    # both are within 2 % of the 2 N step 2 s after it
+    assert _max_error_after(rows, 3.0) < 0.04
+    # and not instantly (a real filter, not a copy of the truth)
+    assert _max_error_after(rows, 1.0) > 0.5
+
+
+def test_sinusoidal_disturbance_is_tracked_with_the_filter_lag():
+    do_rows = _run(DisturbanceObserver(MASS, 1.1), sine_force, 15.0)
+    eso_rows = _run(ExtendedStateObserver(MASS, 1.1), sine_force, 15.0)
+    w, L = 2 * math.pi * 0.2, 2 * math.pi * 1.1
+    do_bound = w / math.hypot(w, L)                    # |1 − L/(jω + L)| of a first-order filter
+    assert _max_error_after(do_rows, 5.0, axis=1) < 1.15 * do_bound
+    assert _max_error_after(do_rows, 5.0, axis=1) > 0.5 * do_bound
+    # ESO error ≈ |s³ + 3ωs² + 3ω²s| / |s + ω|³ at s = jw, ω = L
+    s = complex(0.0, w)
+    eso_bound = abs(s ** 3 + 3 * L * s * s + 3 * L * L * s) / abs(s + L) ** 3
+    assert _max_error_after(eso_rows, 5.0, axis=1) < 1.15 * eso_bound
+
+
+@pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
+def test_rig_delay_and_lag_bias_the_paper_observer_but_not_the_modelled_one(cls):
+    # with 40 ms delay and 0.1 s lag the paper's observer attributes the lagging force to the
+    # disturbance; the input model that knows the path removes most of that error
+    literal = _run(cls(MASS, 1.1), step_force, 6.0, delay_s=0.04, lag_s=0.1)
+    modelled = _run(cls(MASS, 1.1), step_force, 6.0, delay_s=0.04, lag_s=0.1,
+                    input_model=InputModel(0.04, 0.1))
+    err_literal = _max_error_after(literal, 3.5)
+    err_modelled = _max_error_after(modelled, 3.5)
+    assert err_modelled < 0.05
+    assert err_literal > 2.0 * err_modelled
+
+
+@pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
+def test_frozen_estimate_holds_and_resumes_without_a_jump(cls):
+    rows = _run(cls(MASS, 1.1), step_force, 6.0, freeze_between=(0.5, 2.0))
+    during = [r[2] for r in rows if 0.54 <= r[0] < 2.0]
+    assert all(e == during[0] for e in during)            # nothing moves while frozen
+    assert during[0] == pytest.approx((0.0, 0.0, 0.0), abs=0.05)  # frozen before the step at 1 s
+    after = [r for r in rows if r[0] >= 2.0]
+    jump = max(abs(after[1][2][i] - after[0][2][i]) for i in range(3))
+    assert jump < 1.0                                     # resumes from the held value
+    assert _max_error_after(rows, 4.5) < 0.05             # and converges again
+
+
+def test_input_model_delays_and_lags():
+    m = InputModel(delay_s=0.04, lag_z_s=0.0)
+    m.reset((0.0, 0.0, 0.0))
+    felt = [m.step(0.02 * k, (0.0, 0.0, 1.0 if k >= 1 else 0.0), 0.02)[2] for k in range(6)]
+    assert felt == [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]         # step pushed at 0.02 s is felt at 0.06 s
+    lagged = InputModel(0.0, lag_z_s=0.1, lag_xy_s=0.3)
+    lagged.reset((0.0, 0.0, 0.0))
+    for k in range(5):  # 0.1 s of a unit step
+        out = lagged.step(0.02 * k, (1.0, 1.0, 1.0), 0.02)
+    assert out[2] == pytest.approx(1 - math.exp(-1.0), abs=1e-9)
+    assert out[0] == pytest.approx(1 - math.exp(-1.0 / 3.0), abs=1e-9)
