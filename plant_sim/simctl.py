@@ -61,17 +61,18 @@ class SimControlServer:
     def handle(self, data: bytes) -> dict[str, Any]:
         """Answer one request datagram (pure function of the request and the sim state)."""
         self.counters["requests"] += 1
+        req: Any = None
         try:
             req = json.loads(data.decode("utf-8"))
             if not isinstance(req, dict):
                 raise ValueError("request must be a JSON object")
             reply = self._dispatch(req)
-            if "id" in req:
-                reply["id"] = req["id"]
-            return reply
         except (ValueError, UnicodeDecodeError, TypeError, KeyError) as exc:
             self.counters["bad_requests"] += 1
-            return {"ok": False, "error": str(exc)[:200]}
+            reply = {"ok": False, "error": str(exc)[:200]}
+        if isinstance(req, dict) and "id" in req:
+            reply["id"] = req["id"]
+        return reply
 
     def _dispatch(self, req: dict[str, Any]) -> dict[str, Any]:
         cmd = req.get("cmd")
