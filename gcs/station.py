@@ -330,8 +330,13 @@ class GroundStation:
         meas = self.measurement()
         if meas is None:
             return None, None
-        dt = self.dt if self._last_control_t is None else min(max(now - self._last_control_t, 0.25 * self.dt),
-                                                                4.0 * self.dt)
+        dt = self.dt
+        if self._last_control_t is not None:
+            measured = now - self._last_control_t
+            if abs(measured - self.dt) > 0.2 * self.dt:  # a late/skipped tick: use the real interval
+                dt = min(max(measured, 0.25 * self.dt), 4.0 * self.dt)
+            # else the nominal period: float noise in the clock must not look like a new dt to the
+            # controllers (their discretizations are cached per dt)
         self._last_control_t = now
         reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
                               accel_ned=ref.accel_ned, yaw=ref.yaw)

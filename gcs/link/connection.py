@@ -37,6 +37,11 @@ ACC_IGNORE = 64 | 128 | 256
 YAW_RATE_IGNORE = 2048
 
 
+# HEARTBEAT, SYS_STATUS, ATTITUDE, COMMAND_ACK, EXTENDED_SYS_STATE, HOME_POSITION, BATTERY_STATUS,
+# STATUSTEXT, TIMESYNC (the 50 Hz streams are unpacked directly, see gcs.link.frames)
+DECODED_MESSAGE_IDS = frozenset({0, 1, 30, 77, 245, 242, 147, 253, 111})
+
+
 @dataclass
 class LinkStats:
     """Counters and measured quality of the link (see module docstring for units)."""
@@ -103,6 +108,8 @@ class GcsLink:
         self.commands = CommandSender(self._send_command_long, timeout_s=command_timeout_s,
                                       retries=command_retries)
         self.message_hooks: list[Callable[[object, float], None]] = []
+        # msgids decoded by pymavlink (state, acks, timesync, statustext); None = decode everything
+        self.decode_ids: set[int] | None = set(DECODED_MESSAGE_IDS)
         self._last_seq: dict[tuple[int, int], int] = {}
         self._next_heartbeat = -math.inf
         self._next_timesync = -math.inf
@@ -156,6 +163,8 @@ class GcsLink:
             if from_autopilot:
                 self.state.set_attitude_quaternion(now, *frames.ATTITUDE_QUATERNION.unpack_from(frame.payload))
             return True
+        if self.decode_ids is not None and msgid not in self.decode_ids:
+            return True  # counted (rates, loss, tlog) but nobody reads it: skip the decode
         try:
             msg = self.parser.decode(bytearray(frame.raw))
         except Exception:
