@@ -29,8 +29,9 @@ ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
 def is_finite3(v: Vec3) -> bool:
-    """True when all three components are finite numbers."""
-    return all(math.isfinite(c) for c in v)
+    """True when all three components are finite numbers (x − x is NaN for NaN and ±inf)."""
+    a, b, c = v
+    return a - a == 0.0 and b - b == 0.0 and c - c == 0.0
 
 
 def hover_force(mass_kg: float) -> Vec3:

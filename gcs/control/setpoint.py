@@ -75,20 +75,29 @@ class SetpointBuilder:
         self.thrust_min_norm = thrust_min_norm
         self.thrust_max_norm = thrust_max_norm
         self._last_yaw = 0.0
+        self._limits_cache: tuple[float, float, ForceLimits] | None = None  # (voltage, hover, limits)
 
     def limits(self, voltage_V: float = math.nan) -> ForceLimits:
         """The force-space limits matching this builder at ``voltage_V`` (for controller anti-windup)."""
         tm = self.thrust_model
-        return ForceLimits(self.max_tilt_rad, tm.norm_to_force(self.thrust_min_norm, voltage_V),
-                           tm.norm_to_force(self.thrust_max_norm, voltage_V))
+        hover = tm.hover_norm(voltage_V)  # changes when a learned hover-thrust model learns
+        cache = self._limits_cache
+        if cache is not None and (cache[0] == voltage_V or (cache[0] != cache[0] and voltage_V != voltage_V)) \
+                and cache[1] == hover:
+            return cache[2]
+        lim = ForceLimits(self.max_tilt_rad, tm.norm_to_force(self.thrust_min_norm, voltage_V),
+                          tm.norm_to_force(self.thrust_max_norm, voltage_V))
+        self._limits_cache = (voltage_V, hover, lim)
+        return lim
 
     def build(self, force_ned: Vec3, yaw: float, voltage_V: float = math.nan) -> AttitudeSetpoint:
         """u_T (N, NED) and heading (rad) → attitude setpoint. Never raises, never returns NaN."""
         fallback = False
-        if not (all(math.isfinite(c) for c in force_ned)):
+        fx, fy, fz = force_ned
+        if not (fx - fx == 0.0 and fy - fy == 0.0 and fz - fz == 0.0):
             force_ned = (0.0, 0.0, -self.mass_kg * GRAVITY)
             fallback = True
-        if math.isfinite(yaw):
+        if yaw - yaw == 0.0:
             self._last_yaw = yaw
         else:
             yaw = self._last_yaw

@@ -64,6 +64,8 @@ class AdaptiveEstimator(DisturbanceEstimator):
         # therefore used on z only; horizontal δ·u_T is left to the constant term.
         self._k_shared = -1
         self._k_thrust = self.regressor.index("thrust") if "thrust" in self.regressor else -1
+        self._codes = tuple(REGRESSOR_TERMS.index(t) for t in self.regressor)
+        self._inv_mg = 1.0 / (mass_kg * GRAVITY)
         n = len(self.regressor)
         self.theta = [[0.0] * n for _ in range(3)]       # Θ̂ per axis
         self.xm: list[list[float]] = [[], [], []]        # reference-model state per axis
@@ -86,23 +88,23 @@ class AdaptiveEstimator(DisturbanceEstimator):
     def _matrices(self, dt: float) -> None:
         inputs = np.column_stack([self.B_m, self.B])  # (r, u_ff)
         ad, bd = discretize(self.A_m, inputs, dt)
-        self._ad = [list(map(float, row)) for row in ad]
-        self._bd = [list(map(float, row)) for row in bd]
+        # one row per model state: (Ad row..., Bd_r, Bd_ff), plain floats for the hot loop
+        self._rows = tuple(tuple(float(c) for c in ad[a]) + (float(bd[a][0]), float(bd[a][1]))
+                           for a in range(self.order))
         self._dt = dt
 
+    def _propagate(self, xm: list[float], r: float, ff: float) -> list[float]:
+        """X_m(k+1) = Ad X_m(k) + Bd [r, u_ff] (eq. 18, exact discretization)."""
+        if self.order == 3:
+            x0, x1, x2 = xm
+            return [a0 * x0 + a1 * x1 + a2 * x2 + br * r + bf * ff for a0, a1, a2, br, bf in self._rows]
+        x0, x1 = xm
+        return [a0 * x0 + a1 * x1 + br * r + bf * ff for a0, a1, br, bf in self._rows]
+
     def _phi(self, v: float, u: float, axis: int = 2) -> list[float]:
-        mg = self.mass_kg * GRAVITY
-        out = []
-        for term in self.regressor:
-            if term == "linear":
-                out.append(v)
-            elif term == "quadratic":
-                out.append(abs(v) * v)
-            elif term == "constant":
-                out.append(1.0)
-            else:
-                out.append(u / mg if axis == 2 else 0.0)
-        return out
+        """Φ for one axis: v, |v|·v, 1, u_T/(m g) (the last on z only), in the regressor's order."""
+        values = (v, abs(v) * v, 1.0, u * self._inv_mg if axis == 2 else 0.0)
+        return [values[c] for c in self._codes]
 
     # -- lifecycle --------------------------------------------------------------------------
     def _start(self, ctx: StepContext, fd0: Vec3) -> None:
@@ -160,7 +162,9 @@ class AdaptiveEstimator(DisturbanceEstimator):
             phi = self._phi(v[i], u[i], i)
             phis.append(phi)
             th = self.theta[i]
-            fhat = sum(t * f for t, f in zip(th, phi))
+            fhat = 0.0
+            for t_k, f_k in zip(th, phi):
+                fhat += t_k * f_k
             common = e_pb - nu * c * fhat                                       # eq. 22
             commons.append(common)
             if ks >= 0:
@@ -171,17 +175,18 @@ class AdaptiveEstimator(DisturbanceEstimator):
                         continue
                     th[k] = self._projected(th[k], f * common, k, g_dt)        # eq. 21
             # reference model to the next step (eq. 18), exact discretization
-            ad, bd = self._ad, self._bd
-            ri, ffi = r[i], ff[i]
+            ri = r[i]
             if ri == ri:
-                self.xm[i] = [sum(ad[a][b] * xm[b] for b in range(self.order)) + bd[a][0] * ri + bd[a][1] * ffi
-                              for a in range(self.order)]
+                self.xm[i] = self._propagate(xm, ri, ff[i])
         if ks >= 0 and adapt and shared_y == shared_y:
             shared = self._projected(self.theta[0][ks], shared_y, ks, g_dt)
             for i in range(3):
                 self.theta[i][ks] = shared
         for i in range(3):
-            out.append(sum(t * f for t, f in zip(self.theta[i], phis[i])))      # eq. 19–20
+            f_i = 0.0
+            for t_k, f_k in zip(self.theta[i], phis[i]):
+                f_i += t_k * f_k
+            out.append(f_i)                                                    # eq. 19–20
         self.last_error = (errors[0], errors[1], errors[2])
         return out[0], out[1], out[2]
 
