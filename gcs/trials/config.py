@@ -105,7 +105,8 @@ class MetricsConfig:
 class DisturbanceConfig:
     """Extra force (world NED, N) and torque (body FRD, N m) injected in the sim, seed 002/004 style.
 
-    Each component is ``constant + sum_k amp_k sin(2 pi f_k t + phase_k)``; ``start_s`` gates it on.
+    Each component is ``constant + sum_k amp_k sin(2 pi f_k tau + phase_k)`` with ``tau = t - start_s``
+    (the disturbance's own clock starts when it is switched on); zero before ``start_s``.
     """
 
     force_ned_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -122,12 +123,13 @@ class DisturbanceConfig:
         """(force NED N, torque FRD N m) at time ``t`` (s)."""
         if t < self.start_s:
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        tau = t - self.start_s
         f = list(self.force_ned_N)
         m = list(self.torque_frd_Nm)
         for axis, amp, freq, phase in self.force_sines:
-            f[axis] += amp * math.sin(2.0 * math.pi * freq * t + phase)
+            f[axis] += amp * math.sin(2.0 * math.pi * freq * tau + phase)
         for axis, amp, freq, phase in self.torque_sines:
-            m[axis] += amp * math.sin(2.0 * math.pi * freq * t + phase)
+            m[axis] += amp * math.sin(2.0 * math.pi * freq * tau + phase)
         return (f[0], f[1], f[2]), (m[0], m[1], m[2])
 
 

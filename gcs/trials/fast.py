@@ -128,6 +128,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     dist = cfg.disturbance
     eso = attitude_eso_for(cfg, entry)
     t = 0.0
+    not_ready: str | None = None
     try:
         for k in range(1, n_ticks + 1):
             t = k * dt
@@ -137,6 +138,9 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
             if path is not None and not path_installed and station.session.state == "HOVER":
                 follow_path(station.session, path)
                 path_installed = True
+            if not_ready is None and t >= cfg.takeoff_s and station.session.state != "HOVER":
+                not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
+                            f"(state {station.session.state})"
             st = vehicle.state
             tr = vehicle.truth
             ref_p = cfg.reference.at(t)[0]
@@ -155,6 +159,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
             close()
     record = rec.record()
     metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits)
+    crash = crash or not_ready
     wall = time.perf_counter() - wall0
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
                      sim_s=float(t), wall_s=wall, metrics=metrics, crash_reason=crash, tlog_path=tlog_path,

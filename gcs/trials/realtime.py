@@ -177,10 +177,13 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                 return time.monotonic() - t0
 
             path = TrialPath(cfg.reference) if cfg.reference.kind != "hover" else None
-            state = {"installed": False}
+            state: dict = {"installed": False}
 
             def on_step(rec) -> None:
                 steps.append(rec)
+                if "not_ready" not in state and rec.t >= cfg.takeoff_s and rec.session_state != "HOVER":
+                    state["not_ready"] = (f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s "
+                                          f"(state {rec.session_state})")
                 if path is not None and not state["installed"] and rec.session_state == "HOVER":
                     follow_path(station.session, path)
                     state["installed"] = True
@@ -211,6 +214,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
     record = record_from_truth(samples, cfg, steps)
     limits = crash_limits(cfg)
     metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits)
+    crash = crash or state.get("not_ready")
     wall = time.perf_counter() - wall0
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
                      sim_s=float(record.t[-1]) if len(record) else 0.0, wall_s=wall, metrics=metrics,
