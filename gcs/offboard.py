@@ -287,10 +287,20 @@ class OffboardSession:
         self._begin_descent(now)
         self._enter(LANDING, now, "landing (GCS descent)")
 
+    def airborne(self) -> bool:
+        """True when the vehicle is armed and off the ground (landed state or height above low_alt_m)."""
+        alt = self.altitude_m()
+        return self.vehicle.armed and (self.vehicle.landed_state in ("IN_AIR", "TAKEOFF", "LANDING")
+                                       or (alt is not None and alt > self.config.low_alt_m))
+
     def disarm(self) -> None:
-        """Disarm (refused by the vehicle while airborne; use :meth:`kill` to force)."""
+        """Disarm on the ground. Refused while airborne (land first, or :meth:`kill` to force)."""
+        now = self.link.clock()
+        if self.airborne():
+            self._event(SEV_WARNING, "disarm refused: the vehicle is airborne (land first, or kill to force)")
+            return
         if self.vehicle.armed or self.state not in (IDLE, LANDED):
-            self._enter(DISARMING, self.link.clock(), "disarm requested")
+            self._enter(DISARMING, now, "disarm requested")
 
     def kill(self) -> None:
         """Forced disarm (ARM_DISARM param2 21196): motors stop even in flight."""
@@ -374,7 +384,13 @@ class OffboardSession:
             self._fail(now, "preflight: " + "; ".join(problems))
 
     def _tick_streaming(self, now: float) -> None:
-        self.output = "idle"
+        if self.airborne():  # a vehicle already flying (e.g. in Hold): never stream idle thrust to it
+            if self.output != "control":
+                self.hooks.reset_controller(keep_output=False)
+                self.reference = self._hold_reference_here()
+            self.output = "control"
+        else:
+            self.output = "idle"
         if now - (self._stream_since or now) >= self.config.stream_s:
             if self.vehicle.armed:
                 self._enter(ARMED if self._goal == "arm" else ENTERING_OFFBOARD, now)

@@ -235,3 +235,65 @@ def test_snapshot_is_complete_in_flight():
     assert s.controller.name == "px4_cascade" and s.controller.force_ned_N is not None
     assert s.vehicle.battery_v and s.vehicle.battery_v > 10
     assert s.events and s.events[-1].text.startswith("hovering")
+
+
+def test_preflight_fails_with_reasons_without_telemetry():
+    rig = Rig(session_config=SessionConfig(preflight_timeout_s=2.0))
+    rig.transport.rx_open = False
+    rig.station.takeoff(1.0)
+    assert rig.run_until(lambda: rig.session.state == "FAILED", 5.0), rig.states
+    assert rig.session.failure.startswith("preflight: no vehicle heartbeat; no fresh LOCAL_POSITION_NED")
+    assert rig.station.link.stats.setpoints_out == 0  # nothing was streamed, nothing armed
+    snap = rig.station.snapshot()
+    assert not snap.vehicle.ready_to_arm and snap.link.connected is False
+    assert any("preflight" in r for r in snap.vehicle.not_ready_reasons)
+
+
+def test_px4_land_mode_lands_and_the_vehicle_disarms_itself():
+    rig = Rig(session_config=SessionConfig(land_mode="px4"))
+    rig.hover()
+    rig.station.land()
+    rig.step(0.5)
+    assert rig.session.state == "PX4_LANDING"
+    assert rig.run_until(lambda: rig.session.state == "LANDED", 25.0), rig.states
+    assert rig.vehicle.state.landed and not rig.runtime.commander.armed
+
+
+def test_shutdown_low_during_takeoff_lands():
+    rig = Rig()
+    rig.station.takeoff(1.0)
+    assert rig.run_until(lambda: rig.session.state == "TAKEOFF" and rig.session.altitude_m() > 0.1, 15.0)
+    assert rig.session.altitude_m() < 0.3
+    assert rig.station.begin_shutdown() == "land"
+    assert rig.run_until(lambda: rig.station.shutdown_complete, 3.0)
+    rig.station.close()
+    assert rig.runtime.commander.mode.name == "LAND"
+
+
+def test_follow_a_reference_path_in_hover():
+    class Line:  # 0.5 m north over 5 s, then hold: sample(t) -> (p, v, a)
+        def __init__(self, t0):
+            self.t0 = t0
+
+        def sample(self, t):
+            s = min(max((t - self.t0) / 5.0, 0.0), 1.0)
+            v = 0.1 if 0.0 < s < 1.0 else 0.0
+            return (0.5 * s, 0.0, -1.0), (v, 0.0, 0.0), (0.0, 0.0, 0.0)
+
+    rig = Rig()
+    rig.hover()
+    rig.session.follow(Line(rig.t))
+    rig.step(8.0)
+    assert rig.session.state == "HOVER"
+    p = rig.true_position()
+    assert abs(p[0] - 0.5) < 0.05 and abs(p[2] + 1.0) < 0.05
+
+
+def test_disarm_in_the_air_is_refused_and_the_flight_goes_on():
+    rig = Rig()
+    rig.hover()
+    rig.station.disarm()
+    rig.step(1.0)
+    assert rig.session.state == "HOVER" and rig.runtime.commander.armed
+    assert any("disarm refused: the vehicle is airborne" in e.text for e in rig.station.events)
+    assert abs(rig.true_position()[2] + 1.0) < 0.05

@@ -1,0 +1,104 @@
+"""The 50 Hz real-time runner: ticks a real GroundStation on time.monotonic, measures lateness,
+survives a failing tick, stops on request, and turns SIGINT/SIGTERM into a stop request."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+from gcs.realtime import RealtimeRunner, install_signal_handlers
+from gcs.station import GroundStation
+from plant_sim.link import LinkImpairment, MemoryPipe
+from plant_sim.params import load_vehicle
+
+
+class FlakyTransport:
+    """Wraps a transport; the first ``fail`` recv() calls raise (a dying socket, say)."""
+
+    def __init__(self, inner, fail: int = 0) -> None:
+        self.inner = inner
+        self.fail = fail
+
+    def send(self, data: bytes) -> None:
+        self.inner.send(data)
+
+    def recv(self) -> list[bytes]:
+        if self.fail > 0:
+            self.fail -= 1
+            raise OSError("simulated socket failure")
+        return self.inner.recv()
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def make_station(fail: int = 0):
+    gcs_end, vehicle_end = MemoryPipe.pair(time.monotonic, LinkImpairment(), LinkImpairment())
+    station = GroundStation(FlakyTransport(gcs_end, fail), time.monotonic, "pi", load_vehicle("mk_quad"))
+    return station, vehicle_end
+
+
+def test_runner_ticks_measures_and_stops():
+    station, vehicle_end = make_station()
+    runner = RealtimeRunner(station).start()
+    try:
+        deadline = time.monotonic() + 10.0
+        while station.ticks < 20 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert station.ticks >= 20 and runner.running
+        p50, p99 = runner.jitter_ms()
+        assert p50 is not None and 0.0 <= p50 <= p99
+        # the station really talked: heartbeats went out on the pipe
+        assert any(d[7] == 0 for d in vehicle_end.recv())  # msgid 0 = HEARTBEAT
+    finally:
+        runner.stop()
+    assert not runner.running
+    n = station.ticks
+    time.sleep(0.1)
+    assert station.ticks == n  # stopped means stopped
+    # the runner is a station handle for the dashboard: commands and snapshots pass through
+    runner.arm()
+    assert station.snapshot().session_state == "IDLE"
+    station.close()
+
+
+def test_runner_survives_a_failing_tick():
+    station, _ = make_station(fail=3)
+    runner = RealtimeRunner(station).start()
+    try:
+        deadline = time.monotonic() + 10.0
+        while station.ticks < 10 and time.monotonic() < deadline:
+            time.sleep(0.01)
+    finally:
+        runner.stop()
+    assert runner.errors == 3 and isinstance(runner.last_error, OSError)
+    assert station.ticks >= 10
+    assert any("tick error: OSError" in e.text for e in station.events)
+    station.close()
+
+
+def test_sigterm_and_sigint_become_stop_requests():
+    station, _ = make_station()
+    runner = RealtimeRunner(station)
+    restore = install_signal_handlers(runner)
+    try:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)
+        assert runner.stop_requested.is_set()
+        runner.stop_requested.clear()
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        assert runner.stop_requested.is_set()
+    finally:
+        restore()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    station.close()
+
+
+def test_shutdown_through_the_runner_stops_the_thread_and_closes():
+    station, _ = make_station()
+    runner = RealtimeRunner(station).start()
+    time.sleep(0.1)
+    assert runner.shutdown() == "nothing"  # disarmed on the ground: nothing to do
+    assert not runner.running and station.closed
