@@ -47,22 +47,23 @@ def _step_response(params, q_target, axis: int, seconds: float = 2.5) -> np.ndar
 
 
 def test_roll_step_settles_with_bounded_overshoot():
-    """mk_quad (ESC τ = 0.1 s, PX4 default gains), aero off to isolate the loop, 10° roll step:
-    overshoot < 5 % (measured ≈ 0 %), 90 % reached by 0.7 s (measured 0.54 s), inside ±5 % from
-    0.9 s on (measured 0.65 s), pitch and yaw stay within 0.2°."""
+    """mk_quad (ESC τ = 0.1 s, MC_ROLL_P 6.5, PX4 default rate gains), aero off to isolate the loop,
+    10° roll step: overshoot < 15 % (measured 10.4 %), 90 % reached by 0.3 s (measured 0.21 s), inside
+    ±5 % from 0.8 s on (measured 0.56 s)."""
     r = _step_response(MK_NO_AERO, _quat_rpy(math.radians(10.0), 0.0, 0.0), 0)
-    assert r.max() < 10.5
-    assert np.argmax(r > 9.0) < 700
-    assert np.all(np.abs(r[900:] - 10.0) < 0.5)
+    assert r.max() < 11.5
+    assert np.argmax(r > 9.0) < 300
+    assert np.all(np.abs(r[800:] - 10.0) < 0.5)
 
 
 def test_pitch_step_in_real_aero_settles():
-    """Full model (drag makes the accelerating vehicle pitch back): 10° pitch step, overshoot < 5 %,
-    90 % by 0.8 s; the rate integrator then holds it within ±0.6° after 1.5 s (measured 9.55°)."""
+    """Full model (drag makes the accelerating vehicle pitch back): 10° pitch step, overshoot < 15 %
+    (measured 8 %), 90 % by 0.3 s (measured 0.21 s); the rate integrator then holds it within ±0.5°
+    after 1.5 s (measured 9.72°)."""
     r = _step_response(MK, _quat_rpy(0.0, math.radians(10.0), 0.0), 1)
-    assert r.max() < 10.5
-    assert np.argmax(r > 9.0) < 800
-    assert np.all(np.abs(r[1500:] - 10.0) < 0.6)
+    assert r.max() < 11.5
+    assert np.argmax(r > 9.0) < 300
+    assert np.all(np.abs(r[1500:] - 10.0) < 0.5)
 
 
 def test_yaw_step_settles_with_bounded_overshoot():
@@ -192,22 +193,22 @@ def test_attitude_eso_is_switchable_live_and_quiet_in_still_air():
 def test_px4_params_can_be_read_and_changed_live():
     v = SimVehicle(MK_NO_AERO, battery_drain=False)
     params = v.px4_params()
-    assert params["MC_ROLL_P"] == 4.0 and params["MC_ROLLRATE_P"] == 0.15
+    assert params["MC_ROLL_P"] == 6.5 and params["MC_ROLLRATE_P"] == 0.15
     assert params["MC_ROLLRATE_MAX"] == pytest.approx(220.0)
     assert not v.set_param("MC_NO_SUCH", 1.0)
     assert not v.set_param("MC_ROLL_P", math.nan)
     assert not v.set_param("MC_YAW_WEIGHT", 2.0)
     assert v.set_param("MC_ROLL_P", 8.0) and v.px4_params()["MC_ROLL_P"] == 8.0
-    # a faster attitude P gives a faster roll step: the parameter really reaches the controller
-    fast_v = SimVehicle(MK_NO_AERO, battery_drain=False)
-    fast_v.set_param("MC_ROLL_P", 8.0)
+    # a slower attitude P gives a slower roll step: the parameter really reaches the controller
+    slow_v = SimVehicle(MK_NO_AERO, battery_drain=False)
+    slow_v.set_param("MC_ROLL_P", 3.0)
     out = {}
-    for label, veh in (("default", SimVehicle(MK_NO_AERO, battery_drain=False)), ("fast", fast_v)):
+    for label, veh in (("default", SimVehicle(MK_NO_AERO, battery_drain=False)), ("slow", slow_v)):
         veh.reset((0.0, 0.0, -50.0), hovering=True)
         veh.set_attitude_target(_quat_rpy(math.radians(10.0), 0.0, 0.0), veh.hover_thrust_norm())
-        veh.advance(0.3)
+        veh.advance(0.2)
         out[label] = _euler_deg(veh.state.q_wxyz)[0]
-    assert out["fast"] > out["default"] + 0.5
+    assert out["default"] > out["slow"] + 1.0
     assert v.set_param("MC_ROLLRATE_K", 2.0) and v.px4_params()["MC_ROLLRATE_K"] == 2.0
 
 

@@ -39,11 +39,13 @@ def test_presets_load_with_paper_numbers():
     assert np.allclose(np.diag(mk.inertia_matrix), (0.015, 0.014, 0.0294))
     assert mk.esc_tau_up_s == 0.1 and mk.max_thrust_N == 7.0
     assert isinstance(mk.thrust_curve, ThrustCurve) and mk.thrust_curve.max_thrust_N == 7.0
-    assert mk.gains.att_p == (4.0, 4.0, 2.8) and mk.gains.yaw_weight == 0.4
+    assert mk.gains.att_p == (6.5, 6.5, 2.8) and mk.gains.yaw_weight == 0.4   # the paper-era PX4 default
+    assert mk.gains.rate_p == (0.15, 0.15, 0.2) and mk.gains.rate_d == (0.003, 0.003, 0.0)
     assert mk.gains.rate_max_rad_s[0] == pytest.approx(math.radians(220.0))
     assert 0.4 < mk.hover_thrust_norm() < 0.7
 
     ma = load_vehicle("ma2022")
+    assert ma.gains.att_p == (4.0, 4.0, 2.8)   # today's PX4 default
     assert ma.mass_kg == 0.7735 and ma.arm_length_m == 0.165 and ma.torque_coeff_m == 0.0046
     assert ma.max_thrust_N == 6.1049 and ma.min_thrust_N == 0.06
     assert np.allclose(np.diag(ma.inertia_matrix), (5.196e-3, 5.196e-3, 10.272e-3))
