@@ -13,6 +13,8 @@ import pytest
 
 from gcs.control.base import GRAVITY, Reference
 from gcs.control.estimators import DisturbanceObserver, ExtendedStateObserver, InputModel, StepContext
+from gcs.control.estimators.ftsdo import FiniteTimeStableDo, holder_gain
+from gcs.control.estimators.ndo import FiniteTimeNdo
 from gcs.control.plant import DelayedLagPlant
 
 MASS = 1.5
@@ -61,9 +63,11 @@ def sine_force(t):
     return (0.0, 1.0 * math.sin(2 * math.pi * 0.2 * t), 0.0)
 
 
-@pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
-def test_constant_step_disturbance_is_estimated(cls):
-    rows = _run(cls(MASS, observer_hz=1.1), step_force, 5.0)
+@pytest.mark.parametrize("make", [lambda: DisturbanceObserver(MASS, 1.1), lambda: ExtendedStateObserver(MASS, 1.1),
+                                  lambda: FiniteTimeNdo(MASS, 1.1, 0.8), lambda: FiniteTimeStableDo(MASS)],
+                         ids=["do", "eso", "ndo", "ftsdo"])
+def test_constant_step_disturbance_is_estimated(make):
+    rows = _run(make(), step_force, 5.0)
     # the DO is a first-order filter at 2π·1.1 rad/s (τ ≈ 0.14 s), the ESO a triple pole there:
     # both are within 2 % of the 2 N step 2 s after it
     assert _max_error_after(rows, 3.0) < 0.04
@@ -120,3 +124,30 @@ def test_input_model_delays_and_lags():
         out = lagged.step(0.02 * k, (1.0, 1.0, 1.0), 0.02)
     assert out[2] == pytest.approx(1 - math.exp(-1.0), abs=1e-9)
     assert out[0] == pytest.approx(1 - math.exp(-1.0 / 3.0), abs=1e-9)
+
+
+def test_ftsdo_error_enters_the_finite_time_bound():
+    # seed 000: with ‖Δχ‖ ≤ B the error reaches ρ(e)‖e‖ ≤ B, ρ = 1 + |D(e)|, in finite time.
+    # Sinusoidal disturbance (seed 000 uses sums of sinusoids) and no prefilter: the raw observer.
+    def force(t):
+        return (3.0 * math.sin(2 * math.pi * 0.5 * t), 2.0 * math.sin(2 * math.pi * 1.0 * t) + 4.0, 1.0)
+
+    est = FiniteTimeStableDo(MASS, lam=1.0, r=9.0 / 7.0, prefilter_hz=0.0)
+    rows = _run(est, force, 6.0)
+    # bound on the one-step change of the disturbance (the observer sees χ one step late)
+    b = max(math.dist(force(t + DT), force(t)) for t in [k * DT for k in range(300)])
+    # χ_k is the disturbance over the previous step: compare the estimate with that
+    errs = [math.dist(r[2], force(r[0] - DT)) for r in rows[1:]]
+    assert errs[0] > 3.0                                   # starts far away (estimate 0, push ≈ 4 N)
+    inside = [e * (1.0 + abs(holder_gain((e, 0.0, 0.0), 1.0, 9.0 / 7.0))) <= 1.02 * b for e in errs]
+    first = inside.index(True)
+    assert first * DT < 1.0 and all(inside[first:])
+    assert holder_gain((0.0, 0.0, 0.0), 1.0, 9.0 / 7.0) == -1.0 and 0.0 < holder_gain((5.0, 0.0, 0.0), 1.0, 9 / 7) < 1.0
+
+
+def test_ndo_exponent_one_is_the_linear_observer():
+    lin = _run(FiniteTimeNdo(MASS, 1.1, exponent=1.0), step_force, 5.0)
+    ft = _run(FiniteTimeNdo(MASS, 1.1, exponent=0.6), step_force, 5.0)
+    assert _max_error_after(lin, 3.0) < 0.05
+    # the finite-time version is faster at the end of the transient (small errors get larger gains)
+    assert _max_error_after(ft, 1.6) < _max_error_after(lin, 1.6)

@@ -35,7 +35,7 @@ from plant_sim.configfile import CONFIG_DIR, ConfigError, Section
 
 CONTROLLER_NAMES: tuple[str, ...] = (
     "pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
-    "pi_tr2",
+    "pi_tr2", "pi_ndo", "pi_ftsdo",
 )
 """Every name ``make_controller`` accepts (DESIGN.md section 4 plus the extra variants)."""
 
@@ -175,12 +175,14 @@ def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn) -> Po
         estimator = _adaptive(est, m)
     elif kind == "ndo":
         from gcs.control.estimators.ndo import FiniteTimeNdo
-        estimator = FiniteTimeNdo(m, observer_hz, est.number("exponent", 0.5, min=0.05, max=0.99),
-                                  est.number("finite_time_gain_N", 0.3, min=0.0, max=50.0))
+        estimator = FiniteTimeNdo(m, observer_hz, est.number("exponent", 0.8, min=0.5, max=1.0),
+                                  est.positive("error_scale_mps", 0.05))
     else:  # ftsdo
         from gcs.control.estimators.ftsdo import FiniteTimeStableDo
-        estimator = FiniteTimeStableDo(m, est.positive("lambda_", 1.0), est.number("r", 9.0 / 7.0, min=1.0, max=2.0,
-                                                                                    min_exclusive=True),
+        r = est.number("r", 9.0 / 7.0, min=1.0, max=2.0, min_exclusive=True)
+        if r >= 2.0:
+            raise est.error("r", f"must be < 2 (got {r:g})")
+        estimator = FiniteTimeStableDo(m, est.positive("lambda", 1.0), r,
                                        est.number("prefilter_hz", 2.0, min=0.0, max=0.5 / dt))
     input_model = _input_model(est)
     est.done()
