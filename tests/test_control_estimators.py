@@ -137,7 +137,7 @@ def test_ftsdo_error_enters_the_finite_time_bound():
     # bound on the one-step change of the disturbance (the observer sees χ one step late)
     b = max(math.dist(force(t + DT), force(t)) for t in [k * DT for k in range(300)])
     # χ_k is the disturbance over the previous step: compare the estimate with that
-    errs = [math.dist(r[2], force(r[0] - DT)) for r in rows[1:]]
+    errs = [math.dist(r[2], force(r[0] - DT)) for r in rows]
     assert errs[0] > 3.0                                   # starts far away (estimate 0, push ≈ 4 N)
     inside = [e * (1.0 + abs(holder_gain((e, 0.0, 0.0), 1.0, 9.0 / 7.0))) <= 1.02 * b for e in errs]
     first = inside.index(True)
