@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs import snapshot as snap
+from gcs.link.commands import MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL
 from gcs.link.connection import GcsLink
 from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
 from gcs.offboard import CONTROL_STATES, OffboardSession, ReferencePoint, SessionConfig
@@ -131,6 +132,15 @@ class GroundStation:
         self.shutting_down = False
         self.closed = False
         self.runner = None                 # set by gcs.realtime.RealtimeRunner
+        # once the vehicle is seen, ask for the streams the loop needs, one command at a time
+        # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
+        # at these rates on its own
+        self._stream_requests: deque[tuple[int, tuple[float, ...]]] = deque(
+            [(MAV_CMD_SET_MESSAGE_INTERVAL, (32.0, 1e6 / self.rate_hz)),   # LOCAL_POSITION_NED at the loop rate
+             (MAV_CMD_SET_MESSAGE_INTERVAL, (31.0, 1e6 / self.rate_hz)),   # ATTITUDE_QUATERNION
+             (MAV_CMD_SET_MESSAGE_INTERVAL, (245.0, 1e6)),                 # EXTENDED_SYS_STATE 1 Hz
+             (MAV_CMD_REQUEST_MESSAGE, (242.0,))])                         # HOME_POSITION once
+        self._stream_request_handle = None
         self._sim_wind: Vec3 | None = None
         self._sim_fans: bool | None = None
 
@@ -276,6 +286,8 @@ class GroundStation:
             self._drain_requests()
             self.link.poll()
             self.link.service(now)
+            if self._stream_requests and self.link.state.has("heartbeat"):
+                self._request_streams()
             self.session.update(now)
             record = self._control_step(now)
             if self.simctl is not None:
@@ -353,6 +365,13 @@ class GroundStation:
         sp = self.setpoint_builder.build(force_ned, yaw, battery_v)
         self.last_setpoint = sp
         return sp.q_wxyz, sp.thrust_norm
+
+    def _request_streams(self) -> None:
+        h = self._stream_request_handle
+        if h is not None and not h.done:
+            return
+        command, params = self._stream_requests.popleft()
+        self._stream_request_handle = self.link.command(command, *params, retries=1)
 
     # ---- views -------------------------------------------------------------------------------
     def snapshot(self) -> snap.StationSnapshot:
