@@ -84,6 +84,7 @@ class AdaptiveEstimator(DisturbanceEstimator):
         self.order = A_m.shape[0]
         self._bound = True
         self._dt = -1.0
+        self._cache: dict[float, tuple] = {}
 
     def _matrices(self, dt: float) -> None:
         inputs = np.column_stack([self.B_m, self.B])  # (r, u_ff)
@@ -138,7 +139,15 @@ class AdaptiveEstimator(DisturbanceEstimator):
         if dt <= 0.0:
             return self.estimate
         if dt != self._dt:
-            self._matrices(dt)
+            key = round(dt, 4)  # quantized + cached: jitter must not cost an expm per tick
+            rows = self._cache.get(key)
+            if rows is None:
+                self._matrices(key)
+                if len(self._cache) < 64:
+                    self._cache[key] = self._rows
+            else:
+                self._rows = rows
+            self._dt = dt
         fb, meas = ctx.feedback, ctx.meas
         v, u = meas.velocity_ned, ctx.u_applied
         adapt = not ctx.saturated

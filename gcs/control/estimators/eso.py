@@ -31,6 +31,20 @@ class ExtendedStateObserver(DisturbanceEstimator):
         self._dt = -1.0
         self._ad: tuple = ()
         self._bd: tuple = ()
+        self._cache: dict[float, tuple] = {}
+
+    def _select(self, dt: float) -> None:
+        """Use the discretization for dt, quantized to 0.1 ms and cached (real-time jitter and float
+        noise must not trigger a matrix exponential every tick)."""
+        key = round(dt, 4)
+        hit = self._cache.get(key)
+        if hit is None:
+            self._matrices(key)
+            if len(self._cache) < 64:
+                self._cache[key] = (self._ad, self._bd)
+        else:
+            self._ad, self._bd = hit
+        self._dt = dt
 
     def _matrices(self, dt: float) -> None:
         g = self.gains
@@ -53,7 +67,7 @@ class ExtendedStateObserver(DisturbanceEstimator):
         if dt <= 0.0:
             return self.estimate
         if dt != self._dt:
-            self._matrices(dt)
+            self._select(dt)
         (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._ad
         (b00, b01), (b10, b11), (b20, b21) = self._bd
         m = self.mass_kg

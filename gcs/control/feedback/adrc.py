@@ -32,15 +32,21 @@ class TrackingDifferentiator:
         self.v = [0.0, 0.0, 0.0]
         self._dt = -1.0
         self._ad = self._bd = None
+        self._cache: dict[float, tuple] = {}
 
     def _matrices(self, dt: float):
         if dt != self._dt:
-            w, z = self.omega, self.xi
-            A = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
-            B = np.array([0.0, w * w])
-            ad, bd = discretize(A, B, dt)
-            self._ad = tuple(tuple(float(x) for x in row) for row in ad)
-            self._bd = tuple(float(x) for x in bd[:, 0])
+            key = round(dt, 4)  # quantized + cached: real-time jitter must not cost an expm per tick
+            hit = self._cache.get(key)
+            if hit is None:
+                w, z = self.omega, self.xi
+                A = np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]])
+                B = np.array([0.0, w * w])
+                ad, bd = discretize(A, B, key)
+                hit = (tuple(tuple(float(x) for x in row) for row in ad), tuple(float(x) for x in bd[:, 0]))
+                if len(self._cache) < 64:
+                    self._cache[key] = hit
+            self._ad, self._bd = hit
             self._dt = dt
         return self._ad, self._bd
 
