@@ -438,8 +438,16 @@ class Commander:
 
     def _fly_position(self, now: float, dt: float, position_sp, velocity_sp, acceleration_sp=(NAN, NAN, NAN),
                       yaw_sp: float = NAN, yawspeed_sp: float = NAN) -> None:
-        """One step of the onboard PX4 position cascade → attitude + thrust to the vehicle."""
+        """One step of the onboard PX4 position cascade → attitude + thrust to the vehicle.
+
+        Like PX4's takeoff logic, a landed vehicle stays at idle unless the setpoint asks it to
+        climb (position ≥ 0.2 m above it, or an upward velocity / acceleration)."""
         est = self.estimate
+        if self.landed and self.mode is not FlightMode.TAKEOFF and not self._wants_climb(
+                position_sp, velocity_sp, acceleration_sp):
+            self.position_control.reset_integrals()
+            self._send_attitude(0, est.q_wxyz, None, 0.0, 0.0)
+            return
         state_yaw = yaw_of(est.q_wxyz)
         acc = getattr(self.vehicle.state, "accel_ned", None)
         acceleration = (float(acc[0]), float(acc[1]), float(acc[2])) if acc is not None else None
@@ -459,6 +467,15 @@ class Commander:
             status = self.hover_estimator.fuse_accel_z(-acceleration[2], -out.thrust_ned[2])
             if status.valid:
                 self.position_control.update_hover_thrust(status.hover_thrust)
+
+    def _wants_climb(self, position_sp, velocity_sp, acceleration_sp) -> bool:
+        z = self.estimate.position_ned[2]
+        pz, vz, az = position_sp[2], velocity_sp[2], acceleration_sp[2]
+        if pz == pz and pz < z - 0.2:
+            return True
+        if pz != pz and vz == vz and vz < -0.1:
+            return True
+        return pz != pz and vz != vz and az == az and az < -0.5
 
     # ------------------------------------------------------------------ the periodic step
     def next_step_time(self) -> float:
