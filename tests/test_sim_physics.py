@@ -316,3 +316,26 @@ def test_nan_wind_field_does_not_corrupt_state():
     v.reset((0.0, 0.0, -5.0), hovering=True)
     v.advance(1.0)
     assert np.all(np.isfinite(v.state.position_ned)) and np.all(np.isfinite(v.truth.force_dist_ned_N))
+
+
+def test_extreme_commands_keep_the_state_finite_and_on_so3():
+    """Flip commands, full thrust, disarm in flight, re-arm, ground impact: nothing becomes NaN."""
+    v = SimVehicle(MK, wind=ConstantWind((3.0, -4.0, 0.5)), battery_drain=True)
+    v.reset((0.0, 0.0, -20.0), hovering=True)
+    plan = [((0.0, 1.0, 0.0, 0.0), 1.0), ((0.0, 0.0, 1.0, 0.0), 0.0), ((0.7, 0.7, 0.1, -0.1), 0.9)]
+    for q, thr in plan:
+        assert v.set_attitude_target(q, thr)
+        v.advance(1.0)
+    v.set_rate_target((30.0, -30.0, 30.0), 1.0)
+    v.advance(1.0)
+    v.set_armed(False)
+    v.advance(5.0)                      # falls to the ground
+    v.set_armed(True)
+    v.set_attitude_target((1.0, 0.0, 0.0, 0.0), 0.0)
+    v.advance(1.0)
+    s = v.state
+    for arr in (s.position_ned, s.velocity_ned, s.q_wxyz, s.omega_frd, s.rotor_thrust_N):
+        assert np.all(np.isfinite(arr))
+    assert abs(np.linalg.norm(s.q_wxyz) - 1.0) < 1e-12
+    assert s.landed and s.position_ned[2] == 0.0
+    assert np.all(s.rotor_thrust_N >= 0.0) and np.all(s.rotor_thrust_N <= MK.max_thrust_N + 1e-9)
