@@ -15,7 +15,9 @@ A *station handle* is anything with ``snapshot()`` and the command methods ``arm
 from __future__ import annotations
 
 import asyncio
+import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Protocol
 
 from rich.text import Text
@@ -34,6 +36,9 @@ from .plot import TelemetryHistory, TracePlot, legend_text
 DEFAULT_REFRESH_HZ = 12.5
 MIN_REFRESH_HZ = 10.0
 DEFAULT_HOVER_ALT_M = 2.0
+SLOW_EVERY = 4         # refreshes between redraws of the slow panels (link, vehicle, wind, recording)
+PLOT_EVERY = 2         # refreshes between plot redraws
+GIL_SWITCH_INTERVAL_S = 0.0005   # s, while the dashboard runs (see DashboardApp)
 # The contract names (DESIGN.md §4) if gcs.control.registry is not importable.
 FALLBACK_CONTROLLER_NAMES = ("pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive",
                              "px4_cascade", "px4_onboard")
@@ -100,6 +105,9 @@ class ConfirmScreen(ModalScreen[bool]):
                 yield Button(f"{self._confirm_label} (y)", id="confirm", variant="error")
 
     def on_mount(self) -> None:
+        if self.gil_switch_interval_s is not None:
+            self._saved_switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(self.gil_switch_interval_s)
         self.query_one("#cancel", Button).focus()   # Enter alone must not confirm
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
@@ -115,7 +123,7 @@ class ConfirmScreen(ModalScreen[bool]):
 class DashboardApp(App[int]):
     """Live flight dashboard over a station handle (see the module docstring)."""
 
-    CSS_PATH = "dashboard.tcss"
+    CSS_PATH = str(Path(__file__).with_name("dashboard.tcss"))  # absolute: subclasses live elsewhere
     TITLE = "quad-gcs"
     BINDINGS = [
         Binding("a", "arm", "Arm"),
@@ -133,10 +141,17 @@ class DashboardApp(App[int]):
     def __init__(self, station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH_HZ,
                  hover_alt_m: float = DEFAULT_HOVER_ALT_M,
                  controllers: Sequence[str] | None = None, plot_window_s: float = 30.0,
-                 confirm_quit_when_armed: bool = True) -> None:
+                 confirm_quit_when_armed: bool = True,
+                 gil_switch_interval_s: float | None = GIL_SWITCH_INTERVAL_S) -> None:
         """``refresh_hz``: redraw rate (clamped to ≥ 10 Hz); ``hover_alt_m``: altitude for ``t``, m
-        above home; ``controllers``: the cycle order for ``c`` (default: the registry's names)."""
+        above home; ``controllers``: the cycle order for ``c`` (default: the registry's names);
+        ``gil_switch_interval_s``: while the app runs, the interpreter's thread switch interval
+        (the UI thread renders in Python and shares the GIL with the 50 Hz loop thread; a short
+        interval lets the loop take the GIL within about that long of its deadline instead of
+        Python's default 5 ms). None leaves it alone; the old value is restored on exit."""
         super().__init__()
+        self.gil_switch_interval_s = gil_switch_interval_s
+        self._saved_switch_interval: float | None = None
         self.station = station
         self.refresh_hz = max(float(refresh_hz), MIN_REFRESH_HZ)
         self.hover_alt_m = float(hover_alt_m)
@@ -154,6 +169,9 @@ class DashboardApp(App[int]):
         self._quitting = False
         self._shown: dict[str, Text] = {}
         self._widgets: dict[str, Any] = {}
+        self._dirty_fast = self._dirty_slow = self._dirty_plots = False
+        self._last_alarm: tuple | None = None
+        self._last_slow_n = self._last_plot_n = -10**9
 
     # ---- layout -------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -190,6 +208,9 @@ class DashboardApp(App[int]):
         return panel
 
     def on_mount(self) -> None:
+        if self.gil_switch_interval_s is not None:
+            self._saved_switch_interval = sys.getswitchinterval()
+            sys.setswitchinterval(self.gil_switch_interval_s)
         self._widget("status-panel").update(
             Text(f"t → take off to {self.hover_alt_m:.1f} m", style="dim"))
         self.refresh_from_station()
@@ -212,46 +233,71 @@ class DashboardApp(App[int]):
         self._snapshot_error = None
         self.latest = snap
         self._ui_event_t = snap.t
-        if snap.t == self._last_rendered_t:
-            return
-        self._last_rendered_t = snap.t
-        self.render_snapshot(snap)
+        if snap.t != self._last_rendered_t:
+            self._last_rendered_t = snap.t
+            self.history.add(snap)
+            self._dirty_fast = self._dirty_slow = self._dirty_plots = True
+            for event in fmt.new_events(snap.events, self._seen_events):
+                self.log_event(event)
+        self.render_snapshot(snap, force=False)   # catches up stale tiers on an unchanged snapshot
 
-    def render_snapshot(self, snap: StationSnapshot) -> None:
-        """Draw every panel from ``snap``."""
-        self._show("link-panel", fmt.link_text(snap.link))
-        self._widget("link-panel").set_class(snap.link.link_lost, "lost")
+    def render_snapshot(self, snap: StationSnapshot, force: bool = True) -> None:
+        """Draw the panels from ``snap``.
 
+        Tiers keep the UI thread light (it shares the GIL with the 50 Hz loop): the motion,
+        controller and flight-mode panels redraw on every refresh; the plots every
+        ``PLOT_EVERY`` refreshes; the link/vehicle/wind/recording panels every ``SLOW_EVERY``
+        refreshes — and immediately whenever an alarm-relevant state changes (link lost, arm
+        state, mode, failsafe, readiness, ...). ``force`` redraws everything now.
+        """
+        n = self.refresh_count
+        if self._dirty_fast or force:
+            self._dirty_fast = False
+            self._render_fast(snap)
+        alarm = fmt.alarm_signature(snap)
+        if self._dirty_slow and (force or alarm != self._last_alarm
+                                 or n - self._last_slow_n >= SLOW_EVERY):
+            self._dirty_slow = False
+            self._last_alarm = alarm
+            self._last_slow_n = n
+            self._render_slow(snap)
+        if self._dirty_plots and (force or n - self._last_plot_n >= PLOT_EVERY):
+            self._dirty_plots = False
+            self._last_plot_n = n
+            self._render_plots()
+
+    def _render_fast(self, snap: StationSnapshot) -> None:
         mode = self._widget("flight-mode")
         mode_name = snap.vehicle.flight_mode or "UNKNOWN"
         self._show("flight-mode", Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
         mode_class = f"mode-{fmt.flight_mode_class(mode_name)}"
         if mode_class not in mode.classes:
             mode.set_classes(mode_class)
-        self._show("vehicle-panel", fmt.vehicle_text(snap))
         self._show("controller-panel",
                    fmt.controller_text(snap.controller, loop_jitter_p99_ms=snap.loop_jitter_p99_ms))
         self._show("motion-panel", fmt.motion_text(snap.motion))
+
+    def _render_slow(self, snap: StationSnapshot) -> None:
+        self._show("link-panel", fmt.link_text(snap.link))
+        self._widget("link-panel").set_class(snap.link.link_lost, "lost")
+        self._show("vehicle-panel", fmt.vehicle_text(snap))
         self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on))
         self._show("recording-panel", fmt.recording_text(snap.tlog_path))
         self._widget("recording-panel").set_class(bool(snap.tlog_path), "recording")
 
-        self.history.add(snap)
+    def _render_plots(self) -> None:
         err, dist = self.history.error_plot(), self.history.disturbance_plot()
         self._widget("error-plot").data = err
         self._widget("disturbance-plot").data = dist
         self._show("error-legend", legend_text("position error", err))
         self._show("disturbance-legend", legend_text("F̂_d estimate", dist))
 
-        for event in fmt.new_events(snap.events, self._seen_events):
-            self.log_event(event)
-
     def _show(self, widget_id: str, content: Text) -> None:
         """Update a Static only when its content changed (saves re-rendering unchanged panels)."""
         if self._shown.get(widget_id) == content:
             return
         self._shown[widget_id] = content
-        self._widget(widget_id).update(content)
+        self._widget(widget_id).update(content, layout=False)  # fixed-size panels: no relayout
 
     def _widget(self, widget_id: str) -> Any:
         """A widget of the main screen by id (works while a modal screen is on top)."""
@@ -375,6 +421,9 @@ class DashboardApp(App[int]):
 
     def on_unmount(self) -> None:
         self.commands.close()
+        if self._saved_switch_interval is not None:
+            sys.setswitchinterval(self._saved_switch_interval)
+            self._saved_switch_interval = None
 
 
 def run_dashboard(station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH_HZ,

@@ -265,6 +265,15 @@ def wind_text(wind_ned: Vec3 | None, fans_on: bool | None) -> Text:
     return t
 
 
+def alarm_signature(snapshot: StationSnapshot) -> tuple:
+    """The states whose change must reach the pilot at once (not at the slow panels' pace)."""
+    link, veh = snapshot.link, snapshot.vehicle
+    return (link.link_lost, link.connected, heartbeat_style(link.heartbeat_age_s), veh.armed,
+            veh.flight_mode, veh.landed_state, veh.failsafe, veh.ready_to_arm,
+            veh.not_ready_reasons, battery_style(veh.battery_pct), snapshot.session_state,
+            snapshot.tlog_path, snapshot.sim_fans_on)
+
+
 def event_key(event: Event) -> tuple[float, int, str, str]:
     """Identity used to append each event to the log once."""
     return (event.t, event.severity, event.source, event.text)

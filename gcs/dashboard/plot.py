@@ -160,13 +160,22 @@ def render_traces(data: PlotData, width: int, height: int) -> list[Text]:
             line.append(f"{'0':>{AXIS_LABEL_WIDTH - 1}} ", style="dim")
         else:
             line.append(" " * AXIS_LABEL_WIDTH)
-        for col in range(plot_w):
-            if bits[row][col]:
-                line.append(chr(_BRAILLE_BASE + bits[row][col]), style=owner[row][col] or "")
-            elif row == zero_row:
-                line.append("┈", style="grey42")
+        blank, blank_style = ("┈", "grey42") if row == zero_row else (" ", "")
+        run: list[str] = []
+        run_style = ""
+        for col in range(plot_w):               # one append per run of equal style (cheap)
+            cell_bits = bits[row][col]
+            if cell_bits:
+                ch, style = chr(_BRAILLE_BASE + cell_bits), owner[row][col] or ""
             else:
-                line.append(" ")
+                ch, style = blank, blank_style
+            if style != run_style and run:
+                line.append("".join(run), style=run_style)
+                run = []
+            run_style = style
+            run.append(ch)
+        if run:
+            line.append("".join(run), style=run_style)
         lines.append(line)
     return lines
 
