@@ -16,6 +16,7 @@ SIGINT/SIGTERM stop it cleanly (exit 0).
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import select
 import signal
@@ -161,6 +162,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     stop = _Stop()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    gc.collect()
+    gc.freeze()  # start-up objects never need collecting: shorter GC pauses in the real-time loop
     links = " ".join(f"{name}=udp:{t.inner.bound[1]}->{t.inner.remote[0]}:{t.inner.remote[1]}"
                      for name, t in transports.items())
     extra = f" control=udp:127.0.0.1:{control.port}" if control is not None else ""

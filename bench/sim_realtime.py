@@ -1,0 +1,134 @@
+"""Real-time benchmark of `plant-sim serve`: telemetry lateness and CPU use under a 50 Hz setpoint stream.
+
+    python bench/sim_realtime.py [--seconds 30] [--vehicle mk_quad]
+
+Starts ``plant-sim serve --realtime`` on free ports, arms it, streams SET_ATTITUDE_TARGET at 50 Hz
+(hover thrust, OFFBOARD), and timestamps every LOCAL_POSITION_NED datagram on arrival. Lateness of a
+sample = (arrival − time_boot_ms) − min over the run of (arrival − time_boot_ms): how much later than
+its best-case delivery each 50 Hz sample arrived. CPU = the sim process's user+system time / wall time.
+
+Last line: ``realtime_p99_late_ms: <p99 lateness>`` (goal < 2 ms, using < half a core).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from plant_sim.mavlink_endpoint import FrameParser  # noqa: E402
+from plant_sim.telemetry import MSG_LOCAL_POSITION_NED, FrameEncoder, mavlink  # noqa: E402
+
+
+def free_ports(n: int) -> list[int]:
+    socks = []
+    for _ in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        socks.append(s)
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--vehicle", default="mk_quad")
+    args = ap.parse_args()
+
+    api, remote = free_ports(2)
+    proc = subprocess.Popen([sys.executable, "-m", "plant_sim.cli", "serve", "--realtime", "--vehicle", args.vehicle,
+                             "--api-port", str(api), "--api-remote", str(remote), "--gcs-port", "0"],
+                            cwd=REPO, stdout=subprocess.PIPE, text=True)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", remote))
+    try:
+        ready = proc.stdout.readline().strip()
+        print(ready)
+        enc = FrameEncoder(245, 190)
+        target = ("127.0.0.1", api)
+
+        def send(msgid: int, *fields) -> None:
+            sock.sendto(enc.encode(msgid, *fields), target)
+
+        parser = FrameParser()
+        arrivals: list[tuple[float, int]] = []
+        hover = 0.56
+        start = time.monotonic()
+        cpu0, wall0 = None, None
+        next_send = start
+        armed = offboard = False
+        while True:
+            now = time.monotonic()
+            elapsed = now - start
+            if elapsed > args.seconds + 2.0:
+                break
+            if now >= next_send:
+                send(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, int(elapsed * 1000), 1, 1, 7,
+                     [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, hover)
+                if elapsed > 0.5 and not armed:
+                    send(mavlink.MAVLINK_MSG_ID_COMMAND_LONG, 1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+                    armed = True
+                elif elapsed > 1.0 and not offboard:
+                    send(mavlink.MAVLINK_MSG_ID_COMMAND_LONG, 1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
+                    offboard = True
+                next_send += 0.02
+            if cpu0 is None and elapsed >= 2.0:  # measure after start-up (imports, JIT load)
+                cpu0, wall0 = cpu_seconds(proc.pid), now
+            readable, _, _ = select.select([sock], [], [], max(0.0, min(next_send - time.monotonic(), 0.01)))
+            if readable:
+                data, _ = sock.recvfrom(65535)
+                t_arrival = time.monotonic()
+                if wall0 is None:
+                    continue
+                for frame in parser.parse(data):
+                    if frame.msgid == MSG_LOCAL_POSITION_NED:
+                        arrivals.append((t_arrival, frame.msg.time_boot_ms))
+        cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
+    finally:
+        proc.terminate()
+        try:
+            proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        sock.close()
+
+    if len(arrivals) < 10:
+        print("no telemetry received")
+        return 1
+    a = np.array([t for t, _ in arrivals])
+    b = np.array([ms / 1000.0 for _, ms in arrivals])
+    offset = a - b
+    late_ms = (offset - offset.min()) * 1000.0
+    gaps = np.diff(b)
+    cpu = (cpu1 - cpu0) / (wall1 - wall0)
+    print(f"samples: {len(arrivals)} over {b[-1] - b[0]:.1f} s sim; median interval {np.median(gaps) * 1000:.1f} ms; "
+          f"missing {int(np.sum(gaps > 0.030))}")
+    print(f"lateness ms: median {np.median(late_ms):.3f}  p90 {np.percentile(late_ms, 90):.3f}  "
+          f"p99 {np.percentile(late_ms, 99):.3f}  max {late_ms.max():.3f}")
+    print(f"sim drift vs wall over the run: {(offset[-1] - offset[0]) * 1000:.2f} ms")
+    print(f"sim_cpu_fraction_of_one_core: {cpu:.3f}")
+    print(f"realtime_p99_late_ms: {np.percentile(late_ms, 99):.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
