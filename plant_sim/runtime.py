@@ -44,7 +44,7 @@ class SimRuntime:
         self.physics_dt = 1.0 / rate
         self.truth_sink = truth_sink
         self.truth_period_s = truth_period_s
-        self._next_truth = -math.inf
+        self._next_truth = 0.0
         self.service_points = 0
         self._last_service_t = -math.inf
         self.last_mocap_samples: list = []
@@ -132,8 +132,9 @@ class SimRuntime:
         self.endpoint.poll()
         self.commander.update()
         self.endpoint.emit_due()
-        if self.truth_sink is not None and self.t >= self._next_truth:
-            self._next_truth = self.t + self.truth_period_s
+        if self.truth_sink is not None and self.t >= self._next_truth - 1e-9:
+            nxt = self._next_truth + self.truth_period_s
+            self._next_truth = nxt if nxt > self.t else self.t + self.truth_period_s  # phase-locked
             self.truth_sink(self)
 
     def next_event_time(self) -> float:
