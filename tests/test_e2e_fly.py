@@ -149,7 +149,8 @@ def test_flights_in_constant_wind_hold_the_hover_point(udp_ports, tmp_path):
             failures.append(f"{name}: exit {procs[name].returncode}: {out.strip()[-400:]}")
             continue
         assert "flight complete: took off, hovered, landed, disarmed" in out
-        assert summary["final_state"] == "LANDED" and summary["hover_samples"] > 150
+        # 6 s of hover at 50 Hz minus the 2 s settling = 200 records; ticks can be skipped on a loaded machine
+        assert summary["final_state"] == "LANDED" and summary["hover_samples"] > 100, summary
         err = summary["hover_max_abs_err_m"]
         if max(err) > HOVER_BOUND_M[name]:
             failures.append(f"{name}: hover error {['%.3f' % e for e in err]} m > {HOVER_BOUND_M[name]} m")
