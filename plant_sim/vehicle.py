@@ -230,12 +230,20 @@ def _invalidate_stale_kernel_cache() -> None:
 _invalidate_stale_kernel_cache()
 
 
-def _finite(values, n: int) -> np.ndarray | None:
+def _finite(values, n: int) -> list[float] | None:
+    """``values`` as n finite Python floats, or None (wrong length, not numbers, NaN/inf)."""
+    if isinstance(values, (str, bytes)):
+        return None
     try:
-        a = np.asarray(values, dtype=float).reshape(n)
+        out = [float(c) for c in values]
     except (TypeError, ValueError):
         return None
-    return a if np.all(np.isfinite(a)) else None
+    if len(out) != n:
+        return None
+    for c in out:
+        if not math.isfinite(c):
+            return None
+    return out
 
 
 class SimVehicle:
@@ -357,7 +365,7 @@ class SimVehicle:
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
         self._ext = np.zeros(6)
-        self._truth_mean = np.zeros(9)
+        self._steps_in_last_advance = 0
         emf = self._emf()
         self.bat[B_V] = bat_mod.terminal_voltage(emf, self._P[P_RPACK], self.params.avionics_power_W)
         self.bat[B_I] = self.params.avionics_power_W / self.bat[B_V]
@@ -414,19 +422,21 @@ class SimVehicle:
         thrust = float(thrust_norm) if isinstance(thrust_norm, (int, float, np.floating)) else math.nan
         if q is None or not math.isfinite(thrust):
             return False
-        n = float(np.linalg.norm(q))
+        n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
         if n < 1e-6:
             return False
-        q = q / n
         if q[0] < 0:
-            q = -q
-        ff = np.zeros(3)
+            n = -n
+        q = [c / n for c in q]
+        ff = [0.0, 0.0, 0.0]
         if body_rates_frd is not None:
             try:
-                ff = np.nan_to_num(np.asarray(body_rates_frd, dtype=float).reshape(3), nan=0.0,
-                                   posinf=0.0, neginf=0.0)
+                ff = [float(c) for c in body_rates_frd]
             except (TypeError, ValueError):
                 return False
+            if len(ff) != 3:
+                return False
+            ff = [c if math.isfinite(c) else 0.0 for c in ff]
         try:
             yff = float(yaw_rate_ff) if yaw_rate_ff is not None else 0.0
         except (TypeError, ValueError):
@@ -589,12 +599,12 @@ class SimVehicle:
                 if s <= 0:
                     continue
                 row = self._ring[(self._ring_pos + s - 1) % nring]
-                self._mocap.capture(tc, row[0:3].copy(), row[6:10].copy())
+                self._mocap.capture(tc, row[0:3], row[6:10])  # capture() makes new arrays
             self._ring_pos = (self._ring_pos + n) % nring
             self._history_steps += n
             steps_done += n
             n_total -= n
-        self._truth_mean = out[O_FSUM:O_WSUM + 3] / steps_done
+        self._steps_in_last_advance = steps_done
         self._mocap_ready.extend(self._mocap.release(self.t))
 
     WIND_BLOCK_S = 0.2  # wind is sampled (vectorized) this far ahead, re-sampled if the field changes
@@ -630,21 +640,23 @@ class SimVehicle:
     @property
     def state(self) -> TrueState:
         """The true state now (copies)."""
-        x = self.x
+        x = self.x.copy()   # one private copy; the fields are views of it
+        o = self._out.copy()
         return TrueState(
-            t=self.t, position_ned=x[0:3].copy(), velocity_ned=x[3:6].copy(), q_wxyz=x[6:10].copy(),
-            omega_frd=x[10:13].copy(), accel_ned=self._out[O_ACC:O_ACC + 3].copy(),
-            landed=bool(self.flags[F_LANDED]), rotor_thrust_N=self._out[O_T:O_T + 4].copy(),
+            t=self.t, position_ned=x[0:3], velocity_ned=x[3:6], q_wxyz=x[6:10],
+            omega_frd=x[10:13], accel_ned=o[O_ACC:O_ACC + 3],
+            landed=bool(self.flags[F_LANDED]), rotor_thrust_N=o[O_T:O_T + 4],
             battery_voltage_V=float(self.bat[B_V]), battery_current_A=float(self.bat[B_I]),
             armed=self.armed, battery_remaining=self.battery_remaining, motor_command=self.u.copy())
 
     @property
     def truth(self) -> Truth:
         """Disturbance ground truth: last physics step and mean over the last advance()."""
-        o, mean = self._out, self._truth_mean
-        return Truth(wind_ned=o[O_W:O_W + 3].copy(), force_dist_ned_N=o[O_F:O_F + 3].copy(),
-                     torque_dist_frd_Nm=o[O_TAU:O_TAU + 3].copy(), wind_mean_ned=mean[6:9].copy(),
-                     force_dist_mean_ned_N=mean[0:3].copy(), torque_dist_mean_frd_Nm=mean[3:6].copy())
+        o = self._out.copy()
+        mean = o[O_FSUM:O_WSUM + 3] / max(self._steps_in_last_advance, 1)
+        return Truth(wind_ned=o[O_W:O_W + 3], force_dist_ned_N=o[O_F:O_F + 3],
+                     torque_dist_frd_Nm=o[O_TAU:O_TAU + 3], wind_mean_ned=mean[6:9],
+                     force_dist_mean_ned_N=mean[0:3], torque_dist_mean_frd_Nm=mean[3:6])
 
     @property
     def eso_torque_estimate_frd_Nm(self) -> np.ndarray | None:
