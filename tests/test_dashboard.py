@@ -7,6 +7,7 @@ test_dashboard_snapshots.py.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from dataclasses import replace
@@ -315,5 +316,8 @@ async def test_refresh_rate_is_at_least_ten_hz():
     handle = ReplayHandle(sample_flight(2))
     app = DashboardApp(handle, refresh_hz=2.0)     # clamped up to the 10 Hz minimum
     assert app.refresh_hz >= 10.0
+    before = sys.getswitchinterval()
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: app.refresh_count >= 4, timeout_s=5.0)
+        assert sys.getswitchinterval() == pytest.approx(app.gil_switch_interval_s)
+    assert sys.getswitchinterval() == pytest.approx(before)   # restored on exit

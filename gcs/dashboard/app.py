@@ -105,9 +105,6 @@ class ConfirmScreen(ModalScreen[bool]):
                 yield Button(f"{self._confirm_label} (y)", id="confirm", variant="error")
 
     def on_mount(self) -> None:
-        if self.gil_switch_interval_s is not None:
-            self._saved_switch_interval = sys.getswitchinterval()
-            sys.setswitchinterval(self.gil_switch_interval_s)
         self.query_one("#cancel", Button).focus()   # Enter alone must not confirm
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
