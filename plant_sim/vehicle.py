@@ -66,7 +66,8 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
     """Advance the full vehicle model by n physics steps of h seconds (all arrays updated in place).
 
     wind: (n, 3) NED m/s at the start of each step; ring: (N, 13) history, row (ring_pos + k) % N
-    receives the state after step k. ext: (6,) extra disturbance, force NED (N) then torque FRD (N·m).
+    receives the state after step k. ext: (n, 6) extra disturbance per step, force NED (N) then
+    torque FRD (N·m).
     out: truth/diagnostics (see O_* indices; sums accumulate).
     """
     R = np.empty((3, 3))
@@ -138,12 +139,12 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
         # aerodynamics on the air-relative velocity (seed 003 eq. 4: F_drag(v, v_wind))
         fax, fay, faz, tax, tay, taz = aero_wrench(R, x[3] - wind[k, 0], x[4] - wind[k, 1], x[5] - wind[k, 2],
                                                    T, drag_lin, drag_quad, P[P_KH], tmax, cop)
-        fax += ext[0]
-        fay += ext[1]
-        faz += ext[2]
-        tax += ext[3]
-        tay += ext[4]
-        taz += ext[5]
+        fax += ext[k, 0]
+        fay += ext[k, 1]
+        faz += ext[k, 2]
+        tax += ext[k, 3]
+        tay += ext[k, 4]
+        taz += ext[k, 5]
         fx = R[0, 2] * fz_b + fax
         fy = R[1, 2] * fz_b + fay
         fz = R[2, 2] * fz_b + faz + m * P[P_G]
@@ -364,7 +365,9 @@ class SimVehicle:
         self.flags[F_ESO] = 1.0 if self._eso_on else 0.0
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
-        self._ext = np.zeros(6)
+        self._ext = np.zeros(6)          # constant part: force NED (N), torque FRD (N·m)
+        self._ext_fields: tuple = (None, None)
+        self._ext_block = np.zeros((self._chunk, 6))
         self._steps_in_last_advance = 0
         emf = self._emf()
         self.bat[B_V] = bat_mod.terminal_voltage(emf, self._P[P_RPACK], self.params.avionics_power_W)
@@ -480,18 +483,40 @@ class SimVehicle:
         self.flags[F_ESO] = 1.0 if on else 0.0
 
     def set_external_disturbance(self, force_ned_N=(0.0, 0.0, 0.0), torque_frd_Nm=(0.0, 0.0, 0.0)) -> bool:
-        """Apply a constant extra force (world NED, N) and torque (body FRD, N·m) from now on.
+        """Apply an extra force (world NED, N) and torque (body FRD, N·m) from now on.
 
-        For scripted disturbances such as seed 004's d_ξ, d_η; included in ``truth``. NaN input is
-        ignored (returns False). ``reset()`` clears it.
+        Each argument is either a constant 3-vector (seed 004's d_ξ, d_η) or a time field with
+        ``sample(t) -> (n, 3)`` — any :class:`plant_sim.wind.WindField` read as N or N·m instead of
+        m/s, e.g. ``SumOfSines`` for seed 000's disturbances or seed 002's d₁, d₂ (simulated time t).
+        Included in ``truth``. Invalid input is ignored (returns False); ``reset()`` clears it.
         """
-        f = _finite(force_ned_N, 3)
-        tq = _finite(torque_frd_Nm, 3)
-        if f is None or tq is None:
-            return False
-        self._ext[0:3] = f
-        self._ext[3:6] = tq
+        parts = []
+        for value in (force_ned_N, torque_frd_Nm):
+            if hasattr(value, "sample"):
+                parts.append((value, [0.0, 0.0, 0.0]))
+                continue
+            vec = _finite(value, 3)
+            if vec is None:
+                return False
+            parts.append((None, vec))
+        (ff, fv), (tf, tv) = parts
+        self._ext[0:3] = fv
+        self._ext[3:6] = tv
+        self._ext_fields = (ff, tf)
         return True
+
+    def _ext_samples(self, step0: int, n: int) -> np.ndarray:
+        """(n, 6) extra force/torque at the starts of the next n physics steps."""
+        block = self._ext_block[:n]
+        block[:] = self._ext
+        ff, tf = self._ext_fields
+        if ff is not None or tf is not None:
+            times = (step0 + np.arange(n)) * self.h
+            for field, cols in ((ff, slice(0, 3)), (tf, slice(3, 6))):
+                if field is not None:
+                    vals = np.asarray(field.sample(times), dtype=float).reshape(n, 3)
+                    block[:, cols] = np.nan_to_num(vals, nan=0.0, posinf=0.0, neginf=0.0)
+        return block
 
     # PX4 parameter name → (array, row/index, column or None, scale from the PX4 unit to SI)
     def _param_slots(self) -> dict[str, tuple[np.ndarray, int, int | None, float]]:
@@ -588,11 +613,12 @@ class SimVehicle:
         nring = self._ring.shape[0]
         while n_total > 0:
             n = min(n_total, self._chunk)
-            wind = self._wind_samples(self._step, n) if self.wind is not None else self._zero_wind(n)
             step0 = self._step
+            wind = self._wind_samples(step0, n) if self.wind is not None else self._zero_wind(n)
             advance_kernel(n, self.h, self.x, self.u, self.ctrl, self.eso, self.bat, self.targets, self.flags,
                            self._P, self._G, self._J, self._Jinv, self._pos, self._spin, self._drag_lin,
-                           self._drag_quad, self._cop, wind, self._ext, self._ring, self._ring_pos, out)
+                           self._drag_quad, self._cop, wind, self._ext_samples(step0, n), self._ring,
+                           self._ring_pos, out)
             self._step += n
             for tc in self._mocap.capture_times(self._step * self.h):
                 s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1

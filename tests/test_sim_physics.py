@@ -339,3 +339,19 @@ def test_extreme_commands_keep_the_state_finite_and_on_so3():
     assert abs(np.linalg.norm(s.q_wxyz) - 1.0) < 1e-12
     assert s.landed and s.position_ned[2] == 0.0
     assert np.all(s.rotor_thrust_N >= 0.0) and np.all(s.rotor_thrust_N <= MK.max_thrust_N + 1e-9)
+
+
+def test_time_varying_external_disturbance_field():
+    """Seed 002-style d(t) = 0.1 sin(πt) + 3 N on x as a SumOfSines field: the truth follows it."""
+    from plant_sim.wind import SumOfSines
+    field = SumOfSines([[0.1, 0.0, 0.0]], [0.5], [[0.0, 0.0, 0.0]], mean_ned_mps=(3.0, 0.0, 0.0))
+    v = SimVehicle(NO_AERO, battery_drain=False)
+    v.reset((0.0, 0.0, -10.0), hovering=True)
+    assert v.set_external_disturbance(field, (0.0, 0.0, 0.02))
+    v.advance(0.5)
+    # instantaneous value at the last step's start, t = 0.499 s
+    assert v.truth.force_dist_ned_N[0] == pytest.approx(3.0 + 0.1 * math.sin(math.pi * 0.499), rel=1e-9)
+    assert v.truth.torque_dist_frd_Nm[2] == pytest.approx(0.02)
+    t = np.arange(500) * 1e-3
+    assert v.truth.force_dist_mean_ned_N[0] == pytest.approx(np.mean(3.0 + 0.1 * np.sin(np.pi * t)), rel=1e-9)
+    assert v.state.velocity_ned[0] > 0.5 * 3.0 / MK.mass_kg * 0.5
