@@ -117,9 +117,10 @@ def _limits(root: Section, mass_kg: float) -> ForceLimits:
 
 
 def _input_model(est: Section) -> InputModel:
+    delay_z = est.number("input_delay_s", 0.0, min=0.0, max=1.0)
     lag_z = est.number("input_lag_s", 0.0, min=0.0, max=2.0)
-    return InputModel(est.number("input_delay_s", 0.0, min=0.0, max=1.0), lag_z,
-                      est.number("input_lag_xy_s", lag_z, min=0.0, max=2.0))
+    return InputModel(delay_z, lag_z, est.number("input_lag_xy_s", lag_z, min=0.0, max=2.0),
+                      est.number("input_delay_xy_s", delay_z, min=0.0, max=1.0))
 
 
 def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn) -> PositionController:

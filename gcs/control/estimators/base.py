@@ -30,14 +30,18 @@ class StepContext:
 
 
 class InputModel:
-    """What the observers assume about the actuation path: a pure delay (link + measurement, s)
-    followed by a first-order lag per axis: ``lag_z_s`` for the vertical force (ESC/motor lag) and
-    ``lag_xy_s`` for the horizontal force, which needs the attitude loop to tilt the thrust first
-    (slower). All zero = the paper's observers (the commanded force is felt at once).
+    """What the observers assume about the actuation path between the commanded u_T and the force
+    the vehicle feels, as it shows in the measurements: a pure delay (uplink + measurement latency,
+    s) followed by a first-order lag, separately for the vertical force (ESC/motor lag) and the
+    horizontal force, which needs the attitude loop to tilt the thrust first (more delay).
+    All zero = the paper's observers (the commanded force is felt at once).
     """
 
-    def __init__(self, delay_s: float = 0.0, lag_z_s: float = 0.0, lag_xy_s: float | None = None) -> None:
-        self.delay_s = max(0.0, delay_s)
+    def __init__(self, delay_s: float = 0.0, lag_z_s: float = 0.0, lag_xy_s: float | None = None,
+                 delay_xy_s: float | None = None) -> None:
+        self.delay_z_s = max(0.0, delay_s)
+        self.delay_xy_s = self.delay_z_s if delay_xy_s is None else max(0.0, delay_xy_s)
+        self.delay_s = max(self.delay_z_s, self.delay_xy_s)
         self.lag_z_s = max(0.0, lag_z_s)
         self.lag_xy_s = self.lag_z_s if lag_xy_s is None else max(0.0, lag_xy_s)
         self.lag_s = max(self.lag_z_s, self.lag_xy_s)
@@ -52,7 +56,20 @@ class InputModel:
     def reset(self, u: Vec3) -> None:
         self._queue.clear()
         self._lagged = u
-        self._initial: Vec3 | None = u
+        self._initial = u
+
+    def _delayed(self, t: float, delay: float) -> Vec3:
+        """The force that was commanded at t − delay (the queue is oldest first)."""
+        due = t - delay + 1e-9
+        found = None
+        for tq, uq in self._queue:
+            if tq <= due:
+                found = uq
+            else:
+                break
+        if found is None:
+            return self._initial if self._initial is not None else self._queue[0][1]
+        return found
 
     def step(self, t: float, u: Vec3, dt: float) -> Vec3:
         """Push the force applied from time ``t`` on; return the force felt at ``t``."""
@@ -63,10 +80,9 @@ class InputModel:
         due = t - self.delay_s + 1e-9
         while len(q) >= 2 and q[1][0] <= due:
             q.popleft()
-        if q[0][0] <= due:
-            felt = q[0][1]
-        else:  # nothing old enough yet: the force from before the first sample
-            felt = self._initial if self._initial is not None else q[0][1]
+        fz = self._delayed(t, self.delay_z_s)
+        fxy = fz if self.delay_xy_s == self.delay_z_s else self._delayed(t, self.delay_xy_s)
+        felt = (fxy[0], fxy[1], fz[2])
         if self.lag_s <= 0.0 or self._lagged is None:
             self._lagged = felt
             return felt
