@@ -293,3 +293,50 @@ def test_fast_frames_agree_with_pymavlink():
     m1, m2 = parser.parse_buffer(raw + out_mav.file.frame)
     assert m1.get_type() == "SET_ATTITUDE_TARGET" and abs(m1.thrust - 0.55) < 1e-6 and m1.type_mask == 7
     assert (m1.get_seq(), m2.get_seq()) == (0, 1) and m1.get_srcSystem() == 245
+
+
+def test_fuzzed_input_never_raises_and_valid_frames_still_count():
+    """5000 datagrams: random bytes, truncated and bit-flipped real frames, NaN fields, wrong ids."""
+    import random
+
+    from plant_sim.link import LinkImpairment, MemoryPipe
+
+    rng = random.Random(7)
+    t = [0.0]
+    gcs_end, vehicle_end = MemoryPipe.pair(lambda: t[0], LinkImpairment(), LinkImpairment())
+    link = GcsLink(gcs_end, lambda: t[0])
+    enc = mavlink.MAVLink(_Sink(), 1, 1)
+    templates = []
+    for msg in [enc.heartbeat_encode(2, 12, 129, 6 << 16, 4), enc.local_position_ned_encode(1, 1.0, 2.0, -3.0, 0, 0, 0),
+                enc.attitude_quaternion_encode(1, 1.0, 0, 0, 0, 0, 0, 0), enc.command_ack_encode(400, 0, 0, 0, 245, 190),
+                enc.statustext_encode(4, b"hello"), enc.sys_status_encode(1, 1, 1, 0, 16000, 0, 50, 0, 0, 0, 0, 0, 0),
+                enc.local_position_ned_encode(1, float("nan"), 0, 0, 0, 0, 0),
+                enc.attitude_quaternion_encode(1, 0.0, 0, 0, 0, float("inf"), 0, 0)]:
+        enc.send(msg)
+        templates.append(enc.file.frame)
+    for i in range(5000):
+        kind = rng.randrange(4)
+        frame = rng.choice(templates)
+        if kind == 0:
+            data = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 120)))
+        elif kind == 1:
+            data = frame[:rng.randrange(1, len(frame))]
+        elif kind == 2:
+            b = bytearray(frame)
+            for _ in range(rng.randrange(1, 4)):
+                b[rng.randrange(len(b))] = rng.randrange(256)
+            data = bytes(b)
+        else:
+            data = frame + bytes(rng.randrange(256) for _ in range(rng.randrange(0, 10))) + frame
+        vehicle_end.send(data)
+        t[0] += 0.001
+        link.poll()
+        link.service()
+    assert link.stats.malformed > 1000
+    assert link.state.position_ned == (1.0, 2.0, -3.0)  # NaN positions were never applied
+    assert link.state.q_wxyz == (1.0, 0.0, 0.0, 0.0) and link.state.flight_mode == "OFFBOARD"
+    # still healthy afterwards
+    enc.send(enc.local_position_ned_encode(2, 4.0, 5.0, -6.0, 0, 0, 0))
+    vehicle_end.send(enc.file.frame)
+    link.poll()
+    assert link.state.position_ned == (4.0, 5.0, -6.0)
