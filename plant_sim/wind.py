@@ -208,8 +208,9 @@ class SumOfSines(WindField):
 class DrydenTurbulence(WindField):
     """Dryden turbulence (MIL-F-8785C forms) on the NED axes, seeded and stateful.
 
-    Axis x uses the longitudinal spectrum, H(s) ∝ 1/(1 + (L/V)s); axes y and z the lateral/vertical
-    one, H(s) ∝ (1 + √3 (L/V) s)/(1 + (L/V) s)². V is the mean airspeed (m/s) that converts the
+    The axis along the mean flow (``longitudinal_axis``: 0 = x north by default, 1 = y east for the
+    paper's fans) uses the longitudinal spectrum, H(s) ∝ 1/(1 + (L/V)s); the two others the
+    lateral/vertical one, H(s) ∝ (1 + √3 (L/V) s)/(1 + (L/V) s)². V is the mean airspeed (m/s) that converts the
     spatial spectrum into time (Taylor's frozen turbulence). Each filter is discretized on a fixed grid
     of ``grid_dt_s`` and its gain scaled so the output standard deviation is exactly σ (per axis);
     samples between grid points are interpolated linearly.
@@ -219,7 +220,11 @@ class DrydenTurbulence(WindField):
     _KEEP_S = 120.0
 
     def __init__(self, sigma_mps: Sequence[float], length_scale_m: Sequence[float] | float = 200.0,
-                 airspeed_mps: float = 5.0, seed: int = 0, grid_dt_s: float = 0.01) -> None:
+                 airspeed_mps: float = 5.0, seed: int = 0, grid_dt_s: float = 0.01,
+                 longitudinal_axis: int = 0) -> None:
+        if longitudinal_axis not in (0, 1, 2):
+            raise ValueError("Dryden: longitudinal_axis must be 0, 1 or 2 (x, y, z)")
+        self.longitudinal_axis = int(longitudinal_axis)
         self.sigma = np.broadcast_to(np.asarray(sigma_mps, dtype=float), (3,)).copy()
         self.length = np.broadcast_to(np.asarray(length_scale_m, dtype=float), (3,)).copy()
         if np.any(self.sigma < 0) or np.any(self.length <= 0) or not airspeed_mps > 0 or not grid_dt_s > 0:
@@ -232,7 +237,7 @@ class DrydenTurbulence(WindField):
 
     def _design(self, axis: int) -> tuple[np.ndarray, np.ndarray]:
         T = self.length[axis] / self.airspeed
-        if axis == 0:
+        if axis == self.longitudinal_axis:
             b, a = bilinear_biquad((0.0, 1.0), (0.0, T, 1.0), self.h)            # 1/(1 + T s)
         else:
             b, a = bilinear_biquad((math.sqrt(3.0) * T, 1.0), (T * T, 2.0 * T, 1.0), self.h)
@@ -336,8 +341,8 @@ def load_wind(section: Section, seed: int | None = None, _index: int = 0) -> Win
     ``kind`` selects the type: ``constant`` (velocity_ned_mps), ``schedule`` (velocity_ned_mps,
     t_on_s, t_off_s, ramp_tau_s), ``sines`` (amplitudes_mps = [[ax, ay, az], ...], frequencies_hz,
     optional phases_rad, mean_ned_mps, seed), ``dryden`` (sigma_mps, length_scale_m, airspeed_mps,
-    seed, grid_dt_s) or ``sum`` (``[[<table>.parts]]``, each one of these). ``seed``, when given
-    (a trial's run seed), replaces the random components' seeds by seeds derived from it.
+    seed, grid_dt_s, longitudinal_axis) or ``sum`` (``[[<table>.parts]]``, each one of these).
+    ``seed``, when given (a trial's run seed), replaces the random components' seeds by seeds derived from it.
     Errors are ConfigError naming file, key and reason.
     """
     kind = section.string("kind", choices=WIND_KINDS)
@@ -373,7 +378,8 @@ def load_wind(section: Section, seed: int | None = None, _index: int = 0) -> Win
                 section.vector("length_scale_m", 3, [200.0, 200.0, 50.0], check=lambda v: v > 0,
                                check_reason="must be > 0"),
                 section.positive("airspeed_mps", 5.0), seed=_component_seed(section, seed, _index),
-                grid_dt_s=section.positive("grid_dt_s", 0.01))
+                grid_dt_s=section.positive("grid_dt_s", 0.01),
+                longitudinal_axis=section.integer("longitudinal_axis", 0, min=0, max=2))
         else:
             parts = section.sections("parts")
             if not parts:

@@ -76,6 +76,20 @@ def test_dryden_has_the_specified_sigma():
     assert all(0.6 < c < 0.99 for c in corr)
 
 
+def test_dryden_longitudinal_axis_gets_the_first_order_spectrum():
+    """Dryden autocorrelations (x = τV/L): longitudinal e^(−x), lateral/vertical (1 − x/2) e^(−x);
+    here y is the longitudinal axis. Checked at x = 0.2 and 0.5 (±0.04), σ within 10 %."""
+    w = DrydenTurbulence((1.0, 1.0, 1.0), 5.0, 5.0, seed=5, longitudinal_axis=1)
+    s = w.sample(np.arange(0.0, 1000.0, 0.01))
+    assert np.allclose(s.std(axis=0), 1.0, rtol=0.1)
+    for lag in (20, 50):  # samples of 0.01 s; L/V = 1 s
+        x = lag * 0.01
+        corr = [np.corrcoef(s[:-lag, i], s[lag:, i])[0, 1] for i in range(3)]
+        assert corr[1] == pytest.approx(math.exp(-x), abs=0.04)
+        for i in (0, 2):
+            assert corr[i] == pytest.approx((1.0 - x / 2.0) * math.exp(-x), abs=0.04)
+
+
 def test_dryden_seeded_and_independent_of_chunking():
     a = DrydenTurbulence((0.5, 0.5, 0.5), 10.0, 5.0, seed=2)
     b = DrydenTurbulence((0.5, 0.5, 0.5), 10.0, 5.0, seed=2)
@@ -126,6 +140,8 @@ def test_load_wind_seed_override_changes_turbulence_only():
      "wind.t_off_s", "must be >="),
     ('[wind]\nkind = "dryden"\nsigma_mps = [0.5, -1, 0.5]\n', "wind.sigma_mps", ">= 0"),
     ('[wind]\nkind = "sum"\n', "wind.parts", "at least one"),
+    ('[wind]\nkind = "dryden"\nsigma_mps = [0.5, 1, 0.5]\nlongitudinal_axis = 3\n', "wind.longitudinal_axis",
+     "must be <= 2"),
     ('[wind]\nkind = "sum"\n[[wind.parts]]\nkind = "constant"\n', "wind.parts[0].velocity_ned_mps", "missing"),
 ])
 def test_bad_wind_tables_are_rejected(tmp_path, text, key, reason):
