@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gcs import snapshot as snap
+from gcs.control.base import Measurement, Reference
 from gcs.link.commands import MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL
 from gcs.link.connection import GcsLink
 from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
@@ -34,7 +35,7 @@ Vec3 = tuple[float, float, float]
 G_MPS2 = 9.80665
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class StepRecord:
     """One control tick for the trial runners (station clock s, NED m, N, normalized thrust)."""
 
@@ -98,11 +99,12 @@ class GroundStation:
         self.on_step = on_step
         self.simctl = simctl
         from gcs.control.setpoint import SetpointBuilder
-        from gcs.control.thrust_model import make_thrust_model
+        from gcs.control.thrust_model import CurveThrustModel, make_thrust_model
 
         self._registry = registry
         # the model the GCS knows (Assumptions 1 & 2): mass + thrust curve P_V with battery voltage
         self.thrust_model = make_thrust_model(vehicle_params.mass_kg, vehicle_params)
+        self._learns_hover_thrust = not isinstance(self.thrust_model, CurveThrustModel)
         self.setpoint_builder = SetpointBuilder(vehicle_params.mass_kg, self.thrust_model,
                                                 max_tilt_deg=max_tilt_deg)
         self._controller_config = controller_config
@@ -160,8 +162,6 @@ class GroundStation:
 
     def measurement(self):
         """The controller's view of the vehicle now (gcs.control.base.Measurement), or None."""
-        from gcs.control.base import Measurement
-
         st = self.link.state
         if st.position_ned is None or st.velocity_ned is None:
             return None
@@ -337,8 +337,6 @@ class GroundStation:
             setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out)
 
     def _attitude_control(self, now: float, ref: ReferencePoint):
-        from gcs.control.base import Reference
-
         meas = self.measurement()
         if meas is None:
             return None, None
@@ -355,8 +353,8 @@ class GroundStation:
         output = self.controller.update(meas, reference, dt)
         self.last_output = output
         q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
-        if self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1:
-            # in the air: let a learned hover-thrust model see the thrust that acted (no-op with a curve)
+        if self._learns_hover_thrust and (self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1):
+            # in the air: let a learned hover-thrust model see the thrust that acted
             self.thrust_model.observe(now, meas.velocity_ned, thrust * math.cos(self.last_setpoint.tilt_rad))
         return q, thrust
 
