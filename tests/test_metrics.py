@@ -146,3 +146,14 @@ def test_score_fills_estimate_rmse_and_json_object():
     assert doc["rmse_force_est_N"] == pytest.approx(0.2)
     assert doc["rmse_torque_est_Nm"] is None
     assert doc["vtf"] == pytest.approx(0.0)
+
+
+def test_quiet_window_diagnostics_find_a_limit_cycle_and_its_period():
+    t = np.arange(0.0, 30.0, 0.02)
+    err = np.zeros((t.size, 3))
+    err[:, 0] = 0.05 * np.sin(2 * np.pi * t / 1.25)    # 5 cm, 0.8 Hz limit cycle on x
+    err[:, 1] = 0.002 * np.sin(2 * np.pi * t / 7.0)
+    m, _ = M.score(make_record(t, err), (0.0, 30.0), 1.5, quiet_window_s=(10.0, 20.0))
+    assert m.extra["quiet_rms_cm_x"] == pytest.approx(5.0 / math.sqrt(2), rel=0.02)
+    assert m.extra["quiet_period_s"] == pytest.approx(1.25, rel=0.03)
+    assert M.dominant_period_s(t[:5], err[:5, 0]) is None

@@ -96,6 +96,7 @@ class ReferenceConfig:
 @dataclass(frozen=True)
 class MetricsConfig:
     window_s: tuple[float, float] = (20.0, 80.0)   # scored window, simulated s
+    quiet_window_s: tuple[float, float] | None = None  # disturbance-free hover, for limit-cycle diagnostics
     flyaway_m: float = 3.0
     crash_tilt_deg: float = 70.0
     airborne_after_s: float = 10.0
@@ -192,8 +193,11 @@ class TrialConfig:
         """A copy running ``duration_s`` seconds; the metrics window is clipped to it."""
         t0, t1 = self.metrics.window_s
         window = (min(t0, duration_s), min(t1, duration_s))
+        quiet = self.metrics.quiet_window_s
+        if quiet is not None and quiet[1] > duration_s:
+            quiet = None
         return _replace(self, duration_s=duration_s,
-                        metrics=MetricsConfig(window, self.metrics.flyaway_m, self.metrics.crash_tilt_deg,
+                        metrics=MetricsConfig(window, quiet, self.metrics.flyaway_m, self.metrics.crash_tilt_deg,
                                               min(self.metrics.airborne_after_s, duration_s)))
 
 
@@ -325,8 +329,14 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         raise met.error("window_s", f"must be [start, end] with start < end (got {list(window)})")
     if window[1] > duration + 1e-9:
         raise met.error("window_s", f"ends at {window[1]:g} s, after duration_s = {duration:g} s")
+    quiet = None
+    if met.has("quiet_window_s"):
+        q = met.vector("quiet_window_s", 2, check=lambda v: v >= 0.0, check_reason="times must be >= 0")
+        if not q[0] < q[1] <= duration:
+            raise met.error("quiet_window_s", f"must be [start, end] with start < end <= duration_s (got {list(q)})")
+        quiet = (q[0], q[1])
     metrics = MetricsConfig(
-        window_s=(window[0], window[1]),
+        window_s=(window[0], window[1]), quiet_window_s=quiet,
         flyaway_m=met.positive("flyaway_m", 3.0),
         crash_tilt_deg=met.number("crash_tilt_deg", 70.0, min=1.0, max=180.0),
         airborne_after_s=met.number("airborne_after_s", min(10.0, duration), min=0.0),

@@ -158,7 +158,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
         if close:
             close()
     record = rec.record()
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits)
+    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+                           cfg.metrics.quiet_window_s)
     crash = crash or not_ready
     wall = time.perf_counter() - wall0
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,

@@ -212,10 +212,39 @@ def detect_crash(record: TrialRecord, limits: CrashLimits = CrashLimits()) -> st
     return None
 
 
+# --- diagnostics ---------------------------------------------------------------------------------
+
+def dominant_period_s(t: np.ndarray, signal: np.ndarray) -> float | None:
+    """Mean period (s) of ``signal`` from its mean-crossings; None if it crosses fewer than 4 times."""
+    if t.size < 8:
+        return None
+    x = signal - np.mean(signal)
+    crossings = np.where(np.diff(np.sign(x)) != 0)[0]
+    if crossings.size < 4:
+        return None
+    return float(2.0 * np.mean(np.diff(t[crossings])))
+
+
+def quiet_diagnostics(record: TrialRecord, quiet_window_s: tuple[float, float]) -> dict[str, float | None]:
+    """RMS error per axis (cm) and the dominant period of the larger horizontal error in a
+    disturbance-free window: a large value there is a limit cycle of the loop, not wind rejection."""
+    mask = record.window(*quiet_window_s)
+    if not np.any(mask):
+        return {}
+    err = record.position_ned[mask] - record.reference_ned[mask]
+    if not np.all(np.isfinite(err)):
+        return {}
+    r = rms(err) * M_TO_CM
+    horiz = 0 if r[0] >= r[1] else 1
+    return {"quiet_rms_cm_x": float(r[0]), "quiet_rms_cm_y": float(r[1]), "quiet_rms_cm_z": float(r[2]),
+            "quiet_period_s": dominant_period_s(record.t[mask], err[:, horiz])}
+
+
 # --- everything at once --------------------------------------------------------------------------
 
 def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
-          limits: CrashLimits = CrashLimits()) -> tuple[RunMetrics, str | None]:
+          limits: CrashLimits = CrashLimits(),
+          quiet_window_s: tuple[float, float] | None = None) -> tuple[RunMetrics, str | None]:
     """All metrics of one run on ``window_s = (t0, t1)`` (s), and the crash reason (None if none).
 
     A crashed run is still scored on whatever samples exist in the window (its numbers are large);
@@ -238,6 +267,8 @@ def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
         "window_t1_s": float(t1),
         "effort_N": control_effort(record.force_cmd_ned_N[mask], mass_kg),
     }
+    if quiet_window_s is not None:
+        extra.update(quiet_diagnostics(record, quiet_window_s))
     if record.measured_ned is not None:
         meas_err = record.measured_ned[mask] - record.reference_ned[mask]
         finite = np.all(np.isfinite(meas_err), axis=1)

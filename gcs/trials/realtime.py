@@ -213,7 +213,8 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
         raise RuntimeError("the sim's truth log is empty")
     record = record_from_truth(samples, cfg, steps)
     limits = crash_limits(cfg)
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits)
+    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+                           cfg.metrics.quiet_window_s)
     crash = crash or state.get("not_ready")
     wall = time.perf_counter() - wall0
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,

@@ -212,12 +212,84 @@ def spiral_section(runs: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reasons_block(differing: list[str]) -> str:
+def _extra_mean(runs: list[dict[str, Any]], key: str) -> float | None:
+    return _mean_std([(r.get("extra") or {}).get(key) for r in runs])[0]
+
+
+def diagnostics_section(runs: list[dict[str, Any]]) -> str:
+    """Per label: still-air hover before the disturbance (limit cycles), estimate quality, effort."""
+    groups = by_label(runs)
+    lines = ["| controller | still-air RMS x y z (cm) | still-air period (s) | RMSE F̂ (N) | effort (N) | crashed |",
+             "|---|---|---|---|---|---|"]
+    for label, rs in groups.items():
+        q = " ".join(_f(_extra_mean(rs, f"quiet_rms_cm_{a}")) for a in "xyz")
+        lines.append(f"| `{label}` | {q} | {_f(_extra_mean(rs, 'quiet_period_s'))} | "
+                     f"{_f(metric_stats(rs, 'rmse_force_est_N')[0], 3)} | {_f(_extra_mean(rs, 'effort_N'), 3)} | "
+                     f"{sum(1 for r in rs if r['crashed'])}/{len(rs)} |")
+    return "\n".join(lines) + "\n"
+
+
+def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str, Any]],
+            paper_ratio: float | None, baseline: str) -> str:
+    """The likely reason a row differs, from what the runs themselves show (plus REASONS notes)."""
+    parts: list[str] = []
+    crashed = [r for r in runs if r["crashed"]]
+    if crashed:
+        why = (crashed[0].get("extra") or {}).get("crash_reason") or "unknown"
+        parts.append(f"crashed in {len(crashed)}/{len(runs)} runs (first: {why}).")
+    qx, qy = _extra_mean(runs, "quiet_rms_cm_x"), _extra_mean(runs, "quiet_rms_cm_y")
+    bx, by = _extra_mean(baseline_runs, "quiet_rms_cm_x"), _extra_mean(baseline_runs, "quiet_rms_cm_y")
+    period = _extra_mean(runs, "quiet_period_s")
+    if qx is not None and qy is not None:
+        q = max(qx, qy)
+        b = max(bx or 0.0, by or 0.0)
+        if q > max(1.0, 3.0 * b):
+            parts.append(
+                f"It already oscillates in still air, before the fans: RMS x/y {qx:.1f}/{qy:.1f} cm"
+                + (f" with a ≈{period:.1f} s period" if period else "") + f" (`{baseline}`: {b:.1f} cm)."
+                " That is a limit cycle of this controller on the simulated rig (40 ms uplink + 20 ms sampling +"
+                " 0.1 s ESC lag + the attitude loop in the actuation path), not a wind-rejection result: its"
+                " wind-axis numbers are dominated by the oscillation. Likely cause: the estimator's gain"
+                " (observer poles at the paper's frequency) is too high for the phase lag of this actuation path,"
+                " or its input model does not match it; the paper's rig evidently had a less laggy path.")
+    ours = metric_stats(runs, "max_cm", 1)[0]
+    base = metric_stats(baseline_runs, "max_cm", 1)[0]
+    if not parts and ours is not None and base and paper_ratio is not None:
+        ratio = ours / base
+        if ratio > paper_ratio:
+            rmse = metric_stats(runs, "rmse_force_est_N")[0]
+            parts.append(
+                f"Stable, but it cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
+                f" {paper_ratio:.2f})" + (f"; its force estimate is {rmse:.2f} N RMS off the sim's true"
+                                          " disturbance" if rmse is not None else "") +
+                ". Likely: in the sim the fan step reaches the vehicle within ~1 s (ramp τ = 1 s) and the"
+                " whole actuation path lags ≈ 0.2–0.3 s, so the initial drift before any estimator can react"
+                " (≈ ½·a·T², reference/paper_results.md §6) is a larger share of MaxAE than on the real rig.")
+        else:
+            parts.append(
+                f"Better than the paper's ratio ({ratio:.2f} vs {paper_ratio:.2f}). Likely: the simulated wind is"
+                " cleaner (a ramped step plus Dryden turbulence) than three real fans with their interaction with"
+                " the rotor wash, so a disturbance estimate converges to a steadier value.")
+    if label in REASONS:
+        parts.append(REASONS[label])
+    return " ".join(parts) or "no explanation found in the data: investigate before trusting this row."
+
+
+def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict[str, Any]], tuple[PaperRow, ...], str]]
+                  ) -> str:
     if not differing:
         return "Every row agrees within the stated tolerance.\n"
     out = []
     for label in differing:
-        out.append(f"- `{label}`: {REASONS.get(label, 'no explanation written yet: investigate before trusting this row.')}")
+        for runs, rows, baseline in runs_by_trial.values():
+            groups = by_label(runs)
+            if label not in groups:
+                continue
+            base_paper = next(r for r in rows if r.label == baseline).max_cm[1]
+            paper_ratios = [r.max_cm[1] / base_paper for r in rows if r.label == label]
+            out.append(f"- `{label}`: " + explain(label, groups[label], groups.get(baseline, []),
+                                                  paper_ratios[-1] if paper_ratios else None, baseline))
+            break
     return "\n".join(out) + "\n"
 
 
@@ -249,18 +321,30 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
         "",
     ]
     differing_all: list[str] = []
+    context: dict[str, tuple[list[dict[str, Any]], tuple[PaperRow, ...], str]] = {}
+    diag: list[str] = []
     if "hover_wind" in run_dirs:
-        text, diff = hover_section(load_runs(run_dirs["hover_wind"] / "results.json"), HOVER_ROWS, "pi",
+        runs = load_runs(run_dirs["hover_wind"] / "results.json")
+        text, diff = hover_section(runs, HOVER_ROWS, "pi",
                                    "Tables I–IV (seed 003): force-disturbance rejection, `hover_wind`")
         parts += ["## Hover in wind", "", text, ""]
         differing_all += diff
+        context["hover_wind"] = (runs, HOVER_ROWS, "pi")
+        diag += ["`hover_wind`:", "", diagnostics_section(runs), ""]
     if "hover_wind_torque" in run_dirs:
-        text, diff = hover_section(load_runs(run_dirs["hover_wind_torque"] / "results.json"), TORQUE_ROWS,
-                                   "pi_tr2", "Table V (seed 003): torque rejection, `hover_wind_torque`")
+        runs = load_runs(run_dirs["hover_wind_torque"] / "results.json")
+        text, diff = hover_section(runs, TORQUE_ROWS, "pi_tr2", "Table V (seed 003): torque rejection, `hover_wind_torque`")
         parts += [text, ""]
         differing_all += diff
+        context["hover_wind_torque"] = (runs, TORQUE_ROWS, "pi_tr2")
+        diag += ["`hover_wind_torque`:", "", diagnostics_section(runs), ""]
     if differing_all:
-        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all), ""]
+        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all, context), ""]
+    if diag:
+        parts += ["### Diagnostics behind the verdicts", "",
+                  "Still air = the settled hover before the fans (`quiet_window_s` of the trial file, not scored);"
+                  " RMSE F̂ = the controller's disturbance-force estimate against the sim's true aerodynamic force"
+                  " over the metrics window; effort = RMS ‖u_T − m g‖.", ""] + diag
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
                   "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
