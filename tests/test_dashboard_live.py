@@ -2,11 +2,14 @@
 ports, a real GroundStation ticking in its real-time thread (gcs.realtime.RealtimeRunner), and
 the Textual app driven by key presses through Pilot.
 
-One flight (≈ 15 s of real time): a → armed; t → OFFBOARD and the altitude rises; k in the air →
-a confirmation, and nothing is disarmed until confirmed (Esc cancels); w → the sim's fans turn on
-(side channel); l → the vehicle lands and ends disarmed; then on the ground a, k, y → the kill is
-sent and the vehicle is disarmed; the sim is frozen (SIGSTOP) → LINK LOST shows, and clears when
-it resumes; q → station shutdown and the app exits.
+One session (≈ 30 s of real time): the sim is frozen (SIGSTOP) → LINK LOST shows, and clears when
+it resumes; a → armed; t → OFFBOARD and the altitude rises; w → the
+sim's fans switch on and off (side channel), the wind panel follows; k in the air asks and Esc
+cancels (still armed, still up); l → lands and ends disarmed; t from the ground flies again;
+q in the air asks, y → station shutdown: the app exits and the vehicle is left in Hold, armed,
+in the air (read back over the sim's side channel) — never streaming-then-silent.
+(A confirmed kill is checked with replayed telemetry in test_dashboard.py: after a kill the
+offboard session stays KILLED and refuses to arm again, which would end this flight early.)
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import pytest
 pytest.importorskip("plant_sim.serve", reason="plant-sim serve not landed yet")
 
 from gcs.dashboard.app import ConfirmScreen, DashboardApp  # noqa: E402
+from plant_sim.simctl import SimControlClient  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -42,7 +46,8 @@ def _stop_process(proc: subprocess.Popen) -> None:
 
 @pytest.fixture
 def live_station(udp_ports, tmp_path):
-    """(runner, station, sim process): a real-time GroundStation flying `plant-sim serve`."""
+    """(runner, station, sim process, side-channel port): a real-time GroundStation flying
+    `plant-sim serve`."""
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
@@ -63,7 +68,7 @@ def live_station(udp_ports, tmp_path):
         station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle("mk_quad"),
                                 tlog_path=tmp_path / "dash.tlog", simctl=simctl)
         runner = RealtimeRunner(station).start()
-        yield runner, station, proc
+        yield runner, station, proc, control_port
     finally:
         if runner is not None:
             runner.stop()
@@ -93,31 +98,47 @@ def _alt(snap) -> float:
 
 
 async def test_keys_fly_the_simulated_vehicle(live_station):
-    runner, station, proc = live_station
+    runner, station, proc, control_port = live_station
     app = DashboardApp(runner, hover_alt_m=HOVER_ALT_M)
+    def panel(panel_id: str) -> str:
+        """A panel's text (panels live on the first screen; a modal may be on top)."""
+        return str(app.screen_stack[0].query_one(f"#{panel_id}").content)
+
     async with app.run_test(size=SIZE) as pilot:
         await _wait_for(pilot, runner, lambda s: s.link.connected and s.motion.position_ned is not None,
                         "the vehicle's heartbeat and position", 20.0)
         assert not runner.snapshot().vehicle.armed
 
+        # the link dies (sim frozen): the dashboard says LINK LOST; it clears when the sim resumes
+        proc.send_signal(signal.SIGSTOP)
+        try:
+            await _wait_for(pilot, runner, lambda s: s.link.link_lost, "link lost", 8.0)
+            await pilot.pause(0.2)
+            assert "LINK LOST" in panel("link-panel")
+        finally:
+            proc.send_signal(signal.SIGCONT)
+        await _wait_for(pilot, runner, lambda s: s.link.connected, "link back", 8.0)
+        await pilot.pause(0.2)
+        assert "LINK OK" in panel("link-panel")
+
+        # a arms; t: OFFBOARD, climbing
         await pilot.press("a")
         await _wait_for(pilot, runner, lambda s: s.vehicle.armed, "armed", 10.0)
-
         await pilot.press("t")
         await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD", "OFFBOARD", 10.0)
         await _wait_for(pilot, runner, lambda s: _alt(s) > 0.6 * HOVER_ALT_M, "altitude", 10.0)
-        assert "OFFBOARD" in str(app.screen_stack[0].query_one("#flight-mode").content)
+        assert "OFFBOARD" in panel("flight-mode")
 
         # w toggles the bundled sim's fans over the side channel; the wind panel follows
         await pilot.press("w")
         await _wait_for(pilot, runner, lambda s: s.sim_fans_on is True and s.sim_wind_ned is not None
                         and s.sim_wind_ned[1] > 1.0, "fans on and wind from the fans", 5.0)
-        await pilot.pause(0.2)
-        assert "fans ON" in str(app.screen_stack[0].query_one("#wind-panel").content)
+        await pilot.pause(0.3)
+        assert "fans ON" in panel("wind-panel")
         await pilot.press("w")
         await _wait_for(pilot, runner, lambda s: s.sim_fans_on is False, "fans off", 5.0)
 
-        # kill asks first: nothing happens until confirmed, Esc cancels
+        # in the air, k asks first: nothing happens until confirmed, Esc cancels
         await pilot.press("k")
         await pilot.pause(0.3)
         assert isinstance(app.screen, ConfirmScreen)
@@ -129,35 +150,26 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         assert not isinstance(app.screen, ConfirmScreen)
         assert runner.snapshot().vehicle.armed
 
+        # l lands and ends disarmed
         await pilot.press("l")
         await _wait_for(pilot, runner, lambda s: not s.vehicle.armed, "landed and disarmed", 20.0)
         assert _alt(runner.snapshot()) < 0.2
 
-        # on the ground: arm again, then kill — confirmed with y — disarms
-        await pilot.press("a")
-        await _wait_for(pilot, runner, lambda s: s.vehicle.armed, "armed again", 10.0)
-        await pilot.press("k")
+        # t from the ground flies again; q in the air asks, then leaves the vehicle in Hold
+        await pilot.press("t")
+        await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD"
+                        and _alt(s) > 0.6 * HOVER_ALT_M, "second take-off", 15.0)
+        await pilot.press("q")
         await pilot.pause(0.3)
         assert isinstance(app.screen, ConfirmScreen)
-        assert runner.snapshot().vehicle.armed
         await pilot.press("y")
-        await _wait_for(pilot, runner, lambda s: not s.vehicle.armed, "killed (disarmed)", 5.0)
-
-        # the link dies (sim frozen): the dashboard says LINK LOST; it comes back when resumed
-        proc.send_signal(signal.SIGSTOP)
-        try:
-            await _wait_for(pilot, runner, lambda s: s.link.link_lost, "link lost", 8.0)
-            await pilot.pause(0.2)
-            assert "LINK LOST" in str(app.screen_stack[0].query_one("#link-panel").content)
-        finally:
-            proc.send_signal(signal.SIGCONT)
-        await _wait_for(pilot, runner, lambda s: s.link.connected, "link back", 8.0)
-        await pilot.pause(0.2)
-        assert "LINK OK" in str(app.screen_stack[0].query_one("#link-panel").content)
-
-        await pilot.press("q")
         deadline = time.monotonic() + 10.0
         while not app.shutdown_done and time.monotonic() < deadline:
             await pilot.pause(0.05)
     assert app.shutdown_done and station.closed
     assert proc.poll() is None          # the sim is still alive: nothing crashed it
+    with SimControlClient(control_port, timeout_s=2.0) as sim:
+        status = sim.status()
+        truth = sim.truth()
+    assert status["mode"] == "HOLD" and status["armed"], status
+    assert -truth["position_ned"][2] > 0.5 * HOVER_ALT_M, truth   # still up there, holding
