@@ -3,9 +3,11 @@
 One numba kernel (:func:`advance_kernel`) advances N physics steps of the whole model:
 PX4-like attitude P → rate PID → quad-X mixer → ESC lag → thrust (P_V with battery voltage) →
 rotor wrench + aerodynamic wrench (air-relative drag, rotor H-force, centre of pressure) → rigid
-body on SE(3) with ground contact, plus the optional attitude ESO and the battery. The wind for the
-chunk is sampled beforehand (vectorized); the mocap sensor and the EKF-like estimate are made in
-Python from a ring buffer of the true states the kernel writes.
+body on SE(3) with ground contact, plus the optional attitude ESO and the battery. The onboard
+controllers run at the physics rate. The wind (and any scripted disturbance) for the chunk is
+sampled beforehand (vectorized, block-cached); the mocap sensor and the EKF-like estimate are made
+in Python from a ring buffer of the true states the kernel writes. Speed: ≈ 1 µs per physics step,
+≈ 300× real time at 1 kHz including a 50 Hz caller (bench/sim_speed.py).
 
 Frames and units: world NED, body FRD, q = (w, x, y, z) body → world, SI units.
 See docs/ARCHITECTURE.md (plant_sim section) for the API contract.
