@@ -62,6 +62,7 @@ class SessionConfig:
     takeoff_speed_mps: float = 0.6        # peak speed of the minimum-jerk climb
     min_takeoff_s: float = 2.5
     hover_tolerance_m: float = 0.15       # TAKEOFF → HOVER when the reference ended and error < this
+    settle_timeout_s: float = 8.0         # ... or this long after the reference ended (with a warning)
     land_speed_mps: float = 0.4
     land_mode: str = "gcs"                # "gcs" descent or "px4" (AUTO.LAND)
     touchdown_alt_m: float = 0.06
@@ -484,10 +485,17 @@ class OffboardSession:
         self.reference = self._reference_now(now)
         seg = self._segment
         p = self.vehicle.position_ned
-        if seg is not None and now >= seg.t_end and p is not None and self.hover_point is not None \
-                and math.dist(p, self.hover_point) < self.config.hover_tolerance_m:
+        if seg is None or now < seg.t_end or p is None or self.hover_point is None:
+            return
+        error = math.dist(p, self.hover_point)
+        if error < self.config.hover_tolerance_m:
             self._segment = None
             self._enter(HOVER, now, f"hovering at {self.target_alt_m:.2f} m")
+            self._mode_seen = True
+        elif now - seg.t_end > self.config.settle_timeout_s:  # keep the hover point, say it is not held
+            self._segment = None
+            self._enter(HOVER, now, f"hovering at {self.target_alt_m:.2f} m, but {error:.2f} m off the hover "
+                        f"point after {self.config.settle_timeout_s:.0f} s", SEV_WARNING)
             self._mode_seen = True
 
     def _tick_hover(self, now: float) -> None:
