@@ -151,3 +151,11 @@ def test_ndo_exponent_one_is_the_linear_observer():
     assert _max_error_after(lin, 3.0) < 0.05
     # the finite-time version is faster at the end of the transient (small errors get larger gains)
     assert _max_error_after(ft, 1.6) < _max_error_after(lin, 1.6)
+
+
+def test_input_model_horizontal_delay_differs_from_vertical():
+    m = InputModel(delay_s=0.02, lag_z_s=0.0, lag_xy_s=0.0, delay_xy_s=0.06)
+    m.reset((0.0, 0.0, 0.0))
+    rows = [m.step(0.02 * k, (1.0, 1.0, 1.0) if k >= 1 else (0.0, 0.0, 0.0), 0.02) for k in range(6)]
+    assert [r[2] for r in rows] == [0.0, 0.0, 1.0, 1.0, 1.0, 1.0]   # vertical: one step (20 ms) late
+    assert [r[0] for r in rows] == [0.0, 0.0, 0.0, 0.0, 1.0, 1.0]   # horizontal: three steps late
