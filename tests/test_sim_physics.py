@@ -355,3 +355,20 @@ def test_time_varying_external_disturbance_field():
     t = np.arange(500) * 1e-3
     assert v.truth.force_dist_mean_ned_N[0] == pytest.approx(np.mean(3.0 + 0.1 * np.sin(np.pi * t)), rel=1e-9)
     assert v.state.velocity_ned[0] > 0.5 * 3.0 / MK.mass_kg * 0.5
+
+
+def test_live_fan_toggle_reaches_the_vehicle():
+    """SimVehicle.set_fans switches the wind's fan schedule at the current time (dashboard key)."""
+    from plant_sim.wind import WindSchedule
+    v = SimVehicle(MK, wind=WindSchedule((0.0, 5.0, 0.0), ramp_tau_s=0.2), battery_drain=False)
+    v.reset((0.0, 0.0, -5.0), hovering=True)
+    v.advance(1.0)
+    assert np.allclose(v.truth.wind_ned, 0.0) and abs(v.truth.force_dist_ned_N[1]) < 1e-9
+    assert v.set_fans(True)
+    v.advance(1.0)                                  # 5 ramp time constants
+    assert v.truth.wind_ned[1] == pytest.approx(5.0 * (1 - math.exp(-0.999 / 0.2)), rel=1e-6)
+    assert v.truth.force_dist_ned_N[1] > 1.0
+    assert v.set_fans(False)
+    v.advance(2.0)
+    assert abs(v.truth.wind_ned[1]) < 0.01
+    assert not SimVehicle(MK).set_fans(True)        # still air: nothing to switch
