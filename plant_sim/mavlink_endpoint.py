@@ -72,7 +72,7 @@ _EARTH_RADIUS_M = 6378137.0
 # parsing
 @dataclass(slots=True)
 class Frame:
-    """One decoded frame: message id, sender ids, the pymavlink message object."""
+    """One decoded frame: message id, sender ids, the decoded message (:class:`Decoded`)."""
 
     msgid: int
     sysid: int
@@ -80,44 +80,61 @@ class Frame:
     msg: Any
 
 
+class Decoded:
+    """A decoded message: its fields as attributes (pymavlink's names), ``get_type()`` its name.
+
+    Lighter than a pymavlink message object (the fast path decodes ≈ 100 frames per simulated
+    second); arrays are lists, char fields str."""
+
+    __slots__ = ("__dict__",)
+
+    def __init__(self, msgname: str, fields: dict[str, Any]) -> None:
+        self.__dict__.update(fields)
+        self.__dict__["_msgname"] = msgname
+
+    def get_type(self) -> str:
+        return self._msgname  # type: ignore[attr-defined]
+
+    def __repr__(self) -> str:
+        fields = {k: v for k, v in self.__dict__.items() if k != "_msgname"}
+        return f"{self._msgname} {fields}"  # type: ignore[attr-defined]
+
+
 class _UnpackPlan:
-    __slots__ = ("cls", "struct", "size", "items", "n", "crc_extra")
+    __slots__ = ("name", "struct", "size", "items", "crc_extra", "simple_names")
 
     def __init__(self, msgid: int) -> None:
         plan = pack_plan(msgid)
-        self.cls = plan.cls
+        cls = plan.cls
+        self.name = cls.msgname
         self.struct = plan.struct
         self.size = plan.struct.size
-        self.items = plan.items
-        self.n = len(plan.cls.fieldnames)
+        self.items = tuple((cls.fieldnames[d], length, is_char) for d, length, is_char in plan.items)
         self.crc_extra = plan.crc_extra
+        simple = all(length == 0 and not is_char for _, length, is_char in self.items)
+        self.simple_names = tuple(name for name, _, _ in self.items) if simple else None
 
-    def decode(self, payload: bytes) -> Any:
+    def decode(self, payload: bytes) -> Decoded:
         if len(payload) < self.size:
             payload = payload + bytes(self.size - len(payload))  # MAVLink 2 zero-truncation
         elif len(payload) > self.size:
             payload = payload[:self.size]  # extensions this dialect does not know
         values = self.struct.unpack(payload)
-        args: list[Any] = [None] * self.n
+        if self.simple_names is not None:
+            return Decoded(self.name, dict(zip(self.simple_names, values)))
+        fields: dict[str, Any] = {}
         pos = 0
-        for decl_index, length, is_char in self.items:
+        for name, length, is_char in self.items:
             if length:
-                args[decl_index] = list(values[pos:pos + length])
+                fields[name] = list(values[pos:pos + length])
                 pos += length
-            elif is_char:  # pymavlink's constructors take the raw bytes and decode them
-                args[decl_index] = values[pos]
+            elif is_char:
+                fields[name] = values[pos].split(b"\x00", 1)[0].decode("utf-8", "replace")
                 pos += 1
             else:
-                args[decl_index] = values[pos]
+                fields[name] = values[pos]
                 pos += 1
-        msg = self.cls(*args)
-        for decl_index, length, is_char in self.items:
-            if is_char:  # make sure char fields are str whatever the pymavlink version does
-                name = self.cls.fieldnames[decl_index]
-                value = getattr(msg, name)
-                if isinstance(value, (bytes, bytearray)):
-                    setattr(msg, name, bytes(value).split(b"\x00", 1)[0].decode("utf-8", "replace"))
-        return msg
+        return Decoded(self.name, fields)
 
 
 _UNPACK: dict[int, _UnpackPlan] = {}
@@ -234,11 +251,24 @@ class Link:
     def queue(self, msgid: int, *fields) -> None:
         self.outbox.append(self.encoder.encode(msgid, *fields))
 
+    #: frames queued at one instant leave together, in datagrams of at most this many bytes
+    MAX_DATAGRAM = 1400
+
     def flush(self) -> None:
         if not self.outbox:
             return
-        data = b"".join(self.outbox)
-        self.outbox.clear()
+        frames, self.outbox = self.outbox, []
+        batch: list[bytes] = []
+        size = 0
+        for frame in frames:
+            if batch and size + len(frame) > self.MAX_DATAGRAM:
+                self._send(b"".join(batch))
+                batch, size = [], 0
+            batch.append(frame)
+            size += len(frame)
+        self._send(b"".join(batch))
+
+    def _send(self, data: bytes) -> None:
         try:
             self.transport.send(data)
             self.bytes_out += len(data)
@@ -292,6 +322,7 @@ class MavlinkEndpoint:
             "param_rejected": 0, "unsupported_frame": 0,
         }
         self.peers: dict[tuple[int, int], float] = {}
+        self.service_t: float | None = None  # set by SimRuntime around each service point
         self._last_status: tuple = (commander.mode, commander.armed, commander.system_status)
         self._consumed_mAh = 0.0
         self._last_battery_t = now
@@ -312,7 +343,9 @@ class MavlinkEndpoint:
     # ------------------------------------------------------------------ time
     @property
     def now(self) -> float:
-        return float(self.vehicle.t)
+        """Simulated time, s: the runtime's instant while it services us, else ``vehicle.t``."""
+        t = self.service_t
+        return float(self.vehicle.t) if t is None else t
 
     def time_boot_ms(self) -> int:
         return int(self.vehicle.t * 1000.0) & 0xFFFFFFFF

@@ -55,15 +55,20 @@ class SimRuntime:
     # ------------------------------------------------------------------ construction helper
     @classmethod
     def build(cls, vehicle, transports, *, params: ParamStore | None = None,
-              rates_hz=None, sysid: int = 1, compid: int = 1, **kwargs) -> "SimRuntime":
+              rates_hz=None, sysid: int = 1, compid: int = 1, stream_phase_s: float | None = None,
+              **kwargs) -> "SimRuntime":
         """Wire estimate → commander → endpoint → runtime for ``vehicle`` and ``transports``
         (a mapping name → Transport; "gcs" gets GCS-link rates, others API-link rates).
 
         Uses the vehicle's own onboard estimate (``vehicle.estimate()``) when it has one, otherwise an
         alpha-beta filter on ``vehicle.mocap_samples()``. MPC_THR_HOVER starts at the vehicle's true
         hover thrust (PX4 users set it per airframe) unless ``params`` overrides it; the onboard hover
-        thrust estimator refines it in flight. Streams are phased to the mocap latency so each
-        LOCAL_POSITION_NED carries a fresh sample.
+        thrust estimator refines it in flight.
+
+        ``stream_phase_s`` offsets all telemetry streams. Default: on real transports (UDP) the
+        mocap latency, so each LOCAL_POSITION_NED leaves as soon as its sample exists; on in-memory
+        lock-step pipes 0, so telemetry falls on the runner's tick instants (a lock-step ground
+        station reads only at its ticks, so it sees the same samples, with half the service points).
         """
         estimator = None
         if hasattr(vehicle, "estimate"):
@@ -76,8 +81,11 @@ class SimRuntime:
         if hasattr(vehicle, "hover_thrust_norm") and "MPC_THR_HOVER" not in params.overridden:
             hover = float(vehicle.hover_thrust_norm())
         commander = Commander(vehicle, params, estimate, hover_thrust=hover)
-        mocap = getattr(vehicle, "mocap_params", None)
-        phase = float(getattr(mocap, "latency_s", 0.0) or 0.0)
+        if stream_phase_s is None:
+            lock_step = all(getattr(t, "arrivals_predictable", False) for t in dict(transports).values())
+            mocap = getattr(vehicle, "mocap_params", None)
+            stream_phase_s = 0.0 if lock_step else float(getattr(mocap, "latency_s", 0.0) or 0.0)
+        phase = stream_phase_s
         endpoint = MavlinkEndpoint(vehicle, commander, transports, sysid=sysid, compid=compid,
                                    rates_hz=rates_hz, estimate=estimate, stream_phase_s=phase)
         runtime = cls(vehicle, endpoint, commander, estimator=estimator, **kwargs)
@@ -123,19 +131,25 @@ class SimRuntime:
 
     def service(self) -> None:
         """Everything that happens at one instant: estimate, inputs, commander, telemetry."""
-        if self.t == self._last_service_t:  # already serviced this instant: only new input
-            self.endpoint.poll()
-            return
-        self._last_service_t = self.t
-        self.service_points += 1
-        self._refresh_estimate(force=self.commander.next_step_time() <= self.t)
-        self.endpoint.poll()
-        self.commander.update()
-        self.endpoint.emit_due()
-        if self.truth_sink is not None and self.t >= self._next_truth - 1e-9:
-            nxt = self._next_truth + self.truth_period_s
-            self._next_truth = nxt if nxt > self.t else self.t + self.truth_period_s  # phase-locked
-            self.truth_sink(self)
+        t = float(self.vehicle.t)
+        endpoint, commander = self.endpoint, self.commander
+        endpoint.service_t = commander.service_t = t  # one clock read per instant
+        try:
+            if t == self._last_service_t:  # already serviced this instant: only new input
+                endpoint.poll()
+                return
+            self._last_service_t = t
+            self.service_points += 1
+            self._refresh_estimate(force=commander.next_step_time() <= t)
+            endpoint.poll()
+            commander.update(t)
+            endpoint.emit_due()
+            if self.truth_sink is not None and t >= self._next_truth - 1e-9:
+                nxt = self._next_truth + self.truth_period_s
+                self._next_truth = nxt if nxt > t else t + self.truth_period_s  # phase-locked
+                self.truth_sink(self)
+        finally:
+            endpoint.service_t = commander.service_t = None
 
     def next_event_time(self) -> float:
         """Next simulated time something is due (telemetry, commander, a delayed datagram), capped

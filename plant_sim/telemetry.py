@@ -211,6 +211,7 @@ class StreamSchedule:
         return {m: 1.0 / i for m, i in self._interval.items()}
 
     def _compute_next(self) -> float:
+        self._order = sorted(self._next)
         return min(self._next.values()) if self._next else math.inf
 
     def next_due(self) -> float:
@@ -222,7 +223,7 @@ class StreamSchedule:
             return []
         out = []
         nxt = self._next
-        for msgid in sorted(nxt):
+        for msgid in self._order:
             t = nxt[msgid]
             if t <= now + 1e-9:
                 out.append(msgid)

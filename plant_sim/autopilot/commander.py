@@ -139,6 +139,7 @@ class Commander:
         self.vehicle = vehicle
         self.params = params if params is not None else ParamStore()
         self.estimate = estimate if estimate is not None else LocalEstimate()
+        self.service_t: float | None = None  # set by SimRuntime around each service point
         self.mode = FlightMode.MANUAL
         self.armed = False
         self.failsafe = False
@@ -212,7 +213,9 @@ class Commander:
     # ------------------------------------------------------------------ derived status
     @property
     def now(self) -> float:
-        return float(self.vehicle.t)
+        """Simulated time, s: the runtime's instant while it services us, else ``vehicle.t``."""
+        t = self.service_t
+        return float(self.vehicle.t) if t is None else t
 
     @property
     def landed_state(self) -> int:
