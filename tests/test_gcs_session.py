@@ -50,11 +50,12 @@ class GatedTransport:
 
 
 class Rig:
-    def __init__(self, controller: str = "px4_cascade", session_config: SessionConfig | None = None) -> None:
+    def __init__(self, controller: str = "px4_cascade", session_config: SessionConfig | None = None,
+                 wind=None) -> None:
         self.t = 0.0
         clock = lambda: self.t  # noqa: E731
         gcs_end, vehicle_end = MemoryPipe.pair(clock, LinkImpairment(delay_s=0.04), LinkImpairment())
-        self.vehicle = SimVehicle(PARAMS, seed=1)
+        self.vehicle = SimVehicle(PARAMS, wind=wind, seed=1)
         self.vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
         self.runtime = SimRuntime.build(self.vehicle, {"api": vehicle_end})
         self.transport = GatedTransport(gcs_end)
@@ -297,3 +298,28 @@ def test_disarm_in_the_air_is_refused_and_the_flight_goes_on():
     assert rig.session.state == "HOVER" and rig.runtime.commander.armed
     assert any("disarm refused: the vehicle is airborne" in e.text for e in rig.station.events)
     assert abs(rig.true_position()[2] + 1.0) < 0.05
+
+
+def _all_controller_names():
+    from gcs.control.registry import CONTROLLER_NAMES
+
+    return list(CONTROLLER_NAMES)
+
+
+@pytest.mark.parametrize("name", _all_controller_names())
+def test_every_controller_holds_hover_in_constant_wind(name):
+    """Lock-step flight in a constant 5 m/s east wind through the real MAVLink bytes (40 ms uplink):
+    after 3 s of HOVER every axis stays within 0.20 m of the hover point for the next 4 s."""
+    from plant_sim.wind import ConstantWind
+
+    rig = Rig(name, wind=ConstantWind((0.0, 5.0, 0.0)))
+    rig.hover()
+    rig.step(3.0)
+    worst = [0.0, 0.0, 0.0]
+    for _ in range(200):
+        rig.step(0.02)
+        p = rig.true_position()
+        for i, (a, b) in enumerate(zip(p, (0.0, 0.0, -1.0))):
+            worst[i] = max(worst[i], abs(a - b))
+    assert rig.session.state == "HOVER"
+    assert max(worst) < 0.20, f"{name}: max |error| per axis {[round(w, 3) for w in worst]} m"
