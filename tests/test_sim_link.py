@@ -82,3 +82,39 @@ def test_bad_impairment_rejected_and_close():
     veh.close()
     gcs.send(b"x")
     assert veh.recv() == []
+
+
+def test_impaired_udp_transport_delays_and_keeps_order(udp_ports):
+    import socket
+    import time
+
+    from plant_sim.link import ImpairedTransport
+    from plant_sim.udp import UdpTransport
+
+    bind, remote = udp_ports(2)
+    clock = FakeClock()
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", remote))
+    peer.settimeout(2.0)
+    udp = UdpTransport(bind, remote, bind_host="127.0.0.1")
+    link = ImpairedTransport(udp, clock, incoming=LinkImpairment(delay_s=0.040), outgoing=LinkImpairment(delay_s=0.010))
+    try:
+        for i in range(5):
+            peer.sendto(bytes([i]), ("127.0.0.1", bind))
+        got: list[bytes] = []
+        deadline = time.monotonic() + 2.0
+        while udp.counters["datagrams_in"] < 5 and time.monotonic() < deadline:  # wait for the kernel
+            got += link.recv()
+        assert udp.counters["datagrams_in"] == 5
+        assert got == []  # arrived on the socket, but not due before 40 ms of (simulated) time
+        assert link.next_due() == pytest.approx(0.040)
+        clock.t = 0.040
+        assert link.recv() == [bytes([i]) for i in range(5)]
+        link.send(b"out")
+        assert link.next_due() == pytest.approx(0.050)
+        clock.t = 0.050
+        link.recv()  # pumps the outgoing queue
+        assert peer.recvfrom(100)[0] == b"out"
+    finally:
+        link.close()
+        peer.close()

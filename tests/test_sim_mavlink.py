@@ -493,3 +493,35 @@ def test_counters_are_visible_over_mavlink(rig: SimRig):
     assert ack.result == m.MAV_RESULT_ACCEPTED
     lines = [s.text for s in rig.messages("STATUSTEXT") if s.text.startswith("sim:")]
     assert lines and any("truncated=1" in ln or "garbage_bytes=" in ln for ln in lines)
+
+
+def test_gcs_heartbeat_loss_triggers_the_data_link_failsafe_when_enabled():
+    rig = SimRig(params=ParamStore({"NAV_DLL_ACT": 3, "COM_DL_LOSS_T": 5.0}))  # land after 5 s
+    rig.run(0.3)
+
+    def gcs_heartbeat():
+        rig.send(rig.mav.heartbeat_encode(m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, 0))
+
+    rig.fly_offboard_to_altitude(1.5)  # (its stream sends no heartbeats: the link is "lost" already)
+    texts = [s.text for s in rig.messages("STATUSTEXT")]
+    assert not any("GCS" in t for t in texts)  # never heard a GCS: nothing to lose yet
+    assert rig.command(176, 1 | 128, 4, 3).result == 0  # Hold
+    rig.stream = gcs_heartbeat
+    rig.run(2.0)
+    rig.stream = None
+    t_last = rig.t
+    hb = rig.wait("HEARTBEAT", lambda h: h.custom_mode == LAND, timeout=7.0)
+    assert hb is not None and 4.9 <= rig.t - t_last <= 5.6
+    assert any("no connection to GCS" in s.text for s in rig.messages("STATUSTEXT"))
+
+
+def test_hover_thrust_starts_at_the_vehicle_value_and_holds_altitude(rig: SimRig):
+    rig.send(rig.mav.param_request_read_encode(1, 1, b"MPC_THR_HOVER", -1))
+    hover = rig.wait("PARAM_VALUE", lambda p: p.param_id == "MPC_THR_HOVER").param_value
+    assert hover == pytest.approx(rig.hover_thrust(), abs=0.01)
+    assert rig.command(400, 1).result == 0
+    assert rig.command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, 488.0 + 1.5).result == 0
+    assert rig.wait("HEARTBEAT", lambda h: h.custom_mode == HOLD, timeout=10.0) is not None
+    rig.run(5.0)
+    zs = [msg.z for msg in rig.messages("LOCAL_POSITION_NED", since=rig.t - 3.0)]
+    assert max(zs) - min(zs) < 0.1 and -sum(zs) / len(zs) == pytest.approx(1.5, abs=0.15)
