@@ -163,3 +163,33 @@ def test_output_is_limited_in_tilt_and_thrust():
     assert math.degrees(math.atan2(math.hypot(fx, fy), -fz)) <= 45.0 + 1e-9
     assert math.sqrt(fx * fx + fy * fy + fz * fz) <= 1.8 * MASS * GRAVITY + 1e-9
     assert -fz >= 0.1 * MASS * GRAVITY - 1e-9
+
+
+def _min_jerk(t: float, height: float = 1.0, duration: float = 3.0):
+    """Minimum-jerk climb to ``height`` m in ``duration`` s: (z, vz, az) in NED."""
+    s = min(max(t / duration, 0.0), 1.0)
+    z = -height * (10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5)
+    vz = -height * (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / duration if 0 < s < 1 else 0.0
+    az = -height * (60 * s - 180 * s ** 2 + 120 * s ** 3) / duration ** 2 if 0 < s < 1 else 0.0
+    return z, vz, az
+
+
+@pytest.mark.parametrize("name", ["pi", "pi_eso", "adrc", "imrac", "px4_cascade"])
+def test_smooth_climb_with_feed_forward_is_followed_without_overshoot(name):
+    # a take-off-like minimum-jerk climb given with its velocity and acceleration: the feed-forward
+    # must not be counted twice (e.g. by the ADRC tracking differentiator) — no overshoot at the top
+    c = make_controller(name, MASS)
+    plant = DelayedLagPlant(MASS, delay_s=0.04, lag_s=0.1, dt=DT, position_ned=(0.0, 0.0, 0.0))
+    meas = plant.measure()
+    c.reset(meas)
+    highest = 0.0
+    worst_lag = 0.0
+    for k in range(int(12.0 / DT)):
+        z, vz, az = _min_jerk(k * DT)
+        out = c.update(meas, Reference((0.0, 0.0, z), (0.0, 0.0, vz), (0.0, 0.0, az)), DT)
+        meas = plant.step(out.force_ned)
+        highest = max(highest, -meas.position_ned[2])
+        worst_lag = max(worst_lag, abs(meas.position_ned[2] - _min_jerk(meas.t)[0]))
+    assert abs(meas.position_ned[2] + 1.0) < 0.01
+    assert highest < 1.0 + 0.03, f"{name} overshoots to {highest:.3f} m"
+    assert worst_lag < 0.2, f"{name} lags the climb by {worst_lag:.3f} m"

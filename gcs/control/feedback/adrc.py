@@ -8,8 +8,11 @@ numbers that literal reading would put the tracking poles at ≈ 1.4 Hz — fast
 observer, contradicting "half the observer frequency" — so the standard reading is used here.
 
 The tracking differentiator turns the (step) position target r into a smooth (p_ref, v_ref, v̇_ref):
-a critically damped second-order filter p̈_ref = ω²(r − p_ref) − 2 ξ_td ω ṗ_ref, discretized exactly,
-with ω set so its step reaches and stays within 95 % at tr95_s (the same criterion as PI).
+a critically damped second-order filter p̈_ref = ω²(r − p_ref) + 2 ξ_td ω (ṙ − ṗ_ref) + r̈, discretized
+exactly, with ω set so its step reaches and stays within 95 % at tr95_s (the same criterion as PI).
+For the paper's step targets ṙ = r̈ = 0 and this is the classic linear TD; when the reference carries
+its own velocity/acceleration (a smooth take-off ramp) the TD follows it without lag instead of
+differentiating it a second time.
 """
 
 from __future__ import annotations
@@ -54,21 +57,30 @@ class TrackingDifferentiator:
         self.p = [position[0], position[1], position[2]]
         self.v = [velocity[0], velocity[1], velocity[2]]
 
-    def acceleration(self, r: Vec3) -> Vec3:
+    def acceleration(self, r: Vec3, r_dot: Vec3 = (0.0, 0.0, 0.0), r_ddot: Vec3 = (0.0, 0.0, 0.0)) -> Vec3:
         w2, c = self.omega * self.omega, 2.0 * self.xi * self.omega
-        return tuple(w2 * (r[i] - self.p[i]) - c * self.v[i] for i in range(3))  # type: ignore[return-value]
+        return tuple(w2 * (r[i] - self.p[i]) + c * (r_dot[i] - self.v[i]) + r_ddot[i]  # type: ignore[return-value]
+                     for i in range(3))
 
-    def advance(self, r: Vec3, dt: float) -> None:
+    def advance(self, r: Vec3, dt: float, r_dot: Vec3 = (0.0, 0.0, 0.0), r_ddot: Vec3 = (0.0, 0.0, 0.0)) -> None:
+        """Propagate over dt. The error (r − p_ref, ṙ − v_ref) obeys the homogeneous 2nd-order
+        dynamics exactly when r̈ is constant over the step, so the TD state is advanced as
+        reference + exactly-decayed error."""
         if dt <= 0.0:
             return
         (a00, a01), (a10, a11) = self._matrices(dt)[0]
-        b0, b1 = self._bd
         for i in range(3):
-            if r[i] != r[i]:
+            ri, vi, ai = r[i], r_dot[i], r_ddot[i]
+            if ri != ri or vi != vi or ai != ai:
                 continue
-            p, v = self.p[i], self.v[i]
-            self.p[i] = a00 * p + a01 * v + b0 * r[i]
-            self.v[i] = a10 * p + a11 * v + b1 * r[i]
+            e_p, e_v = self.p[i] - ri, self.v[i] - vi
+            # the reference itself moves on over the step (constant acceleration)
+            r_next = ri + vi * dt + 0.5 * ai * dt * dt
+            v_next = vi + ai * dt
+            # homogeneous error dynamics: ë = −ω² e − 2ξω ė  (A of _matrices, its B part unused);
+            # the reference's own acceleration is fed forward, so it does not excite the error
+            self.p[i] = r_next + a00 * e_p + a01 * e_v
+            self.v[i] = v_next + a10 * e_p + a11 * e_v
 
 
 class AdrcFeedback:
@@ -91,19 +103,18 @@ class AdrcFeedback:
             self._primed = True
         m, k1, k2 = self.mass_kg, self.k1, self.k2
         p, v = meas.position_ned, meas.velocity_ned
-        a_ref = self.td.acceleration(ref.position_ned)
+        a_ref = self.td.acceleration(ref.position_ned, ref.velocity_ned, ref.accel_ned)
         pr, vr = self.td.p, self.td.v
-        ff_v, ff_a = ref.velocity_ned, ref.accel_ned
         out = []
         for i in range(3):
             e_p = p[i] - pr[i]
-            e_v = v[i] - (vr[i] + ff_v[i])
-            out.append(m * (a_ref[i] + ff_a[i] - k2 * e_p - k1 * e_v))   # eq. 8
+            e_v = v[i] - vr[i]
+            out.append(m * (a_ref[i] - k2 * e_p - k1 * e_v))   # eq. 8
         out[2] -= m * GRAVITY
         return out[0], out[1], out[2]
 
     def advance(self, meas: Measurement, ref: Reference, dt: float, excess: Vec3) -> None:
-        self.td.advance(ref.position_ned, dt)
+        self.td.advance(ref.position_ned, dt, ref.velocity_ned, ref.accel_ned)
 
     def reset(self) -> None:
         self._primed = False
