@@ -34,5 +34,30 @@ def run(args: argparse.Namespace) -> int:
     print(f"gcs demo: {cfg.name} — {cfg.description}", file=sys.stdout)
     print(f"gcs demo: {len(cfg.entries)} controllers, {cfg.duration_s:g} s simulated each, writing to {out_dir}",
           file=sys.stdout, flush=True)
-    return execute(cfg, out_dir, seeds=1, realtime=False, jobs=getattr(args, "jobs", None),
+    code = execute(cfg, out_dir, seeds=1, realtime=False, jobs=getattr(args, "jobs", None),
                    plots=not getattr(args, "no_plots", False), quiet=getattr(args, "quiet", False))
+    results = out_dir / "results.json"
+    if results.exists():
+        print(paper_comparison(results), end="")
+    return code
+
+
+def paper_comparison(results_json: Path) -> str:
+    """Wind-axis MaxAE_y and the ratio to PI, ours beside seed 003's Tables I-IV."""
+    from gcs.trials.reproduce import HOVER_ROWS, by_label, load_runs, metric_stats
+
+    groups = by_label(load_runs(results_json))
+    base = metric_stats(groups.get("pi", []), "max_cm", 1)[0] if "pi" in groups else None
+    paper_pi = HOVER_ROWS[0].max_cm[1]
+    lines = ["", "wind axis vs the paper (seed 003 Tables I-IV; PI is the one calibrated row):",
+             f"{'controller':12s}  {'MaxAE_y ours':>12s}  {'paper':>6s}  {'ratio ours':>10s}  {'ratio paper':>11s}"]
+    for row in HOVER_ROWS:
+        runs = groups.get(row.label)
+        if not runs:
+            continue
+        y = metric_stats(runs, "max_cm", 1)[0]
+        ratio = f"{y / base:.2f}" if (y is not None and base) else "–"
+        lines.append(f"{row.label:12s}  {y:12.2f}  {row.max_cm[1]:6.2f}  {ratio:>10s}  {row.max_cm[1] / paper_pi:11.2f}"
+                     + ("" if row.table != "III" else "  (Table III run)"))
+    lines.append("full report with every table: python -m gcs.trials.reproduce (writes docs/REPRODUCTION.md)")
+    return "\n".join(lines) + "\n"

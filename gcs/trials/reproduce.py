@@ -345,6 +345,17 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   "Still air = the settled hover before the fans (`quiet_window_s` of the trial file, not scored);"
                   " RMSE F̂ = the controller's disturbance-force estimate against the sim's true aerodynamic force"
                   " over the metrics window; effort = RMS ‖u_T − m g‖.", ""] + diag
+    if "hover_wind" in run_dirs and SENSITIVITY in run_dirs:
+        canonical_ramp = next((p.get("ramp_tau_s") for p in hover_cfg.wind.get("parts", [])
+                               if p.get("kind") == "schedule"), None)
+        parts += [f"### Sensitivity to the fan ramp (a documented CHOICE, not calibrated)", "",
+                  f"The paper calls the fans \"step-like\" but gives no spin-up time; `hover_wind` uses a first-order"
+                  f" ramp τ = {canonical_ramp:g} s. The same trial with τ = {SENSITIVITY_RAMP_S:g} s (drag gain"
+                  " unchanged, so PI itself moves off 15.63 cm) shows how much the ratios depend on that choice:"
+                  " a sharper onset/offset hurts the integrator-only PI more than the estimators.", "",
+                  sensitivity_section(load_runs(run_dirs["hover_wind"] / "results.json"),
+                                      load_runs(run_dirs[SENSITIVITY] / "results.json"),
+                                      SENSITIVITY_RAMP_S, canonical_ramp), ""]
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
                   "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
@@ -360,13 +371,33 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
     return "\n".join(parts).rstrip() + "\n"
 
 
-def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...] = TRIALS) -> dict[str, Path]:
+SENSITIVITY_RAMP_S = 0.3
+SENSITIVITY = "hover_wind_ramp03"
+
+
+def fan_ramp_variant(cfg, ramp_tau_s: float):
+    """hover_wind with another fan ramp time constant (everything else, the drag gain too, unchanged)."""
+    import copy
+    import dataclasses
+
+    wind = copy.deepcopy(cfg.wind)
+    for part in wind.get("parts", []):
+        if part.get("kind") == "schedule":
+            part["ramp_tau_s"] = ramp_tau_s
+    names = [e.label for e in cfg.entries if e.name != "px4_cascade"]
+    return dataclasses.replace(cfg, wind=wind, name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(names)
+
+
+def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...] = TRIALS,
+            sensitivity: bool = True) -> dict[str, Path]:
     from gcs.trials.cli import check_controllers, execute
     from gcs.trials.config import load_trial
 
+    todo = [(name, load_trial(name)) for name in trials]
+    if sensitivity and "hover_wind" in trials:
+        todo.append((SENSITIVITY, fan_ramp_variant(load_trial("hover_wind"), SENSITIVITY_RAMP_S)))
     dirs = {}
-    for name in trials:
-        cfg = load_trial(name)
+    for name, cfg in todo:
         check_controllers(cfg)
         out = out_root / name
         code = execute(cfg, out, seeds=seeds, realtime=False, jobs=jobs, plots=True, quiet=False)
@@ -377,6 +408,28 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
     return dirs
 
 
+def sensitivity_section(canonical: list[dict[str, Any]], variant: list[dict[str, Any]], ramp_s: float,
+                        canonical_ramp_s: float) -> str:
+    a, b = by_label(canonical), by_label(variant)
+    base_a = metric_stats(a.get("pi", []), "max_cm", 1)[0]
+    base_b = metric_stats(b.get("pi", []), "max_cm", 1)[0]
+    paper_pi = HOVER_ROWS[0].max_cm[1]
+    lines = [f"| controller | MaxAE_y (cm), ramp {canonical_ramp_s:g} s | ratio | MaxAE_y (cm), ramp {ramp_s:g} s | ratio |"
+             " paper ratio |", "|---|---|---|---|---|---|"]
+    seen = set()
+    for row in HOVER_ROWS:
+        if row.label in seen or row.label not in b:
+            continue
+        seen.add(row.label)
+        ya = metric_stats(a.get(row.label, []), "max_cm", 1)[0]
+        yb = metric_stats(b[row.label], "max_cm", 1)[0]
+        ra = ya / base_a if (ya is not None and base_a) else None
+        rb = yb / base_b if (yb is not None and base_b) else None
+        paper = " / ".join(f"{r.max_cm[1] / paper_pi:.2f}" for r in HOVER_ROWS if r.label == row.label)
+        lines.append(f"| `{row.label}` | {_f(ya)} | {_f(ra)} | {_f(yb)} | {_f(rb)} | {paper} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m gcs.trials.reproduce", description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="turbulence seeds per controller (default 3)")
@@ -385,20 +438,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--doc", default=str(DOC_PATH), help="where to write the document")
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--trials", default=",".join(TRIALS), help="comma-separated subset of the trials")
+    parser.add_argument("--no-sensitivity", action="store_true",
+                        help=f"skip the fan-ramp sensitivity run (hover_wind with τ = {SENSITIVITY_RAMP_S:g} s)")
     args = parser.parse_args(argv)
     trials = tuple(t for t in args.trials.split(",") if t)
     t0 = time.monotonic()
     try:
         if args.from_runs:
             root = Path(args.from_runs)
-            dirs = {t: root / t for t in trials if (root / t / "results.json").exists()}
+            dirs = {t: root / t for t in trials + (SENSITIVITY,) if (root / t / "results.json").exists()}
             seeds = max((len(v) for t in dirs for v in by_label(load_runs(dirs[t] / "results.json")).values()),
                         default=1)
         else:
             if args.seeds < 1:
                 raise ConfigError("--seeds", None, f"must be >= 1 (got {args.seeds})")
             root = Path(args.out) if args.out else Path("runs") / f"reproduce-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-            dirs = run_all(root, args.seeds, args.jobs, trials)
+            dirs = run_all(root, args.seeds, args.jobs, trials, sensitivity=not args.no_sensitivity)
             seeds = args.seeds
     except ConfigError as exc:
         print(f"reproduce: config error: {exc}", file=sys.stderr)
