@@ -4,7 +4,7 @@ Lets the dashboard read the wind and the ground truth and toggle the fans withou
 vehicle's MAVLink link. One JSON object per datagram, one reply per request:
 
 - ``{"cmd": "truth"}`` → ``{"ok": true, "truth": {...}}`` (see :func:`plant_sim.truthlog.truth_record`)
-- ``{"cmd": "wind"}`` → ``{"ok": true, "t": s, "wind_ned": [m/s x3]}``
+- ``{"cmd": "wind"}`` → ``{"ok": true, "t": s, "wind_ned": [m/s x3], "fans": bool|null}``
 - ``{"cmd": "fans", "on": true}`` → ``{"ok": true, "fans": true}`` (``ok`` false if the wind has no fans)
 - ``{"cmd": "status"}`` → mode, armed, landed, hostile-input counters
 - ``{"id": ...}`` in a request is echoed back. Bad requests get ``{"ok": false, "error": "..."}``.
@@ -33,7 +33,6 @@ class SimControlServer:
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.counters = {"requests": 0, "bad_requests": 0, "refused_peers": 0}
-        self.fans_on: bool | None = None
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -81,20 +80,27 @@ class SimControlServer:
             return {"ok": True, "truth": truth_record(rt)}
         if cmd == "wind":
             truth = rt.vehicle.truth
-            return {"ok": True, "t": rt.t, "wind_ned": [float(x) for x in truth.wind_ned]}
+            return {"ok": True, "t": rt.t, "wind_ned": [float(x) for x in truth.wind_ned], "fans": self.fans_state()}
         if cmd == "fans":
             on = req.get("on")
             if not isinstance(on, bool):
                 raise ValueError("'on' must be true or false")
             ok = bool(rt.vehicle.set_fans(on))
-            if ok:
-                self.fans_on = on
             return {"ok": ok, "fans": on} if ok else {"ok": False, "error": "the wind field has no fans"}
         if cmd == "status":
             c = rt.commander
             return {"ok": True, "t": rt.t, "mode": c.mode.name, "armed": c.armed, "landed": c.landed,
-                    "failsafe": c.failsafe, "fans": self.fans_on, "counters": rt.stats()}
+                    "failsafe": c.failsafe, "fans": self.fans_state(), "counters": rt.stats()}
         raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status)")
+
+    def fans_state(self) -> bool | None:
+        """Whether the wind field's fans are commanded on now (None: the wind has no fans)."""
+        wind = getattr(self.runtime.vehicle, "wind", None)
+        schedules = wind.schedules() if wind is not None and hasattr(wind, "schedules") else []
+        if not schedules:
+            return None
+        t = self.runtime.t
+        return any(s.fans_on(t) for s in schedules)
 
     def close(self) -> None:
         self.sock.close()

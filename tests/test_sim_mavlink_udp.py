@@ -152,3 +152,26 @@ def test_serve_rejects_bad_arguments_with_exit_2(udp_ports):
                               cwd=REPO, capture_output=True, text=True, timeout=60)
         assert proc.returncode == 2, (extra, proc.stderr)
         assert "config error" in proc.stderr
+
+
+def test_side_channel_switches_the_fans(udp_ports):
+    api, remote, control = udp_ports(3)
+    proc, ready = start_serve("--api-port", str(api), "--api-remote", str(remote), "--gcs-port", "0",
+                              "--control-port", str(control), "--wind", "fans_manual", "--duration", "60")
+    try:
+        assert f"control=udp:127.0.0.1:{control}" in ready
+        with SimControlClient(control, timeout_s=2.0) as ctl:
+            assert ctl.status()["fans"] is False
+            assert abs(ctl.wind()[1]) < 2.5  # turbulence only
+            assert ctl.fans(True) is True
+            deadline = time.monotonic() + 10.0
+            wind_east = 0.0
+            while time.monotonic() < deadline and wind_east < 4.0:  # 0.5 s ramp towards 5 m/s east
+                time.sleep(0.2)
+                wind_east = ctl.wind()[1]
+            assert wind_east >= 4.0 and ctl.status()["fans"] is True
+            ctl.fans(False)
+            assert ctl.status()["fans"] is False
+    finally:
+        code, _ = stop(proc)
+    assert code == 0
