@@ -196,7 +196,7 @@ def _log_text(app: DashboardApp) -> str:
 
 async def test_keys_hand_commands_to_the_station_in_order():
     handle = ReplayHandle(sample_flight(5))
-    app = DashboardApp(handle, refresh_hz=25.0, hover_alt_m=3.0,
+    app = DashboardApp(handle, refresh_hz=50.0, hover_alt_m=3.0,
                        controllers=("pi", "pi_eso", "adrc"))
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
@@ -209,7 +209,7 @@ async def test_keys_hand_commands_to_the_station_in_order():
 
 async def test_kill_asks_first_and_escape_cancels():
     handle = ReplayHandle(sample_flight(30, link_lost_after=20))
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("k")
         await _wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
@@ -217,6 +217,7 @@ async def test_kill_asks_first_and_escape_cancels():
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.pause(0.1)
         assert "LINK LOST" in _plain(app, "#link-panel")
+        assert "LINK LOST" in str(app.screen.query_one("#confirm-live", Static).content)
         await pilot.press("k", "enter")             # neither k again nor Enter confirms
         await pilot.pause(0.1)
         assert ("kill", ()) not in handle.commands
@@ -235,7 +236,7 @@ async def test_kill_asks_first_and_escape_cancels():
 
 async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
     handle = ReplayHandle(sample_flight(2))
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("d")
@@ -244,7 +245,7 @@ async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
         await pilot.pause(0.1)
         assert handle.commands == []
     ground = ReplayHandle([preflight_snapshot()])
-    app = DashboardApp(ground, refresh_hz=25.0)
+    app = DashboardApp(ground, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: ground.exhausted)
         await pilot.press("d")
@@ -254,7 +255,7 @@ async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
 async def test_link_loss_shows_link_lost():
     snaps = sample_flight(6, link_lost_after=3)
     handle = ReplayHandle(snaps)
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: "LINK OK" in _plain(app, "#link-panel"))
         await _wait_until(pilot, lambda: handle.exhausted)
@@ -267,7 +268,7 @@ async def test_link_loss_shows_link_lost():
 
 async def test_quit_shuts_the_station_down_first():
     handle = ReplayHandle([preflight_snapshot()])
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("q")                      # disarmed: no confirmation needed
@@ -277,7 +278,7 @@ async def test_quit_shuts_the_station_down_first():
 
 async def test_quit_while_armed_asks_first():
     handle = ReplayHandle(sample_flight(2))
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("q")
@@ -304,7 +305,7 @@ class _BrokenHandle(ReplayHandle):
 
 async def test_a_failing_snapshot_is_reported_not_fatal():
     handle = _BrokenHandle()
-    app = DashboardApp(handle, refresh_hz=25.0)
+    app = DashboardApp(handle, refresh_hz=50.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.calls >= 6)
         assert "snapshot failed: RuntimeError: state torn" in _log_text(app)

@@ -30,7 +30,7 @@ def _app(handle: ReplayHandle) -> DashboardApp:
 
 
 def test_layout_hover_in_wind(snap_compare):
-    handle = ReplayHandle(sample_flight(100, dt_s=0.3))
+    handle = ReplayHandle(sample_flight(60, dt_s=0.5))
     assert snap_compare(_app(handle), terminal_size=SIZE, run_before=_settled(handle))
 
 

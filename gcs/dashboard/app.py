@@ -100,12 +100,17 @@ class ConfirmScreen(ModalScreen[bool]):
         with Vertical(id="confirm-dialog"):
             yield Static(self._title, id="confirm-title")
             yield Static(self._body + "\n\nPress y to confirm, Esc to cancel.", id="confirm-body")
+            yield Static("", id="confirm-live")
             with Horizontal(id="confirm-buttons"):
                 yield Button("Cancel (Esc)", id="cancel", variant="primary")
                 yield Button(f"{self._confirm_label} (y)", id="confirm", variant="error")
 
     def on_mount(self) -> None:
         self.query_one("#cancel", Button).focus()   # Enter alone must not confirm
+
+    def show_live(self, text: Text) -> None:
+        """The vehicle's current state, kept live while the dialog covers the dashboard."""
+        self.query_one("#confirm-live", Static).update(text)
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         self.dismiss(event.button.id == "confirm")
@@ -237,6 +242,8 @@ class DashboardApp(App[int]):
             for event in fmt.new_events(snap.events, self._seen_events):
                 self.log_event(event)
         self.render_snapshot(snap, force=False)   # catches up stale tiers on an unchanged snapshot
+        if isinstance(self.screen, ConfirmScreen):
+            self.screen.show_live(fmt.status_line(snap))
 
     def render_snapshot(self, snap: StationSnapshot, force: bool = True) -> None:
         """Draw the panels from ``snap``.

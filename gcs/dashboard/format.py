@@ -265,6 +265,23 @@ def wind_text(wind_ned: Vec3 | None, fans_on: bool | None) -> Text:
     return t
 
 
+def status_line(snapshot: StationSnapshot) -> Text:
+    """One line with what matters most: readiness, mode, altitude, link (for dialogs)."""
+    label, style = readiness(snapshot)
+    pos = snapshot.motion.position_ned
+    t = Text("now: ")
+    t.append(f" {label} ", style=style)
+    t.append(f"  {snapshot.vehicle.flight_mode}  ", style="bold")
+    t.append("alt " + ("—" if pos is None else f"{-pos[2]:.2f} m"))
+    t.append("   ")
+    if snapshot.link.link_lost:
+        t.append(" LINK LOST ", style="bold white on red")
+    else:
+        t.append("link ok" if snapshot.link.connected else "no link",
+                 style="green" if snapshot.link.connected else "yellow")
+    return t
+
+
 def alarm_signature(snapshot: StationSnapshot) -> tuple:
     """The states whose change must reach the pilot at once (not at the slow panels' pace)."""
     link, veh = snapshot.link, snapshot.vehicle
