@@ -89,3 +89,25 @@ def test_write_outputs_and_plots(tmp_path, runs):
     assert names == {"position_error.png", "force_estimate.png", "error_bars.png"}
     for p in written:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 5000
+
+
+def test_reproduction_document_sets_ours_beside_the_paper_with_ratios_and_verdicts(tmp_path):
+    from gcs.trials.reproduce import build_document
+
+    # PI hits the paper's 15.63 cm; pi_do halves it (paper ratio 0.63 -> agrees);
+    # pi_eso only reaches 0.90 of PI (paper 0.55 -> differs, with a reason)
+    runs = [synthetic_run("pi", "pi", 1, 0.1563, False), synthetic_run("pi_do", "pi_do", 1, 0.0985, True),
+            synthetic_run("pi_eso", "pi_eso", 1, 0.1407, True)]
+    out = tmp_path / "hover_wind"
+    write_outputs(out, "hover_wind", runs)
+    doc = build_document({"hover_wind": out}, seeds=1, command="test", wall_s=None)
+    assert "| PI (I) | paper | 0.94 3.58 0.53 | 1.13 5.25 0.72 | 2.81 15.63 2.67 | 1.00 | |" in doc
+    lines: dict[str, str] = {}
+    for line in doc.splitlines():   # first occurrence: the comparison table (the diagnostics table follows)
+        if line.startswith("| `"):
+            lines.setdefault(line.split("|")[1].strip(), line)
+    assert "calibrated (0 % off 15.63 cm)" in lines["`pi`"]
+    assert "| 0.63 | agrees |" in lines["`pi_do`"]
+    assert "| 0.90 | **differs** |" in lines["`pi_eso`"]
+    assert "- `pi_eso`:" in doc and "ratio 0.90 vs 0.55" in doc
+    assert "drag_gain" in doc and "| `mrac` | ours | not run |" in doc   # missing rows are said so
