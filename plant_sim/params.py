@@ -90,6 +90,7 @@ class VehicleParams:
     power_efficiency: float           # induced (ideal) power / electrical power
     avionics_power_W: float
     air_density_kgpm3: float = 1.225
+    rotor_flap_moment_coeff_Nm_per_mps: float = 0.0  # per rotor: −k·(ω/ω_max)·(v_a × e₃), N·m/(m/s)
     gains: AutopilotGains = field(default_factory=AutopilotGains)
     mocap: MocapParams = field(default_factory=MocapParams)
     rotor_count: int = 4
@@ -114,7 +115,7 @@ class VehicleParams:
         return self.battery_cells * self.cell_full_V
 
     def with_drag_scale(self, scale: float) -> "VehicleParams":
-        """A copy with every aerodynamic coefficient (body drag, rotor H-force) multiplied by ``scale``.
+        """A copy with every aerodynamic coefficient (body drag, rotor H-force, flapping) × ``scale``.
 
         The single wind/drag gain a trial calibrates (reference/paper_results.md §2).
         """
@@ -123,7 +124,8 @@ class VehicleParams:
         return dataclasses.replace(
             self, drag_linear_Ns_per_m=tuple(scale * v for v in self.drag_linear_Ns_per_m),
             drag_quadratic_Ns2_per_m2=tuple(scale * v for v in self.drag_quadratic_Ns2_per_m2),
-            rotor_drag_coeff_Ns_per_m=scale * self.rotor_drag_coeff_Ns_per_m)
+            rotor_drag_coeff_Ns_per_m=scale * self.rotor_drag_coeff_Ns_per_m,
+            rotor_flap_moment_coeff_Nm_per_mps=scale * self.rotor_flap_moment_coeff_Nm_per_mps)
 
     def hover_thrust_norm(self, voltage_V: float | None = None) -> float:
         """Normalized collective thrust that balances gravity at ``voltage_V`` (full battery if None).
@@ -220,6 +222,7 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     lin = _vec3(aero, "drag_linear_Ns_per_m", nonneg=True)
     quad = _vec3(aero, "drag_quadratic_Ns2_per_m2", nonneg=True)
     kh = aero.number("rotor_drag_coeff_Ns_per_m", min=0.0)
+    kflap = aero.number("rotor_flap_moment_coeff_Nm_per_mps", 0.0, min=0.0)
     rho = aero.positive("air_density_kgpm3", 1.225)
     aero.done()
 
@@ -249,6 +252,7 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
         drag_quadratic_Ns2_per_m2=quad, rotor_drag_coeff_Ns_per_m=kh, cop_offset_m=cop,
         battery_cells=cells, battery_capacity_Ah=cap, cell_full_V=full, cell_empty_V=empty,
         cell_resistance_ohm=res, power_efficiency=eff, avionics_power_W=avionics, air_density_kgpm3=rho,
+        rotor_flap_moment_coeff_Nm_per_mps=kflap,
         gains=gains, mocap=mocap, rotor_count=count, source_file=str(root.file),
     )
 

@@ -42,8 +42,8 @@ from plant_sim.wind import WindField
 P_MASS, P_G, P_TMAX, P_TMIN_N, P_VREF, P_FAC, P_FAC_AP, P_KQ, P_A_UP, P_A_DOWN = range(10)
 P_KH, P_CAP_AS, P_CELLS, P_CELL_FULL, P_CELL_EMPTY, P_RPACK, P_IND, P_EFF, P_AVI = range(10, 19)
 P_YAW_W, P_A_DGYRO, P_A_YAWTQ, P_ESO_L1, P_ESO_L2, P_ESO_LIM, P_DRAIN = range(19, 26)
-P_SCALE_R, P_SCALE_P, P_SCALE_Y = range(26, 29)
-P_SIZE = 29
+P_SCALE_R, P_SCALE_P, P_SCALE_Y, P_KFLAP = range(26, 30)
+P_SIZE = 30
 # gain rows
 G_ATT_P, G_RATE_MAX, G_KP, G_KI, G_KD, G_KFF, G_INT_LIM = range(7)
 # controller memory
@@ -140,7 +140,7 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
         fz_b, rtx, rty, rtz = rotor_wrench(T, pos, spin, P[P_KQ])
         # aerodynamics on the air-relative velocity (seed 003 eq. 4: F_drag(v, v_wind))
         fax, fay, faz, tax, tay, taz = aero_wrench(R, x[3] - wind[k, 0], x[4] - wind[k, 1], x[5] - wind[k, 2],
-                                                   T, drag_lin, drag_quad, P[P_KH], tmax, cop)
+                                                   T, drag_lin, drag_quad, P[P_KH], tmax, cop, P[P_KFLAP])
         fax += ext[k, 0]
         fay += ext[k, 1]
         faz += ext[k, 2]
@@ -303,6 +303,7 @@ class SimVehicle:
         P[P_A_UP] = esc_alpha(self.h, p.esc_tau_up_s)
         P[P_A_DOWN] = esc_alpha(self.h, p.esc_tau_down_s)
         P[P_KH] = p.rotor_drag_coeff_Ns_per_m
+        P[P_KFLAP] = p.rotor_flap_moment_coeff_Nm_per_mps
         P[P_CAP_AS] = p.battery_capacity_Ah * 3600.0
         P[P_CELLS] = p.battery_cells
         P[P_CELL_FULL] = p.cell_full_V

@@ -372,3 +372,18 @@ def test_live_fan_toggle_reaches_the_vehicle():
     v.advance(2.0)
     assert abs(v.truth.wind_ned[1]) < 0.01
     assert not SimVehicle(MK).set_fans(True)        # still air: nothing to switch
+
+
+def test_rotor_flapping_moment_matches_formula_and_rolls_downwind():
+    """M = −k_flap Σ sqrt(T_i/T_max) (v_a × e₃), body FRD; wind towards +y rolls the vehicle positive."""
+    k = 0.01
+    params = dataclasses.replace(MK, cop_offset_m=(0.0, 0.0, 0.0), rotor_flap_moment_coeff_Nm_per_mps=k)
+    v = SimVehicle(params, wind=ConstantWind((0.0, 5.0, 0.0)), battery_drain=False)
+    v.reset((0.0, 0.0, -5.0), hovering=True)
+    v.advance(0.001)
+    s = np.sum(np.sqrt(v.state.rotor_thrust_N / MK.max_thrust_N))
+    va = np.array([0.0, -5.0, 0.0])
+    expected = -k * s * np.cross(va, [0.0, 0.0, 1.0])
+    assert np.allclose(v.truth.torque_dist_frd_Nm, expected, rtol=1e-6)
+    assert v.truth.torque_dist_frd_Nm[0] > 0.05
+    assert params.with_drag_scale(2.0).rotor_flap_moment_coeff_Nm_per_mps == pytest.approx(2 * k)
