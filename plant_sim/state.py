@@ -33,8 +33,8 @@ class Truth:
     ``*_ned_N`` / ``*_frd_Nm`` are the values at the last physics step; ``*_mean_*`` are averages
     over the physics steps of the last ``advance()`` call (what a 50 Hz observer should see).
     The force is the aerodynamic force (drag + rotor H-force, plus any scripted external force) in
-    world NED, N (seed 003 eq. 4's
-    F_drag); the torque is its moment about the CoM in body FRD, N·m.
+    world NED, N (seed 003 eq. 4's F_drag); the torque is its moment about the CoM (centre of
+    pressure, rotor flapping, scripted torque) in body FRD, N·m.
     """
 
     wind_ned: np.ndarray
