@@ -34,7 +34,7 @@ Vec3 = tuple[float, float, float]
 
 
 def _finite(x: float) -> bool:
-    return x == x and x not in (math.inf, -math.inf)
+    return x - x == 0.0  # False for NaN and ±inf
 
 
 @dataclass(frozen=True)
@@ -371,7 +371,8 @@ class PositionControl:
         yaw_out = yaw_sp if _finite(yaw_sp) else yaw
         yawspeed_out = yawspeed_sp if _finite(yawspeed_sp) else 0.0
         thrust = (thr[0], thr[1], thr[2])
-        ok = all(_finite(v) for v in thrust) and all(_finite(v) for v in acc_sp)
+        ok = (thrust[0] - thrust[0] == 0.0 and thrust[1] - thrust[1] == 0.0 and thrust[2] - thrust[2] == 0.0
+              and acc_sp[0] - acc_sp[0] == 0.0 and acc_sp[1] - acc_sp[1] == 0.0 and acc_sp[2] - acc_sp[2] == 0.0)
         if not ok:
             thrust = (0.0, 0.0, -self._hover_thrust)
         return PositionControlOutput(ok, thrust, self._last_acc_sp,
@@ -408,23 +409,19 @@ class PositionControl:
 
     @staticmethod
     def _input_valid(pos: Vec3, vel: Vec3, vel_dot: Vec3, pos_sp: Vec3, vel_sp: Vec3, acc_sp: Vec3) -> bool:
-        for i in range(3):
-            if not (_finite(pos_sp[i]) or _finite(vel_sp[i]) or _finite(acc_sp[i])):
-                return False
-        if _finite(pos_sp[0]) != _finite(pos_sp[1]):
+        """PX4 _inputValid: every axis has some setpoint, x/y come in pairs, controlled states exist."""
+        fp = (pos_sp[0] - pos_sp[0] == 0.0, pos_sp[1] - pos_sp[1] == 0.0, pos_sp[2] - pos_sp[2] == 0.0)
+        fv = (vel_sp[0] - vel_sp[0] == 0.0, vel_sp[1] - vel_sp[1] == 0.0, vel_sp[2] - vel_sp[2] == 0.0)
+        fa = (acc_sp[0] - acc_sp[0] == 0.0, acc_sp[1] - acc_sp[1] == 0.0, acc_sp[2] - acc_sp[2] == 0.0)
+        if not ((fp[0] or fv[0] or fa[0]) and (fp[1] or fv[1] or fa[1]) and (fp[2] or fv[2] or fa[2])):
             return False
-        if _finite(vel_sp[0]) != _finite(vel_sp[1]):
-            return False
-        if _finite(acc_sp[0]) != _finite(acc_sp[1]):
+        if fp[0] != fp[1] or fv[0] != fv[1] or fa[0] != fa[1]:
             return False
         for i in range(3):
-            if _finite(pos_sp[i]) and not _finite(pos[i]):
-                return False
-            if _finite(vel_sp[i]) and not (_finite(vel[i]) and _finite(vel_dot[i])):
-                return False
-        # a position setpoint also needs the velocity for the velocity loop
-        for i in range(3):
-            if _finite(pos_sp[i]) and not _finite(vel[i]):
+            vel_ok = vel[i] - vel[i] == 0.0
+            if fp[i] and not (pos[i] - pos[i] == 0.0 and vel_ok):
+                return False  # a position setpoint needs the position and, for the velocity loop, the velocity
+            if fv[i] and not (vel_ok and vel_dot[i] - vel_dot[i] == 0.0):
                 return False
         return True
 

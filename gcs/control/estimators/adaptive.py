@@ -62,7 +62,6 @@ class AdaptiveEstimator(DisturbanceEstimator):
         # horizontal axes u_T is small and correlated with the disturbance itself, so a free
         # horizontal δ is not identifiable and drifts (it changes the loop gain). The thrust term is
         # therefore used on z only; horizontal δ·u_T is left to the constant term.
-        self._k_shared = -1
         self._k_thrust = self.regressor.index("thrust") if "thrust" in self.regressor else -1
         self._codes = tuple(REGRESSOR_TERMS.index(t) for t in self.regressor)
         self._inv_mg = 1.0 / (mass_kg * GRAVITY)
@@ -152,50 +151,46 @@ class AdaptiveEstimator(DisturbanceEstimator):
         v, u = meas.velocity_ned, ctx.u_applied
         adapt = not ctx.saturated
         g_dt = self.gamma * dt
-        PB, c, nu = self.PB, self.c_mod, self.nu
+        PB = self.PB
+        leak = self.nu * self.c_mod
+        eps = self.eps
         ff = fb.feedforward(ctx.ref)
         r = ctx.ref.position_ned
-        out = []
-        errors = []
-        commons = []
-        phis = []
-        shared_y = 0.0
-        ks = self._k_shared
+        out = [0.0, 0.0, 0.0]
+        errors = [0.0, 0.0, 0.0]
         for i in range(3):
             x = fb.state(meas, i)
             xm = self.xm[i]
             e_pb = 0.0
             for j in range(self.order):
                 e_pb += (x[j] - xm[j]) * PB[j]
-            errors.append(x[0] - xm[0])
+            errors[i] = x[0] - xm[0]
             phi = self._phi(v[i], u[i], i)
-            phis.append(phi)
             th = self.theta[i]
             fhat = 0.0
             for t_k, f_k in zip(th, phi):
                 fhat += t_k * f_k
-            common = e_pb - nu * c * fhat                                       # eq. 22
-            commons.append(common)
-            if ks >= 0:
-                shared_y += phi[ks] * common
+            common = e_pb - leak * fhat                                          # eq. 22
             if adapt and common == common:
                 for k, f in enumerate(phi):
-                    if k == ks:
-                        continue
-                    th[k] = self._projected(th[k], f * common, k, g_dt)        # eq. 21
+                    if f == 0.0:
+                        continue  # no excitation, no update (e.g. the thrust term off z)
+                    y = f * common
+                    tk = th[k]
+                    tmax = self.theta_max[k]
+                    proj = ((1.0 + eps) * tk * tk - tmax * tmax) / (eps * tmax * tmax)
+                    if proj > 0.0 and y * tk > 0.0:                              # Proj, eq. 21
+                        y *= 1.0 - proj if proj < 1.0 else 0.0
+                    tk += g_dt * y
+                    th[k] = tmax if tk > tmax else (-tmax if tk < -tmax else tk)
+                fhat = 0.0
+                for t_k, f_k in zip(th, phi):
+                    fhat += t_k * f_k
+            out[i] = fhat                                                        # eq. 19–20
             # reference model to the next step (eq. 18), exact discretization
             ri = r[i]
             if ri == ri:
                 self.xm[i] = self._propagate(xm, ri, ff[i])
-        if ks >= 0 and adapt and shared_y == shared_y:
-            shared = self._projected(self.theta[0][ks], shared_y, ks, g_dt)
-            for i in range(3):
-                self.theta[i][ks] = shared
-        for i in range(3):
-            f_i = 0.0
-            for t_k, f_k in zip(self.theta[i], phis[i]):
-                f_i += t_k * f_k
-            out.append(f_i)                                                    # eq. 19–20
         self.last_error = (errors[0], errors[1], errors[2])
         return out[0], out[1], out[2]
 
