@@ -106,10 +106,12 @@ def main() -> int:
     finally:
         proc.terminate()
         try:
-            proc.communicate(timeout=10)
+            tail, _ = proc.communicate(timeout=10)
         except subprocess.TimeoutExpired:
             proc.kill()
+            tail = ""
         sock.close()
+    print(f"sim exit code {proc.returncode}; last output: {tail.strip()[-300:]}")
 
     if len(arrivals) < 10:
         print("no telemetry received")

@@ -281,8 +281,6 @@ class Commander:
                 failures = self.prearm_failures(now)
                 if self.mode is FlightMode.OFFBOARD and not self.offboard_stream_live(now):
                     failures.append("no offboard setpoint stream")
-                if self.mode is FlightMode.LAND:
-                    failures.append("not in an armable mode (Land)")
                 if failures:
                     self.counters["arm_refused"] += 1
                     self._event(SEV_CRITICAL, f"Arming denied: {failures[0]}")
@@ -495,6 +493,10 @@ class Commander:
         """Advance the commander to ``now`` (default ``vehicle.t``): land detection, failsafes,
         auto-disarm, and the position loop when a mode needs it."""
         now = self.now if now is None else now
+        if not self.home_set and self.estimate.valid(now):  # home: where the estimate first is valid
+            self.home_ned = self.estimate.position_ned
+            self.home_yaw = yaw_of(self.estimate.q_wxyz)
+            self.home_set = True
         if now >= self._next_detector_t:  # land detector + auto-disarm at 50 Hz (reads the true state)
             self._next_detector_t = now + 0.02
             self._update_land_detector(now)
