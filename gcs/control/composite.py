@@ -111,4 +111,8 @@ class ComposedController(PositionController):
         out = dict(self.feedback.key_gains())
         for k, v in self.estimator.key_gains().items():
             out[f"{self.estimator.name}.{k}"] = v
+        im = self.input_model
+        if not im.identity and self.estimator.name != "none":
+            out.update({"input_delay_s": im.delay_z_s, "input_delay_xy_s": im.delay_xy_s,
+                        "input_lag_s": im.lag_z_s, "input_lag_xy_s": im.lag_xy_s})
         return out
