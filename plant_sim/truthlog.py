@@ -4,7 +4,7 @@ The first line is a header ``{"format": "plant-sim-truth", "version": 1, ...}``;
 line is one sample::
 
     {"t": 12.34, "position_ned": [..], "velocity_ned": [..], "q_wxyz": [..], "omega_frd": [..],
-     "wind_ned": [..], "force_dist_ned_N": [..], "torque_dist_frd_Nm": [..],
+     "wind_ned": [..], "force_dist_ned_N": [..], "torque_dist_frd_Nm": [..], "rotor_thrust_N": [4],
      "armed": true, "mode": "OFFBOARD", "landed": false, "battery_voltage_V": 15.9}
 
 Units SI, frames NED (world) / FRD (body), ``t`` in simulated seconds (= seconds since the sim
@@ -38,6 +38,7 @@ def truth_record(runtime) -> dict[str, Any]:
         "wind_ned": _vec(truth.wind_ned),
         "force_dist_ned_N": _vec(truth.force_dist_ned_N),
         "torque_dist_frd_Nm": _vec(truth.torque_dist_frd_Nm),
+        "rotor_thrust_N": _vec(state.rotor_thrust_N),
         "armed": bool(cmd.armed),
         "mode": cmd.mode.name,
         "landed": bool(cmd.landed),
