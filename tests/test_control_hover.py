@@ -193,3 +193,13 @@ def test_smooth_climb_with_feed_forward_is_followed_without_overshoot(name):
     assert abs(meas.position_ned[2] + 1.0) < 0.01
     assert highest < 1.0 + 0.03, f"{name} overshoots to {highest:.3f} m"
     assert worst_lag < 0.2, f"{name} lags the climb by {worst_lag:.3f} m"
+
+
+@pytest.mark.parametrize("name", ["pi", "adrc", "mrac", "px4_cascade"])
+def test_nan_feed_forward_means_not_given(name):
+    c = make_controller(name, MASS)
+    meas = Measurement(0.0, HOLD, (0.0, 0.0, 0.0))
+    c.reset(meas)
+    nan3 = (math.nan, math.nan, math.nan)
+    out = c.update(meas, Reference(HOLD, nan3, nan3), DT)
+    assert out.valid and out.force_ned == pytest.approx((0.0, 0.0, -MASS * GRAVITY), abs=1e-6)

@@ -90,3 +90,8 @@ def test_a_custom_file_composes_any_law_with_any_estimator(tmp_path):
     path = _write(tmp_path, '[feedback]\nlaw = "pd"\ntr95_s = 3.0\n[estimator]\nkind = "eso"\nobserver_hz = 1.5\n')
     c = make_controller("pd_eso", 1.5, config=path)
     assert c.key_gains()["eso.observer_hz"] == 1.5
+
+
+def test_overrides_must_be_a_table():
+    with pytest.raises(ConfigError, match="overrides must be a table"):
+        make_controller("pi", 1.5, overrides=[("feedback.tr95_s", 2.0)])

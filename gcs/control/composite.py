@@ -71,6 +71,8 @@ class ComposedController(PositionController):
             return self._hold_output(ref)
         if not (dt > 0.0 and math.isfinite(dt)):
             dt = 0.0
+        if not (is_finite3(ref.velocity_ned) and is_finite3(ref.accel_ned)):
+            ref = _without_nan_feedforward(ref)  # NaN feed-forward means "not given" (as in PX4)
         u_obs = self.input_model.step(self._t_prev if self._t_prev == self._t_prev else meas.t, self._u_prev, dt)
         ctx = StepContext(meas, ref, dt, self._u_prev, u_obs, self._saturated_prev, self.feedback)
         f_hat = self.estimator.update(ctx)
@@ -116,3 +118,10 @@ class ComposedController(PositionController):
             out.update({"input_delay_s": im.delay_z_s, "input_delay_xy_s": im.delay_xy_s,
                         "input_lag_s": im.lag_z_s, "input_lag_xy_s": im.lag_xy_s})
         return out
+
+
+def _without_nan_feedforward(ref: Reference) -> Reference:
+    def clean(v: Vec3) -> Vec3:
+        return tuple(c if c - c == 0.0 else 0.0 for c in v)  # type: ignore[return-value]
+
+    return Reference(ref.position_ned, clean(ref.velocity_ned), clean(ref.accel_ned), ref.yaw)

@@ -82,6 +82,8 @@ def _load(path: Path, overrides: dict[str, Any] | None) -> Section:
     except OSError as exc:
         raise ConfigError(path, None, f"cannot read: {exc}") from None
     if overrides:
+        if not isinstance(overrides, dict):
+            raise ConfigError(path, None, f"overrides must be a table of keys to values (got {type(overrides).__name__})")
         data = copy.deepcopy(data)
         for key, value in _flatten(overrides).items():
             parts = key.split(".")
