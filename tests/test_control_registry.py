@@ -95,3 +95,8 @@ def test_a_custom_file_composes_any_law_with_any_estimator(tmp_path):
 def test_overrides_must_be_a_table():
     with pytest.raises(ConfigError, match="overrides must be a table"):
         make_controller("pi", 1.5, overrides=[("feedback.tr95_s", 2.0)])
+
+
+def test_config_may_name_a_preset():
+    c = make_controller("my_fast_pi", 1.5, config="pi_tr2")
+    assert c.name == "my_fast_pi" and c.key_gains()["tr95_s"] == 2.0

@@ -31,7 +31,7 @@ from gcs.control.gains import adrc_gains, pd_gains, pi_gains, td_omega
 from gcs.control.px4 import Px4CascadeController, Px4OnboardController
 from gcs.control.setpoint import ForceLimits
 from plant_sim.autopilot.mc_pos_control import PositionControlParams
-from plant_sim.configfile import CONFIG_DIR, ConfigError, Section
+from plant_sim.configfile import CONFIG_DIR, ConfigError, Section, resolve_config
 
 CONTROLLER_NAMES: tuple[str, ...] = (
     "pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
@@ -50,7 +50,8 @@ def controller_config_path(name: str) -> Path:
 def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
                     overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
                     hover_thrust_fn=None) -> PositionController:
-    """Build a controller. ``name`` must be in CONTROLLER_NAMES unless ``config`` points to a file.
+    """Build a controller. ``name`` must be in CONTROLLER_NAMES unless ``config`` is given (a TOML
+    file, or the name of a preset in configs/controllers used under the label ``name``).
 
     ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
     period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
@@ -60,7 +61,7 @@ def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
             raise ConfigError(name, None, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
         path = controller_config_path(name)
     else:
-        path = Path(config)
+        path = resolve_config(config, "controllers")  # a file, or a preset name under configs/controllers
     if not (isinstance(mass_kg, (int, float)) and math.isfinite(mass_kg) and mass_kg > 0):
         raise ConfigError(path, "mass_kg", f"must be > 0 (got {mass_kg!r})")
     if not (dt > 0 and math.isfinite(dt)):
