@@ -115,8 +115,10 @@ class GroundStation:
         tlog = None
         if self.tlog_path is not None:
             base = tlog_time_base or TIME_BASE_WALL
-            tlog = TlogWriter(self.tlog_path, time_source=clock if base == TIME_BASE_SIMULATED else None,
-                              time_base=base)
+            simulated = base == TIME_BASE_SIMULATED
+            # fast runs batch one tick's records into one write; real time writes every frame at once
+            tlog = TlogWriter(self.tlog_path, time_source=clock if simulated else None, time_base=base,
+                              batch=simulated)
         self.link = GcsLink(transport, clock, sysid=sysid, compid=compid, tlog=tlog)
         self.events: deque[snap.Event] = deque(maxlen=event_history)
         self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
@@ -165,7 +167,7 @@ class GroundStation:
         st = self.link.state
         if st.position_ned is None or st.velocity_ned is None:
             return None
-        return Measurement(t=self.clock(), position_ned=st.position_ned, velocity_ned=st.velocity_ned,
+        return Measurement(t=self.link.now, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
                            q_wxyz=st.q_wxyz or (1.0, 0.0, 0.0, 0.0),
                            battery_v=st.battery_v if st.battery_v is not None else math.nan)
 
@@ -282,7 +284,7 @@ class GroundStation:
         with self._lock:
             if self.closed:
                 raise RuntimeError("station is shut down")
-            now = self.clock()
+            now = self.link.now = self.clock()
             self._drain_requests()
             self.link.poll()
             self.link.service(now)
@@ -292,6 +294,9 @@ class GroundStation:
             record = self._control_step(now)
             if self.simctl is not None:
                 self._poll_sim_side_channel(now)
+            tlog = self.link.tlog
+            if tlog is not None and tlog.batch:
+                tlog.flush()
             self.ticks += 1
             self.last_step = record
         if self.on_step is not None:

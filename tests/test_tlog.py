@@ -110,3 +110,20 @@ def test_sigkilled_writer_leaves_a_readable_log(tmp_path):
     records = read_tlog(path)
     xs = [m.x for _, m in records]
     assert len(xs) >= 500 and xs == [float(i) for i in range(len(xs))]  # nothing lost, nothing garbled
+
+
+def test_batched_writer_writes_whole_records_on_flush(tmp_path):
+    path = tmp_path / "batched.tlog"
+    t = [1.0]
+    w = TlogWriter(path, time_source=lambda: t[0], time_base=TIME_BASE_SIMULATED, batch=True)
+    enc = mavlink.MAVLink(_Sink(), 245, 190)
+    for i in range(3):
+        enc.send(enc.heartbeat_encode(6, 8, 0, i, 4))
+        w.write(enc.file.frame)
+    assert path.stat().st_size == 0  # nothing written before the flush
+    w.flush()
+    assert [m.custom_mode for _, m in read_tlog(path)] == [0, 1, 2]
+    enc.send(enc.heartbeat_encode(6, 8, 0, 3, 4))
+    w.write(enc.file.frame)
+    w.close()  # close flushes the rest
+    assert len(read_tlog(path)) == 4

@@ -105,6 +105,7 @@ class GcsLink:
         self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.state = VehicleState()
         self.stats = LinkStats()
+        self.now = clock()  # the clock at the latest poll()/service(): stamps frames sent in this tick
         self.commands = CommandSender(self._send_command_long, timeout_s=command_timeout_s,
                                       retries=command_retries)
         self.message_hooks: list[Callable[[object, float], None]] = []
@@ -125,7 +126,7 @@ class GcsLink:
         (:mod:`gcs.link.frames`); other messages are decoded by pymavlink and passed to
         :attr:`message_hooks` as ``hook(msg, now)``.
         """
-        now = self.clock()
+        now = self.now = self.clock()
         accepted = 0
         for chunk in self.transport.recv():
             self.stats.bytes_in += len(chunk)
@@ -145,7 +146,7 @@ class GcsLink:
 
     def _on_frame(self, frame: frames.Frame, now: float) -> bool:
         if self.tlog is not None:
-            self.tlog.write(frame.raw)
+            self.tlog.write(frame.raw, now)
         if frame.sysid != self.target_system:
             self.stats.foreign += 1
             return False
@@ -163,6 +164,8 @@ class GcsLink:
             if from_autopilot:
                 self.state.set_attitude_quaternion(now, *frames.ATTITUDE_QUATERNION.unpack_from(frame.payload))
             return True
+        if msgid == frames.MSG_ATTITUDE and self.state.age("attitude", now) < 0.2:
+            return True  # the quaternion stream is fresher: no need to decode the Euler angles
         if self.decode_ids is not None and msgid not in self.decode_ids:
             return True  # counted (rates, loss, tlog) but nobody reads it: skip the decode
         try:
@@ -234,7 +237,7 @@ class GcsLink:
         self.transport.send(frame)
         self.stats.frames_out += 1
         if self.tlog is not None:
-            self.tlog.write(frame)
+            self.tlog.write(frame, self.now)
 
     def send_attitude_target(self, q_wxyz, thrust: float, time_boot_ms: int | None = None,
                              body_rates_frd=None) -> None:
@@ -245,7 +248,7 @@ class GcsLink:
         else:
             mask = 0
             r0, r1, r2 = (float(r) for r in body_rates_frd)
-        t_ms = int(self.clock() * 1000) & 0xFFFFFFFF if time_boot_ms is None else time_boot_ms
+        t_ms = int(self.now * 1000) & 0xFFFFFFFF if time_boot_ms is None else time_boot_ms
         payload = frames.SET_ATTITUDE_TARGET.pack(
             t_ms, float(q_wxyz[0]), float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3]), r0, r1, r2, float(thrust),
             self.target_system, self.target_component, mask)
@@ -262,7 +265,7 @@ class GcsLink:
             mask |= VEL_IGNORE
         if accel_ned is None:
             mask |= ACC_IGNORE
-        t_ms = int(self.clock() * 1000) & 0xFFFFFFFF
+        t_ms = int(self.now * 1000) & 0xFFFFFFFF
         payload = frames.SET_POSITION_TARGET_LOCAL_NED.pack(
             t_ms, float(position_ned[0]), float(position_ned[1]), float(position_ned[2]),
             float(vel[0]), float(vel[1]), float(vel[2]), float(acc[0]), float(acc[1]), float(acc[2]),
@@ -274,7 +277,7 @@ class GcsLink:
     # ---- periodic --------------------------------------------------------------------------
     def service(self, now: float | None = None) -> None:
         """Once per tick: heartbeat at 1 Hz, TIMESYNC probe, command retries, rate windows."""
-        now = self.clock() if now is None else now
+        now = self.now = self.clock() if now is None else now
         if now >= self._next_heartbeat:
             self.send_heartbeat()
             late = now - self._next_heartbeat

@@ -3,7 +3,9 @@
 Format (the one QGroundControl, MAVProxy, MAVExplorer and ``pymavlink.mavutil`` read): a
 sequence of records ``[8-byte big-endian timestamp, µs][one raw MAVLink frame]``, no header.
 Every record is written with a single ``os.write`` on an unbuffered file descriptor, so a
-process killed with SIGKILL leaves a log that is complete up to its last whole record.
+process killed with SIGKILL leaves a log that is complete up to its last whole record. Fast
+(lock-step) runs may batch the records of one station tick into one ``os.write``
+(``batch=True`` + ``flush()`` per tick): a kill then loses at most the current tick.
 
 Time base (stated in a JSON sidecar ``<file>.tlog.json`` written when the log is opened):
 
@@ -39,7 +41,7 @@ class TlogWriter:
     """
 
     def __init__(self, path: str | os.PathLike, time_source: Callable[[], float] | None = None,
-                 time_base: str = TIME_BASE_WALL, sidecar: bool = True) -> None:
+                 time_base: str = TIME_BASE_WALL, sidecar: bool = True, batch: bool = False) -> None:
         if time_base not in (TIME_BASE_WALL, TIME_BASE_SIMULATED):
             raise ValueError(f"time_base must be {TIME_BASE_WALL!r} or {TIME_BASE_SIMULATED!r}")
         self.path = Path(path)
@@ -47,6 +49,8 @@ class TlogWriter:
         self._time_source = time_source or time.time
         self.frames_written = 0
         self.bytes_written = 0
+        self.batch = batch            # True: records collect until flush() (one os.write per tick)
+        self._pending: list[bytes] = []
         if self.path.parent and not self.path.parent.exists():
             self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fd: int | None = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
@@ -71,12 +75,25 @@ class TlogWriter:
         t = self._time_source() if t_s is None else t_s
         t_us = max(0, int(round(t * 1e6)))
         record = _TIMESTAMP.pack(t_us) + bytes(frame)
-        os.write(self._fd, record)  # one syscall per record: nothing sits in a user-space buffer
         self.frames_written += 1
         self.bytes_written += len(record)
+        if self.batch:
+            self._pending.append(record)
+        else:
+            os.write(self._fd, record)  # one syscall per record: nothing sits in a user-space buffer
+
+    def flush(self) -> None:
+        """Write the batched records with one ``os.write`` (whole records only; no-op unbatched)."""
+        if self._pending and self._fd is not None:
+            data = b"".join(self._pending)
+            self._pending.clear()
+            view = memoryview(data)
+            while view:
+                view = view[os.write(self._fd, view):]
 
     def close(self) -> None:
         if self._fd is not None:
+            self.flush()
             os.close(self._fd)
             self._fd = None
 
