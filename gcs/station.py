@@ -402,7 +402,8 @@ class GroundStation:
         link = snap.LinkSummary(
             connected=connected, link_lost=st.has("heartbeat") and not connected,
             heartbeat_age_s=None if math.isinf(hb_age) else hb_age,
-            rx_rates_hz=dict(stats.rx_rates_hz), loss_pct=stats.loss_pct,
+            rx_rates_hz=dict(stats.rx_rates_hz),
+            loss_pct=stats.recent_loss_pct if stats.recent_loss_pct is not None else stats.loss_pct,
             delay_ms=None if stats.delay_s is None else 1000.0 * stats.delay_s,
             tx_rate_hz=stats.tx_setpoint_rate_hz)
         vehicle = snap.VehicleSummary(

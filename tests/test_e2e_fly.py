@@ -120,10 +120,13 @@ def test_bad_controller_config_exits_2_naming_file_and_key(tmp_path):
     assert str(bad) in out and "feedback.tr95_s" in out and "must be > 0" in out
 
 
-def test_bad_connect_url_exits_2():
-    proc = gcs("fly", "--headless", "--connect", "udpin://0.0.0.0:14540")
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 2 and "no '//'" in out
+def test_bad_connect_url_vehicle_or_wind_exits_2():
+    for args, words in [(("--connect", "udpin://0.0.0.0:14540"), "no '//'"),
+                        (("--vehicle", "nope", "--connect", "udpin:127.0.0.1:9"), "no vehicles preset of that name"),
+                        (("--sim", "--wind", "nope", "--connect", "udpin:127.0.0.1:9"), "no winds preset of that name")]:
+        proc = gcs("fly", "--headless", *args)
+        out, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 2 and words in out, (args, out)
 
 
 def test_flights_in_constant_wind_hold_the_hover_point(udp_ports, tmp_path):

@@ -234,6 +234,16 @@ def test_loss_percent_from_sequence_gaps(rig):
     assert link.stats.frames_in - before == 90
     assert link.stats.lost == 10
     assert 9.0 < link.stats.loss_pct < 10.5
+    # the recent (1 s window) figure follows the link: a clean second brings it back to 0
+    clock.t += 1.0
+    link.service()
+    assert link.stats.recent_loss_pct == pytest.approx(100 * 10 / 101, abs=0.5)
+    for i in range(20):
+        peer.send(peer.mav.local_position_ned_encode(i, 0, 0, 0, 0, 0, 0))
+    settle(link, peer, clock, 0.0)
+    clock.t += 1.0
+    link.service()
+    assert link.stats.recent_loss_pct == 0.0
 
 
 def test_timesync_delay_estimate_and_reply_to_vehicle_requests(rig):

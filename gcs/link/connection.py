@@ -57,6 +57,7 @@ class LinkStats:
     rx_rates_hz: dict[str, float] = field(default_factory=dict)
     setpoints_out: int = 0
     tx_setpoint_rate_hz: float = 0.0
+    recent_loss_pct: float | None = None  # over the last ~1 s window (None before the first window)
 
     @property
     def loss_pct(self) -> float:
@@ -116,6 +117,8 @@ class GcsLink:
         self._next_timesync = -math.inf
         self._rate_counts: dict[str, int] = {}
         self._rate_window_start: float | None = None
+        self._window_frames = 0
+        self._window_lost = 0
         self._setpoints_in_window = 0
 
     # ---- receive ---------------------------------------------------------------------------
@@ -298,6 +301,10 @@ class GcsLink:
             return
         self.stats.rx_rates_hz = {frames.MSG_NAME.get(i, str(i)): n / span for i, n in self._rate_counts.items()}
         self.stats.tx_setpoint_rate_hz = self._setpoints_in_window / span
+        got = self.stats.frames_in - self._window_frames
+        lost = self.stats.lost - self._window_lost
+        self.stats.recent_loss_pct = 100.0 * lost / (got + lost) if got + lost else None
+        self._window_frames, self._window_lost = self.stats.frames_in, self.stats.lost
         self._rate_counts = {}
         self._setpoints_in_window = 0
         self._rate_window_start = now
