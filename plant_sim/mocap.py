@@ -46,6 +46,8 @@ class Mocap:
         self._next_k = 0
         self._pending: deque[tuple[float, MocapSample]] = deque()   # (available_at, sample)
         self.latest: MocapSample | None = None
+        self._noise = np.zeros((0, 6))
+        self._noise_i = 0
 
     def reset(self, t: float) -> None:
         self._next_k = int(math.floor(t / self.period + 1e-9))
@@ -63,7 +65,11 @@ class Mocap:
     def capture(self, t: float, position_ned: np.ndarray, q_wxyz: np.ndarray) -> None:
         """Record a capture at time t from the true pose (noise added here)."""
         p = self.params
-        noise = self.rng.standard_normal(6)
+        if self._noise_i >= len(self._noise):  # draw noise in batches (same stream, fewer calls)
+            self._noise = self.rng.standard_normal((256, 6))
+            self._noise_i = 0
+        noise = self._noise[self._noise_i]
+        self._noise_i += 1
         pos = position_ned + p.position_noise_m * noise[:3]
         q = quat_perturb(q_wxyz, p.attitude_noise_rad * noise[3:]) if p.attitude_noise_rad > 0 else q_wxyz.copy()
         self._pending.append((t + p.latency_s, MocapSample(t, pos, q)))

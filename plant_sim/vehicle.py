@@ -325,6 +325,7 @@ class SimVehicle:
         if P[P_SCALE_Y] <= 0.0:
             P[P_SCALE_Y] = 1e-9
         self._P = P
+        self._P_list = P.tolist()  # plain floats for Python-side formulas (physical constants only)
         G = np.zeros((7, 3))
         G[G_ATT_P] = g.att_p
         G[G_RATE_MAX] = g.rate_max_rad_s
@@ -738,15 +739,27 @@ class SimVehicle:
         return float(min(max(1.0 - self.bat[B_CHARGE] / self._P[P_CAP_AS], 0.0), 1.0))
 
     def _equilibrium(self) -> tuple[float, float, float, float]:
-        """(thrust_norm, motor command, voltage V, current A) for level hover in still air now."""
-        p = self.params
-        T_each = p.weight_N / 4.0
-        T = np.full(4, T_each)
-        p_el = float(electrical_power(T, self._P[P_IND], p.power_efficiency, p.avionics_power_W))
-        v = float(terminal_voltage(self._emf(), self._P[P_RPACK], p_el))
-        y = T_each / (p.max_thrust_N * float(voltage_scale(v, p.v_ref_V)))
-        u = float(command_from_normalized_thrust(y, p.thrust_quadratic_factor))  # motor command (true curve)
-        f_ap = p.gains.thr_mdl_fac
+        """(thrust_norm, motor command, voltage V, current A) for level hover in still air now.
+
+        Same formulas as the kernel (battery.py, rotors.py), in plain floats because callers ask
+        every control tick.
+        """
+        P = self._P_list
+        T_each = P[P_MASS] * P[P_G] / 4.0
+        p_el = 4.0 * T_each * math.sqrt(T_each) * P[P_IND] / P[P_EFF] + P[P_AVI]   # battery.py
+        soc = min(max(1.0 - float(self.bat[B_CHARGE]) / P[P_CAP_AS], 0.0), 1.0)
+        emf = P[P_CELLS] * (P[P_CELL_EMPTY] + (P[P_CELL_FULL] - P[P_CELL_EMPTY]) * soc)
+        disc = emf * emf - 4.0 * P[P_RPACK] * p_el
+        v = 0.5 * (emf + math.sqrt(disc)) if disc >= 0.0 else 0.5 * emf
+        y = T_each / (P[P_TMAX] * (v / P[P_VREF]) ** 2)          # normalized thrust on the true curve
+        f = P[P_FAC]
+        if f < 1e-9:
+            u = y
+        else:
+            b = 1.0 - f
+            u = (-b + math.sqrt(b * b + 4.0 * f * y)) / (2.0 * f)   # motor command (true curve)
+        u = min(u, 1.0)
+        f_ap = P[P_FAC_AP]
         t_norm = f_ap * u * u + (1.0 - f_ap) * u   # what the autopilot's THR_MDL_FAC maps to u
         return t_norm, u, v, p_el / v
 
