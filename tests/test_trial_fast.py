@@ -38,6 +38,7 @@ length_scale_m = [3.0, 3.0, 1.5]
 airspeed_mps = 4.0
 [metrics]
 window_s = [8.0, 20.0]
+quiet_window_s = [8.0, 10.0]
 airborne_after_s = 8.0
 """
 

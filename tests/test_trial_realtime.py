@@ -35,6 +35,7 @@ length_scale_m = [3.0, 3.0, 1.5]
 airspeed_mps = 4.0
 [metrics]
 window_s = [7.0, 16.0]
+quiet_window_s = [7.0, 9.0]
 airborne_after_s = 7.0
 """
 
@@ -53,6 +54,7 @@ def test_fast_and_realtime_agree_on_maxae_y(tmp_path, capsys):
     assert rt["extra"]["mode"] == "realtime" and not rt["crashed"]
     assert rt["sim_s"] == pytest.approx(16.0, abs=0.1)
     assert (out / "tlogs" / "px4_cascade_seed1.tlog").stat().st_size > 10_000
+    assert rt["metrics"]["vtf"] is not None and rt["metrics"]["vtf"] > 0   # rotor thrust from the truth log
 
     cfg = load_trial(trial)
     fast = run_fast(cfg, cfg.entries[0], 1)

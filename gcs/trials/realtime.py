@@ -9,8 +9,8 @@ time, 50 Hz); the station's disturbance estimates are joined by time. Ports are 
 never the fixed SITL ports.
 
 Limits: injected force/torque disturbances (``[disturbance]``, seeds 002/004) exist only in the
-in-process sim, so such trials are refused here (ConfigError -> exit 2); rotor thrust and the
-onboard torque estimate are not in the truth log, so ``vtf`` and ``rmse_torque_est_Nm`` are null.
+in-process sim, so such trials are refused here (ConfigError -> exit 2); the onboard attitude
+ESO's torque estimate is not in the truth log, so ``rmse_torque_est_Nm`` is null.
 """
 
 from __future__ import annotations
