@@ -82,6 +82,7 @@ class Listener:
         self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250, source_component=1)
         self.heartbeats: list[tuple[float, str, bool]] = []
         self.altitudes: list[tuple[float, float]] = []
+        self.texts: list[tuple[float, str]] = []
 
     def pump(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -95,6 +96,8 @@ class Listener:
                                         bool(msg.base_mode & 128)))
             elif msg.get_type() == "LOCAL_POSITION_NED":
                 self.altitudes.append((now, -msg.z))
+            elif msg.get_type() == "STATUSTEXT":
+                self.texts.append((now, msg.text))
 
     def modes_since(self, t: float) -> list[tuple[float, str, bool]]:
         return [h for h in self.heartbeats if h[0] >= t]
@@ -195,7 +198,10 @@ def test_sigkill_mid_hover_vehicle_leaves_offboard_and_keeps_flying(sim_and_list
     after = listener.modes_since(t_kill)
     left = [h for h in after if h[1] != "OFFBOARD"]
     assert left, f"vehicle never left OFFBOARD: {after}"
-    # COM_OF_LOSS_T + margin (the QGC link heartbeat is 1 Hz, so detection takes up to 1 s more)
+    # the failsafe announcement: COM_OF_LOSS_T after the last setpoint (+ 40 ms uplink) + margin
+    failsafe = [(t, text) for t, text in listener.texts if t >= t_kill and text.startswith("Failsafe")]
+    assert failsafe and failsafe[0][0] - t_kill <= COM_OF_LOSS_T + 0.5, (failsafe, listener.texts)
+    # the mode in the heartbeat (1 Hz on the QGC link, so up to 1 s more to see it)
     assert left[0][0] - t_kill <= COM_OF_LOSS_T + 1.3
     assert left[0][1] in ("HOLD", "POSCTL", "LAND", "ALTCTL") and left[0][2]  # a failsafe mode, still armed
     alts = [a for t, a in listener.altitudes if t >= t_kill]
