@@ -157,3 +157,9 @@ def test_quiet_window_diagnostics_find_a_limit_cycle_and_its_period():
     assert m.extra["quiet_rms_cm_x"] == pytest.approx(5.0 / math.sqrt(2), rel=0.02)
     assert m.extra["quiet_period_s"] == pytest.approx(1.25, rel=0.03)
     assert M.dominant_period_s(t[:5], err[:5, 0]) is None
+
+
+def test_all_zero_estimate_counts_as_no_estimate():
+    truth = np.ones((50, 3))
+    assert M.estimate_rmse(np.zeros((50, 3)), truth) is None
+    assert not M.has_estimate(np.zeros((50, 3))) and M.has_estimate(np.full((50, 3), 0.1))

@@ -166,10 +166,18 @@ def thrust_variance(rotor_thrust_N: np.ndarray) -> float:
     return float(np.var(total)) if total.size else 0.0
 
 
+def has_estimate(estimate: np.ndarray) -> bool:
+    """True when ``estimate`` holds a real estimate: some finite, non-zero sample (a controller without
+    an observer reports NaN or exact zeros)."""
+    finite = estimate[np.all(np.isfinite(estimate), axis=1)]
+    return bool(finite.size) and bool(np.any(finite != 0.0))
+
+
 def estimate_rmse(estimate: np.ndarray, truth: np.ndarray) -> float | None:
-    """sqrt(mean ||estimate - truth||^2) over the rows where the estimate is finite; None if none are."""
+    """sqrt(mean ||estimate - truth||^2) over the rows where the estimate is finite; None if there is no
+    estimate at all (see :func:`has_estimate`)."""
     valid = np.all(np.isfinite(estimate), axis=1) & np.all(np.isfinite(truth), axis=1)
-    if not np.any(valid):
+    if not np.any(valid) or not has_estimate(estimate[valid]):
         return None
     diff = estimate[valid] - truth[valid]
     return float(np.sqrt(np.mean(np.sum(diff * diff, axis=1))))

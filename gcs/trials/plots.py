@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from gcs.trials.metrics import has_estimate  # noqa: E402
 from gcs.trials.report import RunResult, aggregate  # noqa: E402
 
 AXES = ("x (N)", "y (E)", "z (D)")
@@ -62,8 +63,7 @@ def plot_position_error(runs: list[RunResult], path: Path, window_s: tuple[float
 
 def _plot_estimates(runs: list[RunResult], path: Path, est_attr: str, true_attr: str, unit: str,
                     frame: str, window_s: tuple[float, float] | None, title: str) -> Path | None:
-    shown = [r for r in _first_per_label(runs)
-             if np.any(np.isfinite(getattr(r.record, est_attr)))]
+    shown = [r for r in _first_per_label(runs) if has_estimate(getattr(r.record, est_attr))]
     if not shown:
         return None
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
@@ -76,7 +76,7 @@ def _plot_estimates(runs: list[RunResult], path: Path, est_attr: str, true_attr:
         if not truth_drawn:
             truth = getattr(rec, true_attr)
             for i, ax in enumerate(axes):
-                ax.plot(rec.t, truth[:, i], color="k", lw=1.4, ls="--", label="true (sim)")
+                ax.plot(rec.t, truth[:, i], color="k", lw=1.4, ls="--", label="true (sim)", zorder=5)
             truth_drawn = True
     labels = (frame + " x", frame + " y", frame + " z")
     for i, ax in enumerate(axes):
