@@ -1,8 +1,9 @@
 """Non-blocking client of the bundled sim's side channel (plant_sim/simctl.py: JSON over loopback UDP).
 
 The ground station polls it from ``tick()`` — it must never wait — so requests are fired and
-replies are read whenever they have arrived: ``poll(now)`` asks for ``wind`` and ``status`` every
-``period_s`` and keeps the latest answers (:attr:`wind_ned` m/s NED, :attr:`fans_on`).
+replies are read whenever they have arrived: ``poll(now)`` asks for ``truth`` and ``status`` every
+``period_s`` and keeps the latest answers (:attr:`wind_ned` m/s NED, :attr:`fans_on`, the true
+disturbance force (N, NED) and torque (N·m, FRD) for comparison with the estimates).
 ``set_fans(on)`` sends the fan command (the dashboard's ``w`` key). Not MAVLink: only for the
 simulated vehicle, to show the wind it applies and to switch its fans.
 """
@@ -11,6 +12,12 @@ from __future__ import annotations
 
 import json
 import socket
+
+
+def _vec3(value, default):
+    if isinstance(value, list) and len(value) == 3 and all(isinstance(v, (int, float)) for v in value):
+        return (float(value[0]), float(value[1]), float(value[2]))
+    return default
 
 
 class SimSideChannel:
@@ -22,6 +29,8 @@ class SimSideChannel:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.wind_ned: tuple[float, float, float] | None = None
+        self.force_dist_ned_N: tuple[float, float, float] | None = None   # the sim's true disturbance
+        self.torque_dist_frd_Nm: tuple[float, float, float] | None = None
         self.fans_on: bool | None = None
         self.sim_status: dict = {}
         self.replies = 0
@@ -50,7 +59,7 @@ class SimSideChannel:
             self._on_reply(data, now)
         if now >= self._next_request:
             self._next_request = now + self.period_s
-            self._send({"cmd": "wind"})
+            self._send({"cmd": "truth"})
             self._send({"cmd": "status"})
 
     def _on_reply(self, data: bytes, now: float) -> None:
@@ -64,9 +73,10 @@ class SimSideChannel:
             return
         self.replies += 1
         self.last_reply_t = now
-        wind = reply.get("wind_ned")
-        if isinstance(wind, list) and len(wind) == 3 and all(isinstance(w, (int, float)) for w in wind):
-            self.wind_ned = (float(wind[0]), float(wind[1]), float(wind[2]))
+        body = reply.get("truth") if isinstance(reply.get("truth"), dict) else reply
+        self.wind_ned = _vec3(body.get("wind_ned"), self.wind_ned)
+        self.force_dist_ned_N = _vec3(body.get("force_dist_ned_N"), self.force_dist_ned_N)
+        self.torque_dist_frd_Nm = _vec3(body.get("torque_dist_frd_Nm"), self.torque_dist_frd_Nm)
         if isinstance(reply.get("fans"), bool):
             self.fans_on = reply["fans"]
         if "mode" in reply:
