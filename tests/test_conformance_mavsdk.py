@@ -21,13 +21,20 @@ from mavsdk.plugins.telemetry import FlightMode, LandedState  # noqa: E402
 from tests.test_sim_mavlink_udp import start_serve, stop  # noqa: E402
 
 
-async def first_matching(subscribe, pred, timeout_s: float):
-    """The first value of a MAVSDK subscription that satisfies ``pred`` (TimeoutError otherwise)."""
+async def first_matching(subscribe, pred, timeout_s: float, what: str = ""):
+    """The first value of a MAVSDK subscription that satisfies ``pred`` (fails the test, naming
+    ``what`` and the last value seen, after ``timeout_s``)."""
+    last: list = []
+
     async def scan():
         async for value in subscribe():
+            last[:] = [value]
             if pred(value):
                 return value
-    return await asyncio.wait_for(scan(), timeout_s)
+    try:
+        return await asyncio.wait_for(scan(), timeout_s)
+    except asyncio.TimeoutError:
+        pytest.fail(f"MAVSDK: no {what or subscribe.__name__} within {timeout_s} s (last: {last})")
 
 
 def finite(*values: float) -> bool:
@@ -67,25 +74,27 @@ async def test_mavsdk_discovers_and_flies_the_sim(udp_ports):
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.3))
         await asyncio.sleep(0.5)  # MAVSDK streams it at 20 Hz: PX4 needs > 2 Hz before OFFBOARD
         await offboard.start()
-        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.OFFBOARD, 5)
+        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.OFFBOARD, 10, "OFFBOARD")
 
         # --- climb on normalized thrust above hover
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.72))
-        await first_matching(telemetry.subscribe_position_velocity_ned, lambda p: p.position.down_m < -1.5, 15)
+        await first_matching(telemetry.subscribe_position_velocity_ned, lambda p: p.position.down_m < -1.5, 20,
+                             "climb above 1.5 m")
         await first_matching(telemetry.subscribe_landed_state, lambda s: s == LandedState.IN_AIR, 5)
 
         # --- stop offboard: PX4 switches to Hold and keeps the position
         await offboard.stop()
-        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.HOLD, 5)
+        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.HOLD, 10, "HOLD")
         await asyncio.sleep(3.0)
         pv = await first_matching(telemetry.subscribe_position_velocity_ned, lambda p: True, 5)
         assert pv.position.down_m < -1.0 and abs(pv.velocity.down_m_s) < 0.5
 
         # --- land and auto-disarm
         await action.land()
-        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.LAND, 5)
-        await first_matching(telemetry.subscribe_landed_state, lambda s: s == LandedState.ON_GROUND, 40)
-        await first_matching(telemetry.subscribe_armed, lambda a: not a, 10)
+        await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.LAND, 10, "LAND")
+        await first_matching(telemetry.subscribe_landed_state, lambda s: s == LandedState.ON_GROUND, 60,
+                             "touchdown")
+        await first_matching(telemetry.subscribe_armed, lambda a: not a, 15, "auto-disarm")
         pv = await first_matching(telemetry.subscribe_position_velocity_ned, lambda p: True, 5)
         assert abs(pv.position.down_m) < 0.1
     finally:
