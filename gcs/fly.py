@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import socket
 import subprocess
 import sys
@@ -169,7 +170,10 @@ def run(args: argparse.Namespace) -> int:
         return fail("--sim needs a UDP --connect URL (udpin:HOST:PORT) the sim can send to", 2)
 
     # the station is built (controller config checked) before the sim starts
-    transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
+    try:
+        transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
+    except (OSError, ValueError) as exc:
+        return fail(f"cannot open {args.connect}: {exc}", 1)
     sim: SimProcess | None = None
     try:
         station = GroundStation(transport, time.monotonic, args.controller, params, tlog_path=args.tlog,
@@ -193,6 +197,7 @@ def run(args: argparse.Namespace) -> int:
             from gcs.dashboard.app import run_dashboard
 
             restore()  # the dashboard handles Ctrl+C itself (quit → shutdown)
+            restore = _sigterm_shuts_down(runner)
             return run_dashboard(runner, hover_alt_m=args.hover_alt, controllers=list(CONTROLLER_NAMES))
         finally:
             restore()
@@ -205,6 +210,19 @@ def run(args: argparse.Namespace) -> int:
             station.close()
         if sim is not None:
             sim.stop()
+
+
+def _sigterm_shuts_down(runner):
+    """While the dashboard runs: SIGTERM leaves the vehicle in Hold/landing, then exits (143)."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, frame):  # noqa: ARG001
+        runner.shutdown()
+        raise SystemExit(143)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, old)
 
 
 def _wait(runner, predicate, timeout_s: float) -> str | None:
