@@ -17,12 +17,10 @@ differentiating it a second time.
 
 from __future__ import annotations
 
-import math
+import numpy as np
 
 from gcs.control.base import GRAVITY, Measurement, Reference, Vec3
 from gcs.control.gains import AdrcGains, discretize
-
-import numpy as np
 
 
 class TrackingDifferentiator:
