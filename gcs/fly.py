@@ -273,7 +273,9 @@ def headless_flight(station, runner, args) -> int:
     def aborted(why: str, phase: str) -> int:
         if why == "signal":
             action = runner.shutdown()
-            return finish(130, f"interrupted during {phase}: vehicle left in {action.upper()}")
+            signum = runner.stop_signal or signal.SIGINT
+            name = signal.Signals(signum).name
+            return finish(128 + int(signum), f"interrupted ({name}) during {phase}: vehicle left in {action.upper()}")
         events = "; ".join(e.text for e in list(station.events)[-5:])
         runner.shutdown()
         return finish(1, f"{phase} failed ({why}); session {session.state}"

@@ -43,6 +43,7 @@ class RealtimeRunner:
         self.last_error: BaseException | None = None
         self._stop = threading.Event()
         self.stop_requested = threading.Event()   # set by signals or callers; the owner reacts
+        self.stop_signal: int | None = None       # the signal that asked to stop, if any
         self._thread: threading.Thread | None = None
         station.runner = self
 
@@ -125,6 +126,7 @@ def install_signal_handlers(runner: RealtimeRunner) -> Callable[[], None]:
     Must be called from the main thread.
     """
     def handler(signum, frame):  # noqa: ARG001
+        runner.stop_signal = signum
         runner.stop_requested.set()
 
     old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}

@@ -225,7 +225,7 @@ def test_sigint_mid_hover_leaves_vehicle_in_hold(sim_and_listener):
     finally:
         stop(station)
     assert station.returncode == 130
-    assert "interrupted during hover: vehicle left in HOLD" in out
+    assert "interrupted (SIGINT) during hover: vehicle left in HOLD" in out
     after = listener.modes_since(t_int)
     assert after and after[-1][1] in ("HOLD", "LAND") and after[-1][2]
     assert after[0][0] - t_int < 2.0 and after[0][1] != "OFFBOARD" or after[1][1] != "OFFBOARD"
