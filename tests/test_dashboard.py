@@ -17,6 +17,7 @@ from textual.widgets import RichLog, Static
 
 from gcs.dashboard import format as fmt
 from gcs.dashboard.app import ConfirmScreen, DashboardApp, next_controller
+from gcs.dashboard.bigtext import big_text
 from gcs.dashboard.commands import CommandRunner
 from gcs.dashboard.plot import PlotData, TelemetryHistory, Trace, nice_range, render_traces
 from gcs.dashboard.replay import ReplayHandle, preflight_snapshot, sample_flight
@@ -96,6 +97,17 @@ def test_wind_and_recording_panels():
     assert "ON" in on and "5.00 m/s" in on
     assert "REC" in fmt.recording_text("/tmp/x.tlog").plain
     assert "not recording" in fmt.recording_text(None).plain
+
+
+def test_flight_mode_in_large_letters_or_plain_when_too_wide():
+    lines = big_text("HOLD")
+    assert lines is not None and len(lines) == 3 and all(len(line) == 15 for line in lines)
+    assert set("".join(lines)) <= set(" ▀▄█")
+    assert big_text("OFFBOARD") != big_text("OFFBOARC")      # letters differ visibly
+    assert big_text("STABILIZED", max_width=34) is None     # 39 columns: too wide
+    assert big_text("MODE?") is None                          # no glyph
+    assert fmt.flight_mode_text("OFFBOARD", 34).plain == "\n".join(big_text("OFFBOARD"))
+    assert fmt.flight_mode_text("STABILIZED", 34).plain.strip() == "STABILIZED"
 
 
 # ---- plot and history ---------------------------------------------------------------------

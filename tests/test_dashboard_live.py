@@ -25,6 +25,7 @@ import pytest
 pytest.importorskip("plant_sim.serve", reason="plant-sim serve not landed yet")
 
 from gcs.dashboard.app import ConfirmScreen, DashboardApp  # noqa: E402
+from gcs.dashboard.bigtext import big_text  # noqa: E402
 from plant_sim.simctl import SimControlClient  # noqa: E402
 
 pytestmark = pytest.mark.e2e
@@ -127,7 +128,8 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         await pilot.press("t")
         await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD", "OFFBOARD", 10.0)
         await _wait_for(pilot, runner, lambda s: _alt(s) > 0.6 * HOVER_ALT_M, "altitude", 10.0)
-        assert "OFFBOARD" in panel("flight-mode")
+        await pilot.pause(0.2)
+        assert panel("flight-mode") == "\n".join(big_text("OFFBOARD"))   # large letters
 
         # w toggles the bundled sim's fans over the side channel; the wind panel follows
         await pilot.press("w")

@@ -38,6 +38,7 @@ MIN_REFRESH_HZ = 10.0
 DEFAULT_HOVER_ALT_M = 2.0
 SLOW_EVERY = 4         # refreshes between redraws of the slow panels (link, vehicle, wind, recording)
 PLOT_EVERY = 2         # refreshes between plot redraws
+MODE_MAX_COLUMNS = 34  # inner width of the flight-mode box (large letters when the name fits)
 GIL_SWITCH_INTERVAL_S = 0.0005   # s, while the dashboard runs (see DashboardApp)
 # The contract names (DESIGN.md §4) if gcs.control.registry is not importable.
 FALLBACK_CONTROLLER_NAMES = ("pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive",
@@ -273,7 +274,7 @@ class DashboardApp(App[int]):
     def _render_fast(self, snap: StationSnapshot) -> None:
         mode = self._widget("flight-mode")
         mode_name = snap.vehicle.flight_mode or "UNKNOWN"
-        self._show("flight-mode", Text(f" {mode_name} ", style=fmt.flight_mode_style(mode_name)))
+        self._show("flight-mode", fmt.flight_mode_text(mode_name, MODE_MAX_COLUMNS))
         mode_class = f"mode-{fmt.flight_mode_class(mode_name)}"
         if mode_class not in mode.classes:
             mode.set_classes(mode_class)

@@ -15,6 +15,8 @@ from rich.text import Text
 from gcs.snapshot import (ControllerSummary, Event, LinkSummary, MotionSummary, StationSnapshot,
                           Vec3, VehicleSummary)
 
+from .bigtext import big_text
+
 # Heartbeat age thresholds, s: PX4/QGC treat ~3 s without a heartbeat as lost.
 HEARTBEAT_WARN_S = 1.5
 HEARTBEAT_BAD_S = 3.0
@@ -173,6 +175,16 @@ def flight_mode_style(mode: str) -> str:
         "TAKEOFF": "bold black on green",
         "UNKNOWN": "bold white on grey37",
     }.get(mode, "bold white on blue")
+
+
+def flight_mode_text(mode: str, max_columns: int) -> Text:
+    """The flight mode in large letters (3 rows) when it fits ``max_columns``, else one bold line."""
+    style = flight_mode_style(mode)
+    lines = big_text(mode, max_columns)
+    if lines is None:
+        return Text(f" {mode} ", style=style)
+    foreground = style.split(" on ")[0]          # the box's CSS class supplies the background
+    return Text("\n".join(lines), style=foreground)
 
 
 def flight_mode_class(mode: str) -> str:
