@@ -225,7 +225,7 @@ class OffboardSession:
     # ---- requests (from the pilot, the script or the dashboard) ----------------------------
     def arm(self) -> None:
         """Arm on the ground (preflight and a setpoint stream first); stays ARMED streaming idle."""
-        if self.state in (IDLE, LANDED, FAILED, DISARMED):
+        if self.state in (IDLE, LANDED, FAILED, DISARMED) or (self.state == KILLED and not self.vehicle.armed):
             self._goal = "arm"
             self.failure = None
             self._new_flight()
@@ -241,7 +241,7 @@ class OffboardSession:
             self.target_alt_m = float(alt_m)
         self._goal = "fly"
         self._landing_requested = False
-        if self.state in (IDLE, LANDED, FAILED, DISARMED):
+        if self.state in (IDLE, LANDED, FAILED, DISARMED) or (self.state == KILLED and not self.vehicle.armed):
             self.failure = None
             self._new_flight()
             self._enter(PREFLIGHT, now, f"take-off to {self.target_alt_m:.2f} m requested")
@@ -254,9 +254,10 @@ class OffboardSession:
             self._segment = None
             self.reference = self._hold_reference_here()
             self._enter(ENTERING_OFFBOARD, now, "resuming offboard control from Hold")
-        elif self.state == HOVER:
+        elif self.state in (HOVER, TAKEOFF, LANDING):  # re-target from the current reference, smoothly
             self._begin_climb(now)
             self._enter(TAKEOFF, now, f"moving to {self.target_alt_m:.2f} m")
+            self._mode_seen = True
 
     def follow(self, path) -> None:
         """In HOVER, track ``path`` (anything with ``sample(t) -> (p, v, a)`` in NED m, m/s, m/s²)."""
@@ -306,9 +307,19 @@ class OffboardSession:
     def kill(self) -> None:
         """Forced disarm (ARM_DISARM param2 21196): motors stop even in flight."""
         now = self.link.clock()
-        self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC)
+        handle = self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC)
         self.output = "none"
         self._enter(KILLED, now, "KILL: forced disarm sent", SEV_CRITICAL)
+        self._pending = handle
+
+    def _tick_killed(self, now: float) -> None:
+        self.output = "none"
+        h = self._pending
+        if h is not None and h.done:
+            if h.accepted:
+                self.vehicle.armed = False
+            else:  # never give up on a kill: resend until the vehicle confirms
+                self._pending = self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC)
 
     # ---- references ------------------------------------------------------------------------
     def _begin_climb(self, now: float) -> None:
@@ -367,7 +378,6 @@ class OffboardSession:
 
     _tick_landed = _tick_idle
     _tick_disarmed = _tick_idle
-    _tick_killed = _tick_idle
 
     def _tick_failed(self, now: float) -> None:
         self.output = "none"
@@ -400,6 +410,8 @@ class OffboardSession:
 
     def _tick_arming(self, now: float) -> None:
         self.output = "idle"
+        if self._pending is not None and self._pending.accepted:
+            self.vehicle.armed = True  # the ACK says so; the next heartbeat confirms (or corrects)
         if self.vehicle.armed:
             self.flight_started_at = now
             if self._goal == "fly":
@@ -568,6 +580,8 @@ class OffboardSession:
         self.output = "last"
 
     def _tick_disarming(self, now: float) -> None:
+        if self._pending is not None and self._pending.accepted:
+            self.vehicle.armed = False  # the ACK says so; the next heartbeat confirms (or corrects)
         self.output = "idle" if self.vehicle.armed else "none"
         if not self.vehicle.armed and self.vehicle.has("heartbeat"):
             self.output = "none"
