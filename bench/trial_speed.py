@@ -57,7 +57,9 @@ def main() -> int:
         stats = pstats.Stats(prof)
         stats.sort_stats("cumulative").print_stats(30)
         stats.sort_stats("tottime").print_stats(30)
-    print(f"trial_speed_x: {result.sim_s / wall:.1f}")
+    sim_total = float(result.extra.get("sim_total_s") or result.sim_s)   # the scored 80 s + the landing
+    print(f"simulated {sim_total:.1f} s in total (take-off, 80 s hover, landing: {result.extra.get('landing')})")
+    print(f"trial_speed_x: {sim_total / wall:.1f}")
     return 0
 
 

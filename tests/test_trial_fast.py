@@ -64,6 +64,7 @@ def test_gcs_trial_writes_results_tables_plots_and_tlogs(short_trial, tmp_path, 
         assert run["sim_s"] == pytest.approx(20.0)
         assert run["wall_s"] > 0
         assert run["extra"]["label"] == run["controller"] and run["extra"]["mode"] == "fast"
+        assert run["extra"]["landing"].startswith("landed and disarmed")   # take off, hold, land, disarm
     cascade = doc["runs"][0]["metrics"]
     # the gust pushes the vehicle along +y: there the error is largest (and not zero)
     assert cascade["max_cm"][1] > 1.0 and cascade["max_cm"][1] > 3 * max(cascade["max_cm"][0], cascade["max_cm"][2])

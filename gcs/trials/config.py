@@ -162,6 +162,7 @@ class TrialConfig:
     drag_gain: float                    # the one calibrated constant (seed 003 Table I, PI MaxAE_y)
     entries: tuple[ControllerEntry, ...]
     takeoff_s: float                    # when the vehicle must be holding the start point
+    land_at_end: bool = True            # after duration_s: land and disarm like a real flight (not scored)
     controller_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # [controller.<name>]
 
     # --- helpers ---------------------------------------------------------------------------------
@@ -259,6 +260,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     if not isinstance(controller_names, list) or not all(isinstance(c, str) and c for c in controller_names):
         raise root.error("controllers", f"must be a list of controller names, got {controller_names!r}")
     takeoff_s = root.number("takeoff_s", 12.0, min=0.0)
+    land_at_end = root.boolean("land_at_end", True)
 
     veh = root.section("vehicle", required=False)
     vehicle = veh.string("name", "mk_quad")
@@ -373,7 +375,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         name=name, file=path, description=description, duration_s=duration, seed=seed,
         vehicle=vehicle, attitude_eso=attitude_eso, wind=wind_raw, link=link, mocap=dict(mocap_raw),
         disturbance=disturbance, reference=reference, metrics=metrics, drag_gain=drag_gain,
-        entries=tuple(entries), takeoff_s=takeoff_s, controller_overrides=overrides_by_name,
+        entries=tuple(entries), takeoff_s=takeoff_s, land_at_end=land_at_end, controller_overrides=overrides_by_name,
     )
     _check_wind(cfg)
     vehicle_params(cfg)  # a bad vehicle preset/file fails now, naming its own file and key

@@ -98,6 +98,7 @@ def apply_disturbance(vehicle, dist: DisturbanceConfig, t: float) -> None:
 def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str | None = None) -> RunResult:
     """Fly one run in lock-step and score it; never raises for a crash (``crashed`` says so)."""
     from gcs.link.tlog import TIME_BASE_SIMULATED
+    from gcs.offboard import HOVER
     from gcs.station import GroundStation
     from plant_sim.link import MemoryPipe
 
@@ -128,19 +129,25 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     dist = cfg.disturbance
     eso = attitude_eso_for(cfg, entry)
     t = 0.0
+    sim_end = 0.0
+    lost = False
+    landing: str | None = None
     not_ready: str | None = None
+    checked_ready = False
     try:
         for k in range(1, n_ticks + 1):
             t = k * dt
             runtime.run_until(t)
             apply_disturbance(vehicle, dist, t)
             step = station.tick()
-            if path is not None and not path_installed and station.session.state == "HOVER":
+            if path is not None and not path_installed and station.session.state == HOVER:
                 follow_path(station.session, path)
                 path_installed = True
-            if not_ready is None and t >= cfg.takeoff_s and station.session.state != "HOVER":
-                not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
-                            f"(state {station.session.state})"
+            if not checked_ready and t >= cfg.takeoff_s:   # once, at the first tick past takeoff_s
+                checked_ready = True
+                if station.session.state != HOVER:
+                    not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
+                                f"(state {station.session.state})"
             st = vehicle.state
             tr = vehicle.truth
             ref_p = cfg.reference.at(t)[0]
@@ -151,7 +158,11 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
             p = st.position_ned
             if not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])) or (
                     t > limits.airborne_after_s and math.dist(p, ref_p) > abort_m):
+                lost = True
                 break  # lost: the rest of the run cannot change the verdict
+        sim_end = t
+        if cfg.land_at_end and not lost:
+            landing = land_and_disarm(station, runtime, t, dt)
     finally:
         station.close()
         close = getattr(runtime, "close", None)
@@ -163,6 +174,26 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     crash = crash or not_ready
     wall = time.perf_counter() - wall0
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
-                     sim_s=float(t), wall_s=wall, metrics=metrics, crash_reason=crash, tlog_path=tlog_path,
-                     record=record, extra={"mode": "fast", "attitude_eso": eso,
-                                           "final_session_state": station.session.state})
+                     sim_s=float(sim_end), wall_s=wall, metrics=metrics, crash_reason=crash, tlog_path=tlog_path,
+                     record=record, extra={"mode": "fast", "attitude_eso": eso, "landing": landing,
+                                           "final_session_state": station.session.state,
+                                           "sim_total_s": float(vehicle.t)})
+
+
+LAND_TIMEOUT_S = 20.0
+
+
+def land_and_disarm(station, runtime, t: float, dt: float) -> str:
+    """After the scored part: land like a real flight (GCS descent, touchdown, disarm); returns the
+    outcome ("landed and disarmed in X s" or what state the session was left in). Not scored."""
+    from gcs.offboard import LANDED
+
+    station.land()
+    t_start = t
+    while t - t_start < LAND_TIMEOUT_S:
+        t += dt
+        runtime.run_until(t)
+        station.tick()
+        if station.session.state == LANDED:
+            return f"landed and disarmed in {t - t_start:.1f} s"
+    return f"not landed after {LAND_TIMEOUT_S:g} s (session {station.session.state})"

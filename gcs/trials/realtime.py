@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 
 from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml, nominal_vehicle_params, vehicle_document
-from gcs.trials.fast import (STATION_RATE_HZ, TrialPath, attitude_eso_for, crash_limits, follow_path,
-                             session_config_for)
+from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitude_eso_for, crash_limits,
+                             follow_path, session_config_for)
 from gcs.trials.metrics import TrialRecord, score
 from gcs.trials.report import RunResult
 from plant_sim.configfile import REPO_ROOT, ConfigError
@@ -66,7 +66,8 @@ def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict
            "--downlink-delay-ms", f"{cfg.link.downlink_delay_s * 1000.0:g}",
            "--jitter-ms", f"{cfg.link.jitter_s * 1000.0:g}", "--loss", f"{cfg.link.loss:g}",
            "--api-port", str(api_port), "--api-remote", str(api_remote), "--gcs-port", "0",
-           "--truth-log", str(files["truth"]), "--duration", f"{cfg.duration_s + 5.0:g}"]
+           "--truth-log", str(files["truth"]),
+           "--duration", f"{cfg.duration_s + 5.0 + (LAND_TIMEOUT_S if cfg.land_at_end else 0.0):g}"]
     if cfg.wind:
         cmd += ["--wind", str(files["wind"])]
     if attitude_eso_for(cfg, entry):
@@ -105,6 +106,19 @@ def _stop(proc: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(5.0)
+
+
+def _land(station, clock, proc: subprocess.Popen) -> str:
+    """Land and disarm like a real flight after the scored part (not scored); returns the outcome."""
+    from gcs.offboard import LANDED
+
+    station.land()
+    t0 = clock()
+    while clock() - t0 < LAND_TIMEOUT_S and proc.poll() is None:
+        if station.session.state == LANDED:
+            return f"landed and disarmed in {clock() - t0:.1f} s"
+        time.sleep(0.05)
+    return f"not landed after {LAND_TIMEOUT_S:g} s (session {station.session.state})"
 
 
 def record_from_truth(samples: list[dict], cfg: TrialConfig, steps: list) -> TrialRecord:
@@ -169,6 +183,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         steps: list = []
         station = runner = None
+        landing: str | None = None
         try:
             _wait_ready(proc, READY_TIMEOUT_S)
             t0 = time.monotonic()          # the sim's clock starts right after its ready line
@@ -181,9 +196,11 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
 
             def on_step(rec) -> None:
                 steps.append(rec)
-                if "not_ready" not in state and rec.t >= cfg.takeoff_s and rec.session_state != "HOVER":
-                    state["not_ready"] = (f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s "
-                                          f"(state {rec.session_state})")
+                if "checked" not in state and rec.t >= cfg.takeoff_s:   # once, at the first tick past takeoff_s
+                    state["checked"] = True
+                    if rec.session_state != "HOVER":
+                        state["not_ready"] = (f"session not holding the start point at takeoff_s = "
+                                              f"{cfg.takeoff_s:g} s (state {rec.session_state})")
                 if path is not None and not state["installed"] and rec.session_state == "HOVER":
                     follow_path(station.session, path)
                     state["installed"] = True
@@ -199,6 +216,8 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                 if proc.poll() is not None:
                     raise RuntimeError(f"plant-sim serve exited early (code {proc.returncode})")
                 time.sleep(0.05)
+            if cfg.land_at_end:
+                landing = _land(station, clock, proc)
             runner.stop()
             station.close()
         finally:
@@ -220,7 +239,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
                      sim_s=float(record.t[-1]) if len(record) else 0.0, wall_s=wall, metrics=metrics,
                      crash_reason=crash, tlog_path=tlog_path, record=record,
-                     extra={"mode": "realtime", "attitude_eso": attitude_eso_for(cfg, entry),
+                     extra={"mode": "realtime", "attitude_eso": attitude_eso_for(cfg, entry), "landing": landing,
                             "station_ticks": len(steps),
                             "final_session_state": steps[-1].session_state if steps else None,
                             "truth_samples": len(samples)})
