@@ -323,7 +323,7 @@ class MavlinkEndpoint:
         }
         self.peers: dict[tuple[int, int], float] = {}
         self.service_t: float | None = None  # set by SimRuntime around each service point
-        self._last_status: tuple = (commander.mode, commander.armed, commander.system_status)
+        self._last_status: tuple = (commander.mode, commander.armed, commander.failsafe)
         self._consumed_mAh = 0.0
         self._last_battery_t = now
         self._handlers = {
@@ -348,7 +348,7 @@ class MavlinkEndpoint:
         return float(self.vehicle.t) if t is None else t
 
     def time_boot_ms(self) -> int:
-        return int(self.vehicle.t * 1000.0) & 0xFFFFFFFF
+        return int(self.now * 1000.0) & 0xFFFFFFFF
 
     # ------------------------------------------------------------------ input
     def poll(self) -> int:
@@ -654,9 +654,10 @@ class MavlinkEndpoint:
         sent = 0
         cache: dict[int, tuple] = {}
         cmd = self.commander
-        status = (cmd.mode, cmd.armed, cmd.system_status)
+        status = (cmd.mode, cmd.armed, cmd.failsafe)
         status_changed = status != self._last_status
-        self._last_status = status
+        if status_changed:
+            self._last_status = status
         for link in self.links:
             due = link.schedule.due(now)
             if status_changed and MSG_HEARTBEAT not in due and link.schedule.interval_s(MSG_HEARTBEAT):
@@ -668,7 +669,8 @@ class MavlinkEndpoint:
                 if fields is not None:
                     link.queue(msgid, *fields)
                     sent += 1
-            link.flush()
+            if link.outbox:
+                link.flush()
         return sent
 
     def _send_one(self, link: Link, msgid: int) -> bool:

@@ -51,6 +51,8 @@ class SimRuntime:
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
         self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
                                        for link in endpoint.links)
+        self._transport_dues = [link.transport.next_due for link in endpoint.links
+                                if callable(getattr(link.transport, "next_due", None))]
 
     # ------------------------------------------------------------------ construction helper
     @classmethod
@@ -136,7 +138,8 @@ class SimRuntime:
         endpoint.service_t = commander.service_t = t  # one clock read per instant
         try:
             if t == self._last_service_t:  # already serviced this instant: only new input
-                endpoint.poll()
+                if not self._inputs_predictable or self._input_due_now(t):
+                    endpoint.poll()
                 return
             self._last_service_t = t
             self.service_points += 1
@@ -161,13 +164,19 @@ class SimRuntime:
         cmd_next = self.commander.next_step_time()
         if cmd_next < nxt:
             nxt = max(cmd_next, t)  # -inf = "step now" (a mode entered at an input-only service point)
-        for link in self.endpoint.links:
-            due = getattr(link.transport, "next_due", None)
-            if due is not None:
-                d = due()
-                if d is not None and t + 1e-9 < d < nxt:
-                    nxt = d
+        for due in self._transport_dues:
+            d = due()
+            if d is not None and t + 1e-9 < d < nxt:
+                nxt = d
         return nxt
+
+    def _input_due_now(self, t: float) -> bool:
+        """Whether a (predictable) transport holds a datagram due at ``t``."""
+        for due in self._transport_dues:
+            d = due()
+            if d is not None and d <= t + 1e-9:
+                return True
+        return False
 
     def run_until(self, t_end: float) -> None:
         """Advance simulated time to ``t_end`` (s), servicing inputs/outputs along the way."""

@@ -548,7 +548,13 @@ class Commander:
 
     # ------------------------------------------------------------------ detectors and failsafes
     def _update_land_detector(self, now: float) -> None:
-        """Landed = ground contact with small speed (held 0.3 s); airborne = off the ground 0.1 s."""
+        """Landed = ground contact with small speed (held 0.3 s); airborne = off the ground 0.1 s.
+
+        The ground is the plane z = 0: while airborne and more than 0.3 m above it by the estimate,
+        nothing can have changed and the (costly) true-state read is skipped."""
+        if not self.landed and self.estimate.position_ned[2] < -0.3:
+            self._landed_since = 0.0
+            return
         state = self.vehicle.state
         on_ground = bool(getattr(state, "landed", False))
         vel = getattr(state, "velocity_ned", (0.0, 0.0, 0.0))
