@@ -269,8 +269,10 @@ def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
                              {"samples": 0})
         return metrics, crash or "no samples in the metrics window"
     err = np.where(np.isfinite(err), err, 1e3)  # a non-finite state scores as a huge error, not NaN
+    peak_idx = np.argmax(np.abs(err), axis=0)
     extra: dict[str, float | None] = {
         "samples": int(t.size),
+        "max_t_s_x": float(t[peak_idx[0]]), "max_t_s_y": float(t[peak_idx[1]]), "max_t_s_z": float(t[peak_idx[2]]),
         "window_t0_s": float(t0),
         "window_t1_s": float(t1),
         "effort_N": control_effort(record.force_cmd_ned_N[mask], mass_kg),

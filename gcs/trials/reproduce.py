@@ -230,7 +230,7 @@ def diagnostics_section(runs: list[dict[str, Any]]) -> str:
 
 
 def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str, Any]],
-            paper_ratio: float | None, baseline: str) -> str:
+            paper_ratio: float | None, baseline: str, fans: tuple[float, float] | None = None) -> str:
     """The likely reason a row differs, from what the runs themselves show (plus REASONS notes)."""
     parts: list[str] = []
     crashed = [r for r in runs if r["crashed"]]
@@ -254,7 +254,19 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 " or its input model does not match it; the paper's rig evidently had a less laggy path.")
     ours = metric_stats(runs, "max_cm", 1)[0]
     base = metric_stats(baseline_runs, "max_cm", 1)[0]
-    if not parts and ours is not None and base and paper_ratio is not None:
+    if not parts and fans is not None:
+        t_peak = _extra_mean(runs, "max_t_s_y")
+        mae_ratio = None
+        m_ours, m_base = metric_stats(runs, "mae_cm", 1)[0], metric_stats(baseline_runs, "mae_cm", 1)[0]
+        if m_ours is not None and m_base:
+            mae_ratio = m_ours / m_base
+        if t_peak is not None:
+            t_on, t_off = fans
+            when = ("the fans-off transient" if t_off <= t_peak <= t_off + 4.0 else
+                    "the fans-on transient" if t_on <= t_peak <= t_on + 4.0 else f"t = {t_peak:.1f} s")
+            parts.append(f"Its MaxAE_y falls at {when} (mean t = {t_peak:.1f} s)"
+                         + (f"; its wind-axis MAE is {mae_ratio:.2f}× PI's" if mae_ratio is not None else "") + ".")
+    if ours is not None and base and paper_ratio is not None and not any(p.startswith(("crashed", "It already")) for p in parts):
         ratio = ours / base
         if ratio > paper_ratio:
             rmse = metric_stats(runs, "rmse_force_est_N")[0]
@@ -262,9 +274,13 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 f"Stable, but it cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
                 f" {paper_ratio:.2f})" + (f"; its force estimate is {rmse:.2f} N RMS off the sim's true"
                                           " disturbance" if rmse is not None else "") +
-                ". Likely: in the sim the fan step reaches the vehicle within ~1 s (ramp τ = 1 s) and the"
-                " whole actuation path lags ≈ 0.2–0.3 s, so the initial drift before any estimator can react"
-                " (≈ ½·a·T², reference/paper_results.md §6) is a larger share of MaxAE than on the real rig.")
+                ". Likely: the peak is a transient. The drag force (quadratic in the air speed) changes by"
+                " ~3 N within about a second when the fans switch, and with ≈ 0.2–0.3 s of lag in the"
+                " actuation path (40 ms uplink, 20 ms sampling, ESC τ = 0.1 s, attitude loop) no estimator can"
+                " act before the vehicle has drifted (≈ ½·a·T², reference/paper_results.md §6); what the"
+                " estimate removes afterwards shows in MAE/RMS more than in MaxAE. The paper's PI peak was"
+                " evidently larger relative to that floor (its fans are \"step-like\"; see the fan-ramp"
+                " sensitivity).")
         else:
             parts.append(
                 f"Better than the paper's ratio ({ratio:.2f} vs {paper_ratio:.2f}). Likely: the simulated wind is"
@@ -275,8 +291,17 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
     return " ".join(parts) or "no explanation found in the data: investigate before trusting this row."
 
 
-def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict[str, Any]], tuple[PaperRow, ...], str]]
-                  ) -> str:
+def fan_times(cfg) -> tuple[float, float] | None:
+    """(t_on, t_off) of the trial's fan schedule, s, if it has one."""
+    parts = cfg.wind.get("parts", [cfg.wind]) if cfg.wind else []
+    for p in parts:
+        if p.get("kind") == "schedule" and p.get("t_on_s") is not None and p.get("t_off_s") is not None:
+            return float(p["t_on_s"]), float(p["t_off_s"])
+    return None
+
+
+def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict[str, Any]], tuple[PaperRow, ...], str]],
+                  fans: tuple[float, float] | None = None) -> str:
     if not differing:
         return "Every row agrees within the stated tolerance.\n"
     out = []
@@ -288,7 +313,7 @@ def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict
             base_paper = next(r for r in rows if r.label == baseline).max_cm[1]
             paper_ratios = [r.max_cm[1] / base_paper for r in rows if r.label == label]
             out.append(f"- `{label}`: " + explain(label, groups[label], groups.get(baseline, []),
-                                                  paper_ratios[-1] if paper_ratios else None, baseline))
+                                                  paper_ratios[-1] if paper_ratios else None, baseline, fans))
             break
     return "\n".join(out) + "\n"
 
@@ -339,7 +364,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
         context["hover_wind_torque"] = (runs, TORQUE_ROWS, "pi_tr2")
         diag += ["`hover_wind_torque`:", "", diagnostics_section(runs), ""]
     if differing_all:
-        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all, context), ""]
+        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all, context, fan_times(hover_cfg)), ""]
     if diag:
         parts += ["### Diagnostics behind the verdicts", "",
                   "Still air = the settled hover before the fans (`quiet_window_s` of the trial file, not scored);"
