@@ -323,3 +323,30 @@ def test_every_controller_holds_hover_in_constant_wind(name):
             worst[i] = max(worst[i], abs(a - b))
     assert rig.session.state == "HOVER"
     assert max(worst) < 0.20, f"{name}: max |error| per axis {[round(w, 3) for w in worst]} m"
+
+
+def test_minimum_jerk_segment_is_rest_to_rest_with_the_stated_peak_speed():
+    from gcs.offboard import MinimumJerkSegment
+
+    seg = MinimumJerkSegment.with_peak_speed((0.0, 0.0, 0.0), (0.0, 0.0, -1.5), t0=2.0, peak_speed=0.6)
+    assert seg.duration_s == pytest.approx(1.875 * 1.5 / 0.6)
+    p0, v0, a0 = seg.sample(2.0)
+    p1, v1, a1 = seg.sample(seg.t_end)
+    assert p0 == (0.0, 0.0, 0.0) and p1[2] == pytest.approx(-1.5)
+    assert max(map(abs, v0 + a0 + v1 + a1)) < 1e-12  # at rest, no acceleration at both ends
+    pm, vm, am = seg.sample(2.0 + seg.duration_s / 2)
+    assert vm[2] == pytest.approx(-0.6) and abs(am[2]) < 1e-9 and pm[2] == pytest.approx(-0.75)
+    # the sampled velocity is the derivative of the sampled position
+    t, h = 3.1, 1e-6
+    assert (seg.sample(t + h)[0][2] - seg.sample(t - h)[0][2]) / (2 * h) == pytest.approx(seg.sample(t)[1][2], rel=1e-5)
+
+
+def test_landing_descent_starts_smoothly_and_reaches_the_land_speed():
+    from gcs.offboard import _ConstantSpeedDescent
+
+    d = _ConstantSpeedDescent((0.0, 0.0, -1.0), (0.0, 0.0, 0.3), t0=0.0, speed=0.4, ramp_s=1.0)
+    assert d.sample(0.0)[1][2] == 0.0 and d.sample(0.5)[1][2] == pytest.approx(0.2)
+    assert d.sample(2.0)[1][2] == pytest.approx(0.4) and d.sample(2.0)[2][2] == 0.0
+    zs = [d.sample(k * 0.02)[0][2] for k in range(300)]
+    assert all(b >= a for a, b in zip(zs, zs[1:])) and zs[-1] == pytest.approx(0.3)
+    assert max(b - a for a, b in zip(zs, zs[1:])) <= 0.4 * 0.02 + 1e-9
