@@ -348,7 +348,9 @@ class MavlinkEndpoint:
         return float(self.vehicle.t) if t is None else t
 
     def time_boot_ms(self) -> int:
-        return int(self.now * 1000.0) & 0xFFFFFFFF
+        """Milliseconds since boot (simulated), rounded: due instants like 0.025 s are sums of
+        float steps and must not truncate to 24 ms."""
+        return int(self.now * 1000.0 + 0.5) & 0xFFFFFFFF
 
     # ------------------------------------------------------------------ input
     def poll(self) -> int:

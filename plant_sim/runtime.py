@@ -196,6 +196,17 @@ class SimRuntime:
             vehicle.advance(steps * dt_phys)
             self.service()
 
+    def close(self) -> None:
+        """Close every transport and the truth sink (if it has ``close``)."""
+        for link in self.endpoint.links:
+            try:
+                link.transport.close()
+            except OSError:
+                pass
+        close = getattr(self.truth_sink, "close", None)
+        if callable(close):
+            close()
+
     def stats(self) -> dict[str, float]:
         out: dict[str, float] = dict(self.endpoint.stats())
         out["service_points"] = self.service_points
