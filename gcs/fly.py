@@ -169,7 +169,10 @@ def run(args: argparse.Namespace) -> int:
     if args.sim and _udp_port_of(args.connect) is None:
         return fail("--sim needs a UDP --connect URL (udpin:HOST:PORT) the sim can send to", 2)
 
-    # the station is built (controller config checked) before the sim starts
+    # the controller config is checked (ConfigError → exit 2) before any socket or process exists
+    from gcs.control.registry import make_controller
+
+    make_controller(args.controller, params.mass_kg, config=args.controller_config)
     try:
         transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
     except (OSError, ValueError) as exc:

@@ -106,27 +106,28 @@ class Listener:
         self.conn.close()
 
 
-def test_unknown_controller_exits_2_with_the_known_names():
-    proc = gcs("fly", "--headless", "--controller", "nope", "--connect", "udpin:127.0.0.1:9")
+def test_unknown_controller_exits_2_with_the_known_names(udp_ports):
+    proc = gcs("fly", "--headless", "--controller", "nope", "--connect", f"udpin:127.0.0.1:{udp_ports(1)[0]}")
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert "unknown controller 'nope' (known: pi, pi_do, pi_eso, adrc" in out and "px4_onboard" in out
 
 
-def test_bad_controller_config_exits_2_naming_file_and_key(tmp_path):
+def test_bad_controller_config_exits_2_naming_file_and_key(tmp_path, udp_ports):
     bad = tmp_path / "bad_pi.toml"
     bad.write_text('[feedback]\nlaw = "pi"\ntr95_s = -3.0\n')
     proc = gcs("fly", "--headless", "--controller", "pi", "--controller-config", str(bad),
-               "--connect", "udpin:127.0.0.1:9")
+               "--connect", f"udpin:127.0.0.1:{udp_ports(1)[0]}")
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert str(bad) in out and "feedback.tr95_s" in out and "must be > 0" in out
 
 
-def test_bad_connect_url_vehicle_or_wind_exits_2():
-    for args, words in [(("--connect", "udpin://0.0.0.0:14540"), "no '//'"),
-                        (("--vehicle", "nope", "--connect", "udpin:127.0.0.1:9"), "no vehicles preset of that name"),
-                        (("--sim", "--wind", "nope", "--connect", "udpin:127.0.0.1:9"), "no winds preset of that name")]:
+def test_bad_connect_url_vehicle_or_wind_exits_2(udp_ports):
+    url = f"udpin:127.0.0.1:{udp_ports(1)[0]}"
+    for args, words in [(("--connect", "udpin://0.0.0.0:12345"), "no '//'"),
+                        (("--vehicle", "nope", "--connect", url), "no vehicles preset of that name"),
+                        (("--sim", "--wind", "nope", "--connect", url), "no winds preset of that name")]:
         proc = gcs("fly", "--headless", *args)
         out, _ = proc.communicate(timeout=60)
         assert proc.returncode == 2 and words in out, (args, out)
