@@ -15,6 +15,7 @@ renders and writes escape sequences (not Textual's headless mode). Last lines:
   loop_jitter_p99_ms_dashboard_on: <y>
 
 Usage: python bench/dashboard_jitter.py [--seconds 20] [--controller pi_eso] [--refresh-hz 12.5]
+                                       [--gil-switch-ms 0.5]   (0 = leave Python's 5 ms)
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ def measure(args: argparse.Namespace) -> dict:
                             simctl=SimSideChannel(control_port))
     runner = RealtimeRunner(station).start()
     results: dict = {"seconds": args.seconds, "controller": args.controller,
-                     "refresh_hz": args.refresh_hz}
+                     "refresh_hz": args.refresh_hz, "gil_switch_ms": args.gil_switch_ms}
     try:
         wait_for(lambda: station.snapshot().link.connected, 20.0, "the vehicle")
         station.takeoff(args.alt)
@@ -107,7 +108,9 @@ def measure(args: argparse.Namespace) -> dict:
                 pass  # Textual also runs DashboardApp.on_mount (handlers run per class in the MRO)
                 self.set_timer(args.seconds, self.exit)
 
-        app = TimedDashboard(station, refresh_hz=args.refresh_hz, hover_alt_m=args.alt)
+        switch = None if args.gil_switch_ms <= 0 else args.gil_switch_ms / 1000.0
+        app = TimedDashboard(station, refresh_hz=args.refresh_hz, hover_alt_m=args.alt,
+                             gil_switch_interval_s=switch, freeze_gc=True)   # as run_dashboard
         runner.lateness_s.clear()
         t0 = time.monotonic()
         app.run(size=(120, 40))
@@ -155,6 +158,8 @@ def main() -> int:
     p.add_argument("--controller", default="pi_eso")
     p.add_argument("--alt", type=float, default=1.5, help="hover altitude, m")
     p.add_argument("--refresh-hz", type=float, default=12.5)
+    p.add_argument("--gil-switch-ms", type=float, default=0.5,
+                   help="interpreter switch interval while the dashboard runs, ms (0: Python's default 5 ms)")
     p.add_argument("--results", default=None, help=argparse.SUPPRESS)  # inside the pty
     args = p.parse_args()
     if args.results:                      # we are the child on the pty
@@ -169,6 +174,7 @@ def main() -> int:
         out = Path(tmp) / "results.json"
         argv = [str(Path(__file__).resolve()), "--seconds", str(args.seconds), "--controller",
                 args.controller, "--alt", str(args.alt), "--refresh-hz", str(args.refresh_hz),
+                "--gil-switch-ms", str(args.gil_switch_ms),
                 "--results", str(out)]
         code = run_in_pty(argv)
         results = json.loads(out.read_text()) if out.exists() else {}

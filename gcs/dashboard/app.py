@@ -15,6 +15,7 @@ A *station handle* is anything with ``snapshot()`` and the command methods ``arm
 from __future__ import annotations
 
 import asyncio
+import gc
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -145,14 +146,18 @@ class DashboardApp(App[int]):
                  hover_alt_m: float = DEFAULT_HOVER_ALT_M,
                  controllers: Sequence[str] | None = None, plot_window_s: float = 30.0,
                  confirm_quit_when_armed: bool = True,
-                 gil_switch_interval_s: float | None = GIL_SWITCH_INTERVAL_S) -> None:
+                 gil_switch_interval_s: float | None = GIL_SWITCH_INTERVAL_S,
+                 freeze_gc: bool = False) -> None:
         """``refresh_hz``: redraw rate (clamped to ≥ 10 Hz); ``hover_alt_m``: altitude for ``t``, m
         above home; ``controllers``: the cycle order for ``c`` (default: the registry's names);
         ``gil_switch_interval_s``: while the app runs, the interpreter's thread switch interval
         (the UI thread renders in Python and shares the GIL with the 50 Hz loop thread; a short
         interval lets the loop take the GIL within about that long of its deadline instead of
-        Python's default 5 ms). None leaves it alone; the old value is restored on exit."""
+        Python's default 5 ms). None leaves it alone; the old value is restored on exit.
+        ``freeze_gc``: after the first paint, ``gc.freeze()`` the objects built so far, so full
+        garbage collections (which hold the GIL) stay short — for the real process (``gcs fly``)."""
         super().__init__()
+        self.freeze_gc = freeze_gc
         self.gil_switch_interval_s = gil_switch_interval_s
         self._saved_switch_interval: float | None = None
         self.station = station
@@ -214,6 +219,8 @@ class DashboardApp(App[int]):
         if self.gil_switch_interval_s is not None:
             self._saved_switch_interval = sys.getswitchinterval()
             sys.setswitchinterval(self.gil_switch_interval_s)
+        if self.freeze_gc:
+            self.call_after_refresh(gc.freeze)   # the long-lived UI objects leave the GC's scans
         self._widget("status-panel").update(
             Text(f"t → take off to {self.hover_alt_m:.1f} m", style="dim"))
         self.refresh_from_station()
@@ -442,7 +449,7 @@ def run_dashboard(station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH
     and ignored so callers can pass extra context (e.g. ``runner=``) without breaking.
     """
     app = DashboardApp(station, refresh_hz=refresh_hz, hover_alt_m=hover_alt_m,
-                       controllers=controllers)
+                       controllers=controllers, freeze_gc=True)
     try:
         code = app.run()
     finally:
