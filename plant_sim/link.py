@@ -217,6 +217,7 @@ class ImpairedTransport:
 
     def __init__(self, inner: Transport, clock: Clock, incoming: LinkImpairment, outgoing: LinkImpairment) -> None:
         self.inner = inner
+        self.clock = clock
         self._in = ImpairedQueue(clock, incoming)
         self._out = ImpairedQueue(clock, outgoing)
         self._direct_in = incoming.is_ideal

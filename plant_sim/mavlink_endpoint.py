@@ -152,26 +152,43 @@ def _unpack_plan(msgid: int) -> _UnpackPlan | None:
 class FrameParser:
     """Decodes whole datagrams into frames (MAVLink 2 and 1); never raises.
 
-    Counters: ``frames`` decoded, ``bad_crc``, ``truncated`` (frame cut by the datagram end),
-    ``unknown_msgid``, ``garbage_bytes`` (bytes outside any valid frame), ``decode_errors``.
+    Counters: ``frames`` decoded, ``bad_crc``, ``truncated`` (a start byte whose frame would run
+    past the datagram end), ``unknown_msgid``, ``garbage_bytes`` (bytes outside any valid frame),
+    ``decode_errors``, ``oversize_bytes`` (beyond :attr:`MAX_SCAN_BYTES`).
     Frames do not span datagrams (UDP / in-memory datagram semantics).
     """
 
     def __init__(self) -> None:
         self.counters = {"datagrams": 0, "frames": 0, "bad_crc": 0, "truncated": 0, "unknown_msgid": 0,
-                         "garbage_bytes": 0, "decode_errors": 0, "signed": 0}
+                         "garbage_bytes": 0, "decode_errors": 0, "signed": 0, "oversize_bytes": 0}
+
+    #: bytes of one datagram that are scanned at most (MAVLink datagrams are ≤ ~1.5 kB; a huge
+    #: one must not stall the real-time loop); the rest is counted as ``oversize_bytes``
+    MAX_SCAN_BYTES = 8192
 
     def parse(self, data: bytes) -> list[Frame]:
         c = self.counters
         c["datagrams"] += 1
         out: list[Frame] = []
         n = len(data)
+        if n > self.MAX_SCAN_BYTES:
+            c["oversize_bytes"] += n - self.MAX_SCAN_BYTES
+            data = data[:self.MAX_SCAN_BYTES]
+            n = self.MAX_SCAN_BYTES
         i = 0
+        find = data.find
         while i < n:
             b = data[i]
+            if b != 0xFD and b != 0xFE:  # skip to the next start-of-frame byte (C speed)
+                j2, j1 = find(b"\xfd", i), find(b"\xfe", i)
+                j = min(j2 if j2 >= 0 else n, j1 if j1 >= 0 else n)
+                c["garbage_bytes"] += j - i
+                i = j
+                continue
             if b == 0xFD:
                 if i + 10 > n:
                     c["truncated"] += 1
+                    c["garbage_bytes"] += n - i
                     break
                 plen = data[i + 1]
                 incompat = data[i + 2]
@@ -182,24 +199,20 @@ class FrameParser:
                     continue
                 if incompat & 0x01:
                     end += 13
-                if end > n:
-                    c["truncated"] += 1
-                    break
                 msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
                 header_end = i + 10
-            elif b == 0xFE:
+            else:
                 if i + 6 > n:
                     c["truncated"] += 1
+                    c["garbage_bytes"] += n - i
                     break
                 plen = data[i + 1]
                 end = i + 6 + plen + 2
-                if end > n:
-                    c["truncated"] += 1
-                    break
                 msgid = data[i + 5]
                 header_end = i + 6
                 incompat = 0
-            else:
+            if end > n:  # cut by the datagram's end (or a stray start byte): keep scanning
+                c["truncated"] += 1
                 c["garbage_bytes"] += 1
                 i += 1
                 continue

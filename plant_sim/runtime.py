@@ -164,9 +164,12 @@ class SimRuntime:
         cmd_next = self.commander.next_step_time()
         if cmd_next < nxt:
             nxt = max(cmd_next, t)  # -inf = "step now" (a mode entered at an input-only service point)
+        predictable = self._inputs_predictable
         for due in self._transport_dues:
             d = due()
-            if d is not None and t + 1e-9 < d < nxt:
+            # a real-time transport's queue runs on the wall clock: a datagram due at or before the
+            # (slightly ahead) physics time still needs a service once the wall reaches it
+            if d is not None and d < nxt and (d > t + 1e-9 or not predictable):
                 nxt = d
         return nxt
 

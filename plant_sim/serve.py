@@ -89,7 +89,7 @@ def build_runtime(args: argparse.Namespace):
     params = load_vehicle(args.vehicle)
     wind = load_wind_file(args.wind, seed=args.seed) if args.wind else None
     vehicle = SimVehicle(params, wind=wind, seed=args.seed, rate_hz=args.rate_hz, attitude_eso=args.attitude_eso)
-    clock = lambda: vehicle.t  # noqa: E731  (simulated time; in real time it tracks the wall clock)
+    clock = WallSimClock(vehicle)
     jitter = args.jitter_ms / 1000.0
     transports = {}
     opened = []
@@ -118,6 +118,28 @@ def build_runtime(args: argparse.Namespace):
     return runtime, transports, control, truth_log
 
 
+class WallSimClock:
+    """Simulated seconds as the wall clock says them: ``monotonic() − t0`` once the real-time loop
+    has started (:meth:`start`), the vehicle's time before.
+
+    The link impairment stamps datagrams with this clock, so a datagram that arrives while the
+    physics is a few milliseconds behind the wall still gets exactly the configured delay.
+    """
+
+    def __init__(self, vehicle, monotonic=time.monotonic) -> None:
+        self._vehicle = vehicle
+        self._monotonic = monotonic
+        self._t0: float | None = None
+
+    def start(self, t0: float) -> None:
+        self._t0 = t0
+
+    def __call__(self) -> float:
+        if self._t0 is None:
+            return float(self._vehicle.t)
+        return self._monotonic() - self._t0
+
+
 class _Stop:
     def __init__(self) -> None:
         self.requested = False
@@ -133,6 +155,10 @@ def serve_forever(runtime, transports, control, duration_s: float | None, stop: 
     if control is not None:
         fds.append(control.fileno())
     t0 = monotonic() - runtime.t
+    for transport in transports.values():
+        start = getattr(getattr(transport, "clock", None), "start", None)
+        if callable(start):
+            start(t0)
     max_late = 0.0
     while not stop.requested:
         now = monotonic() - t0

@@ -5,7 +5,9 @@ bad arguments → exit 2."""
 from __future__ import annotations
 
 import os
+import random
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -53,7 +55,7 @@ def served(udp_ports, tmp_path):
     proc, ready = start_serve("--api-port", str(api), "--api-remote", str(api_remote), "--gcs-port", str(gcs),
                               "--gcs-remote", str(gcs_remote), "--control-port", str(control),
                               "--truth-log", str(truth), "--duration", "120")
-    info = {"api_remote": api_remote, "gcs_remote": gcs_remote, "control": control, "truth": truth,
+    info = {"api": api, "api_remote": api_remote, "gcs_remote": gcs_remote, "control": control, "truth": truth,
             "ready": ready, "proc": proc}
     yield info
     stop(proc)
@@ -95,6 +97,14 @@ def test_serve_speaks_on_both_links_and_logs_truth(served):
         assert ack is not None and ack.result == 0
         assert any(msg.get_type() == "AUTOPILOT_VERSION" for msg in seen)
         assert command(gcs, mavutil.mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500).result == 3  # UNSUPPORTED
+        # garbage over real UDP (random datagrams, one of 60 kB) does not disturb it
+        rnd = random.Random(5)
+        sim_addr = ("127.0.0.1", served["api"])
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as hostile:
+            for _ in range(300):
+                hostile.sendto(bytes(rnd.randrange(256) for _ in range(rnd.randrange(1, 280))), sim_addr)
+            hostile.sendto(b"\xfd" * 60000, sim_addr)
+        assert command(api, mavutil.mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500).result == 3
         # the 40 ms uplink delay: a PING round trip takes >= 40 ms
         api.mav.ping_send(int(time.time() * 1e6), 42, 0, 0)
         t0 = time.monotonic()
