@@ -120,7 +120,7 @@ def test_crash_detection_flyaway_tilt_ground_and_clean():
     assert M.detect_crash(make_record(t, clean)) is None
     far = clean.copy()
     far[t > 15.0, 0] = 4.0
-    assert M.detect_crash(make_record(t, far)).startswith("fly-away")
+    assert M.detect_crash(make_record(t, far)).startswith("fly-away: position error > 3 m from t=15.02 s")
     ang = np.where(t > 12.0, np.radians(80.0), 0.0)
     q = np.stack([np.cos(ang / 2), np.sin(ang / 2), 0 * ang, 0 * ang], axis=1)
     assert M.detect_crash(make_record(t, clean, q=q)).startswith("loss of control")

@@ -207,7 +207,7 @@ def detect_crash(record: TrialRecord, limits: CrashLimits = CrashLimits()) -> st
     worst = float(np.max(err))
     if worst > limits.flyaway_m:
         t_bad = float(record.t[flying][np.argmax(err > limits.flyaway_m)])
-        return f"fly-away: position error {worst:.2f} m > {limits.flyaway_m:g} m (first at t={t_bad:.2f} s)"
+        return f"fly-away: position error > {limits.flyaway_m:g} m from t={t_bad:.2f} s (up to {worst:.1f} m)"
     tilt = inclination_deg(record.q_wxyz[flying])
     if float(np.max(tilt)) > limits.crash_tilt_deg:
         t_bad = float(record.t[flying][np.argmax(tilt > limits.crash_tilt_deg)])
@@ -277,6 +277,10 @@ def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
         "window_t1_s": float(t1),
         "effort_N": control_effort(record.force_cmd_ned_N[mask], mass_kg),
     }
+    q = record.q_wxyz[mask]
+    yaw = np.unwrap(np.arctan2(2.0 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1.0 - 2.0 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
+    if np.all(np.isfinite(yaw)):
+        extra["yaw_turns"] = float((np.max(yaw) - np.min(yaw)) / (2.0 * math.pi))   # heading held? (0 = yes)
     if quiet_window_s is not None:
         extra.update(quiet_diagnostics(record, quiet_window_s))
     if record.measured_ned is not None:

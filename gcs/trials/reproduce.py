@@ -159,8 +159,13 @@ def hover_section(runs: list[dict[str, Any]], rows: tuple[PaperRow, ...], baseli
             differing.append(row.label)
         elif row.label == baseline:
             err = abs(my_y - row.max_cm[1]) / row.max_cm[1]
-            verdict = f"calibrated ({err * 100:.0f} % off 15.63 cm)" if baseline == "pi" else \
-                      f"prediction ({(my_y / row.max_cm[1] - 1) * 100:+.0f} % on MaxAE_y)"
+            if baseline == "pi":
+                verdict = f"calibrated ({err * 100:.0f} % off 15.63 cm)"
+            else:
+                verdict = f"prediction ({(my_y / row.max_cm[1] - 1) * 100:+.0f} % on MaxAE_y)"
+                if err > AGREE_TOLERANCE:
+                    verdict = "**differs**: " + verdict
+                    differing.append(row.label)
         elif ratio is not None and abs(ratio - paper_ratio) <= AGREE_TOLERANCE * paper_ratio:
             verdict = "agrees"
         else:
@@ -197,18 +202,31 @@ def step_section(runs: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def yaw_authority_note(vehicle: str, torque_Nm: float) -> str:
+    """How much yaw torque the vehicle's rotors can make at hover, next to a disturbance torque."""
+    from plant_sim.params import load_vehicle
+
+    p = load_vehicle(vehicle)
+    t_hover = p.weight_N / p.rotor_count
+    authority = p.rotor_count * min(t_hover, p.max_thrust_N - t_hover) * p.torque_coeff_m
+    return (f"at hover its {p.rotor_count} rotors can make at most ≈ {authority:.2f} N·m of yaw torque"
+            f" (torque coefficient {p.torque_coeff_m:g} m), against a yaw disturbance of {torque_Nm:g} N·m and more.")
+
+
 def spiral_section(runs: list[dict[str, Any]]) -> str:
     groups = by_label(runs)
-    lines = ["| controller | source | RMS x y z (m) |", "|---|---|---|"]
+    lines = ["| controller | source | RMS x y z (m) | yaw turns | notes |", "|---|---|---|---|---|"]
     for name, _, vals in SPIRAL_ROWS:
-        lines.append(f"| {name} | paper | " + " ".join(f"{v:.4f}" for v in vals) + " |")
+        lines.append(f"| {name} | paper | " + " ".join(f"{v:.4f}" for v in vals) + " | | |")
     for label, rs in groups.items():
         cells = []
         for i in range(3):
             m, s = metric_stats(rs, "rms_cm", i)
             cells.append("–" if m is None else (f"{m / 100:.4f}" + (f" ± {s / 100:.4f}" if len(rs) > 1 else "")))
-        crashed = sum(1 for r in rs if r["crashed"])
-        lines.append(f"| `{label}`{' (crashed)' if crashed else ''} | ours (n={len(rs)}) | " + " ".join(cells) + " |")
+        crashed = [r for r in rs if r["crashed"]]
+        turns = _extra_mean(rs, "yaw_turns")
+        note = f"crashed {len(crashed)}/{len(rs)}: {(crashed[0].get('extra') or {}).get('crash_reason')}" if crashed else ""
+        lines.append(f"| `{label}` | ours (n={len(rs)}) | " + " ".join(cells) + f" | {_f(turns, 1)} | {note} |")
     return "\n".join(lines) + "\n"
 
 
@@ -243,29 +261,28 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
     if qx is not None and qy is not None:
         q = max(qx, qy)
         b = max(bx or 0.0, by or 0.0)
-        if q > max(1.0, 3.0 * b):
+        if q > max(1.0, 3.0 * b) or q > 10.0:
             parts.append(
                 f"It already oscillates in still air, before the fans: RMS x/y {qx:.1f}/{qy:.1f} cm"
-                + (f" with a ≈{period:.1f} s period" if period else "") + f" (`{baseline}`: {b:.1f} cm)."
-                " That is a limit cycle of this controller on the simulated rig (40 ms uplink + 20 ms sampling +"
+                + (f" with a ≈{period:.1f} s period" if period else "")
+                + (f" (`{baseline}`: {b:.1f} cm)." if label != baseline else ".")
+                + " That is a limit cycle of this controller on the simulated rig (40 ms uplink + 20 ms sampling +"
                 " 0.1 s ESC lag + the attitude loop in the actuation path), not a wind-rejection result: its"
-                " wind-axis numbers are dominated by the oscillation. Likely cause: the estimator's gain"
-                " (observer poles at the paper's frequency) is too high for the phase lag of this actuation path,"
-                " or its input model does not match it; the paper's rig evidently had a less laggy path.")
+                " wind-axis numbers are dominated by the oscillation. Likely cause: the loop gain (the feedback"
+                " tuning, or an observer's poles at the paper's frequency) is too high for the phase lag of this"
+                " actuation path; the paper's rig evidently had a less laggy one (faster attitude response).")
     ours = metric_stats(runs, "max_cm", 1)[0]
     base = metric_stats(baseline_runs, "max_cm", 1)[0]
     if not parts and fans is not None:
-        t_peak = _extra_mean(runs, "max_t_s_y")
         mae_ratio = None
         m_ours, m_base = metric_stats(runs, "mae_cm", 1)[0], metric_stats(baseline_runs, "mae_cm", 1)[0]
         if m_ours is not None and m_base:
             mae_ratio = m_ours / m_base
-        if t_peak is not None:
-            t_on, t_off = fans
-            when = ("the fans-off transient" if t_off <= t_peak <= t_off + 4.0 else
-                    "the fans-on transient" if t_on <= t_peak <= t_on + 4.0 else f"t = {t_peak:.1f} s")
-            parts.append(f"Its MaxAE_y falls at {when} (mean t = {t_peak:.1f} s)"
-                         + (f"; its wind-axis MAE is {mae_ratio:.2f}× PI's" if mae_ratio is not None else "") + ".")
+        phases = [peak_phase((r.get("extra") or {}).get("max_t_s_y"), fans) for r in runs]
+        counts = {p: phases.count(p) for p in dict.fromkeys(phases)}
+        where = ", ".join(f"{p} in {n}/{len(runs)}" for p, n in counts.items())
+        parts.append(f"Its MaxAE_y peaks fall at: {where}"
+                     + (f"; its wind-axis MAE is {mae_ratio:.2f}× PI's" if mae_ratio is not None else "") + ".")
     if ours is not None and base and paper_ratio is not None and not any(p.startswith(("crashed", "It already")) for p in parts):
         ratio = ours / base
         if ratio > paper_ratio:
@@ -274,8 +291,8 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 f"Stable, but it cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
                 f" {paper_ratio:.2f})" + (f"; its force estimate is {rmse:.2f} N RMS off the sim's true"
                                           " disturbance" if rmse is not None else "") +
-                ". Likely: the peak is a transient. The drag force (quadratic in the air speed) changes by"
-                " ~3 N within about a second when the fans switch, and with ≈ 0.2–0.3 s of lag in the"
+                ". Likely: the peak is a transient (a fan switch or a gust). The drag force (quadratic in the air speed) changes by"
+                " ~3 N within about a second when the fans switch (and by ~1 N in a 0.5 m/s gust), and with ≈ 0.2–0.3 s of lag in the"
                 " actuation path (40 ms uplink, 20 ms sampling, ESC τ = 0.1 s, attitude loop) no estimator can"
                 " act before the vehicle has drifted (≈ ½·a·T², reference/paper_results.md §6); what the"
                 " estimate removes afterwards shows in MAE/RMS more than in MaxAE. The paper's PI peak was"
@@ -289,6 +306,20 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
     if label in REASONS:
         parts.append(REASONS[label])
     return " ".join(parts) or "no explanation found in the data: investigate before trusting this row."
+
+
+def peak_phase(t_peak: float | None, fans: tuple[float, float]) -> str:
+    """Which part of the fan schedule a peak time (s) belongs to."""
+    if t_peak is None:
+        return "unknown"
+    t_on, t_off = fans
+    if t_on <= t_peak <= t_on + 4.0:
+        return "the fans-on transient"
+    if t_off <= t_peak <= t_off + 4.0:
+        return "the fans-off transient"
+    if t_on + 4.0 < t_peak < t_off:
+        return "a gust while the fans blow (turbulence)"
+    return f"t = {t_peak:.0f} s (fans off)"
 
 
 def fan_times(cfg) -> tuple[float, float] | None:
@@ -389,7 +420,9 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
     if "spiral_quad2kg" in run_dirs:
         parts += ["## Spiral with time-varying disturbances (seed 002 Table 1), `spiral_quad2kg`", "",
                   "Seed 002's controllers are not implemented here; the rows give its published RMS errors for"
-                  " scale, next to what our controllers achieve on the same spiral and disturbances.",
+                  " scale, next to what our controllers achieve on the same spiral and disturbances. Seed 002's"
+                  " plant takes any torque; ours has rotors: " + yaw_authority_note("quad2kg", 0.3) +
+                  " 'yaw turns' counts how far the heading wandered in the window.",
                   "", spiral_section(load_runs(run_dirs["spiral_quad2kg"] / "results.json")), ""]
     for title, text in (notes or {}).items():
         parts += [f"## {title}", "", text.rstrip(), ""]
