@@ -415,7 +415,11 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
                   "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
-                  " with `px4_cascade` and its ADRC with ours. Indices as defined in `gcs/trials/metrics.py`.",
+                  " with `px4_cascade` and its ADRC with ours. Indices as defined in `gcs/trials/metrics.py`"
+                  " (window: 12 s from the step). Expect ours to be slower: they keep seed 003's tuning"
+                  " (tr95 = 3 s), while seed 004 tuned all four controllers by hand to settle in ≈ 4–5 s, and"
+                  " ITAE weights late errors by t. The disturbances are seed 004 eq. (1)'s accelerations turned"
+                  " into a force and a torque (see the trial file).",
                   "", step_section(load_runs(run_dirs["step_ma2022"] / "results.json")), ""]
     if "spiral_quad2kg" in run_dirs:
         parts += ["## Spiral with time-varying disturbances (seed 002 Table 1), `spiral_quad2kg`", "",
