@@ -113,3 +113,10 @@ def test_bundled_trials_load(name):
     if name == "hover_wind":
         assert cfg.duration_s == 80.0 and cfg.reference.position_ned == (0.0, 0.0, -1.0)
         assert cfg.link.uplink_delay_s == pytest.approx(0.040)
+
+
+def test_unknown_controller_in_a_run_table_names_that_key(tmp_path, capsys):
+    path = write(tmp_path, GOOD.replace('controller = "pi"\nattitude_eso = true', 'controller = "pii"\nattitude_eso = true'))
+    assert gcs_main(["trial", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: key 'run[0].controller': unknown controller 'pii'" in err

@@ -123,4 +123,4 @@ def test_campaign_over_seeds_in_parallel_reports_mean_and_std(short_trial, tmp_p
 
 def test_unknown_controller_is_bad_input(short_trial, tmp_path, capsys):
     assert gcs_main(["trial", str(short_trial), "--controllers", "no_such_law", "--out", str(tmp_path / "x")]) == 2
-    assert "unknown controller 'no_such_law'" in capsys.readouterr().err
+    assert "--controllers: unknown controller or run label 'no_such_law'" in capsys.readouterr().err

@@ -62,8 +62,12 @@ def check_controllers(cfg: TrialConfig) -> None:
     from gcs.control.registry import CONTROLLER_NAMES
     for e in cfg.entries:
         if e.name not in CONTROLLER_NAMES:
-            raise ConfigError(cfg.file, "controllers",
-                              f"unknown controller {e.name!r} (known: {', '.join(CONTROLLER_NAMES)})")
+            known = ", ".join(CONTROLLER_NAMES)
+            if e.source == "--controllers":
+                raise ConfigError("--controllers", None, f"unknown controller or run label {e.name!r} "
+                                  f"(controllers: {known}; labels in {cfg.file.name}: "
+                                  f"{', '.join(x.label for x in load_trial(cfg.file).entries)})")
+            raise ConfigError(cfg.file, e.source, f"unknown controller {e.name!r} (known: {known})")
 
 
 def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs: int | None,

@@ -142,6 +142,7 @@ class ControllerEntry:
     name: str                           # gcs.control.registry name
     overrides: dict[str, Any] = field(default_factory=dict)
     attitude_eso: bool | None = None    # None: the trial's [vehicle].attitude_eso
+    source: str = "controllers"         # where it was declared: "controllers", "run[i]" or "--controllers"
 
 
 @dataclass(frozen=True)
@@ -184,7 +185,7 @@ class TrialConfig:
                 matches = [e for e in self.entries if e.name == wanted]
             if not matches:
                 overrides = copy.deepcopy(self.controller_overrides.get(wanted, {}))
-                matches = [ControllerEntry(wanted, wanted, overrides)]
+                matches = [ControllerEntry(wanted, wanted, overrides, source="--controllers")]
             for m in matches:
                 if m not in chosen:
                     chosen.append(m)
@@ -356,7 +357,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
 
     entries: list[ControllerEntry] = [ControllerEntry(c, c, copy.deepcopy(overrides_by_name.get(c, {})))
                                       for c in controller_names]
-    for run in root.sections("run"):
+    for index, run in enumerate(root.sections("run")):
         cname = run.string("controller")
         label = run.string("label", cname)
         over = copy.deepcopy(overrides_by_name.get(cname, {}))
@@ -366,7 +367,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         run.done()
         if any(e.label == label for e in entries):
             raise run.error("label", f"duplicate run label {label!r}")
-        entries.append(ControllerEntry(label, cname, over, eso))
+        entries.append(ControllerEntry(label, cname, over, eso, source=f"run[{index}].controller"))
     if not entries:
         raise root.error("controllers", "no controllers: give `controllers = [...]` or [[run]] tables")
     root.done()
