@@ -230,9 +230,9 @@ async def test_kill_asks_first_and_escape_cancels():
         await pilot.pause(0.1)
         assert "LINK LOST" in _plain(app, "#link-panel")
         assert "LINK LOST" in str(app.screen.query_one("#confirm-live", Static).content)
-        await pilot.press("k", "enter")             # neither k again nor Enter confirms
-        await pilot.pause(0.1)
-        assert ("kill", ()) not in handle.commands
+        await pilot.press("k", "a", "d", "l", "q", "enter")   # neither k again nor Enter confirms,
+        await pilot.pause(0.1)                               # and flight keys are inert meanwhile
+        assert handle.commands == []
         await _wait_until(pilot, lambda: not isinstance(app.screen, ConfirmScreen))
         await pilot.press("k")
         await _wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))

@@ -39,6 +39,8 @@ MIN_REFRESH_HZ = 10.0
 DEFAULT_HOVER_ALT_M = 2.0
 SLOW_EVERY = 4         # refreshes between redraws of the slow panels (link, vehicle, wind, recording)
 PLOT_EVERY = 2         # refreshes between plot redraws
+FLIGHT_ACTIONS = frozenset({"arm", "takeoff", "hold", "land", "disarm", "kill", "cycle_controller",
+                            "toggle_fans", "quit_station"})
 MODE_MAX_COLUMNS = 34  # inner width of the flight-mode box (large letters when the name fits)
 GIL_SWITCH_INTERVAL_S = 0.0005   # s, while the dashboard runs (see DashboardApp)
 # The contract names (DESIGN.md §4) if gcs.control.registry is not importable.
@@ -330,6 +332,13 @@ class DashboardApp(App[int]):
             Text(f"{outcome.label}: {outcome.detail}", style="" if outcome.ok else "red"))
 
     # ---- commands -----------------------------------------------------------------------
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """While a confirmation is showing, the flight keys do nothing (shown greyed out): only
+        the dialog's y / Esc act, so a stray key cannot arm, land or quit behind it."""
+        if action in FLIGHT_ACTIONS and isinstance(self.screen, ConfirmScreen):
+            return None
+        return True
+
     def send(self, label: str, fn: Callable[..., Any], *args: Any) -> None:
         """Hand one command to the station's worker thread (never blocks the UI)."""
         self._widget("status-panel").update(Text(f"{label}: sending…", style="yellow"))
