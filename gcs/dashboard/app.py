@@ -25,6 +25,7 @@ from rich.text import Text
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.screen import ModalScreen
 from textual.widgets import Button, Footer, RichLog, Static
 
@@ -114,7 +115,10 @@ class ConfirmScreen(ModalScreen[bool]):
 
     def show_live(self, text: Text) -> None:
         """The vehicle's current state, kept live while the dialog covers the dashboard."""
-        self.query_one("#confirm-live", Static).update(text)
+        try:
+            self.query_one("#confirm-live", Static).update(text)
+        except NoMatches:           # pushed but not composed yet: the next refresh shows it
+            pass
 
     def on_button_pressed(self, event: Button.Pressed) -> None:
         self.dismiss(event.button.id == "confirm")
