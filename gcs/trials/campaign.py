@@ -85,6 +85,21 @@ def seeds_for(cfg: TrialConfig, n_seeds: int) -> list[int]:
     return [cfg.seed + k for k in range(n_seeds)]
 
 
+def warm_up(cfg: TrialConfig) -> None:
+    """Import the runner and run the sim's numba kernel once in this process, before the workers fork,
+    so they neither re-import nor load/compile the kernel each (saves ~1 s per worker, ~15 s on a fresh
+    checkout where the kernel is not cached yet)."""
+    try:
+        import gcs.station  # noqa: F401
+        import gcs.trials.fast  # noqa: F401
+        from gcs.trials.config import vehicle_params
+        from plant_sim.vehicle import SimVehicle
+
+        SimVehicle(vehicle_params(cfg)).advance(0.002)
+    except Exception:  # noqa: BLE001 - only an optimisation; the workers report real problems
+        pass
+
+
 def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, tlog_dir: Path | None = None,
                  jobs: int | None = None, progress: TextIO | None = None) -> tuple[list[RunResult], list[str]]:
     """Run every entry of ``cfg`` for every seed; returns (results in entry/seed order, failures).
@@ -107,6 +122,7 @@ def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, 
                 failures.append(f"{task.entry.label} seed {task.seed}: {type(exc).__name__}: {exc}")
             bar.step(f"{task.entry.label} seed {task.seed}")
     else:
+        warm_up(cfg)  # compiled kernels and imports are inherited by the forked workers
         with ProcessPoolExecutor(max_workers=n_jobs) as pool:
             futures = {pool.submit(_worker, cfg, task): i for i, task in enumerate(tasks)}
             for fut in as_completed(futures):
