@@ -27,6 +27,29 @@ from gcs.trials.config import load_trial  # noqa: E402
 from gcs.trials.fast import run_fast  # noqa: E402
 
 
+ROOMS = (
+    ("gcs/trials/", "trials (runner, recorder, metrics)"),
+    ("gcs/control/", "gcs.control (controllers, setpoint)"),
+    ("mc_pos_control", "gcs.control (controllers, setpoint)"),
+    ("gcs/", "gcs link / station / session / tlog"),
+    ("plant_sim/runtime", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/mavlink_endpoint", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/telemetry", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/autopilot/commander", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/autopilot/params_store", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/link", "plant_sim runtime / endpoint / commander / link"),
+    ("plant_sim/", "plant_sim physics (vehicle, wind, mocap, kernel)"),
+    ("pymavlink", "pymavlink"),
+)
+
+
+def room_of(filename: str) -> str:
+    for key, name in ROOMS:
+        if key in filename:
+            return name
+    return "builtins / numpy / numba dispatch"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--controller", default="pi_eso")
@@ -55,8 +78,14 @@ def main() -> int:
           f"MaxAE [{m.max_cm[0]:.2f} {m.max_cm[1]:.2f} {m.max_cm[2]:.2f}] cm")
     if prof:
         stats = pstats.Stats(prof)
-        stats.sort_stats("cumulative").print_stats(30)
-        stats.sort_stats("tottime").print_stats(30)
+        stats.sort_stats("tottime").print_stats(25)
+        print("own time by room (cProfile, inflated by the profiler):")
+        rooms: dict[str, float] = {}
+        for (filename, _line, _fn), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():  # type: ignore[attr-defined]
+            rooms[room_of(filename)] = rooms.get(room_of(filename), 0.0) + tottime
+        total = sum(rooms.values()) or 1.0
+        for name, secs in sorted(rooms.items(), key=lambda kv: -kv[1]):
+            print(f"  {name:52s} {secs:6.2f} s  {100 * secs / total:5.1f} %")
     sim_total = float(result.extra.get("sim_total_s") or result.sim_s)   # the scored 80 s + the landing
     print(f"simulated {sim_total:.1f} s in total (take-off, 80 s hover, landing: {result.extra.get('landing')})")
     print(f"trial_speed_x: {sim_total / wall:.1f}")
