@@ -401,17 +401,21 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   "Still air = the settled hover before the fans (`quiet_window_s` of the trial file, not scored);"
                   " RMSE F̂ = the controller's disturbance-force estimate against the sim's true aerodynamic force"
                   " over the metrics window; effort = RMS ‖u_T − m g‖.", ""] + diag
-    if "hover_wind" in run_dirs and SENSITIVITY in run_dirs:
+    variants = [(label, load_runs(run_dirs[key] / "results.json")) for key, label in
+                ((SENSITIVITY, f"fan ramp {SENSITIVITY_RAMP_S:g} s"), (SENSITIVITY_NODELAY, "no uplink delay"))
+                if key in run_dirs]
+    if "hover_wind" in run_dirs and variants:
         canonical_ramp = next((p.get("ramp_tau_s") for p in hover_cfg.wind.get("parts", [])
                                if p.get("kind") == "schedule"), None)
-        parts += [f"### Sensitivity to the fan ramp (a documented CHOICE, not calibrated)", "",
-                  f"The paper calls the fans \"step-like\" but gives no spin-up time; `hover_wind` uses a first-order"
-                  f" ramp τ = {canonical_ramp:g} s. The same trial with τ = {SENSITIVITY_RAMP_S:g} s (drag gain"
-                  " unchanged, so PI itself moves off 15.63 cm) shows how much the ratios depend on that choice:"
-                  " a sharper onset/offset hurts the integrator-only PI more than the estimators.", "",
-                  sensitivity_section(load_runs(run_dirs["hover_wind"] / "results.json"),
-                                      load_runs(run_dirs[SENSITIVITY] / "results.json"),
-                                      SENSITIVITY_RAMP_S, canonical_ramp), ""]
+        parts += ["### Sensitivity: what the ratios depend on (not calibrated, not the canonical result)", "",
+                  "Two single changes to `hover_wind`, drag gain unchanged (so PI itself moves off 15.63 cm):"
+                  " (1) the fan ramp, a documented CHOICE: the paper calls the fans \"step-like\" but gives no"
+                  f" spin-up time; the canonical trial uses τ = {canonical_ramp:g} s, here τ = {SENSITIVITY_RAMP_S:g} s;"
+                  " (2) the 40 ms uplink delay removed. If the estimators get much closer to the paper's ratios"
+                  " without the delay while PI barely moves, the delay/lag of the simulated actuation path is what"
+                  " limits them here.", "",
+                  sensitivity_section(load_runs(run_dirs["hover_wind"] / "results.json"), variants,
+                                      f"canonical (ramp {canonical_ramp:g} s, 40 ms)"), ""]
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
                   "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
@@ -435,6 +439,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
 
 SENSITIVITY_RAMP_S = 0.3
 SENSITIVITY = "hover_wind_ramp03"
+SENSITIVITY_NODELAY = "hover_wind_nodelay"
 
 
 def fan_ramp_variant(cfg, ramp_tau_s: float):
@@ -450,6 +455,15 @@ def fan_ramp_variant(cfg, ramp_tau_s: float):
     return dataclasses.replace(cfg, wind=wind, name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(names)
 
 
+def no_delay_variant(cfg):
+    """hover_wind without the 40 ms uplink delay (everything else unchanged)."""
+    import dataclasses
+
+    names = [e.label for e in cfg.entries if e.name != "px4_cascade"]
+    link = dataclasses.replace(cfg.link, uplink_delay_s=0.0)
+    return dataclasses.replace(cfg, link=link, name=f"{cfg.name} (no uplink delay)").select(names)
+
+
 def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...] = TRIALS,
             sensitivity: bool = True) -> dict[str, Path]:
     from gcs.trials.cli import check_controllers, execute
@@ -458,6 +472,7 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
     todo = [(name, load_trial(name)) for name in trials]
     if sensitivity and "hover_wind" in trials:
         todo.append((SENSITIVITY, fan_ramp_variant(load_trial("hover_wind"), SENSITIVITY_RAMP_S)))
+        todo.append((SENSITIVITY_NODELAY, no_delay_variant(load_trial("hover_wind"))))
     dirs = {}
     for name, cfg in todo:
         check_controllers(cfg)
@@ -470,25 +485,25 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
     return dirs
 
 
-def sensitivity_section(canonical: list[dict[str, Any]], variant: list[dict[str, Any]], ramp_s: float,
-                        canonical_ramp_s: float) -> str:
-    a, b = by_label(canonical), by_label(variant)
-    base_a = metric_stats(a.get("pi", []), "max_cm", 1)[0]
-    base_b = metric_stats(b.get("pi", []), "max_cm", 1)[0]
+def sensitivity_section(canonical: list[dict[str, Any]], variants: list[tuple[str, list[dict[str, Any]]]],
+                        canonical_name: str) -> str:
+    """MaxAE_y and its ratio to PI per controller: canonical trial vs each variant, and the paper."""
+    groups = [(canonical_name, by_label(canonical))] + [(name, by_label(runs)) for name, runs in variants]
+    bases = [metric_stats(g.get("pi", []), "max_cm", 1)[0] for _, g in groups]
     paper_pi = HOVER_ROWS[0].max_cm[1]
-    lines = [f"| controller | MaxAE_y (cm), ramp {canonical_ramp_s:g} s | ratio | MaxAE_y (cm), ramp {ramp_s:g} s | ratio |"
-             " paper ratio |", "|---|---|---|---|---|---|"]
+    header = "| controller | " + " | ".join(f"MaxAE_y (cm), {name} | ratio" for name, _ in groups) + " | paper ratio |"
+    lines = [header, "|---|" + "---|---|" * len(groups) + "---|"]
     seen = set()
     for row in HOVER_ROWS:
-        if row.label in seen or row.label not in b:
+        if row.label in seen or not any(row.label in g for _, g in groups):
             continue
         seen.add(row.label)
-        ya = metric_stats(a.get(row.label, []), "max_cm", 1)[0]
-        yb = metric_stats(b[row.label], "max_cm", 1)[0]
-        ra = ya / base_a if (ya is not None and base_a) else None
-        rb = yb / base_b if (yb is not None and base_b) else None
+        cells = []
+        for (_, g), base in zip(groups, bases):
+            y = metric_stats(g.get(row.label, []), "max_cm", 1)[0]
+            cells += [_f(y), _f(y / base if (y is not None and base) else None)]
         paper = " / ".join(f"{r.max_cm[1] / paper_pi:.2f}" for r in HOVER_ROWS if r.label == row.label)
-        lines.append(f"| `{row.label}` | {_f(ya)} | {_f(ra)} | {_f(yb)} | {_f(rb)} | {paper} |")
+        lines.append(f"| `{row.label}` | " + " | ".join(cells) + f" | {paper} |")
     return "\n".join(lines) + "\n"
 
 
@@ -501,14 +516,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=None)
     parser.add_argument("--trials", default=",".join(TRIALS), help="comma-separated subset of the trials")
     parser.add_argument("--no-sensitivity", action="store_true",
-                        help=f"skip the fan-ramp sensitivity run (hover_wind with τ = {SENSITIVITY_RAMP_S:g} s)")
+                        help=f"skip the sensitivity runs (hover_wind with fan ramp τ = {SENSITIVITY_RAMP_S:g} s; without the uplink delay)")
     args = parser.parse_args(argv)
     trials = tuple(t for t in args.trials.split(",") if t)
     t0 = time.monotonic()
     try:
         if args.from_runs:
             root = Path(args.from_runs)
-            dirs = {t: root / t for t in trials + (SENSITIVITY,) if (root / t / "results.json").exists()}
+            dirs = {t: root / t for t in trials + (SENSITIVITY, SENSITIVITY_NODELAY)
+                    if (root / t / "results.json").exists()}
             seeds = max((len(v) for t in dirs for v in by_label(load_runs(dirs[t] / "results.json")).values()),
                         default=1)
         else:
