@@ -22,7 +22,7 @@ from collections.abc import Callable
 from plant_sim.autopilot.commander import Commander
 from plant_sim.autopilot.params_store import ParamStore
 from plant_sim.mavlink_endpoint import MavlinkEndpoint
-from plant_sim.telemetry import LocalEstimate, MocapEstimator
+from plant_sim.telemetry import MINIMAL_RATES_HZ, LocalEstimate, MocapEstimator
 
 
 class SimRuntime:
@@ -67,6 +67,11 @@ class SimRuntime:
         hover thrust (PX4 users set it per airframe) unless ``params`` overrides it; the onboard hover
         thrust estimator refines it in flight.
 
+        ``rates_hz`` (link name → {message id: Hz}): default PX4-like API/GCS link rates on real
+        transports; on in-memory lock-step pipes :data:`plant_sim.telemetry.MINIMAL_RATES_HZ`
+        (HEARTBEAT, LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz, SYS_STATUS,
+        EXTENDED_SYS_STATE, BATTERY_STATUS) — anything else when a client asks (SET_MESSAGE_INTERVAL).
+
         ``stream_phase_s`` offsets all telemetry streams. Default: on real transports (UDP) the
         mocap latency, so each LOCAL_POSITION_NED leaves as soon as its sample exists; on in-memory
         lock-step pipes 0, so telemetry falls on the runner's tick instants (a lock-step ground
@@ -83,8 +88,10 @@ class SimRuntime:
         if hasattr(vehicle, "hover_thrust_norm") and "MPC_THR_HOVER" not in params.overridden:
             hover = float(vehicle.hover_thrust_norm())
         commander = Commander(vehicle, params, estimate, hover_thrust=hover)
+        lock_step = all(getattr(t, "arrivals_predictable", False) for t in dict(transports).values())
+        if rates_hz is None and lock_step:  # fast mode: PX4's essentials; clients ask for more
+            rates_hz = {name: MINIMAL_RATES_HZ for name in dict(transports)}
         if stream_phase_s is None:
-            lock_step = all(getattr(t, "arrivals_predictable", False) for t in dict(transports).values())
             mocap = getattr(vehicle, "mocap_params", None)
             stream_phase_s = 0.0 if lock_step else float(getattr(mocap, "latency_s", 0.0) or 0.0)
         phase = stream_phase_s

@@ -157,6 +157,7 @@ MINIMAL_RATES_HZ: dict[int, float] = {
     MSG_SYS_STATUS: 1.0,
     MSG_EXTENDED_SYS_STATE: 1.0,
     MSG_BATTERY_STATUS: 0.5,
+    MSG_HOME_POSITION: 0.5,
 }
 
 #: Messages the sim can stream periodically (SET_MESSAGE_INTERVAL on anything else → UNSUPPORTED).

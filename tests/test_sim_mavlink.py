@@ -269,6 +269,7 @@ def test_type_mask_validation_cases(rig: SimRig):
     hover = rig.hover_thrust()
     rig.fly_offboard_to_altitude(3.0)
     rig.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE_TARGET, 20000)
+    rig.command(m.MAV_CMD_SET_MESSAGE_INTERVAL, m.MAVLINK_MSG_ID_ATTITUDE, 100000)  # not a fast-mode default
     rig.stream = None
 
     def applied_after(**kw):
