@@ -248,7 +248,8 @@ def diagnostics_section(runs: list[dict[str, Any]]) -> str:
 
 
 def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str, Any]],
-            paper_ratio: float | None, baseline: str, fans: tuple[float, float] | None = None) -> str:
+            paper_ratio: float | None, baseline: str, fans: tuple[float, float] | None = None,
+            no_delay_ratio: float | None = None) -> str:
     """The likely reason a row differs, from what the runs themselves show (plus REASONS notes)."""
     parts: list[str] = []
     crashed = [r for r in runs if r["crashed"]]
@@ -298,6 +299,13 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 " estimate removes afterwards shows in MAE/RMS more than in MaxAE. The paper's PI peak was"
                 " evidently larger relative to that floor (its fans are \"step-like\"; see the fan-ramp"
                 " sensitivity).")
+            if no_delay_ratio is not None:
+                closer = abs(no_delay_ratio - paper_ratio) < abs(ratio - paper_ratio)
+                parts.append(f"Without the 40 ms uplink delay its ratio is {no_delay_ratio:.2f}"
+                             + (" — much closer to the paper's, which supports this." if closer and
+                                abs(no_delay_ratio - paper_ratio) <= AGREE_TOLERANCE * paper_ratio else
+                                " — closer to the paper's, consistent with this." if closer else
+                                " — no closer to the paper's, so the delay is not the whole story."))
         else:
             parts.append(
                 f"Better than the paper's ratio ({ratio:.2f} vs {paper_ratio:.2f}). Likely: the simulated wind is"
@@ -332,7 +340,8 @@ def fan_times(cfg) -> tuple[float, float] | None:
 
 
 def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict[str, Any]], tuple[PaperRow, ...], str]],
-                  fans: tuple[float, float] | None = None) -> str:
+                  fans: tuple[float, float] | None = None,
+                  no_delay: dict[str, list[dict[str, Any]]] | None = None) -> str:
     if not differing:
         return "Every row agrees within the stated tolerance.\n"
     out = []
@@ -343,8 +352,13 @@ def reasons_block(differing: list[str], runs_by_trial: dict[str, tuple[list[dict
                 continue
             base_paper = next(r for r in rows if r.label == baseline).max_cm[1]
             paper_ratios = [r.max_cm[1] / base_paper for r in rows if r.label == label]
+            nd = None
+            if no_delay and baseline in no_delay and label in no_delay and baseline == "pi":
+                y_nd = metric_stats(no_delay[label], "max_cm", 1)[0]
+                b_nd = metric_stats(no_delay[baseline], "max_cm", 1)[0]
+                nd = y_nd / b_nd if (y_nd is not None and b_nd) else None
             out.append(f"- `{label}`: " + explain(label, groups[label], groups.get(baseline, []),
-                                                  paper_ratios[-1] if paper_ratios else None, baseline, fans))
+                                                  paper_ratios[-1] if paper_ratios else None, baseline, fans, nd))
             break
     return "\n".join(out) + "\n"
 
@@ -395,7 +409,10 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
         context["hover_wind_torque"] = (runs, TORQUE_ROWS, "pi_tr2")
         diag += ["`hover_wind_torque`:", "", diagnostics_section(runs), ""]
     if differing_all:
-        parts += ["### Where we differ, and why (likely)", "", reasons_block(differing_all, context, fan_times(hover_cfg)), ""]
+        no_delay = by_label(load_runs(run_dirs[SENSITIVITY_NODELAY] / "results.json")) \
+            if SENSITIVITY_NODELAY in run_dirs else None
+        parts += ["### Where we differ, and why (likely)", "",
+                  reasons_block(differing_all, context, fan_times(hover_cfg), no_delay), ""]
     if diag:
         parts += ["### Diagnostics behind the verdicts", "",
                   "Still air = the settled hover before the fans (`quiet_window_s` of the trial file, not scored);"
