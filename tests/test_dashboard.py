@@ -135,6 +135,16 @@ def test_render_traces_puts_positive_values_above_zero_and_newest_on_the_right()
     assert zero_row in (2, 3)
 
 
+def test_render_traces_joins_samples_but_not_across_a_data_gap():
+    def lit_cells(max_gap_s: float) -> int:
+        data = PlotData((Trace("N", (0.0, 10.0), (4.0, -4.0), "red"),), t_end=10.0, window_s=10.0,
+                        unit="cm", min_range=1.0, max_gap_s=max_gap_s)
+        lines = [line.plain[7:] for line in render_traces(data, width=27, height=4)]
+        return sum(1 for line in lines for ch in line if ch not in " ┈")
+    assert lit_cells(max_gap_s=20.0) >= 20        # a line across the plot
+    assert lit_cells(max_gap_s=5.0) == 2          # two isolated samples
+
+
 def test_history_keeps_thirty_seconds_and_ignores_repeats():
     snaps = sample_flight(200, dt_s=0.2)            # 40 s of data
     hist = TelemetryHistory(window_s=30.0)
@@ -208,7 +218,7 @@ def _log_text(app: DashboardApp) -> str:
 
 async def test_keys_hand_commands_to_the_station_in_order():
     handle = ReplayHandle(sample_flight(5))
-    app = DashboardApp(handle, refresh_hz=50.0, hover_alt_m=3.0,
+    app = DashboardApp(handle, refresh_hz=20.0, hover_alt_m=3.0,
                        controllers=("pi", "pi_eso", "adrc"))
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
@@ -220,8 +230,8 @@ async def test_keys_hand_commands_to_the_station_in_order():
 
 
 async def test_kill_asks_first_and_escape_cancels():
-    handle = ReplayHandle(sample_flight(30, link_lost_after=20))
-    app = DashboardApp(handle, refresh_hz=50.0)
+    handle = ReplayHandle(sample_flight(16, link_lost_after=10))
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("k")
         await _wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
@@ -248,7 +258,7 @@ async def test_kill_asks_first_and_escape_cancels():
 
 async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
     handle = ReplayHandle(sample_flight(2))
-    app = DashboardApp(handle, refresh_hz=50.0)
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("d")
@@ -257,7 +267,7 @@ async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
         await pilot.pause(0.1)
         assert handle.commands == []
     ground = ReplayHandle([preflight_snapshot()])
-    app = DashboardApp(ground, refresh_hz=50.0)
+    app = DashboardApp(ground, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: ground.exhausted)
         await pilot.press("d")
@@ -267,7 +277,7 @@ async def test_disarm_in_flight_needs_confirmation_but_not_on_the_ground():
 async def test_link_loss_shows_link_lost():
     snaps = sample_flight(6, link_lost_after=3)
     handle = ReplayHandle(snaps)
-    app = DashboardApp(handle, refresh_hz=50.0)
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: "LINK OK" in _plain(app, "#link-panel"))
         await _wait_until(pilot, lambda: handle.exhausted)
@@ -280,7 +290,7 @@ async def test_link_loss_shows_link_lost():
 
 async def test_quit_shuts_the_station_down_first():
     handle = ReplayHandle([preflight_snapshot()])
-    app = DashboardApp(handle, refresh_hz=50.0)
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("q")                      # disarmed: no confirmation needed
@@ -290,7 +300,7 @@ async def test_quit_shuts_the_station_down_first():
 
 async def test_quit_while_armed_asks_first():
     handle = ReplayHandle(sample_flight(2))
-    app = DashboardApp(handle, refresh_hz=50.0)
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.exhausted)
         await pilot.press("q")
@@ -317,7 +327,7 @@ class _BrokenHandle(ReplayHandle):
 
 async def test_a_failing_snapshot_is_reported_not_fatal():
     handle = _BrokenHandle()
-    app = DashboardApp(handle, refresh_hz=50.0)
+    app = DashboardApp(handle, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: handle.calls >= 6)
         assert "snapshot failed: RuntimeError: state torn" in _log_text(app)

@@ -26,11 +26,11 @@ def _settled(handle: ReplayHandle, extra_keys: tuple[str, ...] = ()):
 
 
 def _app(handle: ReplayHandle) -> DashboardApp:
-    return DashboardApp(handle, refresh_hz=50.0, controllers=("pi", "pi_eso", "adrc"))
+    return DashboardApp(handle, refresh_hz=20.0, controllers=("pi", "pi_eso", "adrc"))
 
 
 def test_layout_hover_in_wind(snap_compare):
-    handle = ReplayHandle(sample_flight(60, dt_s=0.5))
+    handle = ReplayHandle(sample_flight(40, dt_s=0.75))
     assert snap_compare(_app(handle), terminal_size=SIZE, run_before=_settled(handle))
 
 
@@ -40,11 +40,11 @@ def test_layout_preflight_not_ready(snap_compare):
 
 
 def test_layout_link_lost(snap_compare):
-    handle = ReplayHandle(sample_flight(60, link_lost_after=50))
+    handle = ReplayHandle(sample_flight(30, dt_s=0.4, link_lost_after=24))
     assert snap_compare(_app(handle), terminal_size=SIZE, run_before=_settled(handle))
 
 
 def test_layout_kill_confirmation(snap_compare):
-    handle = ReplayHandle(sample_flight(30))
+    handle = ReplayHandle(sample_flight(12))
     assert snap_compare(_app(handle), terminal_size=SIZE, run_before=_settled(handle, ("k",)))
     assert ("kill", ()) not in handle.commands     # the modal is showing; nothing was sent

@@ -47,6 +47,7 @@ class PlotData:
     window_s: float
     unit: str
     min_range: float = 1.0            # the y half-range never shrinks below this (plot units)
+    max_gap_s: float = 2.0            # samples further apart than this are not joined (data gap)
 
 
 class TelemetryHistory:
@@ -132,21 +133,31 @@ def render_traces(data: PlotData, width: int, height: int) -> list[Text]:
         bits[cy][cx] |= _BRAILLE_BITS[x % 2][y % 4]
         owner[cy][cx] = color
 
+    def to_px_x(t: float) -> int:
+        if data.window_s <= 0:
+            return px_w - 1
+        return max(0, min(px_w - 1, int((t - t0) / data.window_s * px_w)))
+
     for tr in data.traces:
-        prev: tuple[int, int] | None = None
+        prev: tuple[float, int, int] | None = None     # (t, x, y) of the previous sample drawn
         for t, v in zip(tr.times, tr.values):
             if t < t0 or not math.isfinite(v):
                 prev = None
                 continue
-            x = min(px_w - 1, int((t - t0) / data.window_s * px_w)) if data.window_s > 0 else px_w - 1
-            y = to_px_y(v)
-            if prev is not None and prev[0] >= x - 1:
-                lo, hi = sorted((prev[1], y))             # join neighbours with a vertical run
-                for yy in range(lo, hi + 1):
-                    plot_dot(x, yy, tr.color)
+            x, y = to_px_x(t), to_px_y(v)
+            if prev is None or t - prev[0] > data.max_gap_s:
+                plot_dot(x, y, tr.color)                 # first sample, or after a gap in the data
             else:
-                plot_dot(x, y, tr.color)
-            prev = (x, y)
+                _, x0, y0 = prev                         # a line from the previous sample
+                y_last = y0
+                for xx in range(x0, x + 1):
+                    frac = 1.0 if x == x0 else (xx - x0) / (x - x0)
+                    yy = int(round(y0 + frac * (y - y0)))
+                    lo, hi = sorted((y_last, yy))        # vertical run keeps steep lines joined
+                    for y_run in range(lo, hi + 1):
+                        plot_dot(xx, y_run, tr.color)
+                    y_last = yy
+            prev = (t, x, y)
 
     zero_row = to_px_y(0.0) // 4
     lines = []
