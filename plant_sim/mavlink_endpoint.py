@@ -66,6 +66,7 @@ ACC_IGNORE = (64, 128, 256)
 FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
 
 _EARTH_RADIUS_M = 6378137.0
+isfinite = math.isfinite
 
 
 # --------------------------------------------------------------------------------------------
@@ -498,7 +499,7 @@ class MavlinkEndpoint:
             c["rejected_setpoints"] += 1
             return
         thrust = msg.thrust
-        if not _finite(thrust):
+        if not isfinite(thrust):
             c["nan_fields"] += 1
             c["rejected_setpoints"] += 1
             return
@@ -511,23 +512,24 @@ class MavlinkEndpoint:
         if rates_used:
             yaw_rate = msg.body_yaw_rate if yaw_rate_used else 0.0
             rates = (msg.body_roll_rate, msg.body_pitch_rate, yaw_rate)
-            if not all(_finite(r) for r in rates):
+            if not (isfinite(rates[0]) and isfinite(rates[1]) and isfinite(rates[2])):
                 c["nan_fields"] += 1
                 c["rejected_setpoints"] += 1
                 return
         yaw_rate_ff = msg.body_yaw_rate if yaw_rate_used else 0.0
-        if not _finite(yaw_rate_ff):
+        if not isfinite(yaw_rate_ff):
             c["nan_fields"] += 1
             c["rejected_setpoints"] += 1
             return
         q = None
         if not mask & ATT_ATTITUDE_IGNORE:
             q = msg.q
-            if not all(_finite(v) for v in q):
+            n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+            if not isfinite(n2):  # finite sum of squares ⇔ all four finite (or absurdly large)
                 c["nan_fields"] += 1
                 c["rejected_setpoints"] += 1
                 return
-            norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            norm = math.sqrt(n2)
             if abs(norm - 1.0) > 0.1:
                 c["bad_quaternion"] += 1
                 c["rejected_setpoints"] += 1

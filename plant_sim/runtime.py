@@ -161,10 +161,11 @@ class SimRuntime:
         finally:
             endpoint.service_t = commander.service_t = None
 
-    def next_event_time(self) -> float:
+    def next_event_time(self, t: float | None = None) -> float:
         """Next simulated time something is due (telemetry, commander, a delayed datagram), capped
-        at ``input_period_s`` from now."""
-        t = self.t
+        at ``input_period_s`` from now (``t``, default the vehicle's time) on real transports."""
+        if t is None:
+            t = self.t
         nxt = self.endpoint.next_due()
         if not self._inputs_predictable and t + self.input_period_s < nxt:
             nxt = t + self.input_period_s
@@ -198,7 +199,7 @@ class SimRuntime:
             remaining = t_end - t
             if remaining < 0.5 * dt_phys:
                 break
-            target = self.next_event_time()
+            target = self.next_event_time(t)
             if target > t_end:
                 target = t_end
             # align on the physics grid, at least one step
