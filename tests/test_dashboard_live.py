@@ -4,7 +4,8 @@ the Textual app driven by key presses through Pilot.
 
 One session (≈ 30 s of real time): the sim is frozen (SIGSTOP) → LINK LOST shows, and clears when
 it resumes; a → armed; t → OFFBOARD and the altitude rises; w → the
-sim's fans switch on and off (side channel), the wind panel follows; k in the air asks and Esc
+sim's fans switch on and off (side channel), the wind panel follows; c switches the controller in
+flight (the Controller panel follows, still flying in OFFBOARD); k in the air asks and Esc
 cancels (still armed, still up); l → lands and ends disarmed; t from the ground flies again;
 q in the air asks, y → station shutdown: the app exits and the vehicle is left in Hold, armed,
 in the air (read back over the sim's side channel) — never streaming-then-silent.
@@ -139,6 +140,15 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         assert "fans ON" in panel("wind-panel")
         await pilot.press("w")
         await _wait_for(pilot, runner, lambda s: s.sim_fans_on is False, "fans off", 5.0)
+
+        # c switches the controller in flight; the Controller panel follows, the vehicle keeps flying
+        await pilot.press("c")
+        await _wait_for(pilot, runner, lambda s: s.controller.name != "pi_eso", "controller switch", 5.0)
+        new_name = runner.snapshot().controller.name
+        await pilot.pause(0.5)
+        assert new_name in panel("controller-panel")
+        snap = runner.snapshot()
+        assert snap.vehicle.armed and snap.vehicle.flight_mode == "OFFBOARD" and _alt(snap) > 0.5
 
         # in the air, k asks first: nothing happens until confirmed, Esc cancels
         await pilot.press("k")

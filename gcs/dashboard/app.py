@@ -180,6 +180,7 @@ class DashboardApp(App[int]):
         self._snapshot_error: str | None = None
         self._last_rendered_t: float | None = None
         self._ui_event_t = 0.0
+        self._t0: float | None = None
         self._quitting = False
         self._shown: dict[str, Text] = {}
         self._widgets: dict[str, Any] = {}
@@ -249,6 +250,8 @@ class DashboardApp(App[int]):
         self._snapshot_error = None
         self.latest = snap
         self._ui_event_t = snap.t
+        if self._t0 is None:
+            self._t0 = snap.t             # event times are shown as seconds since this snapshot
         if snap.t != self._last_rendered_t:
             self._last_rendered_t = snap.t
             self.history.add(snap)
@@ -327,7 +330,7 @@ class DashboardApp(App[int]):
 
     def log_event(self, event: Event) -> None:
         """Append one line to the event log (station events and the dashboard's own)."""
-        self._widget("event-log").write(fmt.event_line(event))
+        self._widget("event-log").write(fmt.event_line(event, t0=self._t0))
 
     def _log_outcome(self, outcome: CommandOutcome) -> None:
         severity = 6 if outcome.ok else 3

@@ -238,11 +238,12 @@ def controller_text(ctrl: ControllerSummary, max_gains: int = 6,
     return t
 
 
-def event_line(event: Event) -> Text:
-    """One event-log line: station time, source, severity label, text — coloured by severity."""
+def event_line(event: Event, t0: float | None = None) -> Text:
+    """One event-log line: time (station clock s, minus ``t0`` when given), source, severity
+    label, text — coloured by severity."""
     label, style = severity_style(event.severity)
     t = Text()
-    t.append(f"{event.t:8.1f} ", style="dim")
+    t.append(f"{event.t - (t0 or 0.0):8.1f} ", style="dim")
     t.append(f"{event.source[:7]:<7} ", style="dim")
     t.append(f"{label:<6} ", style=style or "bold")
     t.append(event.text, style=style)

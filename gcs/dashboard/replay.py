@@ -80,7 +80,7 @@ def sample_flight(n: int = 150, dt_s: float = 0.2, wind_n_ms: float = 4.0,
                            Event(0.5, 6, "vehicle", "Armed by external command"),
                            Event(1.0, 5, "gcs", "OFFBOARD engaged")]
     for i in range(n):
-        t = 1.0 + i * dt_s
+        t = i * dt_s
         wind_on = t >= 5.0
         tau = max(0.0, t - 5.0)
         err_n = (0.12 * math.exp(-tau / 2.0) * math.cos(1.3 * tau)) if wind_on else 0.01 * math.sin(t)
@@ -89,8 +89,8 @@ def sample_flight(n: int = 150, dt_s: float = 0.2, wind_n_ms: float = 4.0,
         fd_n = (1.6 * (1 - math.exp(-tau / 1.2))) if wind_on else 0.0
         sp = (0.0, 0.0, -2.0)
         pos = (sp[0] + err_n, sp[1] + err_e, sp[2] + err_d)
-        if i == 20:
-            events.append(Event(t, 4, "gcs", "sim fans ON (north wind 4.0 m/s)"))
+        if wind_on and not any("fans ON" in e.text for e in events):
+            events.append(Event(t, 4, "gcs", f"sim fans ON (north wind {wind_n_ms:.1f} m/s)"))
         if link_lost_after is not None and i == link_lost_after:
             events.append(Event(t, 2, "gcs", "LINK LOST: no heartbeat for 3.0 s — controller frozen"))
         lost = link_lost_after is not None and i >= link_lost_after
@@ -100,7 +100,7 @@ def sample_flight(n: int = 150, dt_s: float = 0.2, wind_n_ms: float = 4.0,
             vehicle=VehicleSummary(armed=True, flight_mode="OFFBOARD", landed_state="IN_AIR",
                                    system_status="ACTIVE", failsafe=False, ready_to_arm=True,
                                    not_ready_reasons=(), battery_v=15.9 - 0.002 * i,
-                                   battery_pct=82.0 - 0.05 * i, flight_time_s=t - 1.0),
+                                   battery_pct=82.0 - 0.05 * i, flight_time_s=t),
             motion=MotionSummary(position_ned=pos, velocity_ned=(0.05 * err_n, 0.0, 0.0),
                                  attitude_rpy_deg=(0.4, -3.1 if wind_on else -0.2, 0.0),
                                  setpoint_position_ned=sp,
