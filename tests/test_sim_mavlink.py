@@ -466,6 +466,11 @@ def test_parameter_protocol_list_read_set(rig: SimRig):
     rig.send(rig.mav.param_set_encode(1, 1, b"MPC_XY_P", 1.2, m.MAV_PARAM_TYPE_REAL32))
     assert rig.wait("PARAM_VALUE", lambda p: p.param_id == "MPC_XY_P").param_value == pytest.approx(1.2)
     assert rig.rt.commander.position_control.params.xy_p == pytest.approx(1.2)
+    # MC_* gains are the vehicle's onboard attitude/rate controller's: listed with its values, applied to it
+    assert values["MC_ROLL_P"].param_value == pytest.approx(rig.vehicle.px4_params()["MC_ROLL_P"])
+    rig.send(rig.mav.param_set_encode(1, 1, b"MC_PITCHRATE_P", 0.12, m.MAV_PARAM_TYPE_REAL32))
+    assert rig.wait("PARAM_VALUE", lambda p: p.param_id == "MC_PITCHRATE_P").param_value == pytest.approx(0.12)
+    assert rig.vehicle.px4_params()["MC_PITCHRATE_P"] == pytest.approx(0.12)
     # out of range: refused with a reason, old value echoed
     rig.send(rig.mav.param_set_encode(1, 1, b"MPC_XY_P", 99.0, m.MAV_PARAM_TYPE_REAL32))
     assert rig.wait("PARAM_VALUE", lambda p: p.param_id == "MPC_XY_P").param_value == pytest.approx(1.2)

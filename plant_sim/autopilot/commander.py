@@ -173,12 +173,19 @@ class Commander:
         self.hover_estimator = HoverThrustEstimator(
             HoverThrustEstimatorParams(hover_thrust_init=self.params["MPC_THR_HOVER"]))
         self.position_control.set_hover_thrust(self.params["MPC_THR_HOVER"])
+        px4_params = getattr(vehicle, "px4_params", None)
+        if callable(px4_params):  # MC_* as the vehicle's attitude/rate controller really has them
+            self.params.adopt(px4_params())
+        self.params.add_validator(self._apply_vehicle_param)
         self.params.on_change(self._param_changed)
         self.counters = {"arm_refused": 0, "mode_refused": 0, "offboard_losses": 0, "pos_control_invalid": 0}
 
     # ------------------------------------------------------------------ parameters
-    def _position_params(self) -> PositionControlParams:
-        p = self.params
+    def _position_params(self, candidate: tuple[str, float] | None = None) -> PositionControlParams:
+        values = self.params.as_dict()
+        if candidate is not None:
+            values[candidate[0]] = candidate[1]
+        p = values
         return PositionControlParams(
             xy_p=p["MPC_XY_P"], z_p=p["MPC_Z_P"], xy_vel_p=p["MPC_XY_VEL_P_ACC"], xy_vel_i=p["MPC_XY_VEL_I_ACC"],
             xy_vel_d=p["MPC_XY_VEL_D_ACC"], z_vel_p=p["MPC_Z_VEL_P_ACC"], z_vel_i=p["MPC_Z_VEL_I_ACC"],
@@ -196,10 +203,23 @@ class Commander:
             if name == "MPC_THR_HOVER":
                 self.position_control.update_hover_thrust(value)
                 self.hover_estimator.reset(value)
-        elif name.startswith("MC_"):
-            setter = getattr(self.vehicle, "set_param", None)
-            if callable(setter):
-                setter(name, value)
+
+    def _apply_vehicle_param(self, name: str, value: float) -> str | None:
+        """Check a parameter change before the store accepts it: MPC_* must give a consistent
+        position controller; MC_* live in the vehicle's onboard attitude/rate controller and are
+        applied there (the vehicle may refuse)."""
+        if name.startswith("MPC_"):
+            try:
+                self._position_params((name, value))
+            except ValueError as exc:
+                return str(exc)
+            return None
+        if not name.startswith("MC_"):
+            return None
+        setter = getattr(self.vehicle, "set_param", None)
+        if not callable(setter):
+            return "the vehicle's controller has no such parameter"
+        return None if setter(name, value) else "refused by the vehicle's attitude controller"
 
     # ------------------------------------------------------------------ events
     def _event(self, severity: int, text: str) -> None:

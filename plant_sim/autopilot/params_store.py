@@ -108,6 +108,7 @@ class ParamStore:
         self.names: list[str] = list(self._specs)
         self._values = {name: spec.default for name, spec in self._specs.items()}
         self._listeners: list[Callable[[str, float], None]] = []
+        self._validators: list[Callable[[str, float], str | None]] = []
         self.overridden = frozenset(overrides or {})
         for name, value in (overrides or {}).items():
             self.set(name, value, force=True)
@@ -160,12 +161,39 @@ class ParamStore:
             value = float(round(value))
         if not spec.min <= value <= spec.max:
             raise ParamError(f"{name}: {value:g} out of range {spec.min:g}..{spec.max:g}")
+        for validator in list(self._validators):
+            reason = validator(name, value)
+            if reason:
+                raise ParamError(f"{name}: {reason}")
         old = self._values[name]
         self._values[name] = value
         if value != old:
             for listener in list(self._listeners):
                 listener(name, value)
         return value
+
+    def add_validator(self, validator: Callable[[str, float], str | None]) -> None:
+        """``validator(name, value)`` runs before a change is stored; a returned string refuses it
+        (the reason). Used to apply MC_* gains to the vehicle, which may refuse them."""
+        self._validators.append(validator)
+
+    def adopt(self, values: dict[str, float], description: str = "onboard controller parameter") -> None:
+        """Take current values from the vehicle (e.g. ``SimVehicle.px4_params()``): known names get
+        the value (their range widened if needed), unknown ones are added as REAL32 parameters."""
+        for name, value in values.items():
+            value = float(value)
+            if not math.isfinite(value) or len(name) > 16:
+                continue
+            spec = self._specs.get(name)
+            if spec is None:
+                spec = ParamSpec(name, value, False, min(0.0, value), max(1000.0, 10.0 * abs(value)), description)
+                self._specs[name] = spec
+                self.names.append(name)
+            elif not spec.min <= value <= spec.max:
+                spec = ParamSpec(name, spec.default, spec.is_int, min(spec.min, value), max(spec.max, value),
+                                 spec.description)
+                self._specs[name] = spec
+            self._values[name] = value
 
     def on_change(self, listener: Callable[[str, float], None]) -> None:
         """Call ``listener(name, value)`` after every accepted change."""
