@@ -257,8 +257,13 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
         why = (crashed[0].get("extra") or {}).get("crash_reason") or "unknown"
         parts.append(f"crashed in {len(crashed)}/{len(runs)} runs (first: {why}).")
     qx, qy = _extra_mean(runs, "quiet_rms_cm_x"), _extra_mean(runs, "quiet_rms_cm_y")
+    qz, bz = _extra_mean(runs, "quiet_rms_cm_z"), _extra_mean(baseline_runs, "quiet_rms_cm_z")
     bx, by = _extra_mean(baseline_runs, "quiet_rms_cm_x"), _extra_mean(baseline_runs, "quiet_rms_cm_y")
     period = _extra_mean(runs, "quiet_period_s")
+    if qz is not None and bz is not None and qz > max(1.0, 3.0 * bz) and label != baseline:
+        parts.append(f"It oscillates vertically in still air: RMS z {qz:.1f} cm before the fans (`{baseline}`:"
+                     f" {bz:.1f} cm), a limit cycle of its z loop on this rig (thrust path: 40 ms uplink + ESC"
+                     " τ = 0.1 s), which also couples into x/y.")
     if qx is not None and qy is not None:
         q = max(qx, qy)
         b = max(bx or 0.0, by or 0.0)
@@ -284,12 +289,14 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
         where = ", ".join(f"{p} in {n}/{len(runs)}" for p, n in counts.items())
         parts.append(f"Its MaxAE_y peaks fall at: {where}"
                      + (f"; its wind-axis MAE is {mae_ratio:.2f}× PI's" if mae_ratio is not None else "") + ".")
-    if ours is not None and base and paper_ratio is not None and not any(p.startswith(("crashed", "It already")) for p in parts):
+    if ours is not None and base and paper_ratio is not None and \
+            not any(p.startswith(("crashed", "It already")) for p in parts):
         ratio = ours / base
         if ratio > paper_ratio:
             rmse = metric_stats(runs, "rmse_force_est_N")[0]
+            lead = "It also" if parts else "Stable, but it"
             parts.append(
-                f"Stable, but it cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
+                f"{lead} cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
                 f" {paper_ratio:.2f})" + (f"; its force estimate is {rmse:.2f} N RMS off the sim's true"
                                           " disturbance" if rmse is not None else "") +
                 ". Likely: the peak is a transient (a fan switch or a gust). The drag force (quadratic in the air speed) changes by"
@@ -300,7 +307,7 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 " evidently larger relative to that floor (its fans are \"step-like\"; see the fan-ramp"
                 " sensitivity).")
             if no_delay_ratio is not None:
-                closer = abs(no_delay_ratio - paper_ratio) < abs(ratio - paper_ratio)
+                closer = abs(no_delay_ratio - paper_ratio) < abs(ratio - paper_ratio) - 0.05
                 parts.append(f"Without the 40 ms uplink delay its ratio is {no_delay_ratio:.2f}"
                              + (" — much closer to the paper's, which supports this." if closer and
                                 abs(no_delay_ratio - paper_ratio) <= AGREE_TOLERANCE * paper_ratio else
