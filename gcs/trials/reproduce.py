@@ -294,7 +294,7 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
         ratio = ours / base
         if ratio > paper_ratio:
             rmse = metric_stats(runs, "rmse_force_est_N")[0]
-            lead = "It also" if parts else "Stable, but it"
+            lead = "It also" if any(p.startswith("It oscillates") for p in parts) else "Stable, but it"
             parts.append(
                 f"{lead} cuts the wind-axis peak less than on the paper's rig (ratio {ratio:.2f} vs"
                 f" {paper_ratio:.2f})" + (f"; its force estimate is {rmse:.2f} N RMS off the sim's true"
