@@ -252,6 +252,12 @@ class ImpairedTransport:
         times = [t for t in (self._in.next_due(), self._out.next_due()) if t is not None]
         return min(times) if times else None
 
+    @property
+    def stats(self) -> dict[str, int]:
+        """Impairment counters: datagrams in/out through the queues and how many were dropped."""
+        return {"in_sent": self._in.sent, "in_dropped": self._in.dropped,
+                "out_sent": self._out.sent, "out_dropped": self._out.dropped}
+
     def close(self) -> None:
         self.inner.close()
 

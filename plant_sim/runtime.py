@@ -221,6 +221,9 @@ class SimRuntime:
     def stats(self) -> dict[str, float]:
         out: dict[str, float] = dict(self.endpoint.stats())
         out["service_points"] = self.service_points
+        for link in self.endpoint.links:
+            for key, value in dict(getattr(link.transport, "stats", None) or {}).items():
+                out[f"{link.name}.{key}"] = value
         return out
 
 
