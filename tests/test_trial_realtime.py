@@ -19,7 +19,7 @@ base = "hover_wind"
 name = "short_gust"
 description = "hover_wind shortened: 4 m/s gust from 9 s to 14 s"
 duration_s = 16.0
-controllers = ["px4_cascade"]
+controllers = ["pi"]
 [wind]
 kind = "sum"
 [[wind.parts]]
@@ -54,7 +54,7 @@ def test_fast_and_realtime_agree_on_maxae_y(tmp_path, capsys):
     assert rt["extra"]["mode"] == "realtime" and not rt["crashed"]
     assert rt["extra"]["landing"].startswith("landed and disarmed")     # a whole flight, like a real one
     assert rt["sim_s"] == pytest.approx(16.0, abs=0.1)
-    assert (out / "tlogs" / "px4_cascade_seed1.tlog").stat().st_size > 10_000
+    assert (out / "tlogs" / "pi_seed1.tlog").stat().st_size > 10_000
     assert rt["metrics"]["vtf"] is not None and rt["metrics"]["vtf"] > 0   # rotor thrust from the truth log
 
     cfg = load_trial(trial)
