@@ -72,6 +72,32 @@ SPIRAL_ROWS = (
 
 TRIALS = ("hover_wind", "hover_wind_torque", "step_ma2022", "spiral_quad2kg")
 
+#: Fixed explanations appended to the document (how the numbers are made, known limits).
+NOTES: dict[str, str] = {
+    "How these numbers are made": (
+        "Every run is a whole offboard flight: the ground station (`gcs.station.GroundStation`: MAVLink link,"
+        " offboard session, the controller, the setpoint builder) streams setpoints, arms, switches to"
+        " OFFBOARD, takes off to the hover point, holds it (or follows the step/spiral), then lands and"
+        " disarms, against the bundled simulated PX4 vehicle (`plant_sim`: 1 kHz rigid body, rotors with"
+        " ESC lag, battery, drag and rotor H-force on the air-relative velocity, centre-of-pressure torque,"
+        " PX4-like attitude/rate control, 50 Hz mocap). Fast mode runs both in one process on simulated"
+        " time with the same MAVLink bytes through an in-memory pipe that applies the 40 ms uplink delay;"
+        " `gcs trial --realtime` runs the same trial against a `plant-sim serve` subprocess over UDP, and"
+        " `tests/test_trial_realtime.py` checks the two modes agree on MaxAE_y within 10 %. Errors are the"
+        " sim's true position minus the reference (not the noisy, delayed measurement the station flies on),"
+        " sampled at the 50 Hz station ticks over the trial's metrics window. Per-run files (results.json,"
+        " tables, plots, tlogs) are in the output folder printed by the command."),
+    "Known limits": (
+        "The paper's rig and ours share the published numbers (mass, inertia, ESC lag, 40 ms, 50 Hz, ~5 m/s"
+        " along y, fans at 25/55 s); everything else is a documented choice in `configs/vehicles/mk_quad.toml`"
+        " and `configs/trials/hover_wind.toml` (drag coefficients up to the one calibrated gain, centre of"
+        " pressure, fan ramp, turbulence, mocap noise, PX4-like attitude gains). The torque-rejection rows"
+        " (Table V) use the sim's onboard attitude ESO; no ground-station controller estimates torque, so"
+        " RMSE τ̂ is only reported where that ESO runs. Injected disturbances (seeds 002/004) exist only in"
+        " fast mode. Table I and Table III give two different ADRC runs; both are compared with the same"
+        " `adrc` results."),
+}
+
 #: Likely reasons when a row differs from the paper (written after looking at the runs; see the
 #: document for the numbers they refer to). Keys are run labels.
 REASONS: dict[str, str] = {}
@@ -566,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     command = "python -m gcs.trials.reproduce" + (f" --seeds {args.seeds}" if not args.from_runs else
                                                   f" --from-runs {args.from_runs}")
     doc = build_document(dirs, seeds=seeds, command=command,
-                         wall_s=None if args.from_runs else time.monotonic() - t0)
+                         wall_s=None if args.from_runs else time.monotonic() - t0, notes=NOTES)
     Path(args.doc).parent.mkdir(parents=True, exist_ok=True)
     Path(args.doc).write_text(doc, encoding="utf-8")
     print(f"reproduce: wrote {args.doc} (trial outputs in {root})")
