@@ -501,17 +501,21 @@ def fan_ramp_variant(cfg, ramp_tau_s: float):
     for part in wind.get("parts", []):
         if part.get("kind") == "schedule":
             part["ramp_tau_s"] = ramp_tau_s
-    names = [e.label for e in cfg.entries if e.name != "px4_cascade"]
-    return dataclasses.replace(cfg, wind=wind, name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(names)
+    return dataclasses.replace(cfg, wind=wind, name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(_paper_labels(cfg))
 
 
 def no_delay_variant(cfg):
     """hover_wind without the 40 ms uplink delay (everything else unchanged)."""
     import dataclasses
 
-    names = [e.label for e in cfg.entries if e.name != "px4_cascade"]
     link = dataclasses.replace(cfg.link, uplink_delay_s=0.0)
-    return dataclasses.replace(cfg, link=link, name=f"{cfg.name} (no uplink delay)").select(names)
+    return dataclasses.replace(cfg, link=link, name=f"{cfg.name} (no uplink delay)").select(_paper_labels(cfg))
+
+
+def _paper_labels(cfg) -> list[str]:
+    """The trial's entries that have a row in the paper's Tables I-IV (the sensitivity runs need no others)."""
+    paper = {r.label for r in HOVER_ROWS}
+    return [e.label for e in cfg.entries if e.label in paper]
 
 
 def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...] = TRIALS,
