@@ -111,3 +111,19 @@ def test_reproduction_document_sets_ours_beside_the_paper_with_ratios_and_verdic
     assert "| 0.90 | **differs** |" in lines["`pi_eso`"]
     assert "- `pi_eso`:" in doc and "ratio 0.90 vs 0.55" in doc
     assert "drag_gain" in doc and "| `mrac` | ours | not run |" in doc   # missing rows are said so
+
+
+def test_reproduce_cli_rebuilds_the_document_from_earlier_runs_and_demo_compares(tmp_path):
+    from gcs.trials.demo import paper_comparison
+    from gcs.trials.reproduce import main as reproduce_main
+
+    runs = [synthetic_run("pi", "pi", 1, 0.16, False), synthetic_run("pi_do", "pi_do", 1, 0.08, True)]
+    write_outputs(tmp_path / "runs" / "hover_wind", "hover_wind", runs)
+    doc = tmp_path / "REPRODUCTION.md"
+    assert reproduce_main(["--from-runs", str(tmp_path / "runs"), "--doc", str(doc)]) == 0
+    text = doc.read_text()
+    assert text.startswith("# Reproduction") and "--from-runs" in text and "| `pi_do` | ours (n=1)" in text
+    assert reproduce_main(["--from-runs", str(tmp_path / "empty"), "--doc", str(tmp_path / "x.md")]) == 1
+    table = paper_comparison(tmp_path / "runs" / "hover_wind" / "results.json")
+    line = next(l for l in table.splitlines() if l.startswith("pi_do"))
+    assert line.split()[1:] == ["8.00", "9.85", "0.50", "0.63"]
