@@ -163,3 +163,9 @@ def test_all_zero_estimate_counts_as_no_estimate():
     truth = np.ones((50, 3))
     assert M.estimate_rmse(np.zeros((50, 3)), truth) is None
     assert not M.has_estimate(np.zeros((50, 3))) and M.has_estimate(np.full((50, 3), 0.1))
+
+
+def test_per_rotor_thrust_variance():
+    thrust = np.array([[1.0, 2.0, 3.0, 4.0], [3.0, 2.0, 1.0, 4.0]] * 10)   # rotors 1, 3 vary by ±1 N
+    assert M.rotor_thrust_variance(thrust) == pytest.approx((1.0 + 0.0 + 1.0 + 0.0) / 4)
+    assert M.thrust_variance(thrust) == pytest.approx(0.0)                    # the total does not change

@@ -18,7 +18,8 @@ Definitions (stated once, used everywhere):
   is the step time);
 - MIA = max inclination of the body z axis from the world vertical, deg      (seed 004, MIA);
 - VTF = population variance of the total rotor thrust sum_i T_i over the window, N^2 (seed 004, VTF:
-  "variance of thrust force"; the collective thrust is the force the position loop commands);
+  "variance of thrust force"; the collective thrust is the force the position loop commands); the
+  per-rotor reading (mean of each rotor's thrust variance) is in ``extra["rotor_thrust_var_N2"]``;
 - RMSE of the force / torque estimate = sqrt(mean ||estimate - truth||^2) over the window, where both are
   available (seed 004 RMSEEFD / RMSEETD); ``None`` when the controller estimates nothing;
 - control effort = sqrt(mean ||u_T - u_hover||^2), N, with u_hover = [0, 0, -m g] (seed 003 eq. 6 force);
@@ -173,6 +174,12 @@ def has_estimate(estimate: np.ndarray) -> bool:
     return bool(finite.size) and bool(np.any(finite != 0.0))
 
 
+def rotor_thrust_variance(rotor_thrust_N: np.ndarray) -> float | None:
+    """Mean over the rotors of each rotor's thrust variance, N^2 (the per-rotor reading of VTF)."""
+    finite = rotor_thrust_N[np.all(np.isfinite(rotor_thrust_N), axis=1)]
+    return float(np.mean(np.var(finite, axis=0))) if finite.shape[0] else None
+
+
 def estimate_rmse(estimate: np.ndarray, truth: np.ndarray) -> float | None:
     """sqrt(mean ||estimate - truth||^2) over the rows where the estimate is finite; None if there is no
     estimate at all (see :func:`has_estimate`)."""
@@ -276,6 +283,7 @@ def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
         "window_t0_s": float(t0),
         "window_t1_s": float(t1),
         "effort_N": control_effort(record.force_cmd_ned_N[mask], mass_kg),
+        "rotor_thrust_var_N2": rotor_thrust_variance(record.rotor_thrust_N[mask]),
     }
     q = record.q_wxyz[mask]
     yaw = np.unwrap(np.arctan2(2.0 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]), 1.0 - 2.0 * (q[:, 2] ** 2 + q[:, 3] ** 2)))
