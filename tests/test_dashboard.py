@@ -196,6 +196,18 @@ def test_command_runner_keeps_order_and_survives_exceptions():
     runner.close()
 
 
+def test_urgent_commands_do_not_wait_behind_the_queue():
+    runner = CommandRunner()
+    gate = threading.Event()
+    blocked = runner.submit("slow shutdown", gate.wait, 5.0)
+    kill = runner.submit_urgent("KILL", lambda: "killed")
+    assert kill.result(timeout=1.0) == "killed"     # while the queue is still blocked
+    assert not blocked.done()
+    gate.set()
+    assert blocked.result(timeout=2.0) is True
+    runner.close()
+
+
 # ---- the app on replayed telemetry --------------------------------------------------------
 async def _wait_until(pilot, predicate, timeout_s: float = 5.0) -> None:
     deadline = time.monotonic() + timeout_s

@@ -351,6 +351,11 @@ class DashboardApp(App[int]):
         self._widget("status-panel").update(Text(f"{label}: sending…", style="yellow"))
         self.commands.submit(label, fn, *args)
 
+    def _send_kill(self) -> None:
+        """Kill goes out at once on its own thread, never queued behind other commands."""
+        self._widget("status-panel").update(Text("KILL: sending…", style="bold red"))
+        self.commands.submit_urgent("KILL", self.station.kill)
+
     def _armed(self) -> bool:
         return bool(self.latest and self.latest.vehicle.armed)
 
@@ -384,7 +389,7 @@ class DashboardApp(App[int]):
         self._confirm("KILL — FORCED DISARM",
                       "Motors stop immediately, in the air or not (MAV_CMD_COMPONENT_ARM_DISARM "
                       "with param2 21196). The vehicle will fall.",
-                      "KILL", lambda: self.send("KILL", self.station.kill))
+                      "KILL", self._send_kill)
 
     def action_cycle_controller(self) -> None:
         current = self.latest.controller.name if self.latest else ""

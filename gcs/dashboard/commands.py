@@ -54,6 +54,13 @@ class CommandRunner:
         self._queue.put((label, fn, args, future))
         return future
 
+    def submit_urgent(self, label: str, fn: Callable[..., Any], *args: Any) -> Future:
+        """Run ``fn(*args)`` now on its own thread, not behind queued commands (kill)."""
+        future: Future = Future()
+        threading.Thread(target=self._run, args=(label, fn, args, future), name=f"urgent-{label}",
+                         daemon=True).start()
+        return future
+
     def poll(self) -> list[CommandOutcome]:
         """Outcomes finished since the last poll (non-blocking; call from the UI loop)."""
         out = []
@@ -73,12 +80,14 @@ class CommandRunner:
             item = self._queue.get()
             if item is None:
                 return
-            label, fn, args, future = item
-            try:
-                value = fn(*args)
-            except Exception as exc:  # a failing command must never kill the worker
-                future.set_exception(exc)
-                self._done.put(CommandOutcome(label, False, f"{type(exc).__name__}: {exc}"))
-            else:
-                future.set_result(value)
-                self._done.put(CommandOutcome(label, True, describe_result(value)))
+            self._run(*item)
+
+    def _run(self, label: str, fn: Callable[..., Any], args: tuple, future: Future) -> None:
+        try:
+            value = fn(*args)
+        except Exception as exc:  # a failing command must never kill the worker
+            future.set_exception(exc)
+            self._done.put(CommandOutcome(label, False, f"{type(exc).__name__}: {exc}"))
+        else:
+            future.set_result(value)
+            self._done.put(CommandOutcome(label, True, describe_result(value)))
