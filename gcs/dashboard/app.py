@@ -418,8 +418,8 @@ class DashboardApp(App[int]):
             return
         if self.confirm_quit_when_armed and self._armed():
             self._confirm("QUIT WHILE ARMED?",
-                          "The ground station will put the vehicle in Hold (or land it if the "
-                          "battery is low) and stop streaming before it exits.",
+                          "The ground station will put the vehicle in Hold (or land it when it "
+                          "is very low) before it stops streaming and exits.",
                           "Quit", self._begin_quit)
             return
         self._begin_quit()
@@ -439,8 +439,8 @@ class DashboardApp(App[int]):
             await asyncio.wait_for(asyncio.wrap_future(future), timeout_s)
             self.shutdown_done = True
         except Exception as exc:
-            self.log_event(Event(self._ui_event_t, 3, "ui", f"shutdown failed: {exc}"))
-        self.exit(0)
+            self.log_event(Event(self._ui_event_t, 3, "ui", f"shutdown failed: {exc!r}"))
+        self.exit(0 if self.shutdown_done else 1)
 
     def _confirm(self, title: str, body: str, confirm_label: str,
                  on_confirm: Callable[[], None]) -> None:
@@ -472,8 +472,10 @@ def run_dashboard(station: StationHandle, *, refresh_hz: float = DEFAULT_REFRESH
     app = DashboardApp(station, refresh_hz=refresh_hz, hover_alt_m=hover_alt_m,
                        controllers=controllers, freeze_gc=True)
     try:
-        code = app.run()
+        result = app.run()
     finally:
         if not app.shutdown_done:
             station.shutdown()
-    return 0 if code is None else int(code)
+    if app.return_code:               # the app itself failed (an exception inside Textual)
+        return int(app.return_code)
+    return 0 if result is None else int(result)
