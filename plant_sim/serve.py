@@ -160,12 +160,15 @@ def serve_forever(runtime, transports, control, duration_s: float | None, stop: 
         if callable(start):
             start(t0)
     max_late = 0.0
+    dt = runtime.physics_dt
     while not stop.requested:
         now = monotonic() - t0
         if duration_s is not None and now >= duration_s:
             runtime.run_until(duration_s)
             break
-        runtime.run_until(now)
+        # never ahead of the wall clock: stop at the last physics instant that has already passed,
+        # so telemetry due at T leaves at wall time T (or later), never a step early
+        runtime.run_until(math.floor(now / dt + 1e-9) * dt)
         if control is not None:
             control.poll()
         wait = runtime.next_event_time() - (monotonic() - t0)
