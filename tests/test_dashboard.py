@@ -347,6 +347,14 @@ async def test_a_failing_snapshot_is_reported_not_fatal():
         assert "NOT READY" in _plain(app, "#vehicle-panel")
 
 
+@pytest.mark.parametrize("kwargs", [{"refresh_hz": float("nan")}, {"refresh_hz": -5.0},
+                                    {"refresh_hz": "fast"}, {"hover_alt_m": 0.0},
+                                    {"hover_alt_m": float("inf")}])
+def test_bad_settings_are_refused_with_a_clear_message(kwargs):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
+        DashboardApp(ReplayHandle(sample_flight(1)), **kwargs)
+
+
 async def test_refresh_rate_is_at_least_ten_hz():
     handle = ReplayHandle(sample_flight(2))
     app = DashboardApp(handle, refresh_hz=2.0)     # clamped up to the 10 Hz minimum

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import asyncio
 import gc
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -166,6 +167,11 @@ class DashboardApp(App[int]):
         self.freeze_gc = freeze_gc
         self.gil_switch_interval_s = gil_switch_interval_s
         self._saved_switch_interval: float | None = None
+        if not (isinstance(refresh_hz, (int, float)) and math.isfinite(refresh_hz) and refresh_hz > 0):
+            raise ValueError(f"refresh_hz must be a positive number of Hz (got {refresh_hz!r})")
+        if not (isinstance(hover_alt_m, (int, float)) and math.isfinite(hover_alt_m)
+                and hover_alt_m > 0):
+            raise ValueError(f"hover_alt_m must be a positive altitude in m (got {hover_alt_m!r})")
         self.station = station
         self.refresh_hz = max(float(refresh_hz), MIN_REFRESH_HZ)
         self.hover_alt_m = float(hover_alt_m)
