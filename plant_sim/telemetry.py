@@ -16,7 +16,7 @@ import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-os.environ.setdefault("MAVLINK20", "1")
+os.environ["MAVLINK20"] = "1"  # MAVLink 2 framing for any pymavlink user in this process
 
 from fastcrc.crc16 import mcrf4xx  # noqa: E402  (pymavlink's own CRC backend)
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -308,7 +308,6 @@ class MocapEstimator:
             est.velocity_ned = (vx, vy, vz)
             est.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
             est.samples += 1
-            self._filtered_position = (x, y, z)
         return est
 
 

@@ -531,3 +531,22 @@ def test_hover_thrust_starts_at_the_vehicle_value_and_holds_altitude(rig: SimRig
     rig.run(5.0)
     zs = [msg.z for msg in rig.messages("LOCAL_POSITION_NED", since=rig.t - 3.0)]
     assert max(zs) - min(zs) < 0.1 and -sum(zs) / len(zs) == pytest.approx(1.5, abs=0.15)
+
+
+def test_mocap_alpha_beta_estimator_tracks_velocity():
+    """The fallback onboard estimate (for vehicles without their own): 50 Hz mocap positions of a
+    vehicle moving at (1, −0.5, 0.2) m/s → that velocity, and the measured position."""
+    from types import SimpleNamespace
+
+    from plant_sim.telemetry import MocapEstimator
+
+    est = MocapEstimator()
+    for k in range(100):
+        t = k * 0.02
+        est.feed([SimpleNamespace(t=t, position_ned=(1.0 * t, -0.5 * t, 0.2 * t), q_wxyz=(1.0, 0.0, 0.0, 0.0))])
+    e = est.estimate
+    assert e.velocity_ned == pytest.approx((1.0, -0.5, 0.2), abs=1e-3)
+    assert e.position_ned == pytest.approx((1.98, -0.99, 0.396))
+    assert e.valid(2.0) and not e.valid(3.0)
+    est.feed([SimpleNamespace(t=2.0, position_ned=(math.nan, 0.0, 0.0), q_wxyz=(1.0, 0.0, 0.0, 0.0))])
+    assert est.estimate.samples == 100  # non-finite samples are skipped
