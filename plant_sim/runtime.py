@@ -9,9 +9,11 @@ The runtime is clock-independent: it advances the vehicle's *simulated* time wit
   ``vehicle.t``.
 
 Both paths run exactly the same code. Between service points the vehicle integrates in one
-``advance()`` call; service points are at most ``input_period_s`` (4 ms) apart, and also at every
-telemetry due time, every due time of a delayed in-memory datagram and every commander step, so
-nothing is quantised coarser than the physics step.
+``advance()`` call (whole physics steps). Service points are at every telemetry due time, every
+due time of a delayed datagram and every commander step; on real transports (UDP, whose arrivals
+cannot be predicted) also at most ``input_period_s`` (4 ms) apart. In-memory lock-step pipes
+announce every arrival (``next_due``), so there the runtime needs no periodic polling and a 50 Hz
+tick costs one ``advance()`` and one service point.
 """
 
 from __future__ import annotations
