@@ -347,6 +347,23 @@ async def test_a_failing_snapshot_is_reported_not_fatal():
         assert "NOT READY" in _plain(app, "#vehicle-panel")
 
 
+class _StoppedRunner(ReplayHandle):
+    running = True
+
+
+async def test_a_stopped_control_loop_is_reported_once():
+    handle = _StoppedRunner(sample_flight(3))
+    app = DashboardApp(handle, refresh_hz=20.0)
+    async with app.run_test(size=SIZE) as pilot:
+        await _wait_until(pilot, lambda: handle.exhausted)
+        assert "loop has stopped" not in _log_text(app)
+        handle.running = False
+        await _wait_until(pilot, lambda: "loop has stopped" in _log_text(app))
+        await pilot.pause(0.2)
+        assert _log_text(app).count("loop has stopped") == 1
+        assert "GCS LOOP STOPPED" in _plain(app, "#status-panel")
+
+
 @pytest.mark.parametrize("kwargs", [{"refresh_hz": float("nan")}, {"refresh_hz": -5.0},
                                     {"refresh_hz": "fast"}, {"hover_alt_m": 0.0},
                                     {"hover_alt_m": float("inf")}])

@@ -187,6 +187,7 @@ class DashboardApp(App[int]):
         self._last_rendered_t: float | None = None
         self._ui_event_t = 0.0
         self._t0: float | None = None
+        self._loop_stopped_reported = False
         self._quitting = False
         self._shown: dict[str, Text] = {}
         self._widgets: dict[str, Any] = {}
@@ -254,6 +255,7 @@ class DashboardApp(App[int]):
                 self.log_event(Event(self._ui_event_t, 3, "ui", message))
             return
         self._snapshot_error = None
+        self._check_loop_alive()
         self.latest = snap
         self._ui_event_t = snap.t
         if self._t0 is None:
@@ -267,6 +269,15 @@ class DashboardApp(App[int]):
         self.render_snapshot(snap, force=False)   # catches up stale tiers on an unchanged snapshot
         if isinstance(self.screen, ConfirmScreen):
             self.screen.show_live(fmt.status_line(snap))
+
+    def _check_loop_alive(self) -> None:
+        """Say so, loudly and once, if the handle's 50 Hz loop thread has stopped (a runner's
+        ``running`` flag); the link panel will show LINK LOST soon after, as nothing is read."""
+        running = getattr(self.station, "running", None)
+        if running is False and not self._quitting and not self._loop_stopped_reported:
+            self._loop_stopped_reported = True
+            self.log_event(Event(self._ui_event_t, 1, "ui", "the 50 Hz ground-station loop has stopped"))
+            self._widget("status-panel").update(Text(" GCS LOOP STOPPED ", style="bold white on red"))
 
     def render_snapshot(self, snap: StationSnapshot, force: bool = True) -> None:
         """Draw the panels from ``snap``.
