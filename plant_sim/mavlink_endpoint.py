@@ -591,7 +591,7 @@ class MavlinkEndpoint:
     def _on_timesync(self, link: Link, frame: Frame) -> None:
         msg = frame.msg
         if msg.tc1 == 0:  # a request: answer with our time in ns
-            link.queue(m.MAVLINK_MSG_ID_TIMESYNC, int(self.vehicle.t * 1e9), msg.ts1, frame.sysid, frame.compid)
+            link.queue(m.MAVLINK_MSG_ID_TIMESYNC, int(self.now * 1e9), msg.ts1)
 
     # ------------------------------------------------------------------ parameters
     def _param_value(self, link: Link, name: str) -> None:
@@ -657,6 +657,8 @@ class MavlinkEndpoint:
             link.queue(MSG_STATUSTEXT, severity, data, 0, 0)
 
     def _relay_events(self) -> None:
+        if not self.commander.has_events:
+            return
         for severity, text in self.commander.drain_events():
             self._statustext(severity, text)
 

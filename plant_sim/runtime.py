@@ -130,13 +130,11 @@ class SimRuntime:
             return
         est = self.vehicle.estimate()
         target = self.commander.estimate
-        p, v, q = est.position_ned, est.velocity_ned, est.q_wxyz
         target.t = float(est.position_time)
-        target.position_ned = (float(p[0]), float(p[1]), float(p[2]))
-        target.velocity_ned = (float(v[0]), float(v[1]), float(v[2]))
-        target.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-        w = est.omega_frd
-        target.omega_frd = (float(w[0]), float(w[1]), float(w[2]))
+        target.position_ned = tuple(est.position_ned.tolist())  # plain floats (numpy arrays in, tuples out)
+        target.velocity_ned = tuple(est.velocity_ned.tolist())
+        target.q_wxyz = tuple(est.q_wxyz.tolist())
+        target.omega_frd = tuple(est.omega_frd.tolist())
         target.refreshed_at = float(est.t)
         target.samples += 1
 

@@ -44,7 +44,8 @@ MSG_STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
 class _PackPlan:
     """How to turn declaration-order arguments into the struct's wire-order values."""
 
-    __slots__ = ("cls", "msgid", "crc_extra", "struct", "items", "simple_order", "msgid_lo", "msgid_hi")
+    __slots__ = ("cls", "msgid", "crc_extra", "struct", "items", "simple_order", "identity", "msgid_lo",
+                 "msgid_hi", "n_fields")
 
     def __init__(self, cls: type) -> None:
         self.cls = cls
@@ -63,10 +64,14 @@ class _PackPlan:
         # fast path: no arrays, no strings → a plain permutation
         self.simple_order = (tuple(i for i, _, _ in items)
                              if all(n == 0 and not c for _, n, c in items) else None)
+        self.identity = self.simple_order == tuple(range(len(items)))  # wire order = declaration order
+        self.n_fields = len(cls.fieldnames)
         self.msgid_lo = cls.id & 0xFFFF
         self.msgid_hi = cls.id >> 16
 
-    def wire_values(self, args: Sequence) -> list:
+    def wire_values(self, args: Sequence) -> Sequence:
+        if self.identity:
+            return args
         if self.simple_order is not None:
             return [args[i] for i in self.simple_order]
         out: list = []
@@ -110,6 +115,8 @@ class FrameEncoder:
 
     def encode(self, msgid: int, *fields) -> bytes:
         plan = _PLANS.get(msgid) or pack_plan(msgid)
+        if len(fields) != plan.n_fields:
+            raise TypeError(f"{plan.cls.msgname} takes {plan.n_fields} fields, got {len(fields)}")
         payload = plan.struct.pack(*plan.wire_values(fields))
         payload = payload.rstrip(b"\x00") or b"\x00"  # MAVLink 2 trailing-zero truncation
         header = _HEADER.pack(0xFD, len(payload), 0, 0, self.seq, self.sysid, self.compid,

@@ -225,6 +225,10 @@ class Commander:
     def _event(self, severity: int, text: str) -> None:
         self._events.append((severity, text[:50]))
 
+    @property
+    def has_events(self) -> bool:
+        return bool(self._events)
+
     def drain_events(self) -> list[tuple[int, str]]:
         """STATUSTEXT events since the last call: (MAV_SEVERITY, text ≤ 50 chars)."""
         events, self._events = self._events, []
