@@ -300,10 +300,19 @@ def test_disarm_in_the_air_is_refused_and_the_flight_goes_on():
     assert abs(rig.true_position()[2] + 1.0) < 0.05
 
 
+# Presets that are known NOT to hold hover on this rig, with the measured reason. Strict xfail:
+# if one of them starts holding, the test fails and this note (and the reproduction report) must change.
+KNOWN_UNSTABLE = {
+    "pi_tr2": "seed 003 Table V's faster PI (tr95 = 2 s, kv = 13.1 N·s/m) has no delay margin against the "
+              "rig's ≈ 0.2 s of uplink + sampling + attitude/ESC lag; it oscillates with ~1 m amplitude",
+}
+
+
 def _all_controller_names():
     from gcs.control.registry import CONTROLLER_NAMES
 
-    return list(CONTROLLER_NAMES)
+    return [pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=KNOWN_UNSTABLE[n]))
+            if n in KNOWN_UNSTABLE else n for n in CONTROLLER_NAMES]
 
 
 @pytest.mark.parametrize("name", _all_controller_names())
