@@ -46,7 +46,7 @@ class Mocap:
         self._next_k = 0
         self._pending: deque[tuple[float, MocapSample]] = deque()   # (available_at, sample)
         self.latest: MocapSample | None = None
-        self._noise = np.zeros((0, 6))
+        self._noise: list[list[float]] = []
         self._noise_i = 0
 
     def reset(self, t: float) -> None:
@@ -62,16 +62,19 @@ class Mocap:
             self._next_k += 1
         return out
 
-    def capture(self, t: float, position_ned: np.ndarray, q_wxyz: np.ndarray) -> None:
-        """Record a capture at time t from the true pose (noise added here)."""
+    def capture(self, t: float, position_ned, q_wxyz) -> None:
+        """Record a capture at time t from the true pose (position m NED, q wxyz; any 3/4-sequences of
+        floats; noise added here, the sample gets new arrays)."""
         p = self.params
         if self._noise_i >= len(self._noise):  # draw noise in batches (same stream, fewer calls)
-            self._noise = self.rng.standard_normal((256, 6))
+            self._noise = self.rng.standard_normal((256, 6)).tolist()  # plain floats: 3-vector math below
             self._noise_i = 0
-        noise = self._noise[self._noise_i]
+        n = self._noise[self._noise_i]
         self._noise_i += 1
-        pos = position_ned + p.position_noise_m * noise[:3]
-        q = quat_perturb(q_wxyz, p.attitude_noise_rad * noise[3:]) if p.attitude_noise_rad > 0 else q_wxyz.copy()
+        sp = p.position_noise_m
+        pos = np.array((position_ned[0] + sp * n[0], position_ned[1] + sp * n[1], position_ned[2] + sp * n[2]))
+        sa = p.attitude_noise_rad
+        q = quat_perturb(q_wxyz, (sa * n[3], sa * n[4], sa * n[5])) if sa > 0 else np.array(q_wxyz, dtype=float)
         self._pending.append((t + p.latency_s, MocapSample(t, pos, q)))
 
     def release(self, now: float) -> list[MocapSample]:

@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
+
 from plant_sim.autopilot.commander import Commander
 from plant_sim.autopilot.params_store import ParamStore
 from plant_sim.mavlink_endpoint import MavlinkEndpoint
@@ -128,15 +130,26 @@ class SimRuntime:
             return
         if not (samples or force):
             return
-        est = self.vehicle.estimate()
+        t, pos, vel, q, omega, pos_t = self._estimate_values()
         target = self.commander.estimate
-        target.t = float(est.position_time)
-        target.position_ned = tuple(est.position_ned.tolist())  # plain floats (numpy arrays in, tuples out)
-        target.velocity_ned = tuple(est.velocity_ned.tolist())
-        target.q_wxyz = tuple(est.q_wxyz.tolist())
-        target.omega_frd = tuple(est.omega_frd.tolist())
-        target.refreshed_at = float(est.t)
+        target.t = float(pos_t)
+        target.position_ned = pos
+        target.velocity_ned = vel
+        target.q_wxyz = q
+        target.omega_frd = omega
+        target.refreshed_at = float(t)
         target.samples += 1
+
+    def _estimate_values(self) -> tuple:
+        """The vehicle's onboard estimate as plain floats (t, pos, vel, q, omega tuples, position_time)."""
+        values = getattr(self.vehicle, "estimate_values", None)
+        if values is not None:  # SimVehicle: floats straight from its state (no arrays per tick)
+            return values()
+        est = self.vehicle.estimate()
+        return (est.t, tuple(np.asarray(est.position_ned, dtype=float).tolist()),
+                tuple(np.asarray(est.velocity_ned, dtype=float).tolist()),
+                tuple(np.asarray(est.q_wxyz, dtype=float).tolist()),
+                tuple(np.asarray(est.omega_frd, dtype=float).tolist()), est.position_time)
 
     def service(self) -> None:
         """Everything that happens at one instant: estimate, inputs, commander, telemetry."""

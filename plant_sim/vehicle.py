@@ -275,6 +275,7 @@ class SimVehicle:
         self.mocap_params = mocap if mocap is not None else params.mocap
         self._chunk = max(1, int(round(self.CHUNK_S * self.rate_hz)))
         delay_steps = int(round(max(self.mocap_params.velocity_delay_s, 0.0) * self.rate_hz))
+        self._vel_delay_steps = int(round(self.mocap_params.velocity_delay_s * self.rate_hz))  # estimate()
         self._ring = np.zeros((self._chunk + delay_steps + 16, 13))
         self._pack_constants()
         self._eso_on = bool(attitude_eso)
@@ -372,6 +373,7 @@ class SimVehicle:
         self._ext = np.zeros(6)          # constant part: force NED (N), torque FRD (N·m)
         self._ext_fields: tuple = (None, None)
         self._ext_block = np.zeros((self._chunk, 6))
+        self._ext_block_valid = True     # _ext_block rows all equal _ext (no field parts)
         self._steps_in_last_advance = 0
         emf = self._emf()
         self.bat[B_V] = bat_mod.terminal_voltage(emf, self._P[P_RPACK], self.params.avionics_power_W)
@@ -381,6 +383,8 @@ class SimVehicle:
         self._history_steps = 0
         self._rng_mocap = np.random.default_rng(np.random.SeedSequence([self.seed, 1]))
         self._rng_est = np.random.default_rng(np.random.SeedSequence([self.seed, 2]))
+        self._est_noise: list[list[float]] = []   # batch of standard normals for estimate_values()
+        self._est_noise_i = 0
         self._mocap = Mocap(self.mocap_params, self._rng_mocap)
         self._mocap.reset(0.0)
         self._mocap_ready: deque[MocapSample] = deque(maxlen=4096)
@@ -450,11 +454,8 @@ class SimVehicle:
             return False
         if not math.isfinite(yff):
             yff = 0.0
-        self.targets[T_MODE] = MODE_ATTITUDE
-        self.targets[T_Q:T_Q + 4] = q
-        self.targets[T_THR] = min(max(thrust, 0.0), 1.0)
-        self.targets[T_RATES:T_RATES + 3] = ff
-        self.targets[T_YAWFF] = yff
+        # one array write for the whole row (T_MODE, T_Q…, T_THR, T_RATES…, T_YAWFF are 0..9 in order)
+        self.targets[T_MODE:T_YAWFF + 1] = [MODE_ATTITUDE, *q, min(max(thrust, 0.0), 1.0), *ff, yff]
         return True
 
     def set_rate_target(self, rates_frd, thrust_norm: float) -> bool:
@@ -507,19 +508,25 @@ class SimVehicle:
         self._ext[0:3] = fv
         self._ext[3:6] = tv
         self._ext_fields = (ff, tf)
+        self._ext_block_valid = False
         return True
 
     def _ext_samples(self, step0: int, n: int) -> np.ndarray:
         """(n, 6) extra force/torque at the starts of the next n physics steps."""
         block = self._ext_block[:n]
-        block[:] = self._ext
         ff, tf = self._ext_fields
-        if ff is not None or tf is not None:
-            times = (step0 + np.arange(n)) * self.h
-            for field, cols in ((ff, slice(0, 3)), (tf, slice(3, 6))):
-                if field is not None:
-                    vals = np.asarray(field.sample(times), dtype=float).reshape(n, 3)
-                    block[:, cols] = np.nan_to_num(vals, nan=0.0, posinf=0.0, neginf=0.0)
+        if ff is None and tf is None:
+            if not self._ext_block_valid:  # constant disturbance: the block is refilled only when it changes
+                self._ext_block[:] = self._ext
+                self._ext_block_valid = True
+            return block
+        block[:] = self._ext
+        self._ext_block_valid = False
+        times = (step0 + np.arange(n)) * self.h
+        for field, cols in ((ff, slice(0, 3)), (tf, slice(3, 6))):
+            if field is not None:
+                vals = np.asarray(field.sample(times), dtype=float).reshape(n, 3)
+                block[:, cols] = np.nan_to_num(vals, nan=0.0, posinf=0.0, neginf=0.0)
         return block
 
     # PX4 parameter name → (array, row/index, column or None, scale from the PX4 unit to SI)
@@ -628,8 +635,8 @@ class SimVehicle:
                 s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1
                 if s <= 0:
                     continue
-                row = self._ring[(self._ring_pos + s - 1) % nring]
-                self._mocap.capture(tc, row[0:3], row[6:10])  # capture() makes new arrays
+                row = self._ring[(self._ring_pos + s - 1) % nring].tolist()  # plain floats for capture()
+                self._mocap.capture(tc, row[0:3], row[6:10])
             self._ring_pos = (self._ring_pos + n) % nring
             self._history_steps += n
             steps_done += n
@@ -637,7 +644,7 @@ class SimVehicle:
         self._steps_in_last_advance = steps_done
         self._mocap_ready.extend(self._mocap.release(self.t))
 
-    WIND_BLOCK_S = 0.2  # wind is sampled (vectorized) this far ahead, re-sampled if the field changes
+    WIND_BLOCK_S = 1.0  # wind is sampled (vectorized) this far ahead, re-sampled if the field changes
 
     def _wind_samples(self, step0: int, n: int) -> np.ndarray:
         """Wind (n, 3) NED m/s at the starts of physics steps step0 … step0 + n − 1 (block-cached)."""
@@ -662,8 +669,9 @@ class SimVehicle:
         return z[:n]
 
     def _capture_mocap_now(self) -> None:
+        x = self.x.tolist()
         for tc in self._mocap.capture_times(self.t):
-            self._mocap.capture(tc, self.x[0:3].copy(), self.x[6:10].copy())
+            self._mocap.capture(tc, x[0:3], x[6:10])
         self._mocap_ready.extend(self._mocap.release(self.t))
 
     # ---------------------------------------------------------------- outputs
@@ -703,21 +711,38 @@ class SimVehicle:
 
     def estimate(self) -> Estimate:
         """Onboard EKF-like estimate (see :class:`plant_sim.state.Estimate`)."""
+        t, pos, vel, q, omega, pos_t = self.estimate_values()
+        return Estimate(t=t, position_ned=np.array(pos), velocity_ned=np.array(vel), q_wxyz=np.array(q),
+                        omega_frd=np.array(omega), position_time=pos_t)
+
+    def estimate_values(self) -> tuple[float, tuple, tuple, tuple, tuple, float]:
+        """:meth:`estimate` as plain floats: ``(t, position_ned, velocity_ned, q_wxyz, omega_frd,
+        position_time)`` with tuples for the vectors (same units/frames; the runtime's per-tick path).
+
+        Each call draws a new velocity noise sample (as ``estimate()``, which is built from this).
+        """
         mp = self.mocap_params
+        x = self.x.tolist()
+        t = self.t
         latest = self._mocap.latest
         if latest is None:
-            pos, pos_t = self.x[0:3].copy(), self.t
+            pos, pos_t = tuple(x[0:3]), t
         else:
-            pos, pos_t = latest.position_ned.copy(), latest.t
-        d = int(round(mp.velocity_delay_s * self.rate_hz))
+            pos, pos_t = tuple(latest.position_ned.tolist()), latest.t
+        d = self._vel_delay_steps
         if d <= 0 or self._history_steps <= d:
-            vel = self.x[3:6].copy()
+            vx, vy, vz = x[3:6]
         else:
-            vel = self._ring[(self._ring_pos - 1 - d) % self._ring.shape[0], 3:6].copy()
-        if mp.velocity_noise_mps > 0:
-            vel = vel + self._rng_est.normal(0.0, mp.velocity_noise_mps, 3)
-        return Estimate(t=self.t, position_ned=pos, velocity_ned=vel, q_wxyz=self.x[6:10].copy(),
-                        omega_frd=self.x[10:13].copy(), position_time=pos_t)
+            vx, vy, vz = self._ring[(self._ring_pos - 1 - d) % self._ring.shape[0], 3:6].tolist()
+        sigma = mp.velocity_noise_mps
+        if sigma > 0:
+            if self._est_noise_i >= len(self._est_noise):  # batched draws: same stream as normal(0, σ, 3)
+                self._est_noise = self._rng_est.standard_normal((256, 3)).tolist()
+                self._est_noise_i = 0
+            g = self._est_noise[self._est_noise_i]
+            self._est_noise_i += 1
+            vx, vy, vz = vx + sigma * g[0], vy + sigma * g[1], vz + sigma * g[2]
+        return t, pos, (vx, vy, vz), tuple(x[6:10]), tuple(x[10:13]), pos_t
 
     # ---------------------------------------------------------------- battery / equilibrium
     def _emf(self) -> float:
