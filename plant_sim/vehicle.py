@@ -680,12 +680,15 @@ class SimVehicle:
         """The true state now (copies)."""
         x = self.x.copy()   # one private copy; the fields are views of it
         o = self._out.copy()
+        b = self.bat.tolist()     # plain floats: cheaper than numpy scalars (read every tick)
+        f = self.flags.tolist()
         return TrueState(
             t=self.t, position_ned=x[0:3], velocity_ned=x[3:6], q_wxyz=x[6:10],
             omega_frd=x[10:13], accel_ned=o[O_ACC:O_ACC + 3],
-            landed=bool(self.flags[F_LANDED]), rotor_thrust_N=o[O_T:O_T + 4],
-            battery_voltage_V=float(self.bat[B_V]), battery_current_A=float(self.bat[B_I]),
-            armed=self.armed, battery_remaining=self.battery_remaining, motor_command=self.u.copy())
+            landed=f[F_LANDED] != 0.0, rotor_thrust_N=o[O_T:O_T + 4],
+            battery_voltage_V=b[B_V], battery_current_A=b[B_I],
+            armed=f[F_ARMED] != 0.0, battery_remaining=self._state_of_charge(b[B_CHARGE]),
+            motor_command=self.u.copy())
 
     @property
     def truth(self) -> Truth:
@@ -761,7 +764,11 @@ class SimVehicle:
     @property
     def battery_remaining(self) -> float:
         """State of charge, 0..1."""
-        return float(min(max(1.0 - self.bat[B_CHARGE] / self._P[P_CAP_AS], 0.0), 1.0))
+        return self._state_of_charge(float(self.bat[B_CHARGE]))
+
+    def _state_of_charge(self, charge_As: float) -> float:
+        """State of charge 0..1 after drawing ``charge_As`` (A·s) from the full pack."""
+        return min(max(1.0 - charge_As / self._P_list[P_CAP_AS], 0.0), 1.0)
 
     def _equilibrium(self) -> tuple[float, float, float, float]:
         """(thrust_norm, motor command, voltage V, current A) for level hover in still air now.
@@ -772,7 +779,7 @@ class SimVehicle:
         P = self._P_list
         T_each = P[P_MASS] * P[P_G] / 4.0
         p_el = 4.0 * T_each * math.sqrt(T_each) * P[P_IND] / P[P_EFF] + P[P_AVI]   # battery.py
-        soc = min(max(1.0 - float(self.bat[B_CHARGE]) / P[P_CAP_AS], 0.0), 1.0)
+        soc = self._state_of_charge(float(self.bat[B_CHARGE]))
         emf = P[P_CELLS] * (P[P_CELL_EMPTY] + (P[P_CELL_FULL] - P[P_CELL_EMPTY]) * soc)
         disc = emf * emf - 4.0 * P[P_RPACK] * p_el
         v = 0.5 * (emf + math.sqrt(disc)) if disc >= 0.0 else 0.5 * emf
