@@ -26,7 +26,6 @@ import json
 import os
 import pty
 import select
-import socket
 import struct
 import subprocess
 import sys
@@ -41,18 +40,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-
-def free_udp_ports(count: int) -> list[int]:
-    socks = []
-    try:
-        for _ in range(count):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
+from plant_sim.process import free_udp_ports  # noqa: E402
 
 
 def lateness_stats_ms(samples_s: list[float]) -> dict[str, float]:

@@ -17,14 +17,13 @@ import argparse
 import json
 import math
 import signal
-import socket
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
 from plant_sim.configfile import resolve_config
+from plant_sim.process import SimProcess, free_udp_ports, serve_argv
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
 SITL_API_PORT, SITL_API_REMOTE, SITL_GCS_PORT, SITL_GCS_REMOTE = 14580, 14540, 18570, 14550
@@ -60,12 +59,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-    finally:
-        s.close()
+    return free_udp_ports(1)[0]
 
 
 def _udp_port_of(url: str) -> tuple[str, int] | None:
@@ -80,55 +74,15 @@ def fail(message: str, code: int = 1) -> int:
     return code
 
 
-class SimProcess:
-    """`plant-sim serve` as a child process (started, waited for, stopped)."""
-
-    def __init__(self, argv: list[str], control_port: int | None) -> None:
-        self.argv = argv
-        self.control_port = control_port
-        self.proc: subprocess.Popen | None = None
-        self.output: list[str] = []
-
-    def start(self, ready_timeout_s: float = 30.0) -> None:
-        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     bufsize=1)
-        ready = threading.Event()
-
-        def reader() -> None:
-            assert self.proc is not None and self.proc.stdout is not None
-            for line in self.proc.stdout:
-                self.output.append(line.rstrip())
-                del self.output[:-200]
-                ready.set()
-            ready.set()
-
-        threading.Thread(target=reader, name="plant-sim-output", daemon=True).start()
-        if not ready.wait(ready_timeout_s) or self.proc.poll() is not None:
-            tail = "\n".join(self.output[-10:])
-            self.stop()
-            raise RuntimeError(f"plant-sim serve did not start: {' '.join(self.argv)}\n{tail}")
-
-    def stop(self) -> None:
-        p = self.proc
-        if p is None or p.poll() is not None:
-            return
-        p.terminate()  # SIGTERM: the sim exits cleanly
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(5)
-
-
 def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     default_ports = connect_port == SITL_API_REMOTE
     api_port = args.sim_api_port or (SITL_API_PORT if default_ports else _free_udp_port())
     gcs_port = args.sim_gcs_port or (SITL_GCS_PORT if default_ports else _free_udp_port())
     gcs_remote = args.sim_gcs_remote or (SITL_GCS_REMOTE if default_ports else _free_udp_port())
     control_port = args.sim_control_port if args.sim_control_port else _free_udp_port()
-    argv = [sys.executable, "-m", "plant_sim.cli", "serve", "--vehicle", args.vehicle,
-            "--api-port", str(api_port), "--api-remote", str(connect_port),
-            "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote), "--control-port", str(control_port)]
+    argv = serve_argv("--vehicle", args.vehicle, "--api-port", str(api_port), "--api-remote", str(connect_port),
+                      "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote),
+                      "--control-port", str(control_port))
     if args.wind:
         argv += ["--wind", args.wind]
     argv += list(args.sim_arg)
@@ -188,8 +142,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.sim:
             argv, control_port = _sim_argv(args, _udp_port_of(args.connect)[1])
-            sim = SimProcess(argv, control_port)
-            sim.start()
+            sim = SimProcess(argv).start(ready_timeout_s=30.0)
             station.simctl = _make_simctl(control_port)
         runner = RealtimeRunner(station).start()
         restore = install_signal_handlers(runner) if threading.current_thread() is threading.main_thread() \

@@ -6,23 +6,9 @@ developers) share one machine, so every end-to-end test asks for free loopback p
 
 from __future__ import annotations
 
-import socket
-
 import pytest
 
-
-def free_udp_ports(count: int) -> list[int]:
-    """Return ``count`` distinct UDP ports on 127.0.0.1 that were free a moment ago."""
-    sockets = []
-    try:
-        for _ in range(count):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            sockets.append(s)
-        return [s.getsockname()[1] for s in sockets]
-    finally:
-        for s in sockets:
-            s.close()
+from plant_sim.process import free_udp_ports
 
 
 @pytest.fixture

@@ -27,6 +27,7 @@ pytest.importorskip("plant_sim.serve", reason="plant-sim serve not landed yet")
 
 from gcs.dashboard.app import ConfirmScreen, DashboardApp  # noqa: E402
 from gcs.dashboard.bigtext import big_text  # noqa: E402
+from plant_sim.process import stop_process  # noqa: E402
 from plant_sim.simctl import SimControlClient  # noqa: E402
 
 pytestmark = pytest.mark.e2e
@@ -34,16 +35,6 @@ pytestmark = pytest.mark.e2e
 HOVER_ALT_M = 1.0
 FAN_WIND = Path(__file__).resolve().parents[1] / "configs" / "winds" / "fans_manual.toml"
 SIZE = (120, 40)
-
-
-def _stop_process(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5.0)
 
 
 @pytest.fixture
@@ -78,7 +69,7 @@ def live_station(udp_ports, tmp_path):
             station.close()
         else:
             transport.close()
-        _stop_process(proc)
+        stop_process(proc)
 
 
 async def _wait_for(pilot, runner, predicate, what: str, timeout_s: float) -> None:

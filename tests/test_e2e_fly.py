@@ -26,6 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from gcs.link.state import px4_mode_name  # noqa: E402
+from plant_sim.process import stop_process  # noqa: E402
 from gcs.link.tlog import read_tlog  # noqa: E402
 
 pytestmark = pytest.mark.e2e
@@ -63,16 +64,6 @@ def wait_for_line(proc: subprocess.Popen, needle: str, timeout_s: float) -> list
         if needle in line:
             return lines
     raise AssertionError(f"{needle!r} not seen; output: {lines}")
-
-
-def stop(proc: subprocess.Popen | None) -> None:
-    if proc is not None and proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
 
 
 class Listener:
@@ -147,7 +138,7 @@ def test_flights_in_constant_wind_hold_the_hover_point(udp_ports, tmp_path):
         outputs = {name: p.communicate(timeout=120)[0] for name, p in procs.items()}
     finally:
         for p in procs.values():
-            stop(p)
+            stop_process(p)
     failures = []
     for name in names:
         out = outputs[name]
@@ -172,7 +163,7 @@ def sim_and_listener(udp_ports):
     listener = Listener(gcs_remote)
     sim = start_sim(api_port, connect, gcs_port, gcs_remote)
     yield connect, listener, sim
-    stop(sim)
+    stop_process(sim)
     listener.close()
 
 
@@ -195,7 +186,7 @@ def test_sigkill_mid_hover_vehicle_leaves_offboard_and_keeps_flying(sim_and_list
         station.wait(5)
         listener.pump(4.0)
     finally:
-        stop(station)
+        stop_process(station)
     after = listener.modes_since(t_kill)
     left = [h for h in after if h[1] != "OFFBOARD"]
     assert left, f"vehicle never left OFFBOARD: {after}"
@@ -224,7 +215,7 @@ def test_sigint_mid_hover_leaves_vehicle_in_hold(sim_and_listener):
         out, _ = station.communicate(timeout=10)
         listener.pump(2.5)
     finally:
-        stop(station)
+        stop_process(station)
     assert station.returncode == 130
     assert "interrupted (SIGINT) during hover: vehicle left in HOLD" in out
     after = listener.modes_since(t_int)

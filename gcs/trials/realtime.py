@@ -17,12 +17,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import socket
-import subprocess
-import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -34,22 +29,9 @@ from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitud
 from gcs.trials.metrics import TrialRecord, score
 from gcs.trials.report import RunResult
 from plant_sim.configfile import REPO_ROOT, ConfigError
+from plant_sim.process import SimProcess, free_udp_ports, serve_argv
 
 READY_TIMEOUT_S = 60.0
-
-
-def free_udp_ports(count: int) -> list[int]:
-    """``count`` distinct loopback UDP ports that were free a moment ago."""
-    socks = []
-    try:
-        for _ in range(count):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            socks.append(s)
-        return [s.getsockname()[1] for s in socks]
-    finally:
-        for s in socks:
-            s.close()
 
 
 def check_realtime_supported(cfg: TrialConfig) -> None:
@@ -61,13 +43,13 @@ def check_realtime_supported(cfg: TrialConfig) -> None:
 def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict[str, Path],
                 api_port: int, api_remote: int) -> list[str]:
     """The ``plant-sim serve`` command line for one run."""
-    cmd = [sys.executable, "-m", "plant_sim.cli", "serve", "--vehicle", str(files["vehicle"]),
+    cmd = serve_argv("--vehicle", str(files["vehicle"]),
            "--seed", str(seed), "--uplink-delay-ms", f"{cfg.link.uplink_delay_s * 1000.0:g}",
            "--downlink-delay-ms", f"{cfg.link.downlink_delay_s * 1000.0:g}",
            "--jitter-ms", f"{cfg.link.jitter_s * 1000.0:g}", "--loss", f"{cfg.link.loss:g}",
            "--api-port", str(api_port), "--api-remote", str(api_remote), "--gcs-port", "0",
            "--truth-log", str(files["truth"]),
-           "--duration", f"{cfg.duration_s + 5.0 + (LAND_TIMEOUT_S if cfg.land_at_end else 0.0):g}"]
+           "--duration", f"{cfg.duration_s + 5.0 + (LAND_TIMEOUT_S if cfg.land_at_end else 0.0):g}")
     if cfg.wind:
         cmd += ["--wind", str(files["wind"])]
     if attitude_eso_for(cfg, entry):
@@ -75,46 +57,13 @@ def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict
     return cmd
 
 
-def _wait_ready(proc: subprocess.Popen, timeout_s: float) -> str:
-    """Read the sim's stdout until its 'ready' line; raises RuntimeError if it dies or hangs."""
-    box: list[str] = []
-
-    def reader() -> None:
-        for line in proc.stdout:  # type: ignore[union-attr]
-            box.append(line)
-            if "ready" in line:
-                return
-
-    th = threading.Thread(target=reader, daemon=True)
-    th.start()
-    th.join(timeout_s)
-    if not box or "ready" not in box[-1]:
-        err = ""
-        if proc.poll() is not None and proc.stderr is not None:
-            err = proc.stderr.read()[-2000:]
-        raise RuntimeError(f"plant-sim serve did not become ready within {timeout_s:g} s: {''.join(box)[-500:]} {err}")
-    # keep draining stdout so the child never blocks on a full pipe
-    threading.Thread(target=lambda: [None for _ in proc.stdout], daemon=True).start()  # type: ignore[union-attr]
-    return box[-1].strip()
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5.0)
-
-
-def _land(station, clock, proc: subprocess.Popen) -> str:
+def _land(station, clock, sim: SimProcess) -> str:
     """Land and disarm like a real flight after the scored part (not scored); returns the outcome."""
     from gcs.offboard import LANDED
 
     station.land()
     t0 = clock()
-    while clock() - t0 < LAND_TIMEOUT_S and proc.poll() is None:
+    while clock() - t0 < LAND_TIMEOUT_S and sim.running:
         if station.session.state == LANDED:
             return f"landed and disarmed in {clock() - t0:.1f} s"
         time.sleep(0.05)
@@ -178,14 +127,12 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
         if cfg.wind:
             files["wind"].write_text(dumps_toml({"wind": cfg.wind}), encoding="utf-8")
         api_port, api_remote = ports or tuple(free_udp_ports(2))
-        env = dict(os.environ, PYTHONUNBUFFERED="1")
-        proc = subprocess.Popen(sim_command(cfg, entry, seed, files, api_port, api_remote), cwd=REPO_ROOT,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        sim = SimProcess(sim_command(cfg, entry, seed, files, api_port, api_remote), cwd=str(REPO_ROOT))
         steps: list = []
         station = runner = None
         landing: str | None = None
         try:
-            _wait_ready(proc, READY_TIMEOUT_S)
+            sim.start(READY_TIMEOUT_S)
             t0 = time.monotonic()          # the sim's clock starts right after its ready line
 
             def clock() -> float:          # station time on the sim's time base (s since sim start)
@@ -213,11 +160,12 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
             station.takeoff(-cfg.reference.start_ned[2])
             runner = RealtimeRunner(station, clock=clock).start()
             while clock() < cfg.duration_s + 0.1:
-                if proc.poll() is not None:
-                    raise RuntimeError(f"plant-sim serve exited early (code {proc.returncode})")
+                if not sim.running:
+                    raise RuntimeError(f"plant-sim serve exited early (code {sim.proc.returncode}): "
+                                       + "\n".join(sim.output[-5:]))
                 time.sleep(0.05)
             if cfg.land_at_end:
-                landing = _land(station, clock, proc)
+                landing = _land(station, clock, sim)
             runner.stop()
             station.close()
         finally:
@@ -225,7 +173,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                 runner.stop()
             if station is not None and not station.closed:
                 station.close()
-            _stop(proc)
+            sim.stop()
         _, samples = read_truth_log(files["truth"])
     samples = [s for s in samples if s.get("t", math.inf) <= cfg.duration_s + 1e-6]
     if not samples:

@@ -1,0 +1,102 @@
+"""Running `plant-sim serve` as a child process, and finding free loopback UDP ports.
+
+One implementation for every place that starts the bundled vehicle: `gcs fly --sim`, real-time
+trials, the end-to-end tests and the benchmarks.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Sequence
+
+READY_MARK = "plant-sim: ready"  # the line `plant-sim serve` prints once its sockets are open
+
+
+def free_udp_ports(count: int) -> list[int]:
+    """``count`` distinct UDP ports on 127.0.0.1 that were free a moment ago."""
+    sockets = []
+    try:
+        for _ in range(count):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            sockets.append(s)
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+def serve_argv(*options: str) -> list[str]:
+    """The command line of `plant-sim serve` with ``options``, run by this interpreter."""
+    return [sys.executable, "-m", "plant_sim.cli", "serve", *options]
+
+
+def stop_process(proc: subprocess.Popen | None, timeout_s: float = 5.0) -> None:
+    """SIGTERM (the sim exits cleanly), then SIGKILL if it has not gone within ``timeout_s``."""
+    if proc is None or proc.poll() is not None:
+        return
+    proc.terminate()
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(timeout_s)
+
+
+class SimProcess:
+    """`plant-sim serve` as a child process: started, waited for until ready, stopped.
+
+    Its output (stdout and stderr merged) is drained by a thread, so the child never blocks on a
+    full pipe; the last ``keep_lines`` lines are kept in :attr:`output` for error messages.
+    """
+
+    def __init__(self, argv: Sequence[str], keep_lines: int = 200, cwd: str | None = None) -> None:
+        self.argv = list(argv)
+        self.cwd = cwd
+        self.keep_lines = keep_lines
+        self.proc: subprocess.Popen | None = None
+        self.output: list[str] = []
+        self.ready_line: str | None = None
+
+    def start(self, ready_timeout_s: float = 60.0) -> "SimProcess":
+        """Start the child and wait for its ready line; RuntimeError if it dies or hangs."""
+        env = dict(os.environ, PYTHONUNBUFFERED="1")
+        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     bufsize=1, cwd=self.cwd, env=env)
+        ready = threading.Event()
+
+        def drain() -> None:
+            assert self.proc is not None and self.proc.stdout is not None
+            for line in self.proc.stdout:
+                line = line.rstrip()
+                self.output.append(line)
+                del self.output[:-self.keep_lines]
+                if self.ready_line is None and READY_MARK in line:
+                    self.ready_line = line
+                    ready.set()
+            ready.set()  # the child closed its output: it is gone
+
+        threading.Thread(target=drain, name="plant-sim-output", daemon=True).start()
+        if not ready.wait(ready_timeout_s) or self.ready_line is None:
+            self.stop()
+            tail = "\n".join(self.output[-10:])
+            raise RuntimeError(f"plant-sim serve did not become ready within {ready_timeout_s:g} s: "
+                               f"{' '.join(self.argv)}\n{tail}")
+        return self
+
+    @property
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def stop(self) -> None:
+        stop_process(self.proc)
+
+    def __enter__(self) -> "SimProcess":
+        return self.start() if self.proc is None else self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
