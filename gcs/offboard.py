@@ -29,6 +29,7 @@ from typing import Protocol
 from gcs.link.commands import (FORCE_DISARM_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE,
                                CommandHandle, CommandResult)
 from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, PX4_MODE_REQUEST
+from plant_sim.records import fast_frozen_init
 
 Vec3 = tuple[float, float, float]
 
@@ -74,6 +75,7 @@ class SessionConfig:
     hover_point_ned: Vec3 | None = None   # default: x, y where the take-off starts
 
 
+@fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class ReferencePoint:
     """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""

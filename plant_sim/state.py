@@ -6,7 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from plant_sim.records import fast_frozen_init
 
+
+@fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class TrueState:
     """The simulator's true state at time ``t`` (s)."""
@@ -26,6 +29,7 @@ class TrueState:
     motor_command: np.ndarray | None = None  # (4,) lagged motor commands 0..1 (after the ESC)
 
 
+@fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class Truth:
     """Ground truth of the disturbances, for scoring observers.
@@ -45,6 +49,7 @@ class Truth:
     torque_dist_mean_frd_Nm: np.ndarray | None = None
 
 
+@fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class MocapSample:
     """One motion-capture measurement: the pose captured at ``t`` (s), with noise."""
@@ -54,6 +59,7 @@ class MocapSample:
     q_wxyz: np.ndarray         # (4,)
 
 
+@fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class Estimate:
     """The onboard (EKF-like) estimate sent as telemetry.
