@@ -113,3 +113,26 @@ def test_make_thrust_model_picks_the_curve_when_known():
 
     assert isinstance(make_thrust_model(MASS, Params()), CurveThrustModel)
     assert isinstance(make_thrust_model(MASS, None), HoverThrustModel)
+
+
+def test_force_limits_keep_a_horizontal_margin_when_vertical_saturates():
+    """PX4 keeps vertical priority with a horizontal margin (MPC_THR_XY_MARG): a saturated vertical
+    demand must not leave a purely vertical force (no horizontal authority at all)."""
+    lim = ForceLimits(math.radians(45.0), 2.0, 20.0, 0.3 * 20.0)
+    out, cut = lim.apply((5.0, 0.0, -25.0))
+    assert cut
+    assert math.hypot(*out) <= 20.0 + 1e-9
+    assert out[0] == pytest.approx(5.0)            # 5 N < the 6 N margin: all of it survives
+    assert -out[2] == pytest.approx(math.sqrt(20.0 ** 2 - 5.0 ** 2))
+    out, cut = lim.apply((10.0, 0.0, -25.0))       # more than the margin: the margin survives
+    assert out[0] == pytest.approx(6.0) and math.hypot(*out) == pytest.approx(20.0)
+    # not saturated: untouched
+    assert lim.apply((3.0, 0.0, -15.0)) == ((3.0, 0.0, -15.0), False)
+
+
+def test_setpoint_builder_keeps_horizontal_authority_at_max_thrust():
+    b = builder()
+    tmax = b.limits(16.0).thrust_max_N
+    sp = b.build((0.2 * tmax, 0.0, -1.5 * tmax), 0.0, 16.0)
+    assert sp.force_ned[0] == pytest.approx(0.2 * tmax)
+    assert sp.tilt_rad > math.radians(10.0)

@@ -12,7 +12,7 @@ Config layout::
     description = "..."
     [feedback]   law = "pi" | "pd" | "adrc" | "px4" | "onboard", + the law's rule parameters
     [estimator]  kind = "none" | "do" | "eso" | "adaptive", + its parameters, input_delay_s, input_lag_s
-    [limits]     max_tilt_deg, min_thrust_g, max_thrust_g   (force-space output guards)
+    [limits]     max_tilt_deg, min_thrust_g, max_thrust_g, thrust_xy_margin   (force-space output guards)
 """
 
 from __future__ import annotations
@@ -114,9 +114,10 @@ def _limits(root: Section, mass_kg: float) -> ForceLimits:
     tilt = lim.number("max_tilt_deg", 45.0, min=1.0, max=89.0)
     tmin = lim.number("min_thrust_g", 0.1, min=0.0, max=1.0)
     tmax = lim.number("max_thrust_g", 1.8, min=1.0, max=10.0)
+    margin = lim.number("thrust_xy_margin", 0.3, min=0.0, max=0.9)  # fraction of max thrust (PX4 MPC_THR_XY_MARG)
     lim.done()
     w = mass_kg * GRAVITY
-    return ForceLimits(math.radians(tilt), tmin * w, tmax * w)
+    return ForceLimits(math.radians(tilt), tmin * w, tmax * w, margin * tmax * w)
 
 
 def _input_model(est: Section) -> InputModel:

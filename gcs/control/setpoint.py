@@ -7,7 +7,7 @@ through the thrust model with the measured battery voltage.
 Guards, in order: a non-finite force (or yaw) falls back to hover (−m g straight up) and the last good
 yaw; the upward component is kept ≥ the minimum thrust; the tilt is limited (the horizontal part is
 cut, vertical priority, as PX4); the magnitude is limited to the maximum thrust keeping the vertical
-part first; finally the normalized thrust is clamped to [thrust_min_norm, thrust_max_norm].
+part first but a horizontal margin (PX4 MPC_THR_XY_MARG); finally the normalized thrust is clamped to [thrust_min_norm, thrust_max_norm].
 """
 
 from __future__ import annotations
@@ -27,17 +27,28 @@ class ForceLimits:
     max_tilt_rad: float = math.radians(45.0)
     thrust_min_N: float = 0.0
     thrust_max_N: float = math.inf
+    xy_margin_N: float = 0.0      # horizontal force kept when the vertical demand saturates (PX4 MPC_THR_XY_MARG)
 
     def apply(self, u: Vec3) -> tuple[Vec3, bool]:
-        """Limit ``u`` (N, NED): returns (limited force, whether anything was cut)."""
+        """Limit ``u`` (N, NED): returns (limited force, whether anything was cut).
+
+        Vertical priority with a horizontal margin, as PX4's PositionControl: the upward force is
+        capped at √(T_max² − min(h, margin)²) so that up to ``xy_margin_N`` of horizontal force
+        survives a saturated vertical demand (a pure-vertical force at max thrust would leave no
+        horizontal authority at all); the horizontal part then gets what is left, within the tilt.
+        """
         ux, uy, uz = u
         up = -uz
         cut = False
+        h = math.hypot(ux, uy)
         if up < self.thrust_min_N:
             up, cut = self.thrust_min_N, True
         if up > self.thrust_max_N:
             up, cut = self.thrust_max_N, True
-        h = math.hypot(ux, uy)
+        margin = min(h, self.xy_margin_N)
+        if margin > 0.0 and up * up + margin * margin > self.thrust_max_N * self.thrust_max_N:
+            up_max = math.sqrt(max(self.thrust_max_N * self.thrust_max_N - margin * margin, 0.0))
+            up, cut = max(up_max, self.thrust_min_N), True
         h_max = up * math.tan(self.max_tilt_rad) if self.max_tilt_rad < math.pi / 2 else math.inf
         total_room = self.thrust_max_N * self.thrust_max_N - up * up
         if total_room < h_max * h_max:
@@ -66,7 +77,8 @@ class SetpointBuilder:
     """Turns forces into attitude setpoints for one vehicle (mass, thrust model, limits)."""
 
     def __init__(self, mass_kg: float, thrust_model, *, max_tilt_deg: float = 45.0,
-                 thrust_min_norm: float = 0.05, thrust_max_norm: float = 1.0) -> None:
+                 thrust_min_norm: float = 0.05, thrust_max_norm: float = 1.0,
+                 thrust_xy_margin: float = 0.3) -> None:
         if not 0.0 < max_tilt_deg <= 90.0:
             raise ValueError(f"max_tilt_deg must be in (0, 90] (got {max_tilt_deg})")
         if not 0.0 <= thrust_min_norm < thrust_max_norm <= 1.0:
@@ -76,6 +88,9 @@ class SetpointBuilder:
         self.max_tilt_rad = math.radians(max_tilt_deg)
         self.thrust_min_norm = thrust_min_norm
         self.thrust_max_norm = thrust_max_norm
+        if not 0.0 <= thrust_xy_margin < 1.0:
+            raise ValueError(f"thrust_xy_margin must be in [0, 1) (got {thrust_xy_margin})")
+        self.thrust_xy_margin = thrust_xy_margin   # fraction of the max thrust (PX4 MPC_THR_XY_MARG = 0.3)
         self._last_yaw = 0.0
         self._limits_cache: tuple[float, float, ForceLimits] | None = None  # (voltage, hover, limits)
 
@@ -87,8 +102,9 @@ class SetpointBuilder:
         if cache is not None and (cache[0] == voltage_V or (cache[0] != cache[0] and voltage_V != voltage_V)) \
                 and cache[1] == hover:
             return cache[2]
-        lim = ForceLimits(self.max_tilt_rad, tm.norm_to_force(self.thrust_min_norm, voltage_V),
-                          tm.norm_to_force(self.thrust_max_norm, voltage_V))
+        t_max = tm.norm_to_force(self.thrust_max_norm, voltage_V)
+        lim = ForceLimits(self.max_tilt_rad, tm.norm_to_force(self.thrust_min_norm, voltage_V), t_max,
+                          self.thrust_xy_margin * t_max)
         self._limits_cache = (voltage_V, hover, lim)
         return lim
 
