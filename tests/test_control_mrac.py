@@ -89,3 +89,36 @@ def test_thrust_term_adapts_on_the_vertical_only():
     theta = c.estimator.parameters()
     assert theta[0][k] == 0.0 and theta[1][k] == 0.0
     assert theta[2][k] != 0.0
+
+
+@pytest.mark.parametrize("name", ["mrac", "imrac", "pi_adaptive"])
+def test_thrust_term_does_not_double_the_vertical_adaptation_gain(name):
+    """In hover the thrust regressor must not be collinear with the constant one: with Φ_T = u_T/(m g)
+    ≈ −1 both adapted the same direction and the vertical F̂ moved at 2γ (MRAC's vertical limit cycle
+    in still air). For the same position error, the vertical and horizontal estimates move alike."""
+    from gcs.control.base import Measurement
+    c = make_controller(name, MASS)
+    c.reset(Measurement(0.0, HOLD, (0.0, 0.0, 0.0)))
+    ref = Reference(HOLD)
+    c.update(Measurement(0.0, HOLD, (0.0, 0.0, 0.0)), ref, DT)        # start: e = 0
+    off = (HOLD[0], HOLD[1] + 0.05, HOLD[2] + 0.05)
+    c.update(Measurement(DT, off, (0.0, 0.0, 0.0)), ref, DT)
+    c.update(Measurement(2 * DT, off, (0.0, 0.0, 0.0)), ref, DT)
+    f = c.estimator.estimate
+    assert f[1] != 0.0
+    assert f[2] == pytest.approx(f[1], rel=0.05)
+
+
+def test_mrac_vertical_does_not_limit_cycle_in_still_air():
+    c = make_controller("mrac", MASS)
+    plant = DelayedLagPlant(MASS, delay_s=0.06, lag_s=0.1, dt=DT, disturbance=lambda t: (0.0, 0.0, 0.0),
+                            position_ned=(0.0, 0.0, -0.95))
+    ref = Reference(HOLD)
+    meas = plant.measure()
+    c.reset(meas)
+    z = []
+    for k in range(int(40.0 / DT)):
+        meas = plant.step(c.update(meas, ref, DT).force_ned)
+        if k * DT > 25.0:
+            z.append(meas.position_ned[2] - HOLD[2])
+    assert max(abs(e) for e in z) < 0.002

@@ -13,8 +13,9 @@ printed in eq. 22 would *add* energy; Nguyen's optimal control modification (ref
 term, which is what this implements (it shrinks Θ̂ along Φ in proportion to ν).
 
 Regressor Φ (configurable): "linear" v, "quadratic" |v|·v (drag, eq. 4), "constant" 1 (wind / trim),
-"thrust" u_T/(m g) (thrust-model error δ·u_T, made dimensionless so one γ suits all terms; used on
-the vertical axis only, where u_T is large and δ identifiable — see ``__init__``).
+"thrust" (u_T + m g)/(m g) (thrust-model error δ·u_T from hover, made dimensionless so one γ suits all
+terms and not collinear with the constant term — see ``_phi``; used on the vertical axis only, where
+u_T is large and δ identifiable — see ``__init__``).
 PI + Adaptive = I-MRAC without the state-dependent terms (constant + thrust only).
 
 Projection (Lavretsky–Wise, per parameter): with f(θ) = ((1+ε) θ² − θmax²)/(ε θmax²), the update is
@@ -102,8 +103,14 @@ class AdaptiveEstimator(DisturbanceEstimator):
         return [a0 * x0 + a1 * x1 + br * r + bf * ff for a0, a1, br, bf in self._rows]
 
     def _phi(self, v: float, u: float, axis: int = 2) -> list[float]:
-        """Φ for one axis: v, |v|·v, 1, u_T/(m g) (the last on z only), in the regressor's order."""
-        values = (v, abs(v) * v, 1.0, u * self._inv_mg if axis == 2 else 0.0)
+        """Φ for one axis: v, |v|·v, 1, (u_T + m g)/(m g) (the last on z only), in the regressor's order.
+
+        The thrust term is the thrust-model error δ·u_T (eq. 4) measured from hover: δ·u_T =
+        −δ·m g + δ·(u_T + m g). The first part is a constant, already spanned by the "constant" term;
+        with Φ_T = u_T/(m g) ≈ −1 in hover the two regressors were collinear and Γ = γI adapted
+        their common direction at 2γ (the vertical limit cycle of MRAC in still air). The same
+        function space, with the thrust term carrying only the thrust excursions."""
+        values = (v, abs(v) * v, 1.0, u * self._inv_mg + 1.0 if axis == 2 else 0.0)
         return [values[c] for c in self._codes]
 
     # -- lifecycle --------------------------------------------------------------------------
