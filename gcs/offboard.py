@@ -44,6 +44,8 @@ HOLD, TELEMETRY_LOST, KILLED, DISARMED, FAILED = "HOLD", "TELEMETRY_LOST", "KILL
 
 CONTROL_STATES = (TAKEOFF, HOVER, LANDING)          # the GCS position loop flies the vehicle
 AIRBORNE_STATES = CONTROL_STATES + (TELEMETRY_LOST, PX4_LANDING, HOLD)
+_WATCH_DISARM_STATES = frozenset(AIRBORNE_STATES + (ARMED, DISARMING))  # a disarm here is a surprise
+_TICK_METHOD: dict[str, str] = {}   # state → name of its OffboardSession._tick_* handler
 
 
 @dataclass(frozen=True)
@@ -362,7 +364,7 @@ class OffboardSession:
         """Advance the state machine one tick; sets :attr:`output` and :attr:`reference`."""
         v = self.vehicle
         # vehicle-side surprises first
-        if self.state in AIRBORNE_STATES + (ARMED, DISARMING) and v.has("heartbeat") and not v.armed \
+        if self.state in _WATCH_DISARM_STATES and v.has("heartbeat") and not v.armed \
                 and v.age("heartbeat", now) < 1.5 and now - self.state_since > 1.5:
             alt = self.altitude_m()
             if alt is not None and alt > self.config.low_alt_m:
@@ -372,8 +374,10 @@ class OffboardSession:
                 self.output = "none"
                 self._enter(LANDED, now, "landed and disarmed")
             return
-        handler = getattr(self, "_tick_" + self.state.lower())
-        handler(now)
+        handler = _TICK_METHOD.get(self.state)
+        if handler is None:  # method names cached per state (the state machine ticks at 50 Hz)
+            handler = _TICK_METHOD[self.state] = "_tick_" + self.state.lower()
+        getattr(self, handler)(now)
 
     def _tick_idle(self, now: float) -> None:
         self.output = "none"

@@ -354,6 +354,7 @@ class SimVehicle:
             raise ValueError(f"yaw must be a number in rad (got {yaw!r})") from None
         yaw = yaw if math.isfinite(yaw) else 0.0
         self._step = 0
+        self.t = 0.0   # simulated time, s (= _step · h; a plain attribute: every clock read in a trial is this)
         self._t_requested = 0.0
         self.x = np.zeros(13)
         self.x[0:3] = pos
@@ -402,11 +403,6 @@ class SimVehicle:
         self._capture_mocap_now()
 
     # ---------------------------------------------------------------- commands
-    @property
-    def t(self) -> float:
-        """Simulated time, s."""
-        return self._step * self.h
-
     @property
     def armed(self) -> bool:
         return self.flags[F_ARMED] != 0.0
@@ -631,7 +627,8 @@ class SimVehicle:
                            self._drag_quad, self._cop, wind, self._ext_samples(step0, n), self._ring,
                            self._ring_pos, out)
             self._step += n
-            for tc in self._mocap.capture_times(self._step * self.h):
+            self.t = self._step * self.h
+            for tc in self._mocap.capture_times(self.t):
                 s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1
                 if s <= 0:
                     continue
@@ -649,7 +646,7 @@ class SimVehicle:
     def _wind_samples(self, step0: int, n: int) -> np.ndarray:
         """Wind (n, 3) NED m/s at the starts of physics steps step0 … step0 + n − 1 (block-cached)."""
         version = self.wind.version
-        start = getattr(self, "_wind_start", -1)
+        start = self._wind_start
         if (start < 0 or version != self._wind_version or step0 < start
                 or step0 + n > start + self._wind_cache.shape[0]):
             m = max(n, int(round(self.WIND_BLOCK_S * self.rate_hz)))
