@@ -240,7 +240,7 @@ class StreamSchedule:
                 if t <= now:
                     t = now + interval
                 nxt[msgid] = t
-        self._cached_next = self._compute_next()
+        self._cached_next = min(nxt.values()) if nxt else math.inf  # same streams: _order needs no re-sort
         return out
 
 
