@@ -49,7 +49,7 @@ def quat_to_rot(qw, qx, qy, qz, R):
 
 
 @njit(cache=True, inline="always")
-def _omega_dot(wx, wy, wz, tx, ty, tz, J, Jinv):
+def angular_acceleration(wx, wy, wz, tx, ty, tz, J, Jinv):
     """Euler's equation: ω̇ = J⁻¹ (τ − ω × J ω), body FRD, rad/s²."""
     hx = J[0, 0] * wx + J[0, 1] * wy + J[0, 2] * wz
     hy = J[1, 0] * wx + J[1, 1] * wy + J[1, 2] * wz
@@ -76,23 +76,23 @@ def rotation_step(x, tau_x, tau_y, tau_z, J, Jinv, h):
     wx, wy, wz = x[10], x[11], x[12]
     # k1
     q1w, q1x, q1y, q1z = _q_dot(qw, qx, qy, qz, wx, wy, wz)
-    w1x, w1y, w1z = _omega_dot(wx, wy, wz, tau_x, tau_y, tau_z, J, Jinv)
+    w1x, w1y, w1z = angular_acceleration(wx, wy, wz, tau_x, tau_y, tau_z, J, Jinv)
     # k2
     hh = 0.5 * h
     aw, ax, ay, az = qw + hh * q1w, qx + hh * q1x, qy + hh * q1y, qz + hh * q1z
     bx, by, bz = wx + hh * w1x, wy + hh * w1y, wz + hh * w1z
     q2w, q2x, q2y, q2z = _q_dot(aw, ax, ay, az, bx, by, bz)
-    w2x, w2y, w2z = _omega_dot(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
+    w2x, w2y, w2z = angular_acceleration(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
     # k3
     aw, ax, ay, az = qw + hh * q2w, qx + hh * q2x, qy + hh * q2y, qz + hh * q2z
     bx, by, bz = wx + hh * w2x, wy + hh * w2y, wz + hh * w2z
     q3w, q3x, q3y, q3z = _q_dot(aw, ax, ay, az, bx, by, bz)
-    w3x, w3y, w3z = _omega_dot(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
+    w3x, w3y, w3z = angular_acceleration(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
     # k4
     aw, ax, ay, az = qw + h * q3w, qx + h * q3x, qy + h * q3y, qz + h * q3z
     bx, by, bz = wx + h * w3x, wy + h * w3y, wz + h * w3z
     q4w, q4x, q4y, q4z = _q_dot(aw, ax, ay, az, bx, by, bz)
-    w4x, w4y, w4z = _omega_dot(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
+    w4x, w4y, w4z = angular_acceleration(bx, by, bz, tau_x, tau_y, tau_z, J, Jinv)
     s = h / 6.0
     nw = qw + s * (q1w + 2.0 * q2w + 2.0 * q3w + q4w)
     nx = qx + s * (q1x + 2.0 * q2x + 2.0 * q3x + q4x)

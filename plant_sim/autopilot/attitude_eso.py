@@ -16,6 +16,8 @@ import math
 
 from numba import njit
 
+from plant_sim.dynamics import angular_acceleration
+
 
 def eso_gains(bandwidth_hz: float) -> tuple[float, float]:
     """(L₁ in 1/s, L₂ in 1/s²) placing both poles at −2π f."""
@@ -26,15 +28,7 @@ def eso_gains(bandwidth_hz: float) -> tuple[float, float]:
 @njit(cache=True)
 def eso_update(eso, wx, wy, wz, tx, ty, tz, J, Jinv, l1, l2, h):
     """One explicit step of the observer. eso = [ω̂ (3), d̂ (3)] updated in place; τ in N·m."""
-    hx = J[0, 0] * wx + J[0, 1] * wy + J[0, 2] * wz
-    hy = J[1, 0] * wx + J[1, 1] * wy + J[1, 2] * wz
-    hz = J[2, 0] * wx + J[2, 1] * wy + J[2, 2] * wz
-    rx = tx - (wy * hz - wz * hy)
-    ry = ty - (wz * hx - wx * hz)
-    rz = tz - (wx * hy - wy * hx)
-    ax = Jinv[0, 0] * rx + Jinv[0, 1] * ry + Jinv[0, 2] * rz
-    ay = Jinv[1, 0] * rx + Jinv[1, 1] * ry + Jinv[1, 2] * rz
-    az = Jinv[2, 0] * rx + Jinv[2, 1] * ry + Jinv[2, 2] * rz
+    ax, ay, az = angular_acceleration(wx, wy, wz, tx, ty, tz, J, Jinv)   # Euler's equation, as in the plant
     e0 = wx - eso[0]
     e1 = wy - eso[1]
     e2 = wz - eso[2]
