@@ -11,12 +11,15 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
 from tests.test_sim_mavlink_udp import command, connect, start_serve, stop
 
-MAVPROXY = shutil.which("mavproxy.py")
+# MAVProxy's script installed beside this interpreter (a venv's bin/ need not be on PATH), else on PATH
+_BESIDE = Path(sys.executable).parent / "mavproxy.py"
+MAVPROXY = str(_BESIDE) if _BESIDE.is_file() else shutil.which("mavproxy.py")
 
 
 class LineReader:
