@@ -203,7 +203,10 @@ def hover_section(runs: list[dict[str, Any]], rows: tuple[PaperRow, ...], baseli
     for label in extra:
         ours = groups[label]
         my_y = metric_stats(ours, "max_cm", 1)[0]
-        ratio = (my_y / base_ours) if (my_y is not None and base_ours) else None
+        # an extra "X+variant" row is compared with its own "X" row when the trial flies one
+        own_base = label.split("+", 1)[0] if "+" in label else None
+        ref_y = metric_stats(groups[own_base], "max_cm", 1)[0] if own_base in groups else base_ours
+        ratio = (my_y / ref_y) if (my_y is not None and ref_y) else None
         lines.append(f"| `{label}` (not in the paper) | ours (n={len(ours)}) | {_vec3(ours, 'mae_cm')} | "
                      f"{_vec3(ours, 'rms_cm')} | {_vec3(ours, 'max_cm')} | {_f(ratio)} | – |")
     return "\n".join(lines) + "\n", sorted(set(differing), key=differing.index)
@@ -420,7 +423,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
         " to the tables: every other row is a prediction.",
         "",
         f"Verdict rule: a row agrees when our MaxAE_y / MaxAE_y(PI) is within ±{AGREE_TOLERANCE * 100:.0f} % of the"
-        " paper's ratio. Ratios are taken against the PI row of the same table.",
+        " paper's ratio. Ratios are taken against the PI row of the same table (an extra `X+variant` row: against its own `X` row).",
         "",
     ]
     differing_all: list[str] = []
