@@ -29,20 +29,10 @@ os.environ["MAVLINK20"] = "1"
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from plant_sim.process import free_udp_ports as free_ports  # noqa: E402
+
 from plant_sim.mavlink_endpoint import FrameParser  # noqa: E402
 from plant_sim.telemetry import MSG_LOCAL_POSITION_NED, FrameEncoder, mavlink  # noqa: E402
-
-
-def free_ports(n: int) -> list[int]:
-    socks = []
-    for _ in range(n):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        socks.append(s)
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)    # Linux value; SCM_TIMESTAMPNS is the same
