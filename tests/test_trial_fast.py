@@ -16,31 +16,10 @@ from gcs.cli import main as gcs_main
 from gcs.trials.config import load_trial
 from gcs.trials.fast import run_fast
 from gcs.trials.report import validate_results
+from tests.trial_files import short_gust_trial
 
-SHORT = """
-base = "hover_wind"
-name = "short_wind"
-description = "hover_wind shortened for tests: 4 m/s gust from 10 s to 16 s"
-duration_s = 20.0
-controllers = ["px4_cascade", "pi_eso"]
-[wind]
-kind = "sum"
-[[wind.parts]]
-kind = "schedule"
-velocity_ned_mps = [0.0, 4.0, 0.0]
-t_on_s = 10.0
-t_off_s = 16.0
-ramp_tau_s = 0.5
-[[wind.parts]]
-kind = "dryden"
-sigma_mps = [0.1, 0.1, 0.05]
-length_scale_m = [3.0, 3.0, 1.5]
-airspeed_mps = 4.0
-[metrics]
-window_s = [8.0, 20.0]
-quiet_window_s = [8.0, 10.0]
-airborne_after_s = 8.0
-"""
+SHORT = short_gust_trial("short_wind", ["px4_cascade", "pi_eso"], gust_s=(10.0, 16.0), duration_s=20.0,
+                         settle_s=8.0)
 
 
 @pytest.fixture(scope="module")

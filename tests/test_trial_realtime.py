@@ -13,31 +13,9 @@ from gcs.cli import main as gcs_main
 from gcs.trials.config import load_trial
 from gcs.trials.fast import run_fast
 from gcs.trials.report import validate_results
+from tests.trial_files import short_gust_trial
 
-SHORT = """
-base = "hover_wind"
-name = "short_gust"
-description = "hover_wind shortened: 4 m/s gust from 9 s to 14 s"
-duration_s = 16.0
-controllers = ["pi"]
-[wind]
-kind = "sum"
-[[wind.parts]]
-kind = "schedule"
-velocity_ned_mps = [0.0, 4.0, 0.0]
-t_on_s = 9.0
-t_off_s = 14.0
-ramp_tau_s = 0.5
-[[wind.parts]]
-kind = "dryden"
-sigma_mps = [0.1, 0.1, 0.05]
-length_scale_m = [3.0, 3.0, 1.5]
-airspeed_mps = 4.0
-[metrics]
-window_s = [7.0, 16.0]
-quiet_window_s = [7.0, 9.0]
-airborne_after_s = 7.0
-"""
+SHORT = short_gust_trial("short_gust", ["pi"], gust_s=(9.0, 14.0), duration_s=16.0, settle_s=7.0)
 
 
 @pytest.mark.e2e
