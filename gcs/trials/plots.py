@@ -39,6 +39,24 @@ def _shade_window(ax, window_s: tuple[float, float] | None) -> None:
         ax.axvspan(window_s[0], window_s[1], color="0.93", zorder=0)
 
 
+def _label_time_axes(axes, window_s: tuple[float, float] | None, ylabels: list[str], legend_ncol: int) -> None:
+    """The three stacked per-axis time plots: metrics window shaded, labels, grid, one legend."""
+    for ax, ylabel in zip(axes, ylabels):
+        _shade_window(ax, window_s)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.3)
+    axes[-1].set_xlabel("time (s)")
+    axes[0].legend(loc="upper left", fontsize=7, ncol=legend_ncol)
+
+
+def _save(fig, path: Path, title: str) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def plot_position_error(runs: list[RunResult], path: Path, window_s: tuple[float, float] | None = None,
                         title: str = "") -> Path:
     shown = _first_per_label(runs)
@@ -48,17 +66,8 @@ def plot_position_error(runs: list[RunResult], path: Path, window_s: tuple[float
         err_cm = (rec.position_ned - rec.reference_ned) * 100.0
         for i, ax in enumerate(axes):
             ax.plot(rec.t, err_cm[:, i], lw=0.9, label=r.label)
-    for i, ax in enumerate(axes):
-        _shade_window(ax, window_s)
-        ax.set_ylabel(f"error {AXES[i]} (cm)")
-        ax.grid(True, lw=0.3)
-    axes[-1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper left", fontsize=7, ncol=4)
-    fig.suptitle(title or "position error (true - reference), shaded: metrics window")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    _label_time_axes(axes, window_s, [f"error {a} (cm)" for a in AXES], legend_ncol=4)
+    return _save(fig, path, title or "position error (true - reference), shaded: metrics window")
 
 
 def _plot_estimates(runs: list[RunResult], path: Path, est_attr: str, true_attr: str, unit: str,
@@ -78,18 +87,8 @@ def _plot_estimates(runs: list[RunResult], path: Path, est_attr: str, true_attr:
             for i, ax in enumerate(axes):
                 ax.plot(rec.t, truth[:, i], color="k", lw=1.4, ls="--", label="true (sim)", zorder=5)
             truth_drawn = True
-    labels = (frame + " x", frame + " y", frame + " z")
-    for i, ax in enumerate(axes):
-        _shade_window(ax, window_s)
-        ax.set_ylabel(f"{labels[i]} ({unit})")
-        ax.grid(True, lw=0.3)
-    axes[-1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper left", fontsize=7, ncol=3)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    _label_time_axes(axes, window_s, [f"{frame} {c} ({unit})" for c in "xyz"], legend_ncol=3)
+    return _save(fig, path, title)
 
 
 def plot_error_bars(runs: list[RunResult], path: Path, title: str = "") -> Path:
@@ -109,11 +108,7 @@ def plot_error_bars(runs: list[RunResult], path: Path, title: str = "") -> Path:
         ax.set_title(f"{name} (cm)")
         ax.grid(True, axis="y", lw=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(title or "per-axis position error")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return _save(fig, path, title or "per-axis position error")
 
 
 def write_plots(out_dir: Path, runs: list[RunResult], window_s: tuple[float, float] | None = None,
