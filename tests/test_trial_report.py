@@ -127,3 +127,23 @@ def test_reproduce_cli_rebuilds_the_document_from_earlier_runs_and_demo_compares
     table = paper_comparison(tmp_path / "runs" / "hover_wind" / "results.json")
     line = next(l for l in table.splitlines() if l.startswith("pi_do"))
     assert line.split()[1:] == ["8.00", "9.85", "0.50", "0.63"]
+
+
+def test_adrc_may_be_held_against_either_paper_run_and_the_rule_is_absolute(tmp_path):
+    """ADRC has two paper runs (Table I ratio 1.02, Table III 0.48): a ratio of 0.95 agrees with
+    Table I, so the Table III row says so instead of listing a difference; the rule is ±0.15 on the
+    ratio (absolute), so PI + DO at 0.76 against the paper's 0.63 agrees and 0.80 differs."""
+    from gcs.trials.reproduce import build_document
+
+    runs = [synthetic_run("pi", "pi", 1, 0.1563, False), synthetic_run("adrc", "adrc", 1, 0.1485, True),
+            synthetic_run("pi_do", "pi_do", 1, 0.1188, True), synthetic_run("pi_eso", "pi_eso", 1, 0.1250, True)]
+    out = tmp_path / "hover_wind"
+    write_outputs(out, "hover_wind", runs)
+    doc = build_document({"hover_wind": out}, seeds=1, command="test", wall_s=None)
+    adrc = [line for line in doc.splitlines() if line.startswith("| `adrc` | ours")]
+    assert len(adrc) == 2 and adrc[0].endswith("| 0.95 | agrees |")
+    assert "agrees with the paper's other run" in adrc[1]
+    pi_do = next(line for line in doc.splitlines() if line.startswith("| `pi_do` | ours"))
+    pi_eso = next(line for line in doc.splitlines() if line.startswith("| `pi_eso` | ours"))
+    assert pi_do.endswith("| 0.76 | agrees |") and pi_eso.endswith("| 0.80 | **differs** |")
+    assert "- `adrc`:" not in doc and "- `pi_eso`:" in doc

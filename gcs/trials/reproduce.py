@@ -9,7 +9,8 @@ Trials: ``hover_wind`` (seed 003 Tables I-IV), ``hover_wind_torque`` (Table V), 
 ``DIR/<trial>/`` (results.json, tables, plots, tlogs); the document goes to ``docs/REPRODUCTION.md``.
 
 Verdict rule (stated in the document): a row *agrees* when our wind-axis ratio MaxAE_y / MaxAE_y(PI)
-is within ±25 % of the paper's ratio, otherwise it *differs* and the likely reason is given.
+is within ±0.15 of the paper's ratio, otherwise it *differs* and the likely reason is given. A
+controller with two paper rows (ADRC: Tables I and III) may be held against either.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ from typing import Any
 from plant_sim.configfile import REPO_ROOT, ConfigError
 
 DOC_PATH = REPO_ROOT / "docs" / "REPRODUCTION.md"
+#: A row agrees when |our MaxAE_y / PI − the paper's| is at most this (issue 9's acceptance rule).
+RATIO_TOLERANCE = 0.15
+#: A baseline row that is a prediction (Table V's PI) agrees on magnitude within this relative error.
 AGREE_TOLERANCE = 0.25
 
 
@@ -192,8 +196,10 @@ def hover_section(runs: list[dict[str, Any]], rows: tuple[PaperRow, ...], baseli
                 if err > AGREE_TOLERANCE:
                     verdict = "**differs**: " + verdict
                     differing.append(row.label)
-        elif ratio is not None and abs(ratio - paper_ratio) <= AGREE_TOLERANCE * paper_ratio:
+        elif ratio is not None and abs(ratio - paper_ratio) <= RATIO_TOLERANCE:
             verdict = "agrees"
+        elif ratio is not None and _agrees_elsewhere(row, rows, ratio, base_paper):
+            verdict = "differs from this run; agrees with the paper's other run (either may be held)"
         else:
             verdict = "**differs**"
             differing.append(row.label)
@@ -210,6 +216,12 @@ def hover_section(runs: list[dict[str, Any]], rows: tuple[PaperRow, ...], baseli
         lines.append(f"| `{label}` (not in the paper) | ours (n={len(ours)}) | {_vec3(ours, 'mae_cm')} | "
                      f"{_vec3(ours, 'rms_cm')} | {_vec3(ours, 'max_cm')} | {_f(ratio)} | – |")
     return "\n".join(lines) + "\n", sorted(set(differing), key=differing.index)
+
+
+def _agrees_elsewhere(row: PaperRow, rows: tuple[PaperRow, ...], ratio: float, base_paper: float) -> bool:
+    """Whether ``ratio`` agrees with another paper row of the same controller (ADRC: Tables I and III)."""
+    return any(other is not row and other.label == row.label
+               and abs(ratio - other.max_cm[1] / base_paper) <= RATIO_TOLERANCE for other in rows)
 
 
 def step_section(runs: list[dict[str, Any]]) -> str:
@@ -422,8 +434,9 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
         " so that `pi` (tr95 = 3 s) gives MaxAE_y within ±20 % of the paper's 15.63 cm. Nothing else was tuned"
         " to the tables: every other row is a prediction.",
         "",
-        f"Verdict rule: a row agrees when our MaxAE_y / MaxAE_y(PI) is within ±{AGREE_TOLERANCE * 100:.0f} % of the"
-        " paper's ratio. Ratios are taken against the PI row of the same table (an extra `X+variant` row: against its own `X` row).",
+        f"Verdict rule: a row agrees when our MaxAE_y / MaxAE_y(PI) is within ±{RATIO_TOLERANCE:.2f} of the"
+        " paper's ratio (ADRC, with two paper runs, may be held against either). Ratios are taken against the PI"
+        " row of the same table (an extra `X+variant` row: against its own `X` row).",
         "",
     ]
     differing_all: list[str] = []
@@ -455,18 +468,20 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   " RMSE F̂ = the controller's disturbance-force estimate against the sim's true aerodynamic force"
                   " over the metrics window; effort = RMS ‖u_T − m g‖.", ""] + diag
     variants = [(label, load_runs(run_dirs[key] / "results.json")) for key, label in
-                ((SENSITIVITY, f"fan ramp {SENSITIVITY_RAMP_S:g} s"), (SENSITIVITY_NODELAY, "no uplink delay"))
+                ((SENSITIVITY, f"fan ramp {SENSITIVITY_RAMP_S:g} s"), (SENSITIVITY_NODELAY, "no uplink delay"),
+                 (SENSITIVITY_PX4_GAINS, "PX4 default attitude gains"))
                 if key in run_dirs]
     if "hover_wind" in run_dirs and variants:
         canonical_ramp = next((p.get("ramp_tau_s") for p in hover_cfg.wind.get("parts", [])
                                if p.get("kind") == "schedule"), None)
         parts += ["### Sensitivity: what the ratios depend on (not calibrated, not the canonical result)", "",
-                  "Two single changes to `hover_wind`, drag gain unchanged (so PI itself moves off 15.63 cm):"
+                  "Single changes to `hover_wind`, drag gain unchanged (so PI itself moves off 15.63 cm):"
                   " (1) the fan ramp, a documented CHOICE: the paper calls the fans \"step-like\" but gives no"
                   f" spin-up time; the canonical trial uses τ = {canonical_ramp:g} s, here τ = {SENSITIVITY_RAMP_S:g} s;"
-                  " (2) the 40 ms uplink delay removed. If the estimators get much closer to the paper's ratios"
-                  " without the delay while PI barely moves, the delay/lag of the simulated actuation path is what"
-                  " limits them here.", "",
+                  " (2) the 40 ms uplink delay removed; (3) the second rig: the same vehicle with PX4's default"
+                  f" attitude/rate gains (`configs/vehicles/{PX4_DEFAULT_VEHICLE}.toml`) instead of the derived"
+                  " tuning. If the estimators get much closer to the paper's ratios without the delay while PI barely"
+                  " moves, the delay/lag of the simulated actuation path is what limits them here.", "",
                   sensitivity_section(load_runs(run_dirs["hover_wind"] / "results.json"), variants,
                                       f"canonical (ramp {canonical_ramp:g} s, 40 ms)"), ""]
     if "step_ma2022" in run_dirs:
@@ -493,6 +508,9 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
 SENSITIVITY_RAMP_S = 0.3
 SENSITIVITY = "hover_wind_ramp03"
 SENSITIVITY_NODELAY = "hover_wind_nodelay"
+#: The second rig of the report: the same vehicle with PX4's default attitude/rate gains.
+PX4_DEFAULT_VEHICLE = "mk_quad_px4default"
+SENSITIVITY_PX4_GAINS = "hover_wind_px4gains"
 
 
 def fan_ramp_variant(cfg, ramp_tau_s: float):
@@ -515,6 +533,13 @@ def no_delay_variant(cfg):
     return dataclasses.replace(cfg, link=link, name=f"{cfg.name} (no uplink delay)").select(_paper_labels(cfg))
 
 
+def rig_variant(cfg, vehicle: str, label: str):
+    """hover_wind flown on another vehicle preset (e.g. PX4's default attitude gains), drag gain unchanged."""
+    import dataclasses
+
+    return dataclasses.replace(cfg, vehicle=vehicle, name=f"{cfg.name} ({label})").select(_paper_labels(cfg))
+
+
 def _paper_labels(cfg) -> list[str]:
     """The trial's entries that have a row in the paper's Tables I-IV (the sensitivity runs need no others)."""
     paper = {r.label for r in HOVER_ROWS}
@@ -530,6 +555,9 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
     if sensitivity and "hover_wind" in trials:
         todo.append((SENSITIVITY, fan_ramp_variant(load_trial("hover_wind"), SENSITIVITY_RAMP_S)))
         todo.append((SENSITIVITY_NODELAY, no_delay_variant(load_trial("hover_wind"))))
+        if _preset_exists(PX4_DEFAULT_VEHICLE):
+            todo.append((SENSITIVITY_PX4_GAINS, rig_variant(load_trial("hover_wind"), PX4_DEFAULT_VEHICLE,
+                                                            "PX4 default attitude gains")))
     dirs = {}
     for name, cfg in todo:
         check_controllers(cfg)
@@ -540,6 +568,10 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
         if (out / "results.json").exists():
             dirs[name] = out
     return dirs
+
+
+def _preset_exists(vehicle: str) -> bool:
+    return (REPO_ROOT / "configs" / "vehicles" / f"{vehicle}.toml").exists()
 
 
 def sensitivity_section(canonical: list[dict[str, Any]], variants: list[tuple[str, list[dict[str, Any]]]],
@@ -580,7 +612,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.from_runs:
             root = Path(args.from_runs)
-            dirs = {t: root / t for t in trials + (SENSITIVITY, SENSITIVITY_NODELAY)
+            dirs = {t: root / t for t in trials + (SENSITIVITY, SENSITIVITY_NODELAY, SENSITIVITY_PX4_GAINS)
                     if (root / t / "results.json").exists()}
             seeds = max((len(v) for t in dirs for v in by_label(load_runs(dirs[t] / "results.json")).values()),
                         default=1)
