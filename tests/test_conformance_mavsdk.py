@@ -71,8 +71,9 @@ async def test_mavsdk_discovers_and_flies_the_sim(udp_ports):
         # --- arm, attitude setpoint, offboard
         await action.arm()
         await first_matching(telemetry.subscribe_armed, lambda a: a, 5)
+        # as MAVSDK's own examples/offboard_attitude.py: one setpoint, then start() at once (PX4 needs
+        # only a setpoint younger than COM_OF_LOSS_T; the plugin streams it at 20 Hz from then on)
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.3))
-        await asyncio.sleep(0.5)  # MAVSDK streams it at 20 Hz: PX4 needs > 2 Hz before OFFBOARD
         await offboard.start()
         await first_matching(telemetry.subscribe_flight_mode, lambda f: f == FlightMode.OFFBOARD, 10, "OFFBOARD")
 

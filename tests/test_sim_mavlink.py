@@ -231,23 +231,41 @@ def test_sys_status_health_bits_and_prearm(rig: SimRig):
     assert rig.wait("BATTERY_STATUS", timeout=2.5) is not None
 
 
-def test_offboard_rejected_without_stream_then_accepted_with_one(rig: SimRig):
+def test_offboard_available_after_one_recent_setpoint_as_px4_commander(rig: SimRig):
+    """PX4 (commander offboardCheck.cpp): OFFBOARD is available while the latest offboard setpoint is
+    younger than COM_OF_LOSS_T (1 s); one setpoint is enough (MAVSDK's examples set one and call
+    start() at once). Older than that: refused, with PX4's reason."""
     ack = rig.command(176, 1, 6, 0)
     assert ack.result == m.MAV_RESULT_TEMPORARILY_REJECTED
-    assert any("Offboard denied" in s.text or "no offboard" in s.text for s in rig.messages("STATUSTEXT"))
-    # a slow stream (1 Hz) is not enough
-    for _ in range(4):
-        rig.attitude_setpoint(0.3)
-        rig.run(1.0)
+    assert any("Offboard denied" in s.text or "no recent offboard" in s.text for s in rig.messages("STATUSTEXT"))
+    rig.attitude_setpoint(0.3)          # one setpoint, 1.2 s ago: too old
+    rig.run(1.2)
     assert rig.command(176, 1, 6, 0).result == m.MAV_RESULT_TEMPORARILY_REJECTED
-    # a 50 Hz stream is
-    rig.stream_attitude(0.3)
-    rig.run(0.3)
+    rig.attitude_setpoint(0.3)          # one setpoint, just now: enough
+    rig.run(0.05)
     assert rig.command(176, 1, 6, 0).result == m.MAV_RESULT_ACCEPTED
     assert rig.wait("HEARTBEAT", lambda h: h.custom_mode == OFFBOARD, since=rig.mark) is not None
     # SET_MODE (the message) is handled the same way
     rig.send(rig.mav.set_mode_encode(1, 1, HOLD))
     assert rig.wait("HEARTBEAT", lambda h: h.custom_mode == HOLD) is not None
+
+
+def test_offboard_position_setpoint_needs_a_local_position():
+    """A position setpoint makes OFFBOARD available only with a valid local position (offboardCheck.cpp)."""
+    from plant_sim.autopilot.commander import Commander, FlightMode, OffboardPosition
+    from plant_sim.telemetry import LocalEstimate
+
+    class Still:
+        t = 0.0
+
+    nan = math.nan
+    estimate = LocalEstimate()
+    commander = Commander(Still(), estimate=estimate)
+    commander.service_t = 1.0
+    commander.offboard_position_setpoint(OffboardPosition((0.0, 0.0, -1.0), (nan,) * 3, (nan,) * 3, 0.0, nan))
+    assert not estimate.valid(1.0) and not commander.offboard_available(1.0)
+    outcome = commander.request_mode(FlightMode.OFFBOARD)
+    assert outcome.result == m.MAV_RESULT_TEMPORARILY_REJECTED and "local position" in outcome.reason
 
 
 def test_throttle_ignored_or_wrong_target_is_not_proof_of_life(rig: SimRig):

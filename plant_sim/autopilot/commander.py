@@ -11,7 +11,10 @@ Mode semantics (PX4 with no RC):
 - MANUAL: idle on the ground (motors at idle when armed); refused in the air.
 - OFFBOARD: the latest offboard setpoint is flown — attitude/rate setpoints go straight to the
   vehicle's attitude controller, position/velocity setpoints through the onboard PX4 position
-  cascade. Entry needs a live stream (> 2 Hz); loss after COM_OF_LOSS_T triggers COM_OBL_RC_ACT.
+  cascade. Entry as PX4's commander has it (HealthAndArmingChecks/checks/offboardCheck.cpp): OFFBOARD
+  is available while the latest offboard setpoint of any kind is younger than COM_OF_LOSS_T (one
+  recent setpoint is enough), position/velocity kinds also needing a valid local position; loss
+  after COM_OF_LOSS_T triggers COM_OBL_RC_ACT.
 - AUTO.LOITER (Hold): hold the position where Hold was entered.
 - AUTO.TAKEOFF: climb to MIS_TAKEOFF_ALT (or the commanded altitude) then Hold.
 - AUTO.LAND: descend at MPC_LAND_SPEED, detect touchdown, disarm after COM_DISARM_LAND.
@@ -20,7 +23,6 @@ Mode semantics (PX4 with no RC):
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from enum import Enum
 
@@ -130,10 +132,6 @@ class Commander:
     ``position_rate_hz``.
     """
 
-    #: offboard stream must show this many messages inside ``STREAM_WINDOW_S`` (> 2 Hz)
-    STREAM_COUNT = 3
-    STREAM_WINDOW_S = 1.0
-
     def __init__(self, vehicle, params: ParamStore | None = None, estimate: LocalEstimate | None = None,
                  *, position_rate_hz: float = 100.0, hover_thrust: float | None = None) -> None:
         self.vehicle = vehicle
@@ -146,7 +144,7 @@ class Commander:
         self.failsafe_reason = ""
         self.landed = True
         self._events: list[tuple[int, str]] = []
-        self._offboard_times: deque[float] = deque(maxlen=self.STREAM_COUNT)
+        self._last_offboard_t = -math.inf   # when the latest offboard setpoint (any kind) arrived
         self.offboard_attitude: OffboardAttitude | None = None
         self.offboard_position: OffboardPosition | None = None
         self._offboard_kind = ""  # "attitude" | "position" — the latest accepted setpoint type
@@ -259,16 +257,17 @@ class Commander:
             return 5
         return 4 if self.armed else 3
 
-    def offboard_stream_live(self, now: float | None = None) -> bool:
-        """A setpoint stream > 2 Hz: ≥ 3 proof-of-life messages within 1 s, the last < 0.5 s ago."""
+    def offboard_available(self, now: float | None = None) -> bool:
+        """PX4's offboard availability (offboardCheck.cpp): the latest offboard setpoint arrived less
+        than COM_OF_LOSS_T ago, and a position/velocity setpoint also needs a valid local position."""
         now = self.now if now is None else now
-        times = self._offboard_times
-        return (len(times) == self.STREAM_COUNT and times[-1] - times[0] < self.STREAM_WINDOW_S
-                and now - times[-1] <= 0.5)
+        if not now < self._last_offboard_t + self.params["COM_OF_LOSS_T"]:
+            return False
+        return self._offboard_kind != "position" or self.estimate.valid(now)
 
     @property
     def last_offboard_t(self) -> float:
-        return self._offboard_times[-1] if self._offboard_times else -math.inf
+        return self._last_offboard_t
 
     def prearm_failures(self, now: float | None = None) -> list[str]:
         """Reasons the vehicle may not arm right now (empty list: ready). Mode checks excluded."""
@@ -303,8 +302,8 @@ class Commander:
                 return Outcome(RESULT_ACCEPTED)
             if not force:
                 failures = self.prearm_failures(now)
-                if self.mode is FlightMode.OFFBOARD and not self.offboard_stream_live(now):
-                    failures.append("no offboard setpoint stream")
+                if self.mode is FlightMode.OFFBOARD and not self.offboard_available(now):
+                    failures.append("no recent offboard setpoint")
                 if failures:
                     self.counters["arm_refused"] += 1
                     self._event(SEV_CRITICAL, f"Arming denied: {failures[0]}")
@@ -362,8 +361,9 @@ class Commander:
                 self.failsafe = False
             return Outcome(RESULT_ACCEPTED)
         reason = ""
-        if mode is FlightMode.OFFBOARD and not self.offboard_stream_live(now):
-            reason = "no offboard setpoint stream"
+        if mode is FlightMode.OFFBOARD and not self.offboard_available(now):
+            reason = "no recent offboard setpoint" if self._offboard_kind != "position" or \
+                not now < self._last_offboard_t + self.params["COM_OF_LOSS_T"] else "no local position"
         elif mode is FlightMode.MANUAL and self.armed and not self.landed:
             reason = "manual control lost (no RC)"
         elif mode in (FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF) and not self.estimate.valid(now):
@@ -422,7 +422,7 @@ class Commander:
     # ------------------------------------------------------------------ offboard input
     def offboard_attitude_setpoint(self, sp: OffboardAttitude) -> None:
         """A validated attitude/rate setpoint (proof of life); applied now if in OFFBOARD."""
-        self._offboard_times.append(self.now)
+        self._last_offboard_t = self.now
         self.offboard_attitude = sp
         self._offboard_kind = "attitude"
         if self.mode is FlightMode.OFFBOARD and self.armed:
@@ -430,7 +430,7 @@ class Commander:
 
     def offboard_position_setpoint(self, sp: OffboardPosition) -> None:
         """A validated position/velocity/acceleration setpoint (proof of life)."""
-        self._offboard_times.append(self.now)
+        self._last_offboard_t = self.now
         if self._offboard_kind != "position":
             self._next_pos_t = -math.inf
         self.offboard_position = sp
