@@ -38,6 +38,8 @@ def resolve_config(name_or_path: str | Path, kind: str) -> Path:
     """
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" or candidate.exists():
+        if candidate.is_dir():
+            raise ConfigError(candidate, None, f"is a folder, not a {kind[:-1]} TOML file")
         if not candidate.is_file():
             raise ConfigError(candidate, None, "no such file")
         return candidate
@@ -56,6 +58,12 @@ def load_toml(path: str | Path) -> "Section":
             data = tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(path, None, "no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(path, None, "is a folder, not a TOML file") from None
+    except PermissionError:
+        raise ConfigError(path, None, "cannot be read (permission denied)") from None
+    except UnicodeDecodeError as exc:   # TOML is UTF-8 text; a binary file fails here
+        raise ConfigError(path, None, f"not a UTF-8 text file (byte {exc.start}): not TOML") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(path, None, f"not valid TOML: {exc}") from None
     return Section(data, path, "")

@@ -120,3 +120,38 @@ def test_unknown_controller_in_a_run_table_names_that_key(tmp_path, capsys):
     assert gcs_main(["trial", str(path)]) == 2
     err = capsys.readouterr().err
     assert f"{path}: key 'run[0].controller': unknown controller 'pii'" in err
+
+
+@pytest.mark.parametrize("case", ["binary", "folder", "name_escapes", "duration_inf", "out_is_a_file"])
+def test_hostile_trial_inputs_exit_2_naming_what_is_wrong(tmp_path, capsys, case):
+    """Each once gave a traceback (exit 1) or wrote outside runs/; now exit 2 with file/key/reason."""
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    argv, expect = ["trial", str(good), "--no-plots", "--quiet", "--out", str(tmp_path / "out")], ""
+    if case == "binary":
+        bad = tmp_path / "bin.toml"
+        bad.write_bytes(bytes(range(128, 256)) * 3)
+        argv[1], expect = str(bad), "not a UTF-8 text file"
+    elif case == "folder":
+        argv[1], expect = str(tmp_path), "is a folder"
+    elif case == "name_escapes":
+        bad = tmp_path / "escape.toml"
+        bad.write_text(GOOD.replace('name = "tiny"', 'name = "../../x"'))
+        argv[1], expect = str(bad), "key 'name': must be a plain name"
+    elif case == "duration_inf":
+        argv += ["--duration", "inf"]
+        expect = "--duration: must be a finite number"
+    elif case == "out_is_a_file":
+        (tmp_path / "out").write_text("not a folder")
+        expect = "exists and is not a folder"
+    assert gcs_main(argv) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+    assert not (tmp_path.parent / "x").exists()
+
+
+def test_default_output_folder_is_one_safe_component():
+    from gcs.trials.cli import default_out_dir
+
+    out = default_out_dir("../../evil/name (v2)")
+    assert out.parent == Path("runs") and "/" not in out.name and not out.name.startswith(".")

@@ -9,6 +9,8 @@ file, the key and the reason), 1 runtime failure (a run raised, or no run finish
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import time
 from datetime import datetime
@@ -33,7 +35,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def default_out_dir(prefix: str) -> Path:
-    return Path("runs") / f"{prefix}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    """``runs/<prefix>-<time>``; the prefix is reduced to one safe path component."""
+    safe = "".join(c if (c.isalnum() or c in "_-.") else "_" for c in prefix).lstrip(".") or "trial"
+    return Path("runs") / f"{safe}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+
+
+def check_out_dir(out_dir: Path, option: str = "--out") -> None:
+    """The output folder exists or can be made, and is writable (else ConfigError naming ``option``)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(option, None, f"{out_dir} exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(option, None, f"cannot create {out_dir}: {exc.strerror or exc}") from None
+    if not os.access(out_dir, os.W_OK | os.X_OK):
+        raise ConfigError(option, None, f"{out_dir} is not writable")
 
 
 def prepare(args: argparse.Namespace) -> TrialConfig:
@@ -42,8 +58,8 @@ def prepare(args: argparse.Namespace) -> TrialConfig:
     if args.seeds is None or args.seeds < 1:
         raise ConfigError("--seeds", None, f"must be >= 1 (got {args.seeds})")
     if args.duration is not None:
-        if not args.duration > 0:
-            raise ConfigError("--duration", None, f"must be > 0 s (got {args.duration})")
+        if not (args.duration > 0 and math.isfinite(args.duration)):
+            raise ConfigError("--duration", None, f"must be a finite number of seconds > 0 (got {args.duration})")
         cfg = cfg.with_duration(args.duration)
     if args.controllers:
         names = [c.strip() for c in args.controllers.split(",") if c.strip()]
@@ -105,5 +121,6 @@ def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs
 def run(args: argparse.Namespace) -> int:
     cfg = prepare(args)
     out_dir = Path(args.out) if args.out else default_out_dir(cfg.name)
+    check_out_dir(out_dir, "--out" if args.out else "output folder")
     return execute(cfg, out_dir, seeds=args.seeds, realtime=args.realtime, jobs=args.jobs,
                    plots=not args.no_plots, quiet=args.quiet)

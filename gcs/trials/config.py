@@ -245,6 +245,11 @@ def _merge_overrides(base: dict[str, Any], over: dict[str, Any]) -> dict[str, An
     return _merge(base, over)
 
 
+def _is_plain_name(name: str) -> bool:
+    """A trial name that is safe as one path component (no separators, no leading dot, printable)."""
+    return bool(name) and not name.startswith(".") and all(c.isalnum() or c in "_-. ()+" for c in name)
+
+
 def load_trial(name_or_path: str | Path) -> TrialConfig:
     """Read and check a trial file (preset name under configs/trials/ or a path).
 
@@ -254,6 +259,9 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     path = resolve_config(name_or_path, "trials")
     root = _load_with_base(path)
     name = root.string("name", path.stem)
+    if not _is_plain_name(name):
+        raise root.error("name", f"must be a plain name (letters, digits, '_', '-', '.', spaces; no path "
+                                 f"separators, not starting with '.'), got {name!r}: it names output folders")
     description = root.string("description", "")
     duration = root.positive("duration_s")
     seed = root.integer("seed", 0, min=0)
