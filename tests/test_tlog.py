@@ -74,6 +74,26 @@ def test_wall_clock_timestamps_by_default(tmp_path):
     assert conn.recv_match(type="HEARTBEAT").get_srcSystem() == 245
 
 
+def test_link_on_a_monotonic_clock_writes_wall_time_into_a_wall_tlog(tmp_path):
+    """The station's link runs on time.monotonic in real time; a wall-time tlog must still carry Unix
+    µs (it was dated 1970 from the monotonic clock, so it could not be lined up with MAVProxy's)."""
+    gcs_end, vehicle_end = MemoryPipe.pair(time.monotonic, LinkImpairment(), LinkImpairment())
+    path = tmp_path / "flight.tlog"
+    link = GcsLink(gcs_end, time.monotonic, tlog=TlogWriter(path))
+    vehicle = mavlink.MAVLink(_Sink(), 1, 1)
+    before = time.time()
+    for i in range(5):
+        vehicle.send(vehicle.local_position_ned_encode(i, float(i), 0, -1, 0, 0, 0))
+        vehicle_end.send(vehicle.file.frame)
+        link.poll()
+        link.service()
+        link.send_attitude_target((1, 0, 0, 0), 0.5)
+    link.close()
+    records = read_tlog(path)
+    assert {m.get_srcSystem() for _, m in records} == {1, 245}
+    assert all(before - 1.0 <= ts <= time.time() + 1.0 for ts, _ in records)
+
+
 WRITER = textwrap.dedent("""
     import os, sys, time
     os.environ["MAVLINK20"] = "1"

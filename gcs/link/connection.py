@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from gcs.link import frames  # noqa: E402
 from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
 from gcs.link.state import VehicleState  # noqa: E402
-from gcs.link.tlog import TlogWriter  # noqa: E402
+from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter  # noqa: E402
 
 Clock = Callable[[], float]
 
@@ -149,7 +149,7 @@ class GcsLink:
 
     def _on_frame(self, frame: frames.Frame, now: float) -> bool:
         if self.tlog is not None:
-            self.tlog.write(frame.raw, now)
+            self.tlog.write(frame.raw, self._tlog_stamp(now))
         if frame.sysid != self.target_system:
             self.stats.foreign += 1
             return False
@@ -240,7 +240,7 @@ class GcsLink:
         self.transport.send(frame)
         self.stats.frames_out += 1
         if self.tlog is not None:
-            self.tlog.write(frame, self.now)
+            self.tlog.write(frame, self._tlog_stamp(self.now))
 
     def send_attitude_target(self, q_wxyz, thrust: float, time_boot_ms: int | None = None,
                              body_rates_frd=None) -> None:
@@ -311,6 +311,12 @@ class GcsLink:
 
     def heartbeat_age(self, now: float | None = None) -> float:
         return self.state.age("heartbeat", self.clock() if now is None else now)
+
+    def _tlog_stamp(self, now: float) -> float | None:
+        """The tlog record time: the link's clock when the log is on simulated time (fast mode);
+        otherwise None, so the writer stamps wall time (µs since the Unix epoch, as QGC/MAVProxy do)
+        — the link's own clock is monotonic and would date a flight to 1970."""
+        return now if self.tlog is not None and self.tlog.time_base == TIME_BASE_SIMULATED else None
 
     def close(self) -> None:
         self.transport.close()
