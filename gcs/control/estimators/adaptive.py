@@ -1,26 +1,81 @@
-"""Model-reference adaptive disturbance rejection (seed 003 eq. 18–22): MRAC, I-MRAC, PI + Adaptive.
+"""Model-reference adaptive disturbance rejection (seed 003 eq. 17–22): MRAC, I-MRAC, PI + Adaptive.
 
-Per axis (decoupled, identical models), with X = [p, v] (MRAC) or [p, v, s] (I-MRAC):
+Derivation (per axis: the three axes are decoupled and use the same model; SI units throughout)
+-------------------------------------------------------------------------------------------------
+State X = [p, v] (MRAC) or [p, v, s] with ṡ = r − p (eq. 2; I-MRAC, PI + Adaptive);
+B = [0, 1/m] or [0, 1/m, 0], E = [0, 0] or [0, 0, 1] (eq. 5). With u_T = u_t + u_d (eq. 6) and the
+constant-gain law u_t = λ r − K X − m G (eq. 17; Assumption 2 makes K, λ constant), eq. 5 becomes
 
-    Ẋ_m = A_m X_m + B_m r (+ B u_ff)                  reference model, eq. 18
-    e   = X − X_m
-    F̂_d = Θ̂ᵀ Φ(X, u_T),   u_d = −Θ̂ᵀ Φ                eq. 19–20
-    dΘ̂/dt = Γ Proj(Θ̂, Φ (eᵀ P B − ν Φᵀ Θ̂ · c))        eq. 21–22 (optimal modification)
+    Ẋ = (A − B K) X + (λ B + E) r + B (u_d + F_d) = A_m X + B_m r + B (u_d + F_d).
 
-P solves P A_m + A_mᵀ P = −Q (Q = q_scale·I, scipy), Γ = γ I (γ = 50), ν = 0.1, and
-c = −Bᵀ P A_m⁻¹ B > 0. Sign note: with eq. 21's sign convention (Θ̇ = +Γ Φ eᵀPB), the modification term
-printed in eq. 22 would *add* energy; Nguyen's optimal control modification (ref. [24]) is a damping
-term, which is what this implements (it shrinks Θ̂ along Φ in proportion to ν).
+Reference model (eq. 18): Ẋ_m = A_m X_m + B_m r (+ B u_ff for a trajectory feed-forward; zero for the
+paper's step/hover references), propagated exactly (ZOH) at the control rate from X_m = X at start.
+Tracking error e = X − X_m (the paper's definition below eq. 18), so
 
-Regressor Φ (configurable): "linear" v, "quadratic" |v|·v (drag, eq. 4), "constant" 1 (wind / trim),
-"thrust" (u_T + m g)/(m g) (thrust-model error δ·u_T from hover, made dimensionless so one γ suits all
-terms and not collinear with the constant term — see ``_phi``; used on the vertical axis only, where
-u_T is large and δ identifiable — see ``__init__``).
+    ė = A_m e + B (u_d + F_d).
+
+Disturbance model (eq. 19): F_d = Θᵀ Φ(X, u_T); u_d = −Θ̂ᵀ Φ (eq. 20) gives ė = A_m e + B Θ̃ᵀ Φ with
+Θ̃ = Θ − Θ̂. Lyapunov function V = eᵀ P e + Θ̃ᵀ Γ⁻¹ Θ̃ with P = Pᵀ > 0 solving
+
+    A_mᵀ P + P A_m = −Q,     Q = q_scale · I   (state Q, SI: weights m², (m/s)², (m·s)²; q_scale = 1)
+
+gives V̇ = −eᵀQe + 2 Θ̃ᵀ (Φ eᵀ P B − Γ⁻¹ dΘ̂/dt) (Θ constant), so the law of eq. 21 with the paper's
+sign of e is dΘ̂/dt = +Γ Φ eᵀ P B (then V̇ = −eᵀQe ≤ 0).
+
+Optimal control modification (Nguyen, Krishnakumar & Boskovic, ref. [24]). Nguyen writes it for
+e' = X_m − X: dΘ/dt = −Γ Φ (e'ᵀ P − ν Φᵀ Θ Bᵀ P A_m⁻¹) B. In the paper's e = X − X_m this is
+
+    dΘ̂/dt = Γ Proj(Θ̂, Φ (eᵀ P B − ν c Φᵀ Θ̂)),    c = −Bᵀ P A_m⁻¹ B = ½ yᵀ Q y > 0, y = A_m⁻¹ B,
+
+a damping term along Φ. Eq. 22 as printed flips e but keeps Nguyen's sign of the ν term; that sign
+would be anti-damping (F̂ → F/(1 − ν), see below). Implemented: Nguyen's (damping) form.
+
+Steady state under a constant force F (Φ = [0, 0, 1, 0] in hover, any γ, Q, m or Φ scaling): ė = 0
+gives e∞ = −y (F − F̂); dΘ̂/dt = 0 gives eᵀPB = ν c F̂, and eᵀPB = −(F − F̂) yᵀPB = c (F − F̂), so
+
+    F̂∞ = F / (1 + ν)          (ν = 0.1: 90.9 % of the force; the rest, ν F/(1 + ν), is uncompensated)
+    p∞ − r = ν/(1 + ν) · F · (−y_p):  MRAC −y_p = 1/k_p  →  ν F / ((1 + ν) k_p);
+                                     I-MRAC / PI + Adaptive −y_p = 0 → 0 (the PI integrator carries
+                                     ν F/(1 + ν), ki·s∞ = ν F/(1 + ν)).
+``steady_state(F)`` returns both. With MRAC's model (k_p = 3.75 N/m) 3.6 N of wind leaves 8.7 cm.
+
+What γ = 50 means (Γ = γ I, per unit of a dimensionless regressor entry; Θ_c in N per unit Φ_c = 1)
+---------------------------------------------------------------------------------------------------
+Linearized for the constant term alone, the law is a lag compensator on the tracking error,
+F̂(s) = γ/(s + γ ν c) · (PB)ᵀ e(s): above the leak frequency γνc it adds γ PB_v (N/m) of stiffness
+and γ PB_p (N/(m·s)) of integral action to the P-D model (MRAC), and γ PB_v, γ PB_p, γ PB_s to the PI
+(I-MRAC). Quasi-statically (adaptation slower than the model), dF̂/dt = γ c (F − (1 + ν) F̂): the
+constant-force parameter converges at the rate γ c (1 + ν) (1/s). With Q = I, m = 1.5 kg, tr95 = 3 s
+(``rates()``): MRAC γ c = 1.8 s⁻¹, I-MRAC / PI + Adaptive γ c = 0.14 s⁻¹ (time constant ≈ 7 s: with
+the integrator in the model, e only sees a constant force through the integrator state error e_s,
+weighted 1 per (m·s)²); the modification's leak γ ν c is 0.18 s⁻¹ and 0.014 s⁻¹.
+On a rig-like loop (0.06 s delay + 0.15 s first-order lag, constant term alone, linearized) γ = 50
+leaves MRAC a phase margin of ≈ 14° (PI: ≈ 12°) and the margin vanishes near γ = 100: γ = 50 is
+close to the robustness bound, as the paper's tuning rule says ("augmented progressively until
+oscillations start", section V-C). The leak γνc is far below the ≈ 3 rad/s crossover, so ν = 0.1
+hardly damps there; it mainly sets the steady state above.
+
+Regressor Φ (eq. 19 after eq. 4), in the configured order
+----------------------------------------------------------
+"linear" v (Θ in N/(m/s)), "quadratic" |v|·v (N/(m/s)²): drag; "constant" 1 (N): wind / trim;
+"thrust" (u_T + m g)/(m g) on z only (N; Θ_T = δ·m g of the thrust-model error δ·u_T, eq. 4).
+Conditioning (a regressor collinear with another, or with the error itself, is ill-conditioned):
+* u_T/(m g) ≈ −1 in hover is collinear with the constant: Γ = γI then adapted their common direction
+  at 2γ. δ·u_T = δ·(u_T + m g) − δ·m g: the same function space, the thrust term carries only the
+  thrust excursions and the constant absorbs −δ·m g (see ``_phi``).
+* u_T,x/y ≈ −F̂_x/y is the controller's own output: in wind it is collinear with the constant and δ
+  is not identifiable horizontally; the thrust term is used on z only.
+* In hover v_m = 0, so Φ_lin = v = e_v: the law's term γ PB_v v² ≥ 0 drives Θ_lin upward whatever the
+  drag (velocity noise, the unmodelled actuation lag); the modification alone would stop it only at
+  PB_v/(ν c) ≫ the bound, so the projection does (measured on the rig: Θ_lin = +θmax within seconds,
+  the opposite sign of a physical drag slope). The velocity terms then act as bounded extra damping
+  in hover and as drag terms when the vehicle moves (tests: tracking with drag).
 PI + Adaptive = I-MRAC without the state-dependent terms (constant + thrust only).
 
-Projection (Lavretsky–Wise, per parameter): with f(θ) = ((1+ε) θ² − θmax²)/(ε θmax²), the update is
-scaled by (1 − f) when f > 0 and it points outward, so |θ| never exceeds θmax (a hard clamp also guards
-the discrete step). Adaptation stops while the output is saturated or the controller is frozen.
+Projection (Lavretsky–Wise, per parameter; bounds in newtons at |Φ| = 1, i.e. at 1 m/s for the
+velocity terms): with f(θ) = ((1+ε) θ² − θmax²)/(ε θmax²), the update is scaled by (1 − f) when f > 0
+and it points outward, so |θ| never exceeds θmax (a hard clamp also guards the discrete step).
+Adaptation stops while the output is saturated or the controller is frozen.
 """
 
 from __future__ import annotations
@@ -78,9 +133,11 @@ class AdaptiveEstimator(DisturbanceEstimator):
         """Build the reference model, P and c from the feedback law's closed loop (eq. 18, 21)."""
         A_m, B_m, B = feedback.closed_loop()
         self.A_m, self.B_m, self.B = A_m, B_m, B
-        self.P = lyapunov_p(A_m, self.q_scale)
+        self.P = lyapunov_p(A_m, self.q_scale)                       # A_mᵀP + P A_m = −Q
         self.PB = tuple(float(c) for c in self.P @ B)
-        self.c_mod = float(-(B @ self.P @ np.linalg.solve(A_m, B)))  # −Bᵀ P A_m⁻¹ B > 0
+        y = np.linalg.solve(A_m, B)                                  # y = A_m⁻¹ B
+        self.static_state_per_N = tuple(float(-c) for c in y)        # e∞ per N of uncompensated force
+        self.c_mod = float(-(B @ self.P @ y))                        # c = −Bᵀ P A_m⁻¹ B = ½ yᵀQy > 0
         self.order = A_m.shape[0]
         self._bound = True
         self._dt = -1.0
@@ -201,18 +258,32 @@ class AdaptiveEstimator(DisturbanceEstimator):
         self.last_error = (errors[0], errors[1], errors[2])
         return out[0], out[1], out[2]
 
-    def _projected(self, theta: float, y: float, k: int, g_dt: float) -> float:
-        """One step of dθ/dt = γ Proj(θ, y) with the per-parameter bound θmax[k], then a hard clamp."""
-        tmax = self.theta_max[k]
-        eps = self.eps
-        f = ((1.0 + eps) * theta * theta - tmax * tmax) / (eps * tmax * tmax)
-        if f > 0.0 and y * theta > 0.0:
-            y *= max(0.0, 1.0 - f)
-        return min(max(theta + g_dt * y, -tmax), tmax)
-
     def parameters(self) -> list[list[float]]:
         """Θ̂ per axis (copies), in the regressor's order."""
         return [list(t) for t in self.theta]
 
+    # -- what the law implies (module docstring: derivation) ------------------------------------
+    def rates(self) -> dict[str, float]:
+        """Adaptation rates of the constant-force parameter (1/s), after ``bind``:
+        ``constant`` = γ c (quasi-static rate of F̂ towards F, before the modification),
+        ``converge`` = γ c (1 + ν) (the rate at which F̂ reaches F/(1 + ν)), ``leak`` = γ ν c, and the
+        linearized stiffness / integral gains the law adds above the leak frequency
+        (``stiffness_N_per_m`` = γ PB_v, ``integral_N_per_ms`` = γ PB_p)."""
+        c = self.c_mod
+        return {"constant": self.gamma * c, "converge": self.gamma * c * (1.0 + self.nu),
+                "leak": self.gamma * self.nu * c, "stiffness_N_per_m": self.gamma * self.PB[1],
+                "integral_N_per_ms": self.gamma * self.PB[0]}
+
+    def steady_state(self, force_N: float) -> tuple[float, float]:
+        """(F̂∞, p∞ − r) under a constant force ``force_N`` in hover, from the law's equilibrium:
+        F̂∞ = F/(1 + ν) and p∞ − r = ν F/(1 + ν) · (−A_m⁻¹B)_p (MRAC: ν F/((1 + ν) k_p); with the
+        integrator in the model 0). Independent of γ, Q and the regressor's scaling."""
+        fhat = force_N / (1.0 + self.nu)
+        return fhat, (force_N - fhat) * self.static_state_per_N[0]
+
     def key_gains(self) -> dict[str, float]:
-        return {"gamma": self.gamma, "nu": self.nu, "q_scale": self.q_scale, "c_mod": getattr(self, "c_mod", math.nan)}
+        out = {"gamma": self.gamma, "nu": self.nu, "q_scale": self.q_scale, "c_mod": getattr(self, "c_mod", math.nan)}
+        if self._bound:
+            r = self.rates()
+            out.update({"rate_constant_per_s": r["constant"], "leak_per_s": r["leak"]})
+        return out

@@ -1,9 +1,22 @@
 """MRAC's constant feedback part (seed 003 eq. 17): u_t = λ r − K X − m G.
 
-Assumption 2 (mass known) makes the linear part certain, so λ and K are constant and come from the
-reference model (eq. 18, A_m = A − BK, B_m = λB + E): without the integrator a second-order model
-with the PI step time (``MracFeedback``), with it the PI's third-order model (``IMracFeedback``,
-"Integral MRAC", Table II). The adaptive part lives in gcs.control.estimators.adaptive.
+Assumption 2 (mass known) makes the linear part of eq. 5 certain, so λ and K are constant and come
+from the reference model (eq. 18 and its footnote: A_m = A − B K, B_m = λ B + E, one determines the
+other). Per axis, with B = [0, 1/m]:
+
+* MRAC (X = [p, v]): A_m = [[0, 1], [−k_p/m, −k_v/m]], B_m = [0, λ/m], λ = k_p (unit DC gain).
+  Section V-C: the model "is chosen to achieve the same time step response given by the Tracking
+  Differentiator". This project's TD (adrc.toml: td_tr95_s = 3, td_xi = 1) is a critically damped
+  second-order response reaching 95 % at 3 s, so the MRAC model is exactly that: ξ = 1,
+  ω0 = τ*(ξ=1)/3 s = 1.58 rad/s, k_p = m ω0² = 3.75 N/m, k_v = 2 m ω0 = 4.74 N/(m/s)
+  (``MracFeedback``, mrac.toml). (ξ = 0.9 with the same 95 % time, used before, is the PI's damping,
+  not the TD's response: ω0 = 1.34 rad/s, k_p = 2.69 N/m.)
+* I-MRAC (X = [p, v, s], ṡ = r − p): "the pole placement of PI when the integrator term is added" —
+  the PI law of eq. 7 and its third-order closed loop (poles −p, −ω0(ξ ± j√(1−ξ²)), p = ξω0, ξ = 0.9,
+  tr95 = 3 s) as the model (``IMracFeedback``, "Integral MRAC", Table II; also PI + Adaptive).
+
+The adaptive part (eq. 19–22) lives in gcs.control.estimators.adaptive; its steady state under a
+constant force (F̂ → F/(1 + ν)) leaves MRAC an offset ν F/((1 + ν) k_p), I-MRAC none.
 """
 
 from __future__ import annotations
