@@ -122,3 +122,122 @@ def test_mrac_vertical_does_not_limit_cycle_in_still_air():
         if k * DT > 25.0:
             z.append(meas.position_ned[2] - HOLD[2])
     assert max(abs(e) for e in z) < 0.002
+
+
+# ---------------------------------------------------------------------------------------------
+# convergence on a double integrator (component, deterministic): m = 1.5 kg, 50 Hz, no delay/lag
+# ---------------------------------------------------------------------------------------------
+FORCE = (1.0, 2.0, -1.5)   # N, NED: the unknown constant force (z: 1.5 N upwards)
+
+
+def _double_integrator(controller, disturbance, seconds, reference=lambda t: Reference(HOLD), plant=None,
+                       record=None):
+    plant = plant or DelayedLagPlant(MASS, delay_s=0.0, lag_s=0.0, dt=DT, position_ned=HOLD)
+    plant.disturbance = disturbance if callable(disturbance) else (lambda t: disturbance)
+    meas = plant.measure()
+    controller.reset(meas)
+    out = None
+    for k in range(int(round(seconds / DT))):
+        ref = reference(k * DT)
+        out = controller.update(meas, ref, DT)
+        meas = plant.step(out.force_ned)
+        if record is not None:
+            record(k * DT, controller, meas, ref)
+    return meas, out
+
+
+@pytest.mark.parametrize("name", ["mrac", "imrac", "pi_adaptive"])
+def test_constant_force_estimate_converges_to_the_modified_value_and_stated_offset(name):
+    """Steady state of eq. 22 (Nguyen's damping form) under a constant F, derived in adaptive.py:
+    ė = 0 → e∞ = −A_m⁻¹B (F − F̂); dΘ̂/dt = 0 → eᵀPB = ν c F̂ with c = −BᵀPA_m⁻¹B, and
+    eᵀPB = c (F − F̂), hence F̂∞ = F/(1 + ν) = 0.909 F for ν = 0.1 (independent of γ, Q, m).
+    Position offset p∞ − r = (F − F̂∞)·(−A_m⁻¹B)_p:
+      MRAC (X = [p, v]):   (−A_m⁻¹B)_p = 1/k_p → ν F/((1 + ν) k_p), k_p = 3.75 N/m:
+                           x 2.42 cm, y 4.85 cm, z −3.64 cm;
+      I-MRAC, PI + Adaptive (X = [p, v, s]): (−A_m⁻¹B)_p = 0 → 0 (the integrator holds ν F/(1 + ν))."""
+    c = make_controller(name, MASS)
+    meas, out = _double_integrator(c, FORCE, 150.0)   # I-MRAC's constant converges at γc(1+ν) = 0.15/s
+    est = c.estimator
+    nu = est.nu
+    for i in range(3):
+        assert out.disturbance_force_ned[i] == pytest.approx(FORCE[i] / (1.0 + nu), abs=2e-4)
+        fhat, offset = est.steady_state(FORCE[i])
+        assert fhat == pytest.approx(FORCE[i] / 1.1)
+        assert meas.position_ned[i] - HOLD[i] == pytest.approx(offset, abs=1e-4)
+    if name == "mrac":
+        kp = c.feedback.kp
+        assert kp == pytest.approx(3.7507, abs=1e-3)
+        assert est.steady_state(2.0)[1] == pytest.approx(0.1 * 2.0 / (1.1 * kp))   # 4.85 cm
+        assert meas.position_ned[1] - HOLD[1] == pytest.approx(0.0485, abs=2e-4)
+    else:
+        assert all(abs(meas.position_ned[i] - HOLD[i]) < 1e-4 for i in range(3))
+        ki_s = [c.feedback.ki * c.feedback.s[i] for i in range(3)]   # u_t's integral part = ki·s
+        for i in range(3):
+            assert ki_s[i] == pytest.approx(-FORCE[i] * nu / (1.0 + nu), abs=5e-4)
+    # the constant parameter itself (x, y: the only excited term at rest) is the estimate
+    k_const = est.regressor.index("constant")
+    for i in (0, 1):
+        assert est.parameters()[i][k_const] == pytest.approx(FORCE[i] / 1.1, abs=2e-4)
+
+
+@pytest.mark.parametrize("name", ["mrac", "imrac", "pi_adaptive"])
+def test_without_the_modification_the_estimate_is_the_force_and_the_error_vanishes(name):
+    """ν = 0 (diagnostic): eq. 21 alone, F̂∞ = F and p∞ = r for every law (MRAC included)."""
+    c = make_controller(name, MASS, overrides={"estimator.nu": 0.0})
+    meas, out = _double_integrator(c, FORCE, 150.0)
+    for i in range(3):
+        assert out.disturbance_force_ned[i] == pytest.approx(FORCE[i], abs=2e-3)
+        assert abs(meas.position_ned[i] - HOLD[i]) < 1e-3
+
+
+def test_mrac_drag_parameters_reduce_the_error_with_velocity_dependent_drag():
+    """Double integrator with F_d = F0 − k_l v − k_q |v| v (k_l = 0.5 N/(m/s), k_q = 0.3 N/(m/s)², F0 =
+    1 N along y), tracking r_y = sin(t) m (|v| ≤ 1 m/s): the linear and quadratic terms learn the drag
+    (physical, negative signs) and the tracking error against the model and the reference shrinks
+    against MRAC with the constant term alone (measured: model error RMS 3.9 → 2.6 cm)."""
+    kl, kq = 0.5, 0.3
+    results = {}
+    for label, regressor in (("constant", ["constant"]), ("drag", ["linear", "quadratic", "constant"])):
+        c = make_controller("mrac", MASS, overrides={"estimator.regressor": regressor})
+        plant = DelayedLagPlant(MASS, delay_s=0.0, lag_s=0.0, dt=DT, position_ned=HOLD)
+        e_model, e_ref = [], []
+
+        def drag(t, plant=plant):
+            return tuple((1.0 if i == 1 else 0.0) - kl * plant.v[i] - kq * abs(plant.v[i]) * plant.v[i]
+                         for i in range(3))
+
+        def rec(t, ctl, meas, ref, e_model=e_model, e_ref=e_ref):
+            if t > 80.0:
+                e_model.append(ctl.estimator.last_error[1])
+                e_ref.append(meas.position_ned[1] - ref.position_ned[1])
+
+        _double_integrator(c, drag, 120.0, reference=lambda t: Reference((0.0, math.sin(t), HOLD[2])),
+                           plant=plant, record=rec)
+        results[label] = (math.sqrt(np.mean(np.square(e_model))), math.sqrt(np.mean(np.square(e_ref))),
+                          c.estimator.parameters()[1])
+    (m0, r0, _), (m1, r1, th) = results["constant"], results["drag"]
+    assert m1 < 0.75 * m0
+    assert r1 < r0
+    assert -0.5 <= th[0] < -0.3 and -0.5 <= th[1] < -0.2   # θ_lin ≈ −k_l, θ_quad ≈ −k_q (shrunk by ν)
+
+
+@pytest.mark.parametrize("name", ["mrac", "imrac", "pi_adaptive"])
+def test_adaptive_loop_is_stable_on_the_rig_like_plant(name):
+    """The rig-like plant (40 ms delay, 0.1 s ESC lag) with a constant push: the loop settles — no
+    growing or sustained oscillation — at the same equilibrium as without delay (the steady state
+    does not depend on the dynamics): MRAC 4.85 cm along y, I-MRAC / PI + Adaptive 0."""
+    c = make_controller(name, MASS)
+    plant = DelayedLagPlant(MASS, delay_s=0.04, lag_s=0.1, dt=DT, position_ned=HOLD)
+    late = []
+
+    def rec(t, ctl, meas, ref):
+        if t > 140.0:
+            late.append([meas.position_ned[i] - HOLD[i] for i in range(3)])
+
+    meas, out = _double_integrator(c, lambda t: FORCE if t >= 2.0 else (0.0, 0.0, 0.0), 150.0, plant=plant,
+                                   record=rec)
+    late = np.array(late)
+    assert np.all(np.ptp(late, axis=0) < 2e-4)            # settled: < 0.2 mm peak to peak over the last 10 s
+    for i in range(3):
+        assert late[-1, i] == pytest.approx(c.estimator.steady_state(FORCE[i])[1], abs=3e-4)
+        assert out.disturbance_force_ned[i] == pytest.approx(FORCE[i] / 1.1, abs=2e-3)

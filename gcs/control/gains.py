@@ -7,7 +7,9 @@ so every rule below is a pole placement on a chain of integrators:
   one value for which the closed-loop position step reaches and stays within 95 % at ``tr95_s``
   (3 s; 2 s for Table V). Found numerically: the response time scales exactly as 1/ω0, so the
   normalized 95 % time τ* (at ω0 = 1) is measured once by simulation and ω0 = τ*/tr95.
-* P-D reference model (MRAC without integrator, eq. 17–18): poles −ω0(ξ ± j√(1−ξ²)), same rule.
+* P-D reference model (MRAC without integrator, eq. 17–18): poles −ω0(ξ ± j√(1−ξ²)), same rule;
+  section V-C makes it the tracking differentiator's response, so mrac.toml uses the TD's ξ = 1.
+  I-MRAC's model is the PI's closed loop (``pi_closed_loop``). P of eq. 21: ``lyapunov_p``.
 * DO (eq. 13): L = 2π f.   ESO (eq. 16): Lp = 2π·3f, Lv = (2π)²·3f², Ld = (2π)³·f³.
 * ADRC (section V-B): observer f = 1.1 Hz; tracking k1 = 4π ξt ft, k2 = 4π² ft², ξt = 0.9, ft = f/2.
 * Tracking differentiator: critically damped second-order reference with the same 95 % time.
@@ -222,7 +224,8 @@ def pd_closed_loop(mass_kg: float, g: PdGains) -> tuple[np.ndarray, np.ndarray]:
 
 
 def lyapunov_p(A_m: np.ndarray, q_scale: float = 1.0) -> np.ndarray:
-    """P = Pᵀ > 0 solving P A_m + A_mᵀ P = −Q with Q = q_scale·I (eq. 21)."""
+    """P = Pᵀ > 0 solving P A_m + A_mᵀ P = −Q with Q = q_scale·I (eq. 21), the state in SI units
+    ([m, m/s] or [m, m/s, m·s]); the paper does not give Q, γ = 50 is read in this scaling."""
     Q = q_scale * np.eye(A_m.shape[0])
     P = linalg.solve_continuous_lyapunov(A_m.T, -Q)
     return 0.5 * (P + P.T)
