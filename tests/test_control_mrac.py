@@ -241,3 +241,26 @@ def test_adaptive_loop_is_stable_on_the_rig_like_plant(name):
     for i in range(3):
         assert late[-1, i] == pytest.approx(c.estimator.steady_state(FORCE[i])[1], abs=3e-4)
         assert out.disturbance_force_ned[i] == pytest.approx(FORCE[i] / 1.1, abs=2e-3)
+
+
+def test_what_gamma_50_means_in_1_per_s():
+    """Γ = γ I per unit of a dimensionless regressor entry, Q = I (SI), B = [0, 1/m]: the constant-force
+    parameter converges quasi-statically at γ c (1 + ν), c = −BᵀPA_m⁻¹B. MRAC (A_m = [[0, 1], [−ω0², −2ω0]],
+    the TD model): P₁₂ = 1/(2ω0²), −A_m⁻¹B = [1/k_p, 0], so c = 1/(2 m² ω0⁴) and γ c = 1.78 s⁻¹. I-MRAC:
+    γ c = 0.136 s⁻¹; its estimate follows F/(1 + ν)·(1 − exp(−γ c (1 + ν) t)) on the double integrator."""
+    mrac = make_controller("mrac", MASS)
+    w0 = mrac.feedback.gains.omega0
+    assert mrac.estimator.c_mod == pytest.approx(1.0 / (2.0 * MASS ** 2 * w0 ** 4), rel=1e-9)
+    assert mrac.estimator.rates()["constant"] == pytest.approx(1.777, abs=1e-3)
+    imrac = make_controller("imrac", MASS)
+    rate = imrac.estimator.rates()["converge"]
+    assert rate == pytest.approx(0.1498, abs=1e-3)
+    trace = {}
+
+    def rec(t, ctl, meas, ref):
+        trace[round(t, 2)] = ctl.estimator.estimate[1]
+
+    _double_integrator(imrac, lambda t: (0.0, 2.0, 0.0) if t >= 1.0 else (0.0, 0.0, 0.0), 31.0, record=rec)
+    for t in (10.0, 20.0, 30.0):
+        predicted = 2.0 / 1.1 * (1.0 - math.exp(-rate * (t - 1.0)))
+        assert trace[t] == pytest.approx(predicted, rel=0.05)
