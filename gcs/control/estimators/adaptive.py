@@ -50,8 +50,9 @@ constant-force parameter converges at the rate γ c (1 + ν) (1/s). With Q = I, 
 the integrator in the model, e only sees a constant force through the integrator state error e_s,
 weighted 1 per (m·s)²); the modification's leak γ ν c is 0.18 s⁻¹ and 0.014 s⁻¹.
 On a rig-like loop (0.06 s delay + 0.15 s first-order lag, constant term alone, linearized) γ = 50
-leaves MRAC a phase margin of ≈ 14° (PI: ≈ 12°) and the margin vanishes near γ = 100: γ = 50 is
-close to the robustness bound, as the paper's tuning rule says ("augmented progressively until
+leaves MRAC a phase margin of ≈ 14° (PI: ≈ 12°), vanishing near γ = 100, and I-MRAC ≈ 7° (the
+PI's 12° minus the adaptive gain), vanishing near γ = 130: γ = 50 is close to the robustness bound
+for both in this scaling, as the paper's tuning rule says ("augmented progressively until
 oscillations start", section V-C). The leak γνc is far below the ≈ 3 rad/s crossover, so ν = 0.1
 hardly damps there; it mainly sets the steady state above.
 
