@@ -81,7 +81,9 @@ class GroundStation:
     ``tlog_path`` (+ ``tlog_time_base`` "unix_wall_us" or "simulated_us"), ``session_config``,
     ``controller_config`` (TOML path) / ``controller_overrides``, ``sysid``/``compid``,
     ``on_step`` (called with a :class:`StepRecord` every tick), ``simctl`` (the sim's side-channel
-    client, optional).
+    client, optional), ``uplink_delay_s`` (the known station → vehicle delay, s, e.g. a trial's link;
+    None: the link's measured one-way delay, half the TIMESYNC round trip) for the observers'
+    input model, which also takes the actuator response from ``vehicle_params``.
     """
 
     def __init__(self, transport, clock: Callable[[], float], controller_name: str, vehicle_params, *,
@@ -89,7 +91,8 @@ class GroundStation:
                  session_config: SessionConfig | None = None, controller_config: str | Path | None = None,
                  controller_overrides: dict | None = None, sysid: int = 245, compid: int = 190,
                  rate_hz: float = 50.0, on_step: Callable[[StepRecord], None] | None = None,
-                 simctl=None, event_history: int = 200, max_tilt_deg: float = 45.0) -> None:
+                 simctl=None, event_history: int = 200, max_tilt_deg: float = 45.0,
+                 uplink_delay_s: float | None = None) -> None:
         from gcs.control import registry
 
         self.clock = clock
@@ -109,6 +112,7 @@ class GroundStation:
                                                 max_tilt_deg=max_tilt_deg)
         self._controller_config = controller_config
         self._controller_overrides = controller_overrides
+        self._uplink_delay_s = uplink_delay_s
         self.controller = self._make_controller(controller_name)  # raises ConfigError on a bad name/config
         self.controller_name = controller_name
         self.tlog_path = Path(tlog_path) if tlog_path is not None else None
@@ -155,8 +159,16 @@ class GroundStation:
             kwargs["config"] = self._controller_config
         if self._controller_overrides:
             kwargs["overrides"] = self._controller_overrides
+        # the observers' input model: the known uplink delay, else the link's measured one (the link
+        # exists by the first control step; the model reads None until then), commands stamped with
+        # the station clock, the actuator response from the vehicle file
+        delay = self._uplink_delay_s
+        if delay is None:
+            delay = lambda: self.link.stats.delay_s  # noqa: E731
         return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz,
-                                              hover_thrust_fn=self.thrust_model.hover_norm, **kwargs)
+                                              hover_thrust_fn=self.thrust_model.hover_norm,
+                                              vehicle_params=self.vehicle_params, uplink_delay=delay,
+                                              clock=self.clock, **kwargs)
 
     @property
     def controller_kind(self) -> str:

@@ -11,8 +11,10 @@ import math
 
 import pytest
 
+from gcs.control.actuation import LagActuation
 from gcs.control.base import GRAVITY, Reference
 from gcs.control.estimators import DisturbanceObserver, ExtendedStateObserver, InputModel, StepContext
+from gcs.control.estimators.base import UplinkDelay
 from gcs.control.estimators.ftsdo import FiniteTimeStableDo, holder_gain
 from gcs.control.estimators.ndo import FiniteTimeNdo
 from gcs.control.plant import DelayedLagPlant
@@ -27,17 +29,16 @@ def _run(estimator, disturbance, seconds, *, delay_s=0.0, lag_s=0.0, input_model
                             position_ned=(0.0, 0.0, -1.0))
     model = input_model or InputModel()
     hover = (0.0, 0.0, -MASS * GRAVITY)
-    model.reset(hover)
+    model.reset(hover, 0.0)
     ref = Reference((0.0, 0.0, -1.0))
     meas = plant.measure()
     u_prev = hover
     estimator.reset()
     rows = []
-    t_prev = 0.0
     for k in range(int(round(seconds / DT))):
         if freeze_between is not None:
             estimator.freeze(freeze_between[0] <= meas.t < freeze_between[1])
-        u_obs = model.step(t_prev, u_prev, DT)
+        u_obs = model.observe(meas.t)
         est = estimator.update(StepContext(meas, ref, DT, u_prev, u_obs, False, None))
         rows.append((meas.t, disturbance(meas.t - DT), est))
         p, v = meas.position_ned, meas.velocity_ned
@@ -45,9 +46,15 @@ def _run(estimator, disturbance, seconds, *, delay_s=0.0, lag_s=0.0, input_model
         u = tuple(-4.0 * (p[i] - ref.position_ned[i]) - 4.0 * v[i] + 0.5 * math.sin(0.7 * meas.t + i)
                   for i in range(3))
         u = (u[0], u[1], u[2] - MASS * GRAVITY)
-        t_prev, u_prev = meas.t, u
+        u_prev = u
+        model.command(meas.t, u)
         meas = plant.step(u)
     return rows
+
+
+def rig_input_model(delay_s, lag_s):
+    """The delay_lag input model of the test plant (a first-order lag per axis, known delay)."""
+    return InputModel("delay_lag", LagActuation(lag_s, lag_s), UplinkDelay(delay_s))
 
 
 def _max_error_after(rows, t_from, axis=None):
@@ -88,17 +95,31 @@ def test_sinusoidal_disturbance_is_tracked_with_the_filter_lag():
     assert _max_error_after(eso_rows, 5.0, axis=1) < 1.15 * eso_bound
 
 
-@pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
-def test_rig_delay_and_lag_bias_the_paper_observer_but_not_the_modelled_one(cls):
+def _iae(rows, t0, t1):
+    return sum(abs(r[2][i] - r[1][i]) for r in rows if t0 <= r[0] < t1 for i in range(3)) * DT
+
+
+@pytest.mark.parametrize("make", [lambda: DisturbanceObserver(MASS, 1.1), lambda: ExtendedStateObserver(MASS, 1.1),
+                                  lambda: FiniteTimeNdo(MASS, 1.1, 0.8), lambda: FiniteTimeStableDo(MASS)],
+                         ids=["do", "eso", "ndo", "ftsdo"])
+def test_rig_delay_and_lag_bias_the_paper_observer_but_not_the_modelled_one(make):
     # with 40 ms delay and 0.1 s lag the paper's observer attributes the lagging force to the
-    # disturbance; the input model that knows the path removes most of that error
-    literal = _run(cls(MASS, 1.1), step_force, 6.0, delay_s=0.04, lag_s=0.1)
-    modelled = _run(cls(MASS, 1.1), step_force, 6.0, delay_s=0.04, lag_s=0.1,
-                    input_model=InputModel(0.04, 0.1))
-    err_literal = _max_error_after(literal, 3.5)
-    err_modelled = _max_error_after(modelled, 3.5)
-    assert err_modelled < 0.05
-    assert err_literal > 2.0 * err_modelled
+    # disturbance; the delay_lag input model (the same delay and lag, timed by the timestamps)
+    # brings the error back to that of the same observer on a plant without delay or lag
+    literal = _run(make(), step_force, 6.0, delay_s=0.04, lag_s=0.1)
+    modelled = _run(make(), step_force, 6.0, delay_s=0.04, lag_s=0.1, input_model=rig_input_model(0.04, 0.1))
+    ideal = _run(make(), step_force, 6.0)
+    name = type(make()).__name__
+    assert _max_error_after(modelled, 3.5) < 0.05
+    assert _iae(modelled, 1.0, 6.0) < 1.06 * _iae(ideal, 1.0, 6.0)
+    if name == "ExtendedStateObserver":
+        # its own triple-pole lag dominates the transient (IAE 1.52 either way, measured); the
+        # modelled input removes the late bias: 0.0027 against 0.032 N
+        assert _max_error_after(modelled, 3.5) < 0.2 * _max_error_after(literal, 3.5)
+    else:
+        # measured IAE (N·s) literal / modelled / ideal: DO 0.89 / 0.64 / 0.61, NDO 1.14 / 0.89 / 0.87,
+        # FTSDO 0.89 / 0.23 / 0.23
+        assert _iae(literal, 1.0, 6.0) > 1.25 * _iae(modelled, 1.0, 6.0)
 
 
 @pytest.mark.parametrize("cls", [DisturbanceObserver, ExtendedStateObserver])
@@ -111,19 +132,6 @@ def test_frozen_estimate_holds_and_resumes_without_a_jump(cls):
     jump = max(abs(after[1][2][i] - after[0][2][i]) for i in range(3))
     assert jump < 1.0                                     # resumes from the held value
     assert _max_error_after(rows, 4.5) < 0.05             # and converges again
-
-
-def test_input_model_delays_and_lags():
-    m = InputModel(delay_s=0.04, lag_z_s=0.0)
-    m.reset((0.0, 0.0, 0.0))
-    felt = [m.step(0.02 * k, (0.0, 0.0, 1.0 if k >= 1 else 0.0), 0.02)[2] for k in range(6)]
-    assert felt == [0.0, 0.0, 0.0, 1.0, 1.0, 1.0]         # step pushed at 0.02 s is felt at 0.06 s
-    lagged = InputModel(0.0, lag_z_s=0.1, lag_xy_s=0.3)
-    lagged.reset((0.0, 0.0, 0.0))
-    for k in range(5):  # 0.1 s of a unit step
-        out = lagged.step(0.02 * k, (1.0, 1.0, 1.0), 0.02)
-    assert out[2] == pytest.approx(1 - math.exp(-1.0), abs=1e-9)
-    assert out[0] == pytest.approx(1 - math.exp(-1.0 / 3.0), abs=1e-9)
 
 
 def test_ftsdo_error_enters_the_finite_time_bound():
@@ -151,11 +159,3 @@ def test_ndo_exponent_one_is_the_linear_observer():
     assert _max_error_after(lin, 3.0) < 0.05
     # the finite-time version is faster at the end of the transient (small errors get larger gains)
     assert _max_error_after(ft, 1.6) < _max_error_after(lin, 1.6)
-
-
-def test_input_model_horizontal_delay_differs_from_vertical():
-    m = InputModel(delay_s=0.02, lag_z_s=0.0, lag_xy_s=0.0, delay_xy_s=0.06)
-    m.reset((0.0, 0.0, 0.0))
-    rows = [m.step(0.02 * k, (1.0, 1.0, 1.0) if k >= 1 else (0.0, 0.0, 0.0), 0.02) for k in range(6)]
-    assert [r[2] for r in rows] == [0.0, 0.0, 1.0, 1.0, 1.0, 1.0]   # vertical: one step (20 ms) late
-    assert [r[0] for r in rows] == [0.0, 0.0, 0.0, 0.0, 1.0, 1.0]   # horizontal: three steps late

@@ -5,12 +5,14 @@ configurations of this one class (see gcs.control.registry), not copies.
 
 One step (``update``), all forces in N, NED:
 1. guard the measurement (non-finite → hold the previous output, ``valid=False``, no state change);
-2. the estimator sees the force applied during the previous step (through the optional delay/lag
-   input model) and returns F̂_d;
+2. the estimator sees the force applied since the previous measurement, as the input model says
+   the vehicle felt it (``paper``: the commanded force at once; ``delay_lag``: the timed commands
+   through the uplink delay and the actuator response, gcs.control.actuation), and returns F̂_d;
 3. the feedback law gives u_t; on the first step after ``reset`` the integrator (or, without one,
    the estimator) is moved so that u_T equals the previous output: bumpless;
 4. u_T = u_t − F̂_d, limited in tilt and thrust (``ForceLimits``), non-finite → hover;
-5. the feedback integrator advances with conditional anti-windup (frozen: nothing advances).
+5. the feedback integrator advances with conditional anti-windup (frozen: nothing advances);
+6. the input model records u_T with its send time (``clock()`` when given, else meas.t).
 """
 
 from __future__ import annotations
@@ -29,13 +31,14 @@ class ComposedController(PositionController):
 
     def __init__(self, name: str, mass_kg: float, feedback, estimator: DisturbanceEstimator,
                  limits: ForceLimits | None = None, input_model: InputModel | None = None,
-                 description: str = "") -> None:
+                 description: str = "", clock=None) -> None:
         super().__init__(name, mass_kg)
         self.feedback = feedback
         self.estimator = estimator
         self.limits = limits or ForceLimits()
         self.input_model = input_model or InputModel()
         self.description = description
+        self.clock = clock   # the station clock: the commands' send times (None: the measurement's time)
         if hasattr(estimator, "bind"):
             estimator.bind(feedback)
         self._hover = hover_force(mass_kg)
@@ -60,7 +63,7 @@ class ComposedController(PositionController):
             target = previous_output.force_ned
         self.feedback.reset()
         self.estimator.reset()
-        self.input_model.reset(target)
+        self.input_model.reset(target, meas.t, 0.0, meas.battery_v)
         self._u_prev = target
         self._t_prev = meas.t
         self._saturated_prev = False
@@ -73,7 +76,7 @@ class ComposedController(PositionController):
             dt = 0.0
         if not (is_finite3(ref.velocity_ned) and is_finite3(ref.accel_ned)):
             ref = _without_nan_feedforward(ref)  # NaN feed-forward means "not given" (as in PX4)
-        u_obs = self.input_model.step(self._t_prev if self._t_prev == self._t_prev else meas.t, self._u_prev, dt)
+        u_obs = self.input_model.observe(meas.t, meas.battery_v)
         ctx = StepContext(meas, ref, dt, self._u_prev, u_obs, self._saturated_prev, self.feedback)
         f_hat = self.estimator.update(ctx)
         u_t = self.feedback.output(meas, ref)
@@ -91,6 +94,7 @@ class ComposedController(PositionController):
         self._u_prev = limited
         self._t_prev = meas.t
         self._saturated_prev = cut
+        self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
         out = ControlOutput(limited, u_t, u_d, f_hat, ref.yaw, cut, valid)
         self.last_output = out
         return out
@@ -115,8 +119,7 @@ class ComposedController(PositionController):
             out[f"{self.estimator.name}.{k}"] = v
         im = self.input_model
         if not im.identity and self.estimator.name != "none":
-            out.update({"input_delay_s": im.delay_z_s, "input_delay_xy_s": im.delay_xy_s,
-                        "input_lag_s": im.lag_z_s, "input_lag_xy_s": im.lag_xy_s})
+            out["input_delay_s"] = im.delay_s
         return out
 
 

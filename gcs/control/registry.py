@@ -11,8 +11,15 @@ Config layout::
 
     description = "..."
     [feedback]   law = "pi" | "pd" | "adrc" | "px4" | "onboard", + the law's rule parameters
-    [estimator]  kind = "none" | "do" | "eso" | "adaptive", + its parameters, input_delay_s, input_lag_s
+    [estimator]  kind = "none" | "do" | "eso" | "adaptive" | "ndo" | "ftsdo", + its parameters, and for
+                 the observers input_model = "delay_lag" (default) | "paper"
     [limits]     max_tilt_deg, min_thrust_g, max_thrust_g, thrust_xy_margin   (force-space output guards)
+
+The observers' input model (``input_model = "delay_lag"``) holds no hand-set constant: the actuator
+response comes from ``vehicle_params`` (the vehicle file: ESC τ, attitude/rate gains, inertia; see
+gcs.control.actuation) and the uplink delay from ``uplink_delay`` (the trial's link, or the link's
+measured one-way delay in ``gcs fly``). ``NAME_paper`` (PAPER_VARIANTS) is NAME with
+``input_model = "paper"``: seed 003's observers as written (the commanded force felt at once).
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from typing import Any
 from gcs.control.base import GRAVITY, PositionController
 from gcs.control.composite import ComposedController
 from gcs.control.estimators import AdaptiveEstimator, DisturbanceObserver, ExtendedStateObserver, InputModel, NoEstimator
+from gcs.control.estimators.base import INPUT_MODELS, UplinkDelay
 from gcs.control.estimators.adaptive import REGRESSOR_TERMS
 from gcs.control.feedback import AdrcFeedback, IMracFeedback, MracFeedback, PiFeedback
 from gcs.control.gains import adrc_gains, pd_gains, pi_gains, td_omega
@@ -39,6 +47,14 @@ CONTROLLER_NAMES: tuple[str, ...] = (
 )
 """Every name ``make_controller`` accepts (DESIGN.md section 4 plus the extra variants)."""
 
+PAPER_VARIANTS: tuple[str, ...] = ("pi_do_paper", "pi_eso_paper", "adrc_paper", "pi_ndo_paper", "pi_ftsdo_paper")
+"""Also accepted by ``make_controller``: the observer controllers with ``input_model = "paper"``
+(seed 003's observers as written). Not in CONTROLLER_NAMES: on this rig (40 ms uplink, 0.1 s ESCs)
+they oscillate or crash, so they are not offered for flying; trials reach them by name or with
+``[controller.NAME.estimator] input_model = "paper"``."""
+
+DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
+
 FEEDBACK_LAWS = ("pi", "pd", "adrc", "px4", "onboard")
 ESTIMATOR_KINDS = ("none", "do", "eso", "adaptive", "ndo", "ftsdo")
 
@@ -49,13 +65,21 @@ def controller_config_path(name: str) -> Path:
 
 def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
                     overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
-                    hover_thrust_fn=None) -> PositionController:
+                    hover_thrust_fn=None, vehicle_params=None, uplink_delay=None,
+                    clock=None) -> PositionController:
     """Build a controller. ``name`` must be in CONTROLLER_NAMES unless ``config`` is given (a TOML
     file, or the name of a preset in configs/controllers used under the label ``name``).
 
     ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
     period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
+    The observers' delay_lag input model uses ``vehicle_params`` (plant_sim.params.VehicleParams;
+    None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
+    current estimate or None; None: 0) and ``clock`` (the station clock stamping each command's
+    send time; None: the measurement's time).
     """
+    if config is None and name in PAPER_VARIANTS:
+        overrides = _merge_override(overrides, {"estimator": {"input_model": "paper"}})
+        config = name[: -len("_paper")]
     if config is None:
         if name not in CONTROLLER_NAMES:
             raise ConfigError(name, None, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
@@ -67,7 +91,34 @@ def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
     if not (dt > 0 and math.isfinite(dt)):
         raise ConfigError(path, "dt", f"must be > 0 (got {dt!r})")
     root = _load(path, overrides)
-    return _build(name, float(mass_kg), root, dt, hover_thrust_fn)
+    return _build(name, float(mass_kg), root, dt, hover_thrust_fn,
+                  _Actuation(vehicle_params, uplink_delay, clock))
+
+
+class _Actuation:
+    """What the delay_lag input model needs, resolved only when a controller uses it."""
+
+    def __init__(self, vehicle_params, uplink_delay, clock) -> None:
+        self.vehicle_params = vehicle_params
+        self.uplink_delay = uplink_delay
+        self.clock = clock
+
+    def input_model(self, kind: str) -> InputModel:
+        if kind == "paper":
+            return InputModel("paper")
+        from gcs.control.actuation import ActuationDynamics
+        from plant_sim.params import load_vehicle
+
+        params = self.vehicle_params if self.vehicle_params is not None else load_vehicle(DEFAULT_VEHICLE)
+        delay = self.uplink_delay if self.uplink_delay is not None else 0.0
+        return InputModel("delay_lag", ActuationDynamics(params), UplinkDelay(delay))
+
+
+def _merge_override(overrides: dict[str, Any] | None, extra: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(overrides) if overrides else {}
+    for k, v in _flatten(extra).items():
+        out[k] = v
+    return out
 
 
 def _load(path: Path, overrides: dict[str, Any] | None) -> Section:
@@ -120,14 +171,22 @@ def _limits(root: Section, mass_kg: float) -> ForceLimits:
     return ForceLimits(math.radians(tilt), tmin * w, tmax * w, margin * tmax * w)
 
 
-def _input_model(est: Section) -> InputModel:
-    delay_z = est.number("input_delay_s", 0.0, min=0.0, max=1.0)
-    lag_z = est.number("input_lag_s", 0.0, min=0.0, max=2.0)
-    return InputModel(delay_z, lag_z, est.number("input_lag_xy_s", lag_z, min=0.0, max=2.0),
-                      est.number("input_delay_xy_s", delay_z, min=0.0, max=1.0))
+_REMOVED_KEYS = ("input_delay_s", "input_lag_s", "input_lag_xy_s", "input_delay_xy_s")
 
 
-def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn) -> PositionController:
+def _input_model(est: Section, kind: str, act: _Actuation) -> InputModel:
+    for key in _REMOVED_KEYS:
+        if est.has(key):
+            raise est.error(key, "no longer a setting: the uplink delay comes from the link and the actuator "
+                                 "response from the vehicle file (input_model = \"delay_lag\" | \"paper\")")
+    if kind in ("none", "adaptive"):
+        if est.has("input_model"):
+            raise est.error("input_model", f"only the observers use an input model (kind = {kind!r})")
+        return InputModel("paper")
+    return act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS))
+
+
+def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn, act: _Actuation) -> PositionController:
     description = root.string("description", "")
     fb = root.section("feedback")
     law = fb.string("law", choices=FEEDBACK_LAWS)
@@ -189,11 +248,11 @@ def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn) -> Po
             raise est.error("r", f"must be < 2 (got {r:g})")
         estimator = FiniteTimeStableDo(m, est.positive("lambda", 1.0), r,
                                        est.number("prefilter_hz", 2.0, min=0.0, max=0.5 / dt))
-    input_model = _input_model(est)
+    input_model = _input_model(est, kind, act)
     est.done()
     limits = _limits(root, m)
     root.done()
-    return ComposedController(name, m, feedback, estimator, limits, input_model, description)
+    return ComposedController(name, m, feedback, estimator, limits, input_model, description, clock=act.clock)
 
 
 def _xi(sec: Section, key: str, default: float, strict: bool) -> float:

@@ -115,7 +115,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     station = GroundStation(gcs_end, clock, entry.name, nominal_vehicle_params(cfg),
                             tlog_path=tlog_path, tlog_time_base=TIME_BASE_SIMULATED if tlog_path else None,
                             session_config=session_config_for(cfg),
-                            controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ)
+                            controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
+                            uplink_delay_s=cfg.link.uplink_delay_s)
     altitude = -cfg.reference.start_ned[2]
     station.takeoff(altitude)
 

@@ -156,7 +156,8 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
             station = GroundStation(transport, clock, entry.name, nominal_vehicle_params(cfg), tlog_path=tlog_path,
                                     session_config=session_config_for(cfg),
                                     controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
-                                    on_step=on_step)
+                                    on_step=on_step,
+                                    uplink_delay_s=cfg.link.uplink_delay_s)
             station.takeoff(-cfg.reference.start_ned[2])
             runner = RealtimeRunner(station, clock=clock).start()
             while clock() < cfg.duration_s + 0.1:

@@ -4,7 +4,7 @@ ESTIMATORS maps the ``[estimator] kind`` of a controller config to the class.
 """
 
 from gcs.control.estimators.adaptive import AdaptiveEstimator
-from gcs.control.estimators.base import DisturbanceEstimator, InputModel, NoEstimator, StepContext
+from gcs.control.estimators.base import INPUT_MODELS, DisturbanceEstimator, InputModel, NoEstimator, StepContext, UplinkDelay
 from gcs.control.estimators.do import DisturbanceObserver
 from gcs.control.estimators.eso import ExtendedStateObserver
 
@@ -15,5 +15,5 @@ ESTIMATORS: dict[str, type[DisturbanceEstimator]] = {
     "adaptive": AdaptiveEstimator,
 }
 
-__all__ = ["ESTIMATORS", "AdaptiveEstimator", "DisturbanceEstimator", "DisturbanceObserver",
+__all__ = ["ESTIMATORS", "INPUT_MODELS", "UplinkDelay", "AdaptiveEstimator", "DisturbanceEstimator", "DisturbanceObserver",
            "ExtendedStateObserver", "InputModel", "NoEstimator", "StepContext"]

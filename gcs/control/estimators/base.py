@@ -29,68 +29,194 @@ class StepContext:
     feedback: Any             # the feedback law (MRAC needs its closed-loop model and state)
 
 
+INPUT_MODELS = ("paper", "delay_lag")
+"""``paper``: the commanded force is felt at once (seed 003 eq. 11/14 as written); ``delay_lag``: the
+command goes through the uplink delay and the actuator response (gcs.control.actuation)."""
+
+
+class UplinkDelay:
+    """The uplink delay (s) the input model uses, from a ``source``: a number, or a callable returning
+    the current estimate or None (e.g. the link's TIMESYNC one-way delay). The value is clamped to
+    [0, ``max_s``] and, between resets, follows the source at most ``slew`` s per s (default 0.05:
+    a 20 ms change takes 0.4 s), so a noisy or jumping measurement never jumps the model; the felt
+    time t − d(t) stays monotone (slew < 1). ``reset`` takes the source's value at once."""
+
+    def __init__(self, source=0.0, max_s: float = 0.5, slew: float = 0.05) -> None:
+        self.source = source
+        self.max_s = max_s
+        self.slew = slew
+        self.value = 0.0
+        self._t: float | None = None
+
+    def _read(self) -> float | None:
+        src = self.source
+        try:
+            v = src() if callable(src) else src
+        except Exception:  # a broken source must not break the control step
+            return None
+        if v is None or not (v == v) or v in (math.inf, -math.inf):
+            return None
+        return min(max(float(v), 0.0), self.max_s)
+
+    def reset(self, t: float | None = None) -> float:
+        v = self._read()
+        if v is not None:
+            self.value = v
+        self._t = t
+        return self.value
+
+    def update(self, t: float) -> float:
+        v = self._read()
+        if self._t is None or not t > self._t:
+            if self._t is None:
+                self._t = t
+            return self.value
+        if v is not None:
+            step = self.slew * (t - self._t)
+            self.value += min(max(v - self.value, -step), step)
+        self._t = t
+        return self.value
+
+
 class InputModel:
     """What the observers assume about the actuation path between the commanded u_T and the force
-    the vehicle feels, as it shows in the measurements: a pure delay (uplink + measurement latency,
-    s) followed by a first-order lag, separately for the vertical force (ESC/motor lag) and the
-    horizontal force, which needs the attitude loop to tilt the thrust first (more delay).
-    All zero = the paper's observers (the commanded force is felt at once).
+    the vehicle feels at the measurement's time.
+
+    ``kind = "paper"``: none (the force commanded is felt at once, seed 003 as written).
+    ``kind = "delay_lag"``: the commands form a piecewise-constant signal with their send times
+    (station clock); the vehicle holds each from send time + uplink delay d; the force it feels is
+    that signal through ``actuation`` (gcs.control.actuation.ActuationDynamics from the vehicle
+    file: ESC lag on the collective, attitude + rate loop + ESC lag on the tilt; or LagActuation),
+    propagated exactly between the breakpoints. ``observe(t_m)`` returns the mean force over the
+    interval since the previous observation (what moved the vehicle between the two measurements):
+    a continuous function of every timestamp, so tick jitter moves it proportionally little.
+    A measurement older than its tick (meas.t before the send time of the last command) is handled
+    by the timestamps themselves: the model is evaluated at meas.t.
     """
 
-    def __init__(self, delay_s: float = 0.0, lag_z_s: float = 0.0, lag_xy_s: float | None = None,
-                 delay_xy_s: float | None = None) -> None:
-        self.delay_z_s = max(0.0, delay_s)
-        self.delay_xy_s = self.delay_z_s if delay_xy_s is None else max(0.0, delay_xy_s)
-        self.delay_s = max(self.delay_z_s, self.delay_xy_s)
-        self.lag_z_s = max(0.0, lag_z_s)
-        self.lag_xy_s = self.lag_z_s if lag_xy_s is None else max(0.0, lag_xy_s)
-        self.lag_s = max(self.lag_z_s, self.lag_xy_s)
-        self._queue: deque[tuple[float, Vec3]] = deque()
-        self._lagged: Vec3 | None = None
-        self._initial: Vec3 | None = None
+    HISTORY_MAX = 512
+
+    def __init__(self, kind: str = "paper", actuation=None, delay: UplinkDelay | None = None) -> None:
+        if kind not in INPUT_MODELS:
+            raise ValueError(f"input model must be one of {', '.join(INPUT_MODELS)} (got {kind!r})")
+        if kind != "paper" and actuation is None:
+            raise ValueError("the delay_lag input model needs an actuation model")
+        self.kind = kind
+        self.actuation = actuation
+        self.delay = delay or UplinkDelay(0.0)
+        self._hist: deque = deque()      # (send time, |u| or u_x, n_x or u_y, n_y or u_z, yaw)
+        self._tau: float | None = None   # time at which the model state is valid
+        self._key = None
+        self._sys = None
+        self._z: list[list[complex]] = []
+        self._last: Vec3 = ZERO3
+        self._polar = bool(getattr(actuation, "polar", False))
 
     @property
     def identity(self) -> bool:
-        return self.delay_s == 0.0 and self.lag_s == 0.0
+        return self.kind == "paper"
 
-    def reset(self, u: Vec3) -> None:
-        self._queue.clear()
-        self._lagged = u
-        self._initial = u
+    @property
+    def delay_s(self) -> float:
+        return 0.0 if self.identity else self.delay.value
 
-    def _delayed(self, t: float, delay: float) -> Vec3:
-        """The force that was commanded at t − delay (the queue is oldest first)."""
-        due = t - delay + 1e-9
-        found = None
-        for tq, uq in self._queue:
-            if tq <= due:
-                found = uq
-            else:
-                break
-        if found is None:
-            return self._initial if self._initial is not None else self._queue[0][1]
-        return found
+    def _entry(self, t: float, u: Vec3, yaw: float) -> tuple:
+        if not self._polar:
+            return (t, u[0], u[1], u[2], 0.0)
+        mag = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        if not mag > 1e-9:
+            return (t, 0.0, 0.0, 0.0, yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        nx, ny = u[0] / mag, u[1] / mag
+        return (t, mag, c * nx + s * ny, -s * nx + c * ny, yaw)   # heading frame
 
-    def step(self, t: float, u: Vec3, dt: float) -> Vec3:
-        """Push the force applied from time ``t`` on; return the force felt at ``t``."""
+    def reset(self, u: Vec3, t: float | None = None, yaw: float = 0.0, voltage_V: float = math.nan) -> None:
+        """At rest with ``u`` applied (bumpless start); the delay takes its source's value now."""
+        self._last = u
         if self.identity:
-            return u
-        q = self._queue
-        q.append((t, u))
-        due = t - self.delay_s + 1e-9
-        while len(q) >= 2 and q[1][0] <= due:
-            q.popleft()
-        fz = self._delayed(t, self.delay_z_s)
-        fxy = fz if self.delay_xy_s == self.delay_z_s else self._delayed(t, self.delay_xy_s)
-        felt = (fxy[0], fxy[1], fz[2])
-        if self.lag_s <= 0.0 or self._lagged is None:
-            self._lagged = felt
-            return felt
-        axy = 1.0 - math.exp(-dt / self.lag_xy_s) if (dt > 0.0 and self.lag_xy_s > 0.0) else (1.0 if dt > 0.0 else 0.0)
-        az = 1.0 - math.exp(-dt / self.lag_z_s) if (dt > 0.0 and self.lag_z_s > 0.0) else (1.0 if dt > 0.0 else 0.0)
-        lg = self._lagged
-        self._lagged = (lg[0] + axy * (felt[0] - lg[0]), lg[1] + axy * (felt[1] - lg[1]), lg[2] + az * (felt[2] - lg[2]))
-        return self._lagged
+            return
+        self._hist.clear()
+        e = self._entry(-math.inf, u, yaw)
+        self._hist.append(e)
+        self._key, self._sys = self.actuation.systems(voltage_V)
+        self._z = [sys.rest(e[1 + i]) for i, sys in enumerate(self._sys)]
+        self._tau = None
+        self.delay.reset(t)
+
+    def command(self, t: float, u: Vec3, yaw: float = 0.0) -> None:
+        """The station sent ``u`` (N, NED) with heading ``yaw`` at time ``t`` (its clock)."""
+        if self.identity:
+            self._last = u
+            return
+        h = self._hist
+        if h and t <= h[-1][0]:
+            if h[-1][0] == -math.inf:
+                h.append(self._entry(t, u, yaw))
+            else:
+                h[-1] = self._entry(h[-1][0], u, yaw)   # same instant (or a clock step back): replace
+            return
+        h.append(self._entry(t, u, yaw))
+        if len(h) > self.HISTORY_MAX:
+            h.popleft()
+
+    def observe(self, t: float, voltage_V: float = math.nan) -> Vec3:
+        """The mean force (N, NED) the vehicle felt between the previous observation and ``t``."""
+        if self.identity:
+            return self._last
+        d = self.delay.update(t)
+        key, systems = self.actuation.systems(voltage_V)
+        if key != self._key:   # new gain set (battery voltage): same physical state, new dynamics
+            self._z = [new.from_physical(old.to_physical(z)) for old, new, z in zip(self._sys, systems, self._z)]
+            self._key, self._sys = key, systems
+        tau = self._tau
+        if tau is None or not t > tau:
+            if tau is None:
+                self._tau = t
+            return self._point() if tau is None else self._last
+        h = self._hist
+        # the command active at tau: the last one sent at or before tau − d
+        k = 0
+        n = len(h)
+        while k + 1 < n and h[k + 1][0] <= tau - d:
+            k += 1
+        acc = [0.0, 0.0, 0.0]
+        now = tau
+        z = self._z
+        while now < t:
+            nxt = h[k + 1][0] + d if k + 1 < n else math.inf
+            end = t if nxt > t else nxt
+            seg = end - now
+            if seg > 0.0:
+                e = h[k]
+                for i, sys in enumerate(systems):
+                    acc[i] += sys.advance(z[i], e[1 + i], seg)
+            now = end
+            if end == nxt:
+                k += 1
+        span = t - tau
+        self._tau = t
+        yaw = h[k][4]
+        while len(h) >= 2 and h[1][0] <= t - d - 0.1:
+            h.popleft()
+        self._last = self._force(acc[0] / span, acc[1] / span, acc[2] / span, yaw)
+        return self._last
+
+    def felt_now(self) -> Vec3:
+        """The modelled force at the time of the last observation (not an interval mean)."""
+        return self._last if self.identity else self._point()
+
+    def _point(self) -> Vec3:
+        vals = [sys.output(z) for sys, z in zip(self._sys, self._z)]
+        return self._force(vals[0], vals[1], vals[2], self._hist[-1][4] if self._hist else 0.0)
+
+    def _force(self, a: float, b: float, c: float, yaw: float) -> Vec3:
+        if not self._polar:
+            return (a, b, c)
+        r2 = b * b + c * c
+        nz = math.sqrt(1.0 - r2) if r2 < 1.0 else 0.0
+        fx_h, fy_h = a * b, a * c
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        return (cy * fx_h - sy * fy_h, sy * fx_h + cy * fy_h, -a * nz)
 
 
 class DisturbanceEstimator:
