@@ -240,3 +240,33 @@ def test_controller_stamps_commands_with_the_station_clock_and_evaluates_at_the_
     sends = [e[0] for e in c.input_model._hist if e[0] != -math.inf]
     assert sends[-1] == pytest.approx(0.10)
     assert c.input_model._tau == pytest.approx(0.075)
+
+
+def test_station_gives_the_observers_the_trials_delay_or_the_measured_one():
+    """Lock-step station + sim over a 40 ms uplink / 0 ms downlink pipe: without ``uplink_delay_s``
+    the model follows the link's TIMESYNC one-way estimate (half the 40 ms round trip: 20 ms, the
+    symmetric-link assumption of TIMESYNC); with it, the given value. Both hover."""
+    from gcs.station import GroundStation
+    from plant_sim.link import LinkImpairment, MemoryPipe
+    from plant_sim.runtime import SimRuntime
+    from plant_sim.vehicle import SimVehicle
+
+    params = load_vehicle("mk_quad")
+    for given, expected in ((None, 0.020), (0.04, 0.040)):
+        now = {"t": 0.0}
+        clock = lambda: now["t"]  # noqa: E731
+        gcs_end, vehicle_end = MemoryPipe.pair(clock, LinkImpairment(delay_s=0.04), LinkImpairment())
+        vehicle = SimVehicle(params, seed=1)
+        vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
+        runtime = SimRuntime.build(vehicle, {"api": vehicle_end})
+        station = GroundStation(gcs_end, clock, "pi_do", params, uplink_delay_s=given)
+        station.takeoff(1.0)
+        for _ in range(int(12.0 * 50)):
+            now["t"] += 0.02
+            runtime.run_until(now["t"])
+            station.tick()
+        assert station.session.state == "HOVER"
+        im = station.controller.input_model
+        assert im.kind == "delay_lag" and im.actuation.params is params
+        assert im.delay_s == pytest.approx(expected, abs=0.002)
+        assert abs(float(vehicle.state.position_ned[2]) + 1.0) < 0.05

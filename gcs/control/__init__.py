@@ -8,12 +8,16 @@ Map (all forces in N, world NED; see each module's docstring for its equations):
                   MracFeedback / IMracFeedback (eq. 17).
 * ``estimators/`` DisturbanceObserver (eq. 10–13), ExtendedStateObserver (eq. 14–16),
                   AdaptiveEstimator (MRAC, eq. 18–22), FiniteTimeNdo (seed 001), FiniteTimeStableDo
-                  (seed 000 eq. 9–10), InputModel (the actuation path the observers assume).
+                  (seed 000 eq. 9–10), InputModel (the actuation path the observers assume:
+                  timed commands → uplink delay → ``actuation``).
+* ``actuation``   the vehicle's actuator response from its file (ESC lag; PX4 attitude + rate loop),
+                  exact for piecewise-constant commands.
 * ``gains``       the section V tuning rules, computed (pole placement, tr95 solved numerically).
 * ``px4``         px4_cascade (PX4's mc_pos_control on the station) and px4_onboard.
 * ``thrust_model`` N ↔ normalized thrust (P_V with battery voltage, or a learned hover thrust).
 * ``setpoint``    u_T → attitude quaternion + normalized thrust (eq. 3), tilt/thrust guards.
-* ``registry``    CONTROLLER_NAMES, make_controller(name, mass_kg, config=None, overrides=None, dt=0.02).
+* ``registry``    CONTROLLER_NAMES, make_controller(name, mass_kg, config=None, overrides=None, dt=0.02,
+                  *, vehicle_params=None, uplink_delay=None, clock=None), PAPER_VARIANTS.
 * ``plant``       a tiny delayed/lagged point-mass plant for tests and benches.
 
 Typical use (what gcs.station does every 50 Hz tick)::
