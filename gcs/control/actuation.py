@@ -181,7 +181,7 @@ class ActuationDynamics:
 
     ``vehicle_params`` is a ``plant_sim.params.VehicleParams`` (the file the station flies with).
     ``systems(voltage_V)`` returns (collective, heading-x, heading-y) ModalSystems for the battery
-    voltage (the torque authority scales with (V/V_ref)²), cached on a 1 % grid of that scale.
+    voltage (the torque authority scales with (V/V_ref)²), on a 1 % grid of that scale with hysteresis.
     ``polar``: the felt force is T · n (collective times thrust direction), not per-axis.
     """
 
@@ -216,6 +216,7 @@ class ActuationDynamics:
         self._tmax_total = float(p.max_thrust_N) * int(getattr(p, "rotor_count", 4))
         self._collective = first_order(self.esc_tau_s)
         self._cache: dict[int, tuple[ModalSystem, ModalSystem, ModalSystem]] = {}
+        self._key: int | None = None
 
     def gain_scale(self, voltage_V: float) -> float:
         """(V/V_ref)² times the slope ratio of the real motor curve to the autopilot's THR_MDL_FAC
@@ -230,7 +231,10 @@ class ActuationDynamics:
         return vs * slope_real / slope_ap
 
     def systems(self, voltage_V: float = math.nan) -> tuple[int, tuple[ModalSystem, ModalSystem, ModalSystem]]:
-        key = int(round(self.gain_scale(voltage_V) * 100.0))
+        scaled = self.gain_scale(voltage_V) * 100.0
+        key = self._key
+        if key is None or abs(scaled - key) > 0.75:   # hysteresis: a sagging voltage must not flip it each tick
+            key = self._key = int(round(scaled))
         hit = self._cache.get(key)
         if hit is None:
             s = key / 100.0

@@ -3,7 +3,9 @@
     F̂_d = z + η,   ż = −L z − L (u_T + m G + η),   η = m L v                      eq. 11
 
 so dF̂_d/dt = L (F*_d − F̂_d) with F*_d = m v̇ − u_T − m G, without differentiating v.
-L = 2π f (eq. 13). Discretized exactly for z (zero-order hold on u_T and η over a step).
+L = 2π f (eq. 13). Discretized exactly for z (zero-order hold on u_T and η over a step). The u_T
+used is ``ctx.u_observed``: the force the input model says the vehicle felt over the step (its mean
+since the previous measurement; the commanded force itself for input_model = "paper").
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@
 (as the second line requires) that factor would move the poles away from eq. 16's triple pole, so it
 is left out. Gains (eq. 16): all poles at −2π f. Discretized exactly (zero-order hold on the
 measured position and u_T over a step, 3×3 matrices precomputed per dt). Uses positions only.
+u_T is ``ctx.u_observed``, the input model's felt force over the step (see estimators/base.py).
 """
 
 from __future__ import annotations
