@@ -82,8 +82,8 @@ class GroundStation:
     ``controller_config`` (TOML path) / ``controller_overrides``, ``sysid``/``compid``,
     ``on_step`` (called with a :class:`StepRecord` every tick), ``simctl`` (the sim's side-channel
     client, optional), ``uplink_delay_s`` (the known station → vehicle delay, s, e.g. a trial's link;
-    None: the link's measured one-way delay, half the TIMESYNC round trip) for the observers'
-    input model, which also takes the actuator response from ``vehicle_params``.
+    None: measured, the TIMESYNC round trip = uplink + downlink, see ``_make_controller``) for the
+    observers' input model, which also takes the actuator response from ``vehicle_params``.
     """
 
     def __init__(self, transport, clock: Callable[[], float], controller_name: str, vehicle_params, *,
@@ -159,12 +159,14 @@ class GroundStation:
             kwargs["config"] = self._controller_config
         if self._controller_overrides:
             kwargs["overrides"] = self._controller_overrides
-        # the observers' input model: the known uplink delay, else the link's measured one (the link
+        # the observers' input model: the known uplink delay, else the link's measured delay (the link
         # exists by the first control step; the model reads None until then), commands stamped with
-        # the station clock, the actuator response from the vehicle file
+        # the station clock, the actuator response from the vehicle file. Measured: the TIMESYNC
+        # round trip, not its half: a measurement is stamped on arrival (station clock), so a
+        # command shows in it after uplink + downlink, whatever the split (the sim's link is 40/0 ms)
         delay = self._uplink_delay_s
         if delay is None:
-            delay = lambda: self.link.stats.delay_s  # noqa: E731
+            delay = lambda: self.link.stats.rtt_s  # noqa: E731
         return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz,
                                               hover_thrust_fn=self.thrust_model.hover_norm,
                                               vehicle_params=self.vehicle_params, uplink_delay=delay,

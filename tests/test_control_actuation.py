@@ -244,15 +244,16 @@ def test_controller_stamps_commands_with_the_station_clock_and_evaluates_at_the_
 
 def test_station_gives_the_observers_the_trials_delay_or_the_measured_one():
     """Lock-step station + sim over a 40 ms uplink / 0 ms downlink pipe: without ``uplink_delay_s``
-    the model follows the link's TIMESYNC one-way estimate (half the 40 ms round trip: 20 ms, the
-    symmetric-link assumption of TIMESYNC); with it, the given value. Both hover."""
+    the model follows the link's TIMESYNC round trip (40 ms: a measurement stamped on arrival shows
+    a command after uplink + downlink; half of it, TIMESYNC's one-way figure, would say 20 ms on
+    this asymmetric link); with it, the given value. Both hover."""
     from gcs.station import GroundStation
     from plant_sim.link import LinkImpairment, MemoryPipe
     from plant_sim.runtime import SimRuntime
     from plant_sim.vehicle import SimVehicle
 
     params = load_vehicle("mk_quad")
-    for given, expected in ((None, 0.020), (0.04, 0.040)):
+    for given, expected in ((None, 0.040), (0.03, 0.030)):
         now = {"t": 0.0}
         clock = lambda: now["t"]  # noqa: E731
         gcs_end, vehicle_end = MemoryPipe.pair(clock, LinkImpairment(delay_s=0.04), LinkImpairment())

@@ -17,8 +17,8 @@ Config layout::
 
 The observers' input model (``input_model = "delay_lag"``) holds no hand-set constant: the actuator
 response comes from ``vehicle_params`` (the vehicle file: ESC τ, attitude/rate gains, inertia; see
-gcs.control.actuation) and the uplink delay from ``uplink_delay`` (the trial's link, or the link's
-measured one-way delay in ``gcs fly``). ``NAME_paper`` (PAPER_VARIANTS) is NAME with
+gcs.control.actuation) and the delay from ``uplink_delay`` (the trial's link, or the link's
+measured TIMESYNC round trip in ``gcs fly``, see gcs.station). ``NAME_paper`` (PAPER_VARIANTS) is NAME with
 ``input_model = "paper"``: seed 003's observers as written (the commanded force felt at once).
 """
 
