@@ -11,13 +11,33 @@ and the command-line entry points turn :class:`ConfigError` into exit code 2.
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-CONFIG_DIR = REPO_ROOT / "configs"
+
+#: Where the installed package carries its copy of ``configs/`` (wheel / non-editable install: the
+#: build maps the repository's top-level ``configs/`` to the package data ``plant_sim/_configs``; see
+#: pyproject.toml). A source checkout or an editable install has no such folder and reads the
+#: repository's ``configs/`` directly, so that folder stays the one source of truth.
+PACKAGED_CONFIG_DIR = Path(__file__).resolve().parent / "_configs"
+
+#: Environment variable with extra config folders (``os.pathsep``-separated), searched before the
+#: bundled presets. Each folder has the bundled layout: ``DIR/vehicles/NAME.toml``, ``DIR/trials/...``.
+CONFIG_PATH_ENV = "QUAD_GCS_CONFIG_PATH"
+
+
+def bundled_config_dir() -> Path:
+    """The presets shipped with the code: the packaged copy when installed, else the repo's configs/."""
+    if PACKAGED_CONFIG_DIR.is_dir():
+        return PACKAGED_CONFIG_DIR
+    return REPO_ROOT / "configs"
+
+
+CONFIG_DIR = bundled_config_dir()
 
 
 class ConfigError(ValueError):
@@ -31,10 +51,59 @@ class ConfigError(ValueError):
         super().__init__(f"{where}: {reason}")
 
 
-def resolve_config(name_or_path: str | Path, kind: str) -> Path:
-    """Find a config by preset name (``configs/<kind>/<name>.toml``) or by file path.
+def user_config_dirs() -> list[Path]:
+    """The folders named by ``$QUAD_GCS_CONFIG_PATH`` (in order; empty entries skipped)."""
+    raw = os.environ.get(CONFIG_PATH_ENV, "")
+    return [Path(part).expanduser() for part in raw.split(os.pathsep) if part.strip()]
 
-    ``kind`` is the folder under ``configs/``: "vehicles", "controllers", "trials", "winds".
+
+def config_search_path() -> list[Path]:
+    """Every config folder searched for presets, first match wins: user folders, then the bundled one."""
+    out: list[Path] = []
+    seen: set[Path] = set()
+    for d in [*user_config_dirs(), CONFIG_DIR]:
+        key = d.resolve() if d.exists() else d.absolute()
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def add_config_dirs(dirs: Iterable[str | Path], option: str = "--config-dir") -> None:
+    """Put user config folders in front of the search path (``--config-dir``).
+
+    They are prepended to ``$QUAD_GCS_CONFIG_PATH`` of this process, so child processes (the
+    ``plant-sim serve`` a real-time trial or ``gcs fly --sim`` starts, campaign workers) search them
+    too. A folder that does not exist is bad input (ConfigError naming ``option``).
+    """
+    new: list[str] = []
+    for d in dirs:
+        path = Path(d).expanduser()
+        if not path.is_dir():
+            raise ConfigError(option, None, f"{d}: no such folder" if not path.exists() else f"{d}: not a folder")
+        new.append(str(path.resolve()))
+    if not new:
+        return
+    old = os.environ.get(CONFIG_PATH_ENV, "")
+    os.environ[CONFIG_PATH_ENV] = os.pathsep.join(new + ([old] if old else []))
+
+
+def known_presets(kind: str) -> list[str]:
+    """Preset names of one kind over the whole search path (sorted, each once)."""
+    names: set[str] = set()
+    for d in config_search_path():
+        folder = d / kind
+        if folder.is_dir():
+            names.update(p.stem for p in folder.glob("*.toml"))
+    return sorted(names)
+
+
+def resolve_config(name_or_path: str | Path, kind: str) -> Path:
+    """Find a config by preset name (``<dir>/<kind>/<name>.toml``) or by file path.
+
+    ``kind`` is the folder under a config dir: "vehicles", "controllers", "trials", "winds".
+    Preset names are looked up in :func:`config_search_path` order: ``--config-dir`` folders and
+    ``$QUAD_GCS_CONFIG_PATH`` first, then the bundled presets.
     """
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" or candidate.exists():
@@ -43,11 +112,16 @@ def resolve_config(name_or_path: str | Path, kind: str) -> Path:
         if not candidate.is_file():
             raise ConfigError(candidate, None, "no such file")
         return candidate
-    preset = CONFIG_DIR / kind / f"{name_or_path}.toml"
-    if preset.is_file():
-        return preset
-    known = sorted(p.stem for p in (CONFIG_DIR / kind).glob("*.toml"))
-    raise ConfigError(name_or_path, None, f"no {kind} preset of that name (known: {', '.join(known)})")
+    searched = [d / kind for d in config_search_path()]
+    for folder in searched:
+        preset = folder / f"{name_or_path}.toml"
+        if preset.is_file():
+            return preset
+    known = known_presets(kind)
+    where = "; ".join(f"{f}{'' if f.is_dir() else ' (missing)'}" for f in searched)
+    raise ConfigError(name_or_path, None,
+                      f"no {kind} preset of that name (known: {', '.join(known) or 'none'}; searched: {where}; "
+                      f"add folders with --config-dir DIR or ${CONFIG_PATH_ENV})")
 
 
 def load_toml(path: str | Path) -> "Section":
