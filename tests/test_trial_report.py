@@ -147,3 +147,118 @@ def test_adrc_may_be_held_against_either_paper_run_and_the_rule_is_absolute(tmp_
     pi_eso = next(line for line in doc.splitlines() if line.startswith("| `pi_eso` | ours"))
     assert pi_do.endswith("| 0.76 | agrees |") and pi_eso.endswith("| 0.80 | **differs** |")
     assert "- `adrc`:" not in doc and "- `pi_eso`:" in doc
+
+
+# --- schema 2: provenance, resolved config, Parquet series, pandas loading -----------------------
+
+def test_results_document_carries_schema_version_package_version_commit_and_config(runs):
+    import gcs
+    from gcs.trials.config import load_trial
+    from gcs.trials.report import SCHEMA_VERSION
+
+    cfg = load_trial("hover_wind").select(["pi", "pi_eso"])
+    doc = json.loads(json.dumps(results_document("hover_wind", runs, config=cfg), allow_nan=False))
+    assert validate_results(doc) == []
+    assert doc["schema_version"] == SCHEMA_VERSION == 2 and doc["version"] == gcs.__version__
+    assert doc["commit"] is None or (len(doc["commit"]) == 40 and int(doc["commit"], 16) >= 0)
+    c = doc["config"]
+    assert c["name"] == "hover_wind" and c["duration_s"] == 80.0 and c["drag_gain"] == cfg.drag_gain
+    assert [e["label"] for e in c["entries"]] == ["pi", "pi_eso"]            # the selection, resolved
+    assert c["wind"]["parts"][0]["t_on_s"] == 25.0 and c["link"]["uplink_delay_s"] == 0.04
+    assert c["metrics"]["window_s"] == [15.0, 80.0] and c["file"].endswith("hover_wind.toml")
+    vehicle = c["vehicle_resolved"]
+    assert vehicle["file"].endswith("mk_quad.toml") and "aero" in vehicle["document"]
+    # without a config the key is still there (null); older files without the keys stay valid
+    assert results_document("x", runs)["config"] is None
+    old = json.loads(json.dumps(results_document("x", runs)))
+    for key in ("schema_version", "version", "commit", "config"):
+        del old[key]
+    assert validate_results(old) == []
+
+
+def test_validator_checks_the_schema_2_keys(runs):
+    doc = json.loads(json.dumps(results_document("synthetic", runs)))
+    doc["version"] = 1
+    doc["commit"] = 5
+    del doc["config"]
+    doc["surprise"] = True
+    problems = validate_results(doc)
+    assert any("'version' must be a string" in p for p in problems)
+    assert any("'commit' must be a string or null" in p for p in problems)
+    assert any("missing 'config'" in p for p in problems)
+    assert any("unexpected top-level keys: ['surprise']" in p for p in problems)
+
+
+def test_recorder_keeps_the_export_columns_and_the_scoring_record():
+    from gcs.trials.recorder import Recorder, SeriesRecord
+
+    rec = Recorder(1)
+    rec.add(0.02, (0, 0, -1), (0, 0, -1), (1, 0, 0, 0), (3.7,) * 4, False, None, None, None, None, None, None, None)
+    rec.add(0.04, (0, 0.1, -1), (0, 0, -1), (1, 0, 0, 0), (3.7,) * 4, False, (0, 1, 0), (0, 0.9, 0), None, None,
+            (0, -1, -14.7), (0, 0.09, -1), (0, 5, 0), setpoint_q_wxyz=(0.99, 0.1, 0, 0), setpoint_thrust=0.52,
+            velocity=(0, 0.2, 0))
+    r = rec.record()
+    assert isinstance(r, SeriesRecord) and isinstance(r, M.TrialRecord) and len(r) == 2
+    assert np.isnan(r.setpoint_thrust[0]) and r.setpoint_thrust[1] == 0.52
+    assert np.isnan(r.setpoint_q_wxyz[0]).all() and r.setpoint_q_wxyz[1, 0] == 0.99
+    assert r.velocity_ned[1, 1] == 0.2 and r.wind_ned[1, 1] == 5.0 and np.isnan(r.force_est_ned_N[0]).all()
+
+
+def test_series_columns_carry_units_and_the_fan_schedule(runs):
+    from gcs.trials import data
+
+    fans = data.fan_intervals({"kind": "sum", "parts": [
+        {"kind": "schedule", "velocity_ned_mps": [0, 4, 0], "t_on_s": 10.0, "t_off_s": 20.0},
+        {"kind": "dryden", "sigma_mps": [0.1, 0.1, 0.1]},
+        {"kind": "schedule", "velocity_ned_mps": [0, 0, 0], "t_on_s": 1.0}]}, 30.0)
+    assert fans == [(10.0, 20.0)]
+    assert data.fan_intervals({"kind": "schedule", "velocity_ned_mps": [1, 0, 0], "t_on_s": 5.0}, 30.0) == [(5.0, 30.0)]
+    r = runs[2]
+    cols = data.series_columns(r.record, r.label, r.controller, r.seed, fans)
+    assert list(cols) == list(data.SERIES_COLUMNS)
+    n = len(r.record)
+    assert all(len(v) == n for v in cols.values())
+    for name in cols:   # every physical column says its unit, or is a quaternion / flag / id
+        assert name.endswith(("_s", "_m", "_mps", "_N", "_Nm", "_norm", "_w", "_x", "_y", "_z")) or name in (
+            "label", "controller", "seed", "fans_on", "landed"), name
+    np.testing.assert_array_equal(cols["pos_true_e_m"], r.record.position_ned[:, 1])
+    np.testing.assert_array_equal(cols["F_hat_d_e_N"], r.record.force_est_ned_N[:, 1])
+    np.testing.assert_array_equal(cols["fans_on"], (r.record.t >= 10.0) & (r.record.t < 20.0))
+    assert np.isnan(cols["sp_thrust_norm"]).all() and np.isnan(cols["pos_meas_n_m"]).all()   # not recorded
+
+
+def test_write_outputs_writes_parquet_series_and_load_campaign_reads_them_into_pandas(tmp_path, runs):
+    pytest.importorskip("pyarrow")
+    pd = pytest.importorskip("pandas")
+    from gcs.trials.config import load_trial
+    from gcs.trials.data import SERIES_COLUMNS, load_campaign, load_series
+
+    cfg = load_trial("hover_wind").select(["pi", "pi_eso"])
+    paths = write_outputs(tmp_path / "a", "synthetic", runs, config=cfg)
+    doc = json.loads(paths["results"].read_text())
+    assert validate_results(doc) == []
+    assert [r["extra"]["series"] for r in doc["runs"]] == [
+        "series/pi_seed1.parquet", "series/pi_seed2.parquet", "series/pi_eso_seed1.parquet",
+        "series/pi_eso_seed2.parquet"]
+    one = load_series(tmp_path / "a" / "series" / "pi_eso_seed2.parquet")
+    assert list(one.columns) == list(SERIES_COLUMNS) and len(one) == len(runs[3].record)
+    assert (one["label"] == "pi_eso").all() and (one["seed"] == 2).all()
+    np.testing.assert_allclose(one["pos_true_e_m"], runs[3].record.position_ned[:, 1])
+    assert one.loc[one.t_s.between(26, 54), "fans_on"].all() and not one.loc[one.t_s < 25, "fans_on"].any()
+
+    runs_df, series_df = load_campaign(tmp_path / "a")
+    assert len(runs_df) == 4 and list(runs_df.label) == ["pi", "pi", "pi_eso", "pi_eso"]
+    assert runs_df.loc[0, "max_y_cm"] == pytest.approx(15.0, rel=1e-3) and runs_df.loc[0, "version"]
+    assert runs_df.loc[0, "schema_version"] == 2 and runs_df.loc[0, "trial"] == "synthetic"
+    stats = runs_df.groupby("label")["max_y_cm"].agg(["mean", "std"])
+    assert stats.loc["pi", "mean"] == pytest.approx(16.0, rel=1e-3)
+    assert len(series_df) == sum(len(r.record) for r in runs)
+    assert set(series_df.groupby(["label", "seed"]).size().index) == {("pi", 1), ("pi", 2), ("pi_eso", 1),
+                                                                       ("pi_eso", 2)}
+    # a folder of campaigns: every results.json below it, told apart by "folder"
+    write_outputs(tmp_path / "b", "synthetic", runs[:1], config=cfg)
+    runs_df, series_df = load_campaign(tmp_path)
+    assert sorted(set(runs_df.folder)) == ["a", "b"] and len(runs_df) == 5
+    assert len(series_df) == sum(len(r.record) for r in runs) + len(runs[0].record)
+    runs_df, series_df = load_campaign(tmp_path / "a" / "results.json", series=False)
+    assert len(runs_df) == 4 and series_df.empty and isinstance(series_df, pd.DataFrame)

@@ -14,7 +14,9 @@ Public API (everything SI / NED unless a name says otherwise):
 - ``metrics.score(record, window_s, mass_kg, limits, quiet_window_s) -> (RunMetrics, crash_reason)``
   — MAE/RMS/MaxAE per axis (cm), ISE, ITAE, MIA, VTF, estimate RMSEs, effort, crash/fly-away.
 - ``report.write_outputs(dir, trial, runs)`` — results.json (DESIGN.md §4 schema, checked by
-  ``report.validate_results``), table.md, table.csv; ``plots.write_plots(dir, runs, window, name)``.
+  ``report.validate_results``), table.md, table.csv, and each run's time series as Parquet
+  (``series/<label>_seed<k>.parquet``); ``plots.write_plots(dir, runs, window, name)``.
+- ``data.load_campaign(dir) -> (runs_df, series_df)`` — a trial folder (or a folder of them) into pandas.
 - CLIs: ``gcs trial`` (``cli.py``), ``gcs demo`` (``demo.py``), ``python -m gcs.trials.reproduce``
   (docs/REPRODUCTION.md), ``python -m gcs.trials.calibrate`` (the one drag gain).
 """

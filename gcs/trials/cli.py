@@ -103,7 +103,7 @@ def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs
         note = (f"{cfg.description}\n\nMode: {mode}; seeds: {seeds}; metrics window "
                 f"{cfg.metrics.window_s[0]:g}–{cfg.metrics.window_s[1]:g} s; calibration drag_gain = "
                 f"{cfg.drag_gain:g}. Values are mean±std over seeds when seeds > 1.")
-        write_outputs(out_dir, cfg.name, results, header_note=note)
+        write_outputs(out_dir, cfg.name, results, header_note=note, config=cfg)
         if plots:
             from gcs.trials.plots import write_plots
             write_plots(out_dir, results, cfg.metrics.window_s, cfg.name)

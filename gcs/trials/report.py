@@ -1,16 +1,24 @@
-"""Trial outputs: results.json (the DESIGN.md section 4 contract), Markdown and CSV tables.
+"""Trial outputs: results.json (the DESIGN.md section 4 contract), Markdown and CSV tables, and the
+per-run time series as Parquet beside them.
 
-results.json is written EXACTLY in the agreed schema::
+results.json is written in the agreed schema (schema_version 2)::
 
-    {"trial": str,
+    {"schema_version": 2, "trial": str, "version": str, "commit": str | null,
      "runs": [{"controller": str, "seed": int, "crashed": bool, "sim_s": float, "wall_s": float,
                "metrics": {"mae_cm": [x, y, z], "rms_cm": [x, y, z], "max_cm": [x, y, z],
                            "ise": f, "itae": f, "mia_deg": f, "vtf": f,
                            "rmse_force_est_N": f | null, "rmse_torque_est_Nm": f | null},
-               "extra": {...}}]}
+               "extra": {..., "series": "series/<label>_seed<k>.parquet" | null}}],
+     "config": {...} | null}
 
-Anything beyond the contract (the run's label, crash reason, tlog path, control effort, ...) lives only
-inside each run's ``extra`` object. :func:`validate_results` checks a parsed file against the schema.
+``version`` is the package version, ``commit`` the git commit of the source tree when the code runs
+from a checkout (null for an installed wheel), ``config`` the resolved trial config as plain data
+(after ``base`` inheritance and the command line's selections, plus the vehicle document the runs
+flew). Schema version 1 was the same file without those four keys. Anything beyond the contract (the
+run's label, crash reason, tlog path, series path, control effort, ...) lives only inside each run's
+``extra`` object. :func:`validate_results` checks a parsed file against the schema. The time series
+columns are listed in :data:`gcs.trials.data.SERIES_COLUMNS`; ``gcs.trials.data.load_campaign`` loads
+a folder into pandas.
 """
 
 from __future__ import annotations
@@ -28,6 +36,11 @@ from typing import Any
 import numpy as np
 
 from gcs.trials.metrics import RunMetrics, TrialRecord
+
+SCHEMA_VERSION = 2
+"""results.json schema: 1 = DESIGN.md's original keys; 2 adds schema_version, version, commit, config
+and the per-run Parquet series (``extra.series``)."""
+TOP_KEYS = ("schema_version", "trial", "version", "commit", "runs", "config")
 
 METRIC_KEYS = ("mae_cm", "rms_cm", "max_cm", "ise", "itae", "mia_deg", "vtf",
                "rmse_force_est_N", "rmse_torque_est_Nm")
@@ -90,8 +103,49 @@ def _json_safe(obj: Any) -> Any:
     return obj
 
 
-def results_document(trial_name: str, runs: list[RunResult]) -> dict[str, Any]:
-    return {"trial": trial_name, "runs": [r.to_json() for r in runs]}
+def _plain(obj: Any) -> Any:
+    """Dataclasses, paths, tuples and numpy values as JSON-ready plain data."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    return _json_safe(obj)
+
+
+def config_document(config: Any) -> dict[str, Any] | None:
+    """The resolved trial config as plain data (results.json ``config``), with the vehicle document
+    (the vehicle TOML with the trial's drag gain and mocap overrides applied) under ``vehicle_resolved``.
+
+    ``config`` is a :class:`gcs.trials.config.TrialConfig` (or already plain data, returned as is).
+    """
+    if config is None:
+        return None
+    if isinstance(config, dict):
+        return _plain(config)
+    doc = _plain(config)
+    try:
+        from gcs.trials.config import vehicle_document
+        vehicle, path = vehicle_document(config)
+        doc["vehicle_resolved"] = {"file": str(path), "document": _plain(vehicle)}
+    except Exception as exc:  # noqa: BLE001 - provenance only; the runs already flew this vehicle
+        doc["vehicle_resolved"] = {"error": f"{type(exc).__name__}: {exc}"}
+    return doc
+
+
+def results_document(trial_name: str, runs: list[RunResult], *, config: Any = None) -> dict[str, Any]:
+    """The results.json object (see the module docstring); ``config`` is the TrialConfig the runs used."""
+    from plant_sim.clitools import package_version, source_commit
+
+    return {"schema_version": SCHEMA_VERSION, "trial": trial_name, "version": package_version(),
+            "commit": source_commit(), "runs": [r.to_json() for r in runs], "config": config_document(config)}
 
 
 def validate_results(doc: Any) -> list[str]:
@@ -99,11 +153,25 @@ def validate_results(doc: Any) -> list[str]:
     problems: list[str] = []
     if not isinstance(doc, dict):
         return ["top level must be an object"]
-    extra_top = set(doc) - {"trial", "runs"}
+    extra_top = set(doc) - set(TOP_KEYS)
     if extra_top:
         problems.append(f"unexpected top-level keys: {sorted(extra_top)}")
     if not isinstance(doc.get("trial"), str):
         problems.append("'trial' must be a string")
+    if "schema_version" in doc:   # absent = schema 1 (files written before it existed)
+        sv = doc["schema_version"]
+        if isinstance(sv, bool) or not isinstance(sv, int) or sv < 1:
+            problems.append("'schema_version' must be a positive integer")
+        elif sv >= 2:
+            for key in ("version", "commit", "config"):
+                if key not in doc:
+                    problems.append(f"missing '{key}' (schema_version {sv})")
+    if "version" in doc and not isinstance(doc["version"], str):
+        problems.append("'version' must be a string")
+    if "commit" in doc and not (doc["commit"] is None or isinstance(doc["commit"], str)):
+        problems.append("'commit' must be a string or null")
+    if "config" in doc and not (doc["config"] is None or isinstance(doc["config"], dict)):
+        problems.append("'config' must be an object or null")
     runs = doc.get("runs")
     if not isinstance(runs, list):
         return problems + ["'runs' must be a list"]
@@ -308,11 +376,59 @@ def _num(v: Any) -> str:
     return f"{float(v):.6g}"
 
 
-def write_outputs(out_dir: Path, trial_name: str, runs: list[RunResult], *, header_note: str = "") -> dict[str, Path]:
-    """Write results.json, table.md and table.csv into ``out_dir``; returns their paths."""
+def write_series_files(out_dir: Path, runs: list[RunResult], config: Any = None) -> dict[int, str | None]:
+    """Write every run's time series to ``out_dir/series/<label>_seed<k>.parquet``.
+
+    Returns, per run index, the path relative to ``out_dir`` (None for a run without a record). Needs
+    pyarrow; without it nothing is written and a warning says so (the rest of the outputs still are).
+    """
+    import sys
+
+    from gcs.trials import data
+
+    paths: dict[int, str | None] = {i: None for i in range(len(runs))}
+    if not any(r.record is not None for r in runs):
+        return paths
+    if not data.have_pyarrow():
+        print("gcs trial: warning: pyarrow is not installed, so the time series were not written "
+              "(pip install pyarrow)", file=sys.stderr)
+        return paths
+    fans = data.trial_fan_intervals(config) if config is not None else []
+    trial_name = getattr(config, "name", None) if config is not None else None
+    used: set[str] = set()
+    for i, r in enumerate(runs):
+        if r.record is None:
+            continue
+        name = data.series_file_name(r.label, r.seed)
+        k = 2
+        while name in used:   # two labels that differ only in unsafe characters
+            name = data.series_file_name(f"{r.label}_{k}", r.seed)
+            k += 1
+        used.add(name)
+        rel = f"{data.SERIES_DIR}/{name}"
+        cols = data.series_columns(r.record, r.label, r.controller, r.seed, fans)
+        data.write_series(out_dir / rel, cols, {"trial": trial_name, "label": r.label, "controller": r.controller,
+                                                "seed": int(r.seed), "schema_version": SCHEMA_VERSION})
+        paths[i] = rel
+    return paths
+
+
+def write_outputs(out_dir: Path, trial_name: str, runs: list[RunResult], *, header_note: str = "",
+                  config: Any = None, series: bool = True) -> dict[str, Path]:
+    """Write results.json, table.md, table.csv and the Parquet series into ``out_dir``; returns the
+    paths of the first three (and ``series`` = the series folder when any was written).
+
+    ``config`` is the resolved TrialConfig (results.json ``config``; the fan schedule of the series).
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    doc = results_document(trial_name, runs)
+    series_paths = write_series_files(out_dir, runs, config) if series else {}
+    for i, r in enumerate(runs):
+        if series_paths.get(i) is not None:
+            r.extra["series"] = series_paths[i]
+        else:
+            r.extra.pop("series", None)
+    doc = results_document(trial_name, runs, config=config)
     problems = validate_results(doc)
     if problems:  # a bug here must not silently produce a file other tools misread
         raise RuntimeError("results.json would break the schema: " + "; ".join(problems))
@@ -326,4 +442,6 @@ def write_outputs(out_dir: Path, trial_name: str, runs: list[RunResult], *, head
     md += markdown_table(header, rows)
     paths["table_md"].write_text(md, encoding="utf-8")
     paths["table_csv"].write_text(csv_table(runs), encoding="utf-8")
+    if any(v is not None for v in series_paths.values()):
+        paths["series"] = out_dir / "series"
     return paths
