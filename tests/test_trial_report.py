@@ -262,3 +262,77 @@ def test_write_outputs_writes_parquet_series_and_load_campaign_reads_them_into_p
     assert len(series_df) == sum(len(r.record) for r in runs) + len(runs[0].record)
     runs_df, series_df = load_campaign(tmp_path / "a" / "results.json", series=False)
     assert len(runs_df) == 4 and series_df.empty and isinstance(series_df, pd.DataFrame)
+
+
+# --- figures -----------------------------------------------------------------------------------
+
+def test_plot_colours_are_distinct_pi_black_and_never_grey(runs):
+    import matplotlib.colors as mcolors
+
+    from gcs.trials.plots import colours_for
+
+    labels = ["pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
+              "pi_ndo", "pi_ftsdo"]
+    fake = [RunResult(lab, lab, 1, False, 1.0, 0.1, runs[0].metrics) for lab in labels]
+    colours = colours_for(fake)
+    assert colours["pi"] == "#000000" and len(set(colours.values())) == len(labels)
+    for lab, c in colours.items():
+        r, g, b = mcolors.to_rgb(c)
+        if lab != "pi":   # grey = equal channels; px4_cascade was grey on the grey window shading
+            assert max(r, g, b) - min(r, g, b) > 0.25, (lab, c)
+
+
+def test_small_multiples_group_controllers_with_pi_as_reference():
+    from gcs.trials.plots import MAX_PER_ROW, _rows_of_groups, group_of
+
+    assert group_of("pi_do") == group_of("pi_fxtndo") == "PI + disturbance observer"
+    assert group_of("imrac") == "adaptive" and group_of("px4_onboard") == "PX4 position control"
+    assert group_of("tsmc_gndob") == "other controllers"
+    labels = ["pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "pi_ndo",
+              "pi_ftsdo", "pi+att_eso"]
+    controllers = {lab: lab for lab in labels} | {"pi+att_eso": "pi"}
+    rows = _rows_of_groups(labels, controllers, "pi")
+    assert rows[0] == ("PI (baseline)", ["pi", "pi+att_eso"])
+    assert all(len(labs) <= MAX_PER_ROW for _, labs in rows)
+    assert sorted(lab for _, labs in rows for lab in labs) == sorted(labels)   # each label exactly once
+    assert [g for g, _ in rows] == ["PI (baseline)", "PI + disturbance observer",
+                                    "PI + disturbance observer (cont.)", "adaptive", "PX4 position control"]
+
+
+def test_seed_band_is_the_mean_and_std_over_seeds(runs):
+    from gcs.trials.plots import seed_band
+
+    band = seed_band(runs[:2], lambda rec: (rec.position_ned - rec.reference_ned) * 100.0)
+    i = int(np.argmin(np.abs(band.t - 15.0)))
+    assert band.n == 2 and band.mean[i, 1] == pytest.approx(16.0, rel=1e-3)
+    assert band.std[i, 1] == pytest.approx(1.0, rel=1e-3)
+    one = seed_band(runs[:1], lambda rec: rec.position_ned)
+    assert one.n == 1 and not one.std.any()
+
+
+def test_fans_are_shaded_and_error_bars_drawn_only_with_more_than_one_seed(tmp_path, runs, monkeypatch):
+    import matplotlib.axes
+
+    from gcs.trials.config import load_trial
+    from gcs.trials.plots import plot_error_bars, trial_spans, write_plots
+
+    cfg = load_trial("hover_wind")
+    spans = trial_spans(cfg)
+    assert [(s.t0, s.t1, s.label) for s in spans] == [(25.0, 55.0, "fans on")]
+    texts: list[str] = []
+    original_text = matplotlib.axes.Axes.text
+    monkeypatch.setattr(matplotlib.axes.Axes, "text",
+                        lambda self, x, y, s, *a, **k: texts.append(s) or original_text(self, x, y, s, *a, **k))
+    write_plots(tmp_path, runs, (5.0, 30.0), "synthetic", config=cfg)
+    assert "fans on" in texts                                        # labelled on the plot itself
+    calls: list[int] = []
+    original = matplotlib.axes.Axes.errorbar
+    monkeypatch.setattr(matplotlib.axes.Axes, "errorbar",
+                        lambda self, x, y, *a, **k: calls.append(len(x)) or original(self, x, y, *a, **k))
+    plot_error_bars(runs, tmp_path / "two_seeds.png")
+    assert calls == [2] * 9                                          # 3 metrics x 3 axes, both labels
+    calls.clear()
+    plot_error_bars([runs[0], runs[2]], tmp_path / "one_seed.png")
+    assert calls == []                                               # one seed each: no zero-length bars
+    plot_error_bars(runs[:3], tmp_path / "mixed.png")
+    assert calls == [1] * 9                                          # only pi has two seeds

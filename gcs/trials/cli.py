@@ -106,7 +106,7 @@ def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs
         write_outputs(out_dir, cfg.name, results, header_note=note, config=cfg)
         if plots:
             from gcs.trials.plots import write_plots
-            write_plots(out_dir, results, cfg.metrics.window_s, cfg.name)
+            write_plots(out_dir, results, cfg.metrics.window_s, cfg.name, config=cfg)
         header, rows = table_rows(aggregate(results))
         print(f"trial {cfg.name}: {len(results)} run(s) in {wall:.1f} s wall ({mode})", file=stream)
         print(text_table(header, rows), file=stream, end="")

@@ -1,133 +1,431 @@
-"""PNG plots of a trial (matplotlib, Agg backend: no display needed).
+"""PNG plots of a trial (matplotlib, Agg backend: no display needed), drawn to be read in a paper.
 
-- ``position_error.png``: e = p_true - p_ref per axis (cm) against time, one line per controller;
+- ``position_error.png``: e = p_true - p_ref (cm) against time, small multiples: one row per
+  controller group (PI; disturbance observers; adaptive; PX4; others), one column per axis, the PI
+  baseline drawn in black in every row for comparison;
 - ``force_estimate.png``: each estimating controller's F̂_d against the sim's true disturbance force
-  (world NED, N), per axis;
-- ``torque_estimate.png``: the onboard attitude ESO's torque estimate against the true torque
-  (body FRD, N m), when any run estimated torque;
-- ``error_bars.png``: MAE / RMS / MaxAE per axis and controller (cm), mean over seeds with std bars.
+  (world NED, N), one row per controller, one column per axis;
+- ``torque_estimate.png``: the same for the onboard attitude ESO's torque estimate (body FRD, N m), when
+  any run estimated torque;
+- ``error_bars.png``: MAE / RMS / MaxAE per axis and controller (cm), the mean over seeds, with ±1 std
+  error bars only where a controller has more than one seed.
 
-Only the first seed of each label is drawn in the time plots (campaigns would be unreadable otherwise).
+In the time plots each line is the mean over a controller's seeds and the band its ±1 std (no band
+with one seed); the fans' on-time (and any injected disturbance) is shaded and labelled, and the
+metrics window is marked separately by dotted lines. Every controller keeps one colour in every
+figure (PI is black); the colours are distinct and none is grey.
 """
 
 from __future__ import annotations
 
+import math
+from collections import OrderedDict
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 from gcs.trials.metrics import has_estimate  # noqa: E402
-from gcs.trials.report import RunResult, aggregate  # noqa: E402
+from gcs.trials.report import RunResult, aggregate, baseline_label  # noqa: E402
 
-AXES = ("x (N)", "y (E)", "z (D)")
+AXES = ("x / north", "y / east", "z / down")          # world NED
+BODY_AXES = ("x / forward", "y / right", "z / down")   # body FRD
+DPI = 120
+STYLE = {"font.size": 10, "axes.titlesize": 10, "axes.labelsize": 10, "legend.fontsize": 9,
+         "xtick.labelsize": 9, "ytick.labelsize": 9, "figure.titlesize": 12}
+
+PI_COLOUR = "#000000"
+#: Distinct colours for the other controllers (Okabe-Ito first, then Tableau without its grey):
+#: assigned in order of first appearance, so a controller has the same colour in every figure.
+PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#8C564B", "#9467BD",
+           "#17BECF", "#BCBD22", "#E41A1C", "#4DAF4A")
+AXIS_COLOURS = ("#4477AA", "#EE6677", "#228833")   # bars: x, y, z
+FANS_COLOUR = "#F6D58E"      # fans-on shading (warm, unlike any line colour)
+DIST_COLOUR = "#C7E9C0"      # injected-disturbance shading
+WINDOW_STYLE = {"color": "#555555", "ls": ":", "lw": 1.2}
+
+#: Controller groups for the small multiples, in row order (registry names; unknown names: by prefix).
+GROUPS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("PI (baseline)", ("pi", "pi_tr2")),
+    ("PI + disturbance observer", ("pi_do", "pi_eso", "adrc", "pi_ndo", "pi_ftsdo", "pi_ftndo", "pi_fxtndo",
+                                   "pi_reso", "pi_eso2", "pi_eso3")),
+    ("adaptive", ("mrac", "imrac", "pi_adaptive", "pi_rbfnn", "pi_fls")),
+    ("PX4 position control", ("px4_cascade", "px4_onboard")),
+)
+MAX_PER_ROW = 4   # lines per panel besides the PI reference; bigger groups are split over rows
 
 
-def _first_per_label(runs: list[RunResult]) -> list[RunResult]:
-    seen: dict[str, RunResult] = {}
+# --- events and series -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Span:
+    t0: float
+    t1: float
+    label: str
+    colour: str
+
+
+def trial_spans(config: Any) -> list[Span]:
+    """Shaded intervals of a trial: the fans' on-time and an injected disturbance (from its config)."""
+    if config is None:
+        return []
+    from gcs.trials.data import trial_fan_intervals
+
+    spans = [Span(t0, t1, "fans on", FANS_COLOUR) for t0, t1 in trial_fan_intervals(config)]
+    dist = getattr(config, "disturbance", None)
+    if dist is not None and getattr(dist, "active", False):
+        spans.append(Span(float(dist.start_s), float(config.duration_s), "injected disturbance", DIST_COLOUR))
+    return spans
+
+
+def colours_for(runs: list[RunResult]) -> dict[str, str]:
+    """One colour per label, in order of first appearance; the PI baseline is black."""
+    out: dict[str, str] = {}
+    base = _baseline(runs)
+    k = 0
     for r in runs:
-        if r.record is not None and r.label not in seen:
-            seen[r.label] = r
-    return list(seen.values())
+        if r.label in out:
+            continue
+        if r.label == base:
+            out[r.label] = PI_COLOUR
+        else:
+            out[r.label] = PALETTE[k % len(PALETTE)]
+            k += 1
+    return out
 
 
-def _shade_window(ax, window_s: tuple[float, float] | None) -> None:
+def _baseline(runs: list[RunResult]) -> str | None:
+    return baseline_label(aggregate(runs)) if runs else None
+
+
+def group_of(controller: str) -> str:
+    for name, members in GROUPS:
+        if controller in members:
+            return name
+    if controller.startswith("px4"):
+        return "PX4 position control"
+    if "mrac" in controller or "adaptive" in controller:
+        return "adaptive"
+    if controller.startswith("pi_"):
+        return "PI + disturbance observer"
+    return "other controllers"
+
+
+def _by_label(runs: list[RunResult]) -> "OrderedDict[str, list[RunResult]]":
+    out: "OrderedDict[str, list[RunResult]]" = OrderedDict()
+    for r in runs:
+        if r.record is not None and len(r.record) > 0:
+            out.setdefault(r.label, []).append(r)
+    return out
+
+
+@dataclass
+class Band:
+    """A quantity over the seeds of one label on a common time grid: mean and std per column."""
+
+    t: np.ndarray
+    mean: np.ndarray     # (n, k)
+    std: np.ndarray      # (n, k), 0 with one seed
+    n: int
+
+
+def seed_band(runs: list[RunResult], values) -> Band:
+    """Mean and std over ``runs`` of ``values(record) -> (n, k)``, on the longest run's time grid
+    (a run that ended early, e.g. a fly-away, only counts where it has data)."""
+    longest = max(runs, key=lambda r: len(r.record))
+    t = np.asarray(longest.record.t, dtype=float)
+    stack = []
+    for r in runs:
+        v = np.asarray(values(r.record), dtype=float)
+        v = v.reshape(v.shape[0], -1)
+        rt = np.asarray(r.record.t, dtype=float)
+        if rt.shape == t.shape and np.array_equal(rt, t):
+            stack.append(v)
+            continue
+        cols = []
+        for k in range(v.shape[1]):
+            c = np.interp(t, rt, v[:, k], left=np.nan, right=np.nan) if rt.size > 1 else np.full(t.shape, np.nan)
+            cols.append(c)
+        stack.append(np.stack(cols, axis=1))
+    arr = np.stack(stack)                      # (seeds, n, k)
+    with np.errstate(invalid="ignore"), _quiet_nanwarnings():
+        mean = np.nanmean(arr, axis=0)
+        std = np.nanstd(arr, axis=0) if len(runs) > 1 else np.zeros_like(mean)
+    return Band(t, mean, std, len(runs))
+
+
+class _quiet_nanwarnings:
+    def __enter__(self):
+        import warnings
+        self._cm = warnings.catch_warnings()
+        self._cm.__enter__()
+        warnings.simplefilter("ignore", category=RuntimeWarning)
+
+    def __exit__(self, *exc):
+        return self._cm.__exit__(*exc)
+
+
+def _draw_band(ax, band: Band, k: int, colour: str, label: str, *, lw: float = 1.2, ls: str = "-",
+               zorder: float = 3) -> None:
+    ax.plot(band.t, band.mean[:, k], color=colour, lw=lw, ls=ls, label=label, zorder=zorder)
+    if band.n > 1:
+        ax.fill_between(band.t, band.mean[:, k] - band.std[:, k], band.mean[:, k] + band.std[:, k],
+                        color=colour, alpha=0.18, lw=0, zorder=zorder - 1)
+
+
+def _decorate_time(axes_grid, spans: list[Span], window_s, label_top: bool = True) -> None:
+    """Fans / disturbance shading (labelled on the top row) and the metrics window (dotted lines)."""
+    for r, row in enumerate(axes_grid):
+        for ax in row:
+            for s in spans:
+                ax.axvspan(s.t0, s.t1, color=s.colour, alpha=0.45, lw=0, zorder=0)
+            if window_s is not None:
+                for t in window_s:
+                    ax.axvline(t, **WINDOW_STYLE, zorder=1)
+            ax.grid(True, lw=0.3, color="#BBBBBB")
+            if r == 0 and label_top:
+                for s in spans:
+                    ax.text(0.5 * (s.t0 + s.t1), 1.0, s.label, transform=ax.get_xaxis_transform(),
+                            ha="center", va="bottom", fontsize=9, color="#7A5A00" if s.colour == FANS_COLOUR
+                            else "#2E6B2E")
+
+
+def _event_handles(spans: list[Span], window_s) -> list:
+    handles = []
+    seen = set()
+    for s in spans:
+        if s.label not in seen:
+            seen.add(s.label)
+            lo, hi = s.t0, s.t1
+            handles.append(Patch(color=s.colour, alpha=0.45, label=f"{s.label} ({lo:g}–{hi:g} s)"))
     if window_s is not None:
-        ax.axvspan(window_s[0], window_s[1], color="0.93", zorder=0)
+        handles.append(Line2D([], [], **WINDOW_STYLE, label=f"metrics window ({window_s[0]:g}–{window_s[1]:g} s)"))
+    return handles
 
 
-def _label_time_axes(axes, window_s: tuple[float, float] | None, ylabels: list[str], legend_ncol: int) -> None:
-    """The three stacked per-axis time plots: metrics window shaded, labels, grid, one legend."""
-    for ax, ylabel in zip(axes, ylabels):
-        _shade_window(ax, window_s)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, lw=0.3)
-    axes[-1].set_xlabel("time (s)")
-    axes[0].legend(loc="upper left", fontsize=7, ncol=legend_ncol)
+def _seed_note(groups: "OrderedDict[str, list[RunResult]]") -> str:
+    ns = sorted({len(v) for v in groups.values()})
+    if ns == [1]:
+        return "one seed per controller"
+    n = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}–{ns[-1]}"
+    return f"line: mean over {n} seeds, band: ±1 std"
 
 
-def _save(fig, path: Path, title: str) -> Path:
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+def _robust_limits(bands: list[tuple[Band, int]], window_s, pad: float = 1.12) -> tuple[float, float] | None:
+    """y-limits that fit every line and band inside the metrics window (take-off is left out)."""
+    lo, hi = math.inf, -math.inf
+    for band, k in bands:
+        mask = np.ones(band.t.shape, dtype=bool) if window_s is None else (band.t >= window_s[0]) & (band.t <= window_s[1])
+        if not mask.any():
+            continue
+        for arr in (band.mean[mask, k] - band.std[mask, k], band.mean[mask, k] + band.std[mask, k]):
+            finite = arr[np.isfinite(arr)]
+            if finite.size:
+                lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return None
+    if hi - lo < 1e-9:
+        lo, hi = lo - 1.0, hi + 1.0
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * pad
+    return mid - half, mid + half
+
+
+OWN_SCALE_FACTOR = 3.0
+
+
+def _share_column_scales(axes, row_bands: list[list[Band]], window_s) -> None:
+    """One y scale per column (fitted to the metrics window), so rows compare at a glance; a row whose
+    range is more than OWN_SCALE_FACTOR times the column's median row range gets its own scale (and says
+    so), instead of flattening every other row."""
+    for k in range(axes.shape[1]):
+        lims = [_robust_limits([(b, k) for b in bands], window_s) for bands in row_bands]
+        spans = [hi - lo for lo, hi in (lim for lim in lims if lim is not None)]
+        if not spans:
+            continue
+        median = float(np.median(spans))
+        common = [lim for lim in lims if lim is not None and (lim[1] - lim[0]) <= OWN_SCALE_FACTOR * median]
+        lo = min(lim[0] for lim in common)
+        hi = max(lim[1] for lim in common)
+        for r, lim in enumerate(lims):
+            ax = axes[r][k]
+            if lim is not None and (lim[1] - lim[0]) > OWN_SCALE_FACTOR * median:
+                ax.set_ylim(*lim)
+                ax.text(0.99, 0.97, "own scale", transform=ax.transAxes, ha="right", va="top", fontsize=8,
+                        color="#444444", bbox={"facecolor": "white", "edgecolor": "#999999", "lw": 0.5,
+                                               "pad": 1.5})
+            else:
+                ax.set_ylim(lo, hi)
+
+
+def _save(fig, path: Path, title: str, subtitle: str = "") -> Path:
+    fig.suptitle(title + (f"\n{subtitle}" if subtitle else ""))
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
 
+# --- figures ---------------------------------------------------------------------------------------
+
+def _rows_of_groups(labels: list[str], controllers: dict[str, str], base: str | None) -> list[tuple[str, list[str]]]:
+    order = [g for g, _ in GROUPS] + ["other controllers"]
+    grouped: "OrderedDict[str, list[str]]" = OrderedDict((g, []) for g in order)
+    for lab in labels:
+        grouped[group_of(controllers[lab])].append(lab)
+    rows = []
+    for g, labs in grouped.items():
+        if not labs:
+            continue
+        if base is not None and g == group_of(controllers[base]):
+            labs = [lab for lab in labs if lab != base]
+            rows.append((g, [base] + labs[:MAX_PER_ROW - 1]))   # the PI row holds PI itself
+            labs = labs[MAX_PER_ROW - 1:]
+            if not labs:
+                continue
+        for i in range(0, len(labs), MAX_PER_ROW):
+            rows.append((g if i == 0 else f"{g} (cont.)", labs[i:i + MAX_PER_ROW]))
+    return rows
+
+
 def plot_position_error(runs: list[RunResult], path: Path, window_s: tuple[float, float] | None = None,
-                        title: str = "") -> Path:
-    shown = _first_per_label(runs)
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
-    for r in shown:
-        rec = r.record
-        err_cm = (rec.position_ned - rec.reference_ned) * 100.0
-        for i, ax in enumerate(axes):
-            ax.plot(rec.t, err_cm[:, i], lw=0.9, label=r.label)
-    _label_time_axes(axes, window_s, [f"error {a} (cm)" for a in AXES], legend_ncol=4)
-    return _save(fig, path, title or "position error (true - reference), shaded: metrics window")
+                        title: str = "", *, config: Any = None) -> Path:
+    groups = _by_label(runs)
+    colours = colours_for(runs)
+    base = _baseline(runs)
+    base = base if base in groups else None
+    controllers = {lab: rs[0].controller for lab, rs in groups.items()}
+    bands = {lab: seed_band(rs, lambda rec: (rec.position_ned - rec.reference_ned) * 100.0)
+             for lab, rs in groups.items()}
+    rows = _rows_of_groups(list(groups), controllers, base)
+    spans = trial_spans(config)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(rows), 3, figsize=(14, 1.0 + 2.3 * len(rows)), sharex=True, squeeze=False,
+                                 layout="constrained")
+        for r, (gname, labs) in enumerate(rows):
+            shown = list(labs)
+            if base is not None and base not in shown:
+                shown = [base] + shown     # PI as the reference in every row
+            for k in range(3):
+                ax = axes[r][k]
+                for lab in shown:
+                    is_ref = lab == base and lab not in labs[:1]
+                    _draw_band(ax, bands[lab], k, colours[lab], f"{lab} (reference)" if is_ref else lab,
+                               lw=0.9 if is_ref else 1.2, zorder=2.5 if is_ref else 3)
+                if r == 0:
+                    ax.set_title(f"error {AXES[k]} (cm)", pad=14 if spans else 4)
+                if k == 0:
+                    ax.set_ylabel(f"{gname}\nerror (cm)")
+            axes[r][2].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+        row_labels = [list(dict.fromkeys(([base] if base is not None else []) + labs)) for _, labs in rows]
+        _share_column_scales(axes, [[bands[lab] for lab in labs] for labs in row_labels], window_s)
+        _decorate_time(axes, spans, window_s)
+        for ax in axes[-1]:
+            ax.set_xlabel("time (s)")
+        handles = _event_handles(spans, window_s)
+        if handles:
+            fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), frameon=False)
+        return _save(fig, path, title or "position error (true − reference)", _seed_note(groups))
 
 
 def _plot_estimates(runs: list[RunResult], path: Path, est_attr: str, true_attr: str, unit: str,
-                    frame: str, window_s: tuple[float, float] | None, title: str) -> Path | None:
-    shown = [r for r in _first_per_label(runs) if has_estimate(getattr(r.record, est_attr))]
-    if not shown:
+                    frame: str, window_s: tuple[float, float] | None, title: str, *, config: Any = None,
+                    axis_names: tuple[str, str, str] = ("x", "y", "z")) -> Path | None:
+    groups = OrderedDict((lab, [r for r in rs if has_estimate(getattr(r.record, est_attr))])
+                         for lab, rs in _by_label(runs).items())
+    groups = OrderedDict((lab, rs) for lab, rs in groups.items() if rs)
+    if not groups:
         return None
-    fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
-    truth_drawn = False
-    for r in shown:
-        rec = r.record
-        est = getattr(rec, est_attr)
-        for i, ax in enumerate(axes):
-            ax.plot(rec.t, est[:, i], lw=0.9, label=f"{r.label} estimate")
-        if not truth_drawn:
-            truth = getattr(rec, true_attr)
-            for i, ax in enumerate(axes):
-                ax.plot(rec.t, truth[:, i], color="k", lw=1.4, ls="--", label="true (sim)", zorder=5)
-            truth_drawn = True
-    _label_time_axes(axes, window_s, [f"{frame} {c} ({unit})" for c in "xyz"], legend_ncol=3)
-    return _save(fig, path, title)
+    colours = colours_for(runs)
+    spans = trial_spans(config)
+    est = {lab: seed_band(rs, lambda rec: getattr(rec, est_attr)) for lab, rs in groups.items()}
+    true = {lab: seed_band(rs, lambda rec: getattr(rec, true_attr)) for lab, rs in groups.items()}
+    n = len(groups)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(n, 3, figsize=(14, 1.0 + 2.1 * n), sharex=True, squeeze=False,
+                                 layout="constrained")
+        for r, lab in enumerate(groups):
+            for k in range(3):
+                ax = axes[r][k]
+                _draw_band(ax, true[lab], k, "#000000", "true (sim)", lw=1.1, ls="--", zorder=4)
+                _draw_band(ax, est[lab], k, colours[lab], "estimate", lw=1.4)
+                if r == 0:
+                    ax.set_title(f"{frame} {axis_names[k]} ({unit})", pad=14 if spans else 4)
+                if k == 0:
+                    ax.set_ylabel(f"{lab}\n({unit})")
+            axes[r][2].legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
+        _share_column_scales(axes, [[est[lab], true[lab]] for lab in groups], window_s)
+        _decorate_time(axes, spans, window_s)
+        for ax in axes[-1]:
+            ax.set_xlabel("time (s)")
+        handles = _event_handles(spans, window_s)
+        if handles:
+            fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), frameon=False)
+        return _save(fig, path, title, _seed_note(groups))
 
 
 def plot_error_bars(runs: list[RunResult], path: Path, title: str = "") -> Path:
     aggs = aggregate(runs)
     labels = [a.label for a in aggs]
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.5), sharey=False)
+    multi = [a.n > 1 for a in aggs]
     width = 0.8 / 3
     x = np.arange(len(aggs))
-    for k, (key, name) in enumerate((("mae_cm", "MAE"), ("rms_cm", "RMS"), ("max_cm", "MaxAE"))):
-        ax = axes[k]
-        for i in range(3):
-            mean = [a.mean[key][i] for a in aggs]
-            std = [a.std[key][i] if a.n > 1 else 0.0 for a in aggs]
-            ax.bar(x + (i - 1) * width, mean, width, yerr=std, label=AXES[i], capsize=2)
-        ax.set_xticks(x)
-        ax.set_xticklabels(labels, rotation=45, ha="right", fontsize=8)
-        ax.set_title(f"{name} (cm)")
-        ax.grid(True, axis="y", lw=0.3)
-    axes[0].legend(fontsize=8)
-    return _save(fig, path, title or "per-axis position error")
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, 3, figsize=(max(12.0, 3 + 1.3 * len(aggs)), 4.8), layout="constrained")
+        for k, (key, name) in enumerate((("mae_cm", "MAE"), ("rms_cm", "RMS"), ("max_cm", "MaxAE"))):
+            ax = axes[k]
+            for i in range(3):
+                mean = np.array([np.nan if a.mean[key][i] is None else a.mean[key][i] for a in aggs], dtype=float)
+                ax.bar(x + (i - 1) * width, mean, width, color=AXIS_COLOURS[i], label=AXES[i], zorder=2)
+                if any(multi):   # error bars only where a controller has more than one seed
+                    std = np.array([a.std[key][i] if m else np.nan for a, m in zip(aggs, multi)], dtype=float)
+                    sel = np.isfinite(std)
+                    ax.errorbar((x + (i - 1) * width)[sel], mean[sel], yerr=std[sel], fmt="none",
+                                ecolor="#222222", elinewidth=1.0, capsize=2.5, zorder=3)
+            ax.set_xticks(x)
+            ax.set_xticklabels(labels, rotation=40, ha="right")
+            ax.set_title(f"{name} (cm)")
+            ax.grid(True, axis="y", lw=0.3, color="#BBBBBB", zorder=0)
+            ax.set_axisbelow(True)
+        axes[0].legend(frameon=False)
+        ns = sorted({a.n for a in aggs})
+        if not any(multi):
+            note = "one seed per controller (no error bars)"
+        else:
+            note = f"mean ± 1 std over {ns[-1] if len(ns) == 1 else f'{ns[0]}–{ns[-1]}'} seeds"
+            if not all(multi):
+                note += "; controllers with one seed have no error bar"
+        return _save(fig, path, title or "per-axis position error", note)
 
 
 def write_plots(out_dir: Path, runs: list[RunResult], window_s: tuple[float, float] | None = None,
-                trial_name: str = "") -> list[Path]:
-    """Write every plot that has data; returns the files written."""
+                trial_name: str = "", *, config: Any = None) -> list[Path]:
+    """Write every plot that has data; returns the files written.
+
+    ``config`` (the TrialConfig) supplies the fans' on/off times and any injected disturbance to shade.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
+    prefix = f"{trial_name}: " if trial_name else ""
     if any(r.record is not None for r in runs):
         written.append(plot_position_error(runs, out_dir / "position_error.png", window_s,
-                                           f"{trial_name}: position error (true - reference)"))
+                                           f"{prefix}position error (true − reference)", config=config))
         p = _plot_estimates(runs, out_dir / "force_estimate.png", "force_est_ned_N", "force_true_ned_N", "N",
-                            "force NED", window_s, f"{trial_name}: estimated vs true disturbance force")
+                            "force", window_s, f"{prefix}estimated vs true disturbance force (world NED)",
+                            config=config, axis_names=AXES)
         if p:
             written.append(p)
         p = _plot_estimates(runs, out_dir / "torque_estimate.png", "torque_est_frd_Nm", "torque_true_frd_Nm",
-                            "N m", "torque FRD", window_s, f"{trial_name}: estimated vs true disturbance torque")
+                            "N m", "torque", window_s, f"{prefix}estimated vs true disturbance torque (body FRD)",
+                            config=config, axis_names=BODY_AXES)
         if p:
             written.append(p)
     if runs:
-        written.append(plot_error_bars(runs, out_dir / "error_bars.png", f"{trial_name}: MAE / RMS / MaxAE"))
+        written.append(plot_error_bars(runs, out_dir / "error_bars.png", f"{prefix}MAE / RMS / MaxAE"))
     return written
