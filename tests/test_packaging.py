@@ -173,8 +173,16 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
     assert doc["trial"] == "hover_wind" and [x["controller"] for x in doc["runs"]] == ["pi"]
     assert not doc["runs"][0]["crashed"] and doc["runs"][0]["sim_s"] == pytest.approx(20.0)
     assert doc.get("version", gcs.__version__) == gcs.__version__ and doc.get("commit") is None  # no git here
-    for name in ("table.md", "table.csv", "position_error.png"):
+    for name in ("table.md", "table.csv", "position_error.png", "error_bars.png"):
         assert (out / name).stat().st_size > 0
+    assert doc["schema_version"] == 2 and doc["config"]["name"] == "hover_wind"
+    assert doc["config"]["vehicle_resolved"]["file"].startswith(str(site))     # the packaged vehicle preset
+    try:
+        import pyarrow  # noqa: F401 - the venv shares this interpreter's dependencies
+    except ImportError:
+        assert doc["runs"][0]["extra"].get("series") is None
+    else:
+        assert (out / doc["runs"][0]["extra"]["series"]).stat().st_size > 10000
     assert len(list((out / "tlogs").glob("*.tlog"))) == 1
 
     # a user's preset folder in front of the bundled ones; the error names every folder searched

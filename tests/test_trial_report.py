@@ -336,3 +336,15 @@ def test_fans_are_shaded_and_error_bars_drawn_only_with_more_than_one_seed(tmp_p
     assert calls == []                                               # one seed each: no zero-length bars
     plot_error_bars(runs[:3], tmp_path / "mixed.png")
     assert calls == [1] * 9                                          # only pi has two seeds
+
+
+def test_a_controller_keeps_its_colour_across_trials(runs):
+    from gcs.trials.plots import colours_for
+
+    def fake(labels):
+        return [RunResult(lab.split("+")[0], lab, 1, False, 1.0, 0.1, runs[0].metrics) for lab in labels]
+
+    a = colours_for(fake(["pi", "pi_do", "px4_cascade"]))
+    b = colours_for(fake(["pi", "px4_cascade", "pi+att_eso", "pi_eso+att_eso"]))
+    assert a["px4_cascade"] == b["px4_cascade"] and a["pi"] == b["pi"] == "#000000"
+    assert len(set(b.values())) == 4          # variants get their own, unused colours

@@ -85,18 +85,30 @@ def trial_spans(config: Any) -> list[Span]:
     return spans
 
 
+#: Fixed colours of the usual controllers, so one controller looks the same in every trial's figures.
+FIXED_COLOURS = {"pi_do": PALETTE[0], "pi_eso": PALETTE[1], "adrc": PALETTE[2], "mrac": PALETTE[3],
+                 "imrac": PALETTE[4], "pi_adaptive": PALETTE[5], "px4_cascade": PALETTE[6],
+                 "px4_onboard": PALETTE[7], "pi_ndo": PALETTE[8], "pi_ftsdo": PALETTE[9]}
+
+
 def colours_for(runs: list[RunResult]) -> dict[str, str]:
-    """One colour per label, in order of first appearance; the PI baseline is black."""
+    """One colour per label: the PI baseline black, the usual controllers their fixed colour, any other
+    label the next colour not yet used in this trial (in order of first appearance)."""
     out: dict[str, str] = {}
     base = _baseline(runs)
+    labels = list(dict.fromkeys(r.label for r in runs))
+    for lab in labels:
+        if lab == base:
+            out[lab] = PI_COLOUR
+        elif lab in FIXED_COLOURS:
+            out[lab] = FIXED_COLOURS[lab]
+    free = [c for c in PALETTE if c not in out.values()]
+    extra = ("#7F3C8D", "#11A579", "#3969AC", "#F2B701", "#E73F74", "#80BA5A", "#E68310", "#008695")
+    free += [c for c in extra if c not in out.values()]
     k = 0
-    for r in runs:
-        if r.label in out:
-            continue
-        if r.label == base:
-            out[r.label] = PI_COLOUR
-        else:
-            out[r.label] = PALETTE[k % len(PALETTE)]
+    for lab in labels:
+        if lab not in out:
+            out[lab] = free[k % len(free)]
             k += 1
     return out
 
