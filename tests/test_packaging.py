@@ -195,4 +195,14 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
     assert r.returncode == 2 and str(site / "plant_sim" / "_configs" / "trials") in r.stderr, r.stderr
     r = run("plant-sim", "serve", "--vehicle", "nope", timeout=60)
     assert r.returncode == 2 and "mk_quad" in r.stderr, r.stderr
+
+    # gcs fly --sim: the bundled vehicle (default mk_quad) and a wind preset, flown over real UDP
+    from plant_sim.process import free_udp_ports
+    connect, gcs_port, gcs_remote, control = free_udp_ports(4)
+    r = run("gcs", "fly", "--sim", "--headless", "--controller", "pi_eso", "--connect", f"udpin:127.0.0.1:{connect}",
+            "--wind", "constant_5ms_east", "--hover-s", "2", "--sim-gcs-port", str(gcs_port), "--sim-gcs-remote",
+            str(gcs_remote), "--sim-control-port", str(control), "--summary-json", str(work / "fly.json"),
+            "--timeout", "40", timeout=120)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert json.loads((work / "fly.json").read_text())["final_state"] == "LANDED"
     assert time.monotonic() - t0 < 180
