@@ -206,3 +206,30 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert json.loads((work / "fly.json").read_text())["final_state"] == "LANDED"
     assert time.monotonic() - t0 < 180
+
+
+@pytest.mark.e2e
+@needs_source
+def test_editable_install_reads_the_repository_configs(tmp_path):
+    src, venv, work = tmp_path / "src", tmp_path / "venv", tmp_path / "elsewhere"
+    src.mkdir()
+    work.mkdir()
+    _copy_source_tree(src)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", CONFIG_PATH_ENV, "PYTHONHOME")}
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    vpy = venv / "bin" / "python"
+    site = Path(subprocess.run([str(vpy), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                               capture_output=True, text=True, check=True).stdout.strip())
+    deps = [p for p in sys.path if p.endswith(("site-packages", "dist-packages")) and Path(p).is_dir()]
+    (site / "zz_test_deps.pth").write_text("\n".join(deps) + "\n")
+    inst = subprocess.run([sys.executable, "-m", "pip", "--python", str(vpy), "install", "-q", "--no-deps", "-e",
+                           str(src)], capture_output=True, text=True, timeout=300, env=env)
+    assert inst.returncode == 0, inst.stderr[-3000:]
+    (src / "configs" / "trials" / "added_after_install.toml").write_text(USER_TRIAL)   # edits show at once
+    where = subprocess.run([str(vpy), "-c", "import gcs, plant_sim.configfile as c; print(gcs.__file__);"
+                            " print(c.CONFIG_DIR); print(c.resolve_config('added_after_install', 'trials'))"],
+                           capture_output=True, text=True, cwd=work, env=env)
+    assert where.returncode == 0, where.stderr
+    gcs_file, config_dir, preset = where.stdout.split()
+    assert gcs_file == str(src / "gcs" / "__init__.py") and config_dir == str(src / "configs")
+    assert preset == str(src / "configs" / "trials" / "added_after_install.toml")
