@@ -17,6 +17,7 @@ import functools
 import importlib
 import subprocess
 import sys
+from pathlib import Path
 
 from plant_sim.configfile import CONFIG_PATH_ENV, REPO_ROOT, ConfigError, add_config_dirs
 
@@ -28,14 +29,24 @@ CONFIG_DIR_HELP = (f"extra config folder (layout of configs/: DIR/trials, DIR/ve
 
 
 def package_version() -> str:
-    """The installed distribution's version (package metadata); the source's when not installed."""
-    from importlib.metadata import PackageNotFoundError, version
+    """The installed distribution's version (package metadata), when that distribution is the code
+    running here; otherwise (a source checkout on PYTHONPATH, an editable install) the source's
+    ``__version__``, which tests/test_packaging.py keeps equal to pyproject.toml's."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    from plant_sim import __version__
 
     try:
-        return version(DIST_NAME)
+        dist = distribution(DIST_NAME)
     except PackageNotFoundError:
-        from plant_sim import __version__
         return __version__
+    try:
+        installed = Path(str(dist.locate_file("plant_sim/__init__.py")))
+        if installed.is_file() and installed.samefile(Path(__file__).with_name("__init__.py")):
+            return dist.version
+    except (OSError, TypeError, ValueError):
+        pass
+    return __version__
 
 
 @functools.lru_cache(maxsize=1)

@@ -308,6 +308,16 @@ def test_seed_band_is_the_mean_and_std_over_seeds(runs):
     assert band.std[i, 1] == pytest.approx(1.0, rel=1e-3)
     one = seed_band(runs[:1], lambda rec: rec.position_ned)
     assert one.n == 1 and not one.std.any()
+    # a run that ended early (a fly-away) counts only where it has data
+    short = synthetic_run("pi", "pi", 3, 0.30, False)
+    keep = short.record.t <= 10.0
+    for name in ("t", "position_ned", "reference_ned"):
+        setattr(short.record, name, getattr(short.record, name)[keep])
+    band = seed_band([runs[0], short], lambda rec: (rec.position_ned - rec.reference_ned) * 100.0)
+    assert band.t.shape == runs[0].record.t.shape and band.n == 2
+    late = band.t > 10.5
+    np.testing.assert_allclose(band.mean[late, 1], (runs[0].record.position_ned - runs[0].record.reference_ned)[late, 1]
+                               * 100.0)
 
 
 def test_fans_are_shaded_and_error_bars_drawn_only_with_more_than_one_seed(tmp_path, runs, monkeypatch):
