@@ -10,6 +10,7 @@ inertia, ...), which the command-line tools turn into exit code 2.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -257,15 +258,55 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     )
 
 
+def _merge_tables(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``: tables merge key by key, anything else (lists too) replaces."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge_tables(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def _load_vehicle_file(path: Path, depth: int = 0) -> Section:
+    """Parse a vehicle file; ``base = "other_vehicle"`` inherits that file's tables (this file wins).
+
+    A variant (e.g. ``mk_quad_px4default``) then states only what differs from its base.
+    """
+    root = load_toml(path)
+    if not root.has("base"):
+        return root
+    base_name = root.raw("base")
+    if not isinstance(base_name, str) or not base_name:
+        raise root.error("base", f"must be a vehicle name or file (got {base_name!r})")
+    if depth > 4:
+        raise root.error("base", "vehicle inheritance is nested too deep (a cycle?)")
+    base_ref = Path(path).parent / base_name if base_name.endswith(".toml") else base_name
+    base_path = resolve_config(base_ref, "vehicles")
+    if Path(base_path).resolve() == Path(path).resolve():
+        raise root.error("base", "a vehicle cannot be its own base")
+    base = _load_vehicle_file(Path(base_path), depth + 1)
+    own = {k: v for k, v in root._data.items() if k != "base"}
+    return Section(_merge_tables(base._data, own), Path(path), "")
+
+
+def vehicle_document(name_or_path: str | Path) -> tuple[dict, Path]:
+    """The vehicle file as a plain dict with its ``base`` inheritance resolved, and its path."""
+    path = Path(resolve_config(name_or_path, "vehicles"))
+    return copy.deepcopy(_load_vehicle_file(path)._data), path
+
+
 def load_vehicle(name_or_path: str | Path) -> VehicleParams:
-    """Load a vehicle preset by name (``mk_quad``, ``ma2022``, ``quad2kg``) or from a TOML file path.
+    """Load a vehicle preset by name (``mk_quad``, ``mk_quad_px4default``, ``ma2022``, ``quad2kg``) or from
+    a TOML file path. A file may inherit another with ``base = "NAME"`` (its tables merge key by key).
 
     Raises :class:`ConfigError` naming the file, the key and the reason for any problem.
     """
     path = resolve_config(name_or_path, "vehicles")
-    root = load_toml(path)
+    root = _load_vehicle_file(Path(path))
     return vehicle_from_section(root, Path(path).stem)
 
 
 __all__ = ["AutopilotGains", "ConfigError", "G_MPS2", "MocapParams", "VehicleParams", "load_vehicle",
-           "vehicle_from_section"]
+           "vehicle_document", "vehicle_from_section"]

@@ -444,14 +444,9 @@ def vehicle_document(cfg: TrialConfig) -> tuple[dict[str, Any], Path]:
     The same document builds the fast runner's VehicleParams and is written to a file for the
     real-time ``plant-sim serve --vehicle FILE``, so both modes fly the identical vehicle.
     """
-    import tomllib
+    from plant_sim.params import vehicle_document as _vehicle_file
 
-    path = resolve_config(cfg.vehicle, "vehicles")
-    with Path(path).open("rb") as fh:
-        try:
-            doc = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(path, None, f"not valid TOML: {exc}") from None
+    doc, path = _vehicle_file(cfg.vehicle)   # a variant's ``base`` already merged in
     aero = doc.get("aero")
     if cfg.drag_gain != 1.0 and isinstance(aero, dict):
         for key in DRAG_KEYS:
