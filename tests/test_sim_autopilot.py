@@ -15,6 +15,7 @@ from plant_sim.params import load_vehicle
 from plant_sim.vehicle import SimVehicle
 
 MK = load_vehicle("mk_quad")
+MK_PX4 = load_vehicle("mk_quad_px4default")   # the same rig with PX4's default gains
 MK_NO_AERO = dataclasses.replace(MK, drag_linear_Ns_per_m=(0.0, 0.0, 0.0),
                                  drag_quadratic_Ns2_per_m2=(0.0, 0.0, 0.0), rotor_drag_coeff_Ns_per_m=0.0)
 
@@ -153,8 +154,11 @@ def test_rate_target_mode_tracks_body_rate():
     assert abs(v.state.omega_frd[0]) < 0.02
 
 
-def _torque_disturbance_run(eso: bool):
-    v = SimVehicle(MK_NO_AERO, battery_drain=False, attitude_eso=eso)
+def _torque_disturbance_run(eso: bool, params=None):
+    params = params if params is not None else dataclasses.replace(MK_PX4, drag_linear_Ns_per_m=(0.0, 0.0, 0.0),
+                                                                   drag_quadratic_Ns2_per_m2=(0.0, 0.0, 0.0),
+                                                                   rotor_drag_coeff_Ns_per_m=0.0)
+    v = SimVehicle(params, battery_drain=False, attitude_eso=eso)
     v.reset((0.0, 0.0, -50.0), hovering=True)
     v.advance(0.5)
     tau = np.array([0.1, -0.05, 0.02])
@@ -167,8 +171,10 @@ def _torque_disturbance_run(eso: bool):
 
 
 def test_attitude_eso_estimates_torque_and_reduces_attitude_error():
-    """Constant 0.1 N·m roll torque step (seed 003 Table V idea): the ESO estimate converges to the
-    true torque within 2 % in 1.5 s, and the peak roll error drops by > 15 % (measured 2.46° → 1.82°)."""
+    """Constant 0.1 N·m roll torque step (seed 003 Table V idea), PX4-default gains: the ESO estimate
+    converges to the true torque within 2 % in 1.5 s, and the peak roll error drops by > 15 % (measured
+    2.46° → 1.82°). With mk_quad's tuned gains the rate loop itself rejects most of it (measured
+    0.42° → 0.39°): the ESO still helps, less."""
     v_off, _, worst_off = _torque_disturbance_run(False)
     v_on, tau, worst_on = _torque_disturbance_run(True)
     assert v_off.eso_torque_estimate_frd_Nm is None
@@ -176,6 +182,9 @@ def test_attitude_eso_estimates_torque_and_reduces_attitude_error():
     assert np.allclose(v_on.truth.torque_dist_frd_Nm, tau)
     assert worst_on < 0.85 * worst_off
     assert worst_off > 1.0
+    _, _, tuned_off = _torque_disturbance_run(False, MK_NO_AERO)
+    _, _, tuned_on = _torque_disturbance_run(True, MK_NO_AERO)
+    assert tuned_on < tuned_off < 0.25 * worst_off
 
 
 def test_attitude_eso_is_switchable_live_and_quiet_in_still_air():
@@ -193,7 +202,7 @@ def test_attitude_eso_is_switchable_live_and_quiet_in_still_air():
 def test_px4_params_can_be_read_and_changed_live():
     v = SimVehicle(MK_NO_AERO, battery_drain=False)
     params = v.px4_params()
-    assert params["MC_ROLL_P"] == 6.5 and params["MC_ROLLRATE_P"] == 0.15
+    assert params["MC_ROLL_P"] == 11.1 and params["MC_ROLLRATE_P"] == 0.47
     assert params["MC_ROLLRATE_MAX"] == pytest.approx(220.0)
     assert not v.set_param("MC_NO_SUCH", 1.0)
     assert not v.set_param("MC_ROLL_P", math.nan)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -39,8 +40,12 @@ def test_presets_load_with_paper_numbers():
     assert np.allclose(np.diag(mk.inertia_matrix), (0.015, 0.014, 0.0294))
     assert mk.esc_tau_up_s == 0.1 and mk.max_thrust_N == 7.0
     assert isinstance(mk.thrust_curve, ThrustCurve) and mk.thrust_curve.max_thrust_N == 7.0
-    assert mk.gains.att_p == (6.5, 6.5, 2.8) and mk.gains.yaw_weight == 0.4   # the paper-era PX4 default
-    assert mk.gains.rate_p == (0.15, 0.15, 0.2) and mk.gains.rate_d == (0.003, 0.003, 0.0)
+    assert mk.gains.att_p == (11.1, 11.1, 2.8) and mk.gains.yaw_weight == 0.4   # autotune (roll, pitch)
+    assert mk.gains.rate_p == (0.47, 0.439, 0.2) and mk.gains.rate_d == (0.0169, 0.0158, 0.0)
+    px4 = load_vehicle("mk_quad_px4default")   # the same rig with PX4's default gains (inherits mk_quad)
+    assert px4.gains.att_p == (4.0, 4.0, 2.8) and px4.gains.rate_p == (0.15, 0.15, 0.2)
+    assert px4.gains.rate_i == (0.2, 0.2, 0.1) and px4.gains.rate_d == (0.003, 0.003, 0.0)
+    assert dataclasses.replace(px4, gains=mk.gains, name=mk.name, source_file=mk.source_file) == mk
     assert mk.gains.rate_max_rad_s[0] == pytest.approx(math.radians(220.0))
     assert 0.4 < mk.hover_thrust_norm() < 0.7
 
@@ -68,7 +73,7 @@ def test_load_by_path_equals_preset():
     (("arm_length_m = 0.25", "arm_length_m = 0.25\narm_lenght_m = 0.3"), "rotors.arm_lenght_m", "unknown key"),
     (("max_thrust_N = 7.0 ", "# max_thrust_N removed "), "rotors.max_thrust_N", "missing"),
     (("esc_tau_up_s = 0.1 ", "esc_tau_up_s = 'fast' "), "rotors.esc_tau_up_s", "must be a number"),
-    (("rate_p = [0.15, 0.15, 0.2]", "rate_p = [0.15, 0.15]"), "autopilot.rate_p", "list of 3 numbers"),
+    (("rate_p = [0.47, 0.439, 0.2]", "rate_p = [0.15, 0.15]"), "autopilot.rate_p", "list of 3 numbers"),
     (("max_thrust_N = 7.0 ", "max_thrust_N = 2.0 "), "body.mass_kg", "cannot hover"),
 ])
 def test_bad_vehicle_config_is_rejected_with_file_key_reason(tmp_path, edit, key, reason):
