@@ -10,7 +10,7 @@ time constant or the thrust curve from the vehicle file):
 
 1. **Identify the rate plant** (normalized torque setpoint → body rate) per axis, hovering in still
    air with the vehicle's current gains, as PX4 does: a seeded pseudo-random binary sequence (PRBS)
-   of ±``amplitude`` rad/s is added to the rate setpoint of one axis while the attitude loop holds the
+   of ±``amplitude`` rad/s (50 ms bits; halved until the torque setpoint stays linear) is added to the rate setpoint of one axis while the attitude loop holds the
    vehicle level. The torque setpoint is what the onboard rate controller computes (PX4 logs it as
    ``vehicle_torque_setpoint``); here it is recomputed step by step from the flown state with the
    autopilot's own functions and parameters. Both signals are band-passed by the same filters (PX4:
@@ -119,6 +119,7 @@ class RateModel:
     b2: float
     fit_percent: float          # one-step-ahead fit of the filtered rate, 100·(1 − ‖e‖/‖y‖)
     samples: int
+    amplitude_rad_s: float = math.nan   # PRBS amplitude flown
 
     def poles(self) -> np.ndarray:
         return np.roots([1.0, self.a1, self.a2])
@@ -225,12 +226,26 @@ def identify(u: np.ndarray, y: np.ndarray, h: float, axis: str, dt_model: float 
     return RateModel(axis, step * h, a1, a2, b1, b2, float(fit), int(len(Y)))
 
 
+#: the excitation must stay linear: the torque setpoint it produces stays under this fraction of the
+#: mixer's room at hover (≈ 0.67); otherwise the amplitude is halved and the axis flown again (PX4's
+#: autotune does the same on "unsuccessful allocation").
+TORQUE_EXCITATION_LIMIT = 0.35
+
+
 def identify_vehicle(params: VehicleParams, seed: int = 1, seconds: float = 12.0,
-                     axes: tuple[int, ...] = (0, 1, 2)) -> dict[str, RateModel]:
+                     axes: tuple[int, ...] = (0, 1, 2), amplitude_rad_s: float = 0.7,
+                     bit_s: float = 0.05) -> dict[str, RateModel]:
+    """Identify each axis; PRBS ±amplitude (PX4's MC_AT_SYSID_AMP default 0.7 rad/s) with 50 ms bits."""
     models = {}
     for axis in axes:
-        u, y, h = fly_excitation(params, axis, seconds=seconds, seed=seed + axis)
-        models[AXES[axis]] = identify(u, y, h, AXES[axis])
+        amp = amplitude_rad_s
+        for _ in range(6):
+            u, y, h = fly_excitation(params, axis, seconds=seconds, seed=seed + axis, amplitude_rad_s=amp,
+                                     bit_s=bit_s)
+            if np.max(np.abs(u)) <= TORQUE_EXCITATION_LIMIT:
+                break
+            amp *= 0.5
+        models[AXES[axis]] = dataclasses.replace(identify(u, y, h, AXES[axis]), amplitude_rad_s=amp)
     return models
 
 
@@ -480,7 +495,7 @@ def run(vehicle: str, seed: int = 1, target: TuningTarget = TuningTarget(), out=
     for name, m in models.items():
         p(f"   {name:5s} dt {m.dt_s * 1e3:.0f} ms  a1 {m.a1:+.5f} a2 {m.a2:+.5f} b1 {m.b1:+.5f} b2 {m.b2:+.5f}  "
           f"fit {m.fit_percent:.2f} %  -> poles {m.integrator_pole:.4f} (integrator), tau {m.tau_s * 1e3:.1f} ms, "
-          f"K {m.gain:.1f} rad/s^2 per unit torque")
+          f"K {m.gain:.1f} rad/s^2 per unit torque (PRBS +-{m.amplitude_rad_s:.3g} rad/s)")
     wa = target.attitude_factor * omega_pos
     p(f"2. target: position PI tr95 = {target.position_tr95_s:g} s (w0 {target.position_omega0_rad_s():.2f} rad/s) has its "
       f"open-loop crossover at {omega_pos:.2f} rad/s; attitude closed loop: real pole "
