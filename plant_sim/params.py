@@ -26,7 +26,8 @@ G_MPS2 = 9.80665  # standard gravity, m/s²
 
 @dataclass(frozen=True)
 class AutopilotGains:
-    """PX4-like onboard attitude + rate controller settings (PX4 parameter names in comments).
+    """PX4-like onboard attitude + rate controller settings (PX4 parameter names in comments; the
+    defaults are PX4's current ones except THR_MDL_FAC).
 
     Rates in rad/s, gains dimensionless in PX4's normalized-torque units (torque ∈ [−1, 1]).
     """
@@ -42,8 +43,8 @@ class AutopilotGains:
     rate_k: tuple[float, float, float] = (1.0, 1.0, 1.0)         # MC_*RATE_K (multiplies P, I, D)
     rate_int_lim: tuple[float, float, float] = (0.3, 0.3, 0.3)   # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM
     yaw_torque_cutoff_hz: float = 2.0                            # MC_YAW_TQ_CUTOFF
-    dgyro_cutoff_hz: float = 30.0                                # IMU_DGYRO_CUTOFF (D-term derivative filter)
-    thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes
+    dgyro_cutoff_hz: float = 20.0                                # IMU_DGYRO_CUTOFF (D-term derivative filter; PX4 current default)
+    thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes (PX4: 0.0; 1.0 = the presets' quadratic motors)
     eso_bandwidth_hz: float = 4.0                                # attitude ESO poles (all at 2π·f), seed 003 Table V
     eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
 

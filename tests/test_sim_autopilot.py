@@ -202,7 +202,7 @@ def test_attitude_eso_is_switchable_live_and_quiet_in_still_air():
 def test_px4_params_can_be_read_and_changed_live():
     v = SimVehicle(MK_NO_AERO, battery_drain=False)
     params = v.px4_params()
-    assert params["MC_ROLL_P"] == 11.1 and params["MC_ROLLRATE_P"] == 0.465
+    assert params["MC_ROLL_P"] == 11.1 and params["MC_ROLLRATE_P"] == 0.464
     assert params["MC_ROLLRATE_MAX"] == pytest.approx(220.0)
     assert not v.set_param("MC_NO_SUCH", 1.0)
     assert not v.set_param("MC_ROLL_P", math.nan)

@@ -47,8 +47,8 @@ def test_autotune_reproduces_the_stored_gains(identified):
 
 
 def test_stored_gains_have_the_stated_margins(identified):
-    """On the identified model: rate and attitude loops PM ≥ 45°, GM ≥ 6 dB (measured 57°/27 dB and
-    55°/11 dB); a 5° error stays below MC_ROLLRATE_MAX and asks < 0.6 of normalized torque."""
+    """On the identified model: rate and attitude loops PM ≥ 45°, GM ≥ 6 dB (measured 52°/28 dB and
+    56°/12 dB); a 5° error stays below MC_ROLLRATE_MAX and asks < 0.6 of normalized torque."""
     g = MK.gains
     for i, name in enumerate(("roll", "pitch")):
         d = at._figures(identified[name], name, g.rate_p[i], g.rate_i[i], g.rate_d[i], g.att_p[i], g)
@@ -60,7 +60,7 @@ def test_stored_gains_have_the_stated_margins(identified):
 
 
 def test_tuned_roll_step_meets_the_stated_t63():
-    """5° roll step on the nonlinear sim: t63 ≤ 115 ms (measured 103 ms), overshoot < 15 % (12 %), motors
+    """5° roll step on the nonlinear sim: t63 ≤ 115 ms (measured 102 ms), overshoot < 15 % (11 %), motors
     never saturate; PX4's defaults on the same rig: t63 > 200 ms."""
     _, _, f = at.step_response(MK, 5.0, 0)
     assert f.t63_s <= 0.115

@@ -41,7 +41,7 @@ def test_presets_load_with_paper_numbers():
     assert mk.esc_tau_up_s == 0.1 and mk.max_thrust_N == 7.0
     assert isinstance(mk.thrust_curve, ThrustCurve) and mk.thrust_curve.max_thrust_N == 7.0
     assert mk.gains.att_p == (11.1, 11.1, 2.8) and mk.gains.yaw_weight == 0.4   # autotune (roll, pitch)
-    assert mk.gains.rate_p == (0.465, 0.433, 0.2) and mk.gains.rate_d == (0.0165, 0.0154, 0.0)
+    assert mk.gains.rate_p == (0.464, 0.432, 0.2) and mk.gains.rate_d == (0.0165, 0.0153, 0.0)
     px4 = load_vehicle("mk_quad_px4default")   # the same rig with PX4's default gains (inherits mk_quad)
     assert px4.gains.att_p == (4.0, 4.0, 2.8) and px4.gains.rate_p == (0.15, 0.15, 0.2)
     assert px4.gains.rate_i == (0.2, 0.2, 0.1) and px4.gains.rate_d == (0.003, 0.003, 0.0)
@@ -73,7 +73,7 @@ def test_load_by_path_equals_preset():
     (("arm_length_m = 0.25", "arm_length_m = 0.25\narm_lenght_m = 0.3"), "rotors.arm_lenght_m", "unknown key"),
     (("max_thrust_N = 7.0 ", "# max_thrust_N removed "), "rotors.max_thrust_N", "missing"),
     (("esc_tau_up_s = 0.1 ", "esc_tau_up_s = 'fast' "), "rotors.esc_tau_up_s", "must be a number"),
-    (("rate_p = [0.465, 0.433, 0.2]", "rate_p = [0.15, 0.15]"), "autopilot.rate_p", "list of 3 numbers"),
+    (("rate_p = [0.464, 0.432, 0.2]", "rate_p = [0.15, 0.15]"), "autopilot.rate_p", "list of 3 numbers"),
     (("max_thrust_N = 7.0 ", "max_thrust_N = 2.0 "), "body.mass_kg", "cannot hover"),
 ])
 def test_bad_vehicle_config_is_rejected_with_file_key_reason(tmp_path, edit, key, reason):

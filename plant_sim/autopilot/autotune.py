@@ -10,8 +10,8 @@ time constant or the thrust curve from the vehicle file):
 
 1. **Identify the rate plant** (normalized torque setpoint → body rate) per axis, hovering in still
    air with the vehicle's current gains, as PX4 does: a seeded pseudo-random binary sequence (PRBS)
-   of ±``amplitude`` rad/s (50 ms bits; halved until the torque setpoint stays linear) is added to the rate setpoint of one axis while the attitude loop holds the
-   vehicle level. The torque setpoint is what the onboard rate controller computes (PX4 logs it as
+   of ±``amplitude`` rad/s (50 ms bits; halved until the torque setpoint stays linear) is added to
+   the rate setpoint of one axis while the attitude loop holds the vehicle level. The torque setpoint is what the onboard rate controller computes (PX4 logs it as
    ``vehicle_torque_setpoint``); here it is recomputed step by step from the flown state with the
    autopilot's own functions and parameters. Both signals are band-passed by the same filters (PX4:
    0.5 Hz high-pass, gyro-cutoff low-pass), decimated to ``dt_model`` and fitted by least squares to
@@ -22,23 +22,27 @@ time constant or the thrust curve from the vehicle file):
    Its poles give the physical reading: one at z ≈ 1 (the rigid body integrates torque) and one at
    e^(−dt/τ) (the motor/ESC lag τ); the gain K is the angular acceleration per unit torque command.
 
-2. **Place the gains** on the identified model (PX4's structures and units: rate PID in normalized
-   torque per rad/s with D on the measured, 30 Hz-filtered angular acceleration; attitude P in
-   rad/s per rad). The target is physical and stated in :class:`TuningTarget`:
+2. **Place the gains** on the identified K/(s(τs + 1)), in PX4's structures and units (rate PID in
+   normalized torque per rad/s, D on the measured 30 Hz-filtered angular acceleration, attitude P in
+   rad/s per rad). With u = Kp·(K_att·(θ_d − θ) − θ') − Kd·θ'' the closed attitude loop is
 
-   - the ground station's position loop is the slowest loop that must stay stable: PI with
-     tr95 = 2 s (seed 003 Table V) has an open-loop crossover ω_pos ≈ 8.9 rad/s on any mass (the
-     PI's gains scale with the mass);
-   - attitude loop crossover ω_att = ``attitude_factor`` (2.5) × ω_pos: inner loop several times
-     faster than the outer one (a first-order inner loop then costs the outer loop
-     atan(1/2.5) ≈ 22° of phase instead of ≈ 55° with today's 165 ms attitude step);
-   - rate loop crossover ω_rate = ``rate_factor`` (3) × ω_att (the usual cascade separation);
-   - the rate PID's D/P ratio puts its zero on the identified motor pole (D/P = τ), its I/P ratio
-     puts the integral zero a decade below the rate crossover (I/P = ω_rate / 10);
-   - acceptance: rate and attitude loops each with phase margin ≥ 45° and gain margin ≥ 6 dB on
-     the identified model (with the 1 kHz loop's half-sample hold and the D-term filter), and the
-     rate setpoint of a 5° attitude error below MC_*RATE_MAX.
+       θ/θ_d = K·Kp·K_att / (τs³ + (1 + K·Kd)s² + K·Kp·s + K·Kp·K_att)
 
+   so the three gains place its three poles. The target (:class:`TuningTarget`) is physical and stated:
+
+   - the slowest loop that must stay stable on top of it is the ground station's position loop: PI
+     with tr95 = 2 s (seed 003 Table V's faster tuning) has its open-loop crossover at 8.9 rad/s
+     (on any mass: the PI's gains scale with the mass);
+   - the attitude loop is a 3rd-order Butterworth (poles ω_n·e^(±j120°) and −ω_n: maximally flat, the
+     textbook shape for an inner loop) with ω_n = ``attitude_factor`` (2.5) × that crossover = 22 rad/s;
+   - the rate I only trims offsets: I/P = ``integral_ratio`` (0.2) × ω_n;
+   - acceptance: rate and attitude loops each with phase margin ≥ 45° and gain margin ≥ 6 dB on the
+     identified model (with the D-term filter and the 1 kHz hold), a 5° attitude error asks less than
+     MC_*RATE_MAX and its first torque command stays under 0.6 (the mixer's room at hover ≈ 0.67).
+
+   The factor 2.5 is the largest (in steps of 0.25) that the last constraint allows: the torque of a
+   5° step grows as ω_n³ (roll: 0.46 at 2.5, just over 0.6 at 2.75); a faster attitude loop on τ = 0.1 s motors
+   needs more torque than the motors have around hover.
    Yaw keeps PX4's default gains (yaw authority is small and yaw does not enter the position loop);
    its identified model and margins are reported.
 
