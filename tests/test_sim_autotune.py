@@ -101,3 +101,20 @@ def test_vehicle_inheritance(tmp_path):
     with pytest.raises(ConfigError, match="att_pp"):
         load_vehicle(tmp_path / "typo.toml")
     assert math.isclose(MK_PX4.mass_kg, MK.mass_kg)
+
+
+def test_command_from_px4_defaults_writes_the_stored_gains(tmp_path, capsys):
+    """`python -m plant_sim.autopilot.autotune FILE --write`, started from PX4's default gains (a copy of
+    mk_quad_px4default), writes mk_quad's stored roll/pitch gains within 5 % and names itself in the file."""
+    path = tmp_path / "px4start.toml"
+    shutil.copy(CONFIG_DIR / "vehicles" / "mk_quad_px4default.toml", path)
+    assert at.main([str(path), "--write"]) == 0
+    out = capsys.readouterr().out
+    assert "target met" in out and "t63" in out and "PM" in out
+    tuned = load_vehicle(path).gains
+    for key in ("att_p", "rate_p", "rate_i", "rate_d"):
+        for i in (0, 1):
+            assert getattr(tuned, key)[i] == pytest.approx(getattr(MK.gains, key)[i], rel=0.05), key
+    assert tuned.att_p[2] == 2.8 and tuned.rate_p[2] == 0.2
+    assert "# autotune:" in path.read_text() and "--write` on" in path.read_text()
+    assert at.main([str(tmp_path / "missing.toml")]) == 2

@@ -487,7 +487,9 @@ def write_gains(path: Path, gains: AutopilotGains, note: str) -> None:
 
 
 # ------------------------------------------------------------------------------------------------
-def run(vehicle: str, seed: int = 1, target: TuningTarget = TuningTarget(), out=sys.stdout):
+def run(vehicle: str, seed: int = 1, target: TuningTarget = TuningTarget(), out=None):
+    """Identify, design, verify and print (to ``out``, default stdout); returns everything computed."""
+    out = sys.stdout if out is None else out
     params = load_vehicle(vehicle)
     models = identify_vehicle(params, seed=seed)
     new_gains, designs, omega_pos = design(models, params.gains, target)
