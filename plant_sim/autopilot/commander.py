@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
-from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams
+from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams, thrust_to_attitude
 from plant_sim.autopilot.params_store import ParamStore
 from plant_sim.telemetry import LocalEstimate, yaw_of
 
@@ -482,7 +482,15 @@ class Commander:
             yaw_sp=yaw_sp, yawspeed_sp=yawspeed_sp, yaw=state_yaw)
         if not out.valid:
             self.counters["pos_control_invalid"] += 1
-        q, thrust = out.attitude()
+        if self.landed:
+            # Still on the ground: lift off level. PX4 makes no horizontal corrections before take-off
+            # and limits the tilt to MPC_TILTMAX_LND during its ramp (MulticopterPositionControl); the
+            # sim's ground contact holds the attitude (a real frame pivots on its legs), so a tilt asked
+            # on the ground only drives the rate loop into the mixer's limits, which then cut the
+            # collective and keep the vehicle down.
+            q, thrust = thrust_to_attitude((0.0, 0.0, out.thrust_ned[2]), out.yaw_sp)
+        else:
+            q, thrust = out.attitude()
         thrust = min(max(thrust, 0.0), 1.0)
         self._send_attitude(0, q, None, out.yawspeed_sp, thrust)
         # hover thrust estimator (PX4 fuses only while airborne)
