@@ -11,8 +11,8 @@ time constant or the thrust curve from the vehicle file):
 1. **Identify the rate plant** (normalized torque setpoint → body rate) per axis, hovering in still
    air with the vehicle's current gains, as PX4 does: a seeded pseudo-random binary sequence (PRBS)
    of ±``amplitude`` rad/s (50 ms bits; halved until the torque setpoint stays linear) is added to
-   the rate setpoint of one axis while the attitude loop holds the vehicle level. The torque setpoint is what the onboard rate controller computes (PX4 logs it as
-   ``vehicle_torque_setpoint``); here it is recomputed step by step from the flown state with the
+   the rate setpoint of one axis while the attitude loop holds the vehicle level. The torque
+   setpoint is what the onboard rate controller computes (PX4 logs it as ``vehicle_torque_setpoint``); here it is recomputed step by step from the flown state with the
    autopilot's own functions and parameters. Both signals are band-passed by the same filters (PX4:
    0.5 Hz high-pass, gyro-cutoff low-pass), decimated to ``dt_model`` and fitted by least squares to
    the discrete model PX4 fits (2 poles, strictly causal numerator)::
@@ -472,12 +472,14 @@ def write_gains(path: Path, gains: AutopilotGains, note: str) -> None:
     values = {k: _fmt(getattr(gains, k)) for k in _KEYS}
     seen = set()
     for i, ln in enumerate(body):
-        m = re.match(r"^(\s*)(\w+)(\s*=\s*)(\[[^\]]*\])(.*)$", ln)
+        m = re.match(r"^(\s*)(\w+)(\s*=\s*)(\[[^\]]*\])(\s*)(#.*)?$", ln)
         if m and m.group(2) in values:
-            val = values[m.group(2)]
-            rest = m.group(5)
-            pad = max(1, len(m.group(4)) + len(rest) - len(rest.lstrip()) - len(val)) if rest.strip() else 0
-            body[i] = f"{m.group(1)}{m.group(2)}{m.group(3)}{val}{' ' * pad if rest.strip() else ''}{rest.lstrip() if rest.strip() else ''}"
+            head = f"{m.group(1)}{m.group(2)}{m.group(3)}{values[m.group(2)]}"
+            comment = m.group(6)
+            if comment:   # keep the comment in its column (at least one space after the value)
+                column = len(ln) - len(comment)
+                head = head + " " * max(1, column - len(head)) + comment
+            body[i] = head
             seen.add(m.group(2))
     for k in _KEYS:
         if k not in seen:
