@@ -10,6 +10,8 @@ give the same signal however the time axis is chunked (they generate on their ow
 - :class:`SumOfSines` — Σ A_k sin(2π f_k t + φ_k) per axis (seed 000's turbulence: low frequencies
   large, higher ones smaller, all ≤ 10 Hz).
 - :class:`DrydenTurbulence` — MIL-F-8785C Dryden spectra with intensity σ and length scale L.
+- :class:`FanGatedWind` — a field (the fans' Dryden turbulence) that blows only with the fans:
+  scaled by the fan level 0..1 of the schedules in the same sum (see the class for the physics).
 - :func:`load_wind` builds any of these from a TOML table (``configs/winds/*.toml``).
 """
 
@@ -291,11 +293,74 @@ class DrydenTurbulence(WindField):
         return out
 
 
+class FanGatedWind(WindField):
+    """``inner`` scaled by the fan level (0..1) of fan schedules: turbulence that belongs to the fans.
+
+    Physics: the turbulence behind a fan is the fan jet's own (shear-layer eddies, blade wakes).
+    Its intensity I = σ/U is a property of the jet, roughly constant as the flow speed U changes, so
+    the turbulent velocity scales with the mean flow: σ(t) = σ·level(t), where level(t) is the fan
+    schedule's spin-up/down ramp (:meth:`WindSchedule.level`). With the fans off the air is still
+    (level 0 → exactly zero wind from this part). Not modelled: the eddies' time scale L/V also
+    stretches as the flow slows (the Dryden filter keeps its design airspeed).
+
+    The sources are bound by the enclosing :class:`WindSum` (its fan schedules; with several the
+    largest level counts), or explicitly with :meth:`bind`. Unbound, the field is silent (no fans).
+    """
+
+    def __init__(self, inner: WindField, schedules: Sequence["WindSchedule"] | None = None) -> None:
+        self.inner = inner
+        self.sources: list[WindSchedule] = list(schedules) if schedules else []
+        self.required = False   # load_wind: the file asked for gate = "fans" (an error without fans)
+
+    def bind(self, schedules: Sequence["WindSchedule"]) -> None:
+        self.sources = list(schedules)
+
+    def level(self, t: np.ndarray) -> np.ndarray:
+        """Gate 0..1 at times t: the largest fan level among the sources."""
+        t = _as_times(t)
+        out = np.zeros(t.size)
+        for s in self.sources:
+            np.maximum(out, s.level(t), out=out)
+        return out
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = _as_times(t)
+        gate = self.level(t)
+        if not np.any(gate > 0.0):
+            return np.zeros((t.size, 3))   # fans off: the inner field's random stream is not advanced
+        return self.inner.sample(t) * gate[:, None]
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    @property
+    def version(self) -> int:
+        return self.inner.version
+
+
 class WindSum(WindField):
-    """The sum of several wind fields."""
+    """The sum of several wind fields.
+
+    Fan-gated parts (:class:`FanGatedWind`, also inside nested sums) that are not bound yet are bound
+    to all fan schedules of this sum.
+    """
 
     def __init__(self, fields: Sequence[WindField]) -> None:
         self.fields = list(fields)
+        schedules = self.schedules()
+        if schedules:
+            for part in self.gated_parts():
+                if not part.sources:
+                    part.bind(schedules)
+
+    def gated_parts(self) -> list[FanGatedWind]:
+        out: list[FanGatedWind] = []
+        for f in self.fields:
+            if isinstance(f, FanGatedWind):
+                out.append(f)
+            elif isinstance(f, WindSum):
+                out.extend(f.gated_parts())
+        return out
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = _as_times(t)
@@ -326,6 +391,7 @@ Dryden = DrydenTurbulence
 Sum = WindSum
 
 WIND_KINDS = ("constant", "schedule", "sines", "dryden", "sum")
+GATES = ("fans", "always")
 
 
 def _component_seed(sec: Section, seed: int | None, index: int) -> int:
@@ -341,11 +407,15 @@ def load_wind(section: Section, seed: int | None = None, _index: int = 0) -> Win
     ``kind`` selects the type: ``constant`` (velocity_ned_mps), ``schedule`` (velocity_ned_mps,
     t_on_s, t_off_s, ramp_tau_s), ``sines`` (amplitudes_mps = [[ax, ay, az], ...], frequencies_hz,
     optional phases_rad, mean_ned_mps, seed), ``dryden`` (sigma_mps, length_scale_m, airspeed_mps,
-    seed, grid_dt_s, longitudinal_axis) or ``sum`` (``[[<table>.parts]]``, each one of these).
+    seed, grid_dt_s, longitudinal_axis, gate) or ``sum`` (``[[<table>.parts]]``, each one of these).
+    ``gate`` (dryden and sines): ``"fans"`` = the part is the fans' turbulence and blows only with them,
+    scaled by their level (:class:`FanGatedWind`); ``"always"`` = it blows all the time (ambient
+    turbulence). Default: ``"fans"`` for a part of a sum that has a fan schedule, else ``"always"``.
     ``seed``, when given (a trial's run seed), replaces the random components' seeds by seeds derived from it.
     Errors are ConfigError naming file, key and reason.
     """
     kind = section.string("kind", choices=WIND_KINDS)
+    gate = (section.string("gate", choices=GATES) if kind in ("dryden", "sines") and section.has("gate") else None)
     try:
         if kind == "constant":
             field: WindField = ConstantWind(section.vector("velocity_ned_mps", 3))
@@ -384,7 +454,19 @@ def load_wind(section: Section, seed: int | None = None, _index: int = 0) -> Win
             parts = section.sections("parts")
             if not parts:
                 raise section.error("parts", "a 'sum' wind needs at least one [[parts]] table")
-            field = WindSum([load_wind(p, seed, _index * 16 + i + 1) for i, p in enumerate(parts)])
+            built = [load_wind(p, seed, _index * 16 + i + 1) for i, p in enumerate(parts)]
+            has_fans = any(f.schedules() for f in built)
+            for i, (p, f) in enumerate(zip(parts, built)):
+                if isinstance(f, FanGatedWind) and not has_fans and f.required:
+                    raise p.error("gate", '"fans" needs a fan schedule (kind = "schedule") in the same sum')
+                if isinstance(f, FanGatedWind) and not has_fans:
+                    built[i] = f.inner            # default gate without fans: blows always
+            field = WindSum(built)
+        if gate == "fans" and _index == 0:
+            raise section.error("gate", '"fans" needs a fan schedule: put this part in a kind = "sum" with one')
+        if kind in ("dryden", "sines") and gate != "always" and _index != 0:
+            field = FanGatedWind(field)           # bound to the sum's fan schedules (or unwrapped above)
+            field.required = gate == "fans"
     except ValueError as exc:
         if isinstance(exc, ConfigError):
             raise
@@ -404,5 +486,5 @@ def load_wind_file(name_or_path: str | Path, seed: int | None = None) -> WindFie
     return field
 
 
-__all__ = ["Constant", "ConstantWind", "Dryden", "DrydenTurbulence", "Schedule", "Sum", "SumOfSines",
+__all__ = ["Constant", "ConstantWind", "Dryden", "DrydenTurbulence", "FanGatedWind", "Schedule", "Sum", "SumOfSines",
            "WindField", "WindSchedule", "WindSum", "load_wind", "load_wind_file"]

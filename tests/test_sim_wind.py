@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from plant_sim.configfile import CONFIG_DIR, ConfigError, load_toml
-from plant_sim.wind import (ConstantWind, DrydenTurbulence, SumOfSines, WindSchedule, WindSum, load_wind,
+from plant_sim.wind import (ConstantWind, DrydenTurbulence, FanGatedWind, SumOfSines, WindSchedule, WindSum, load_wind,
                             load_wind_file)
 
 
@@ -150,3 +151,70 @@ def test_bad_wind_tables_are_rejected(tmp_path, text, key, reason):
     with pytest.raises(ConfigError) as info:
         load_wind(load_toml(path).section("wind"))
     assert info.value.key == key and reason in info.value.reason and str(path) in str(info.value)
+
+
+# ---- fan-gated turbulence (issue 9: still air is still) ------------------------------------------
+
+def _trial_wind(seed: int = 1):
+    from gcs.trials.config import load_trial
+    cfg = load_trial(CONFIG_DIR / "trials" / "hover_wind.toml")
+    return load_wind(cfg.wind_section(), seed), cfg
+
+
+def test_hover_wind_quiet_window_has_no_turbulence_and_fans_on_has_the_configured_sigma():
+    """hover_wind.toml (inline [wind]): before the fans (quiet window 15–25 s) the wind is exactly 0;
+    with the fans fully on (30–55 s, > 5 ramp time constants after switching on) the turbulence has
+    the configured σ (0.4, 0.5, 0.3) m/s about the 5 m/s mean. 25 s at L/V = 0.6 s is ≈ 40
+    correlation times per axis: sample σ within 25 %, averaged over 4 seeds within 12 %."""
+    stds = []
+    for seed in (1, 2, 3, 4):
+        field, cfg = _trial_wind(seed)
+        q0, q1 = cfg.metrics.quiet_window_s
+        quiet = field.sample(np.arange(q0, q1, 0.005))
+        assert np.array_equal(quiet, np.zeros_like(quiet))
+        on = field.sample(np.arange(30.0, 55.0, 0.005))
+        assert on[:, 1].mean() == pytest.approx(5.0, abs=0.5)
+        stds.append(on.std(axis=0))
+        assert np.allclose(stds[-1], (0.4, 0.5, 0.3), rtol=0.25)
+        after = field.sample(np.arange(70.0, 80.0, 0.005))   # 15 s after the fans stopped: e^-15 of it left
+        assert np.all(np.abs(after) < 1e-4)
+    assert np.allclose(np.mean(stds, axis=0), (0.4, 0.5, 0.3), rtol=0.12)
+
+
+def test_fan_gated_turbulence_scales_with_the_fan_ramp_and_live_toggle():
+    sched = WindSchedule((0.0, 5.0, 0.0), ramp_tau_s=1.0)
+    turb = DrydenTurbulence((0.5, 0.5, 0.5), 5.0, 5.0, seed=4)
+    ref = DrydenTurbulence((0.5, 0.5, 0.5), 5.0, 5.0, seed=4)
+    w = WindSum([sched, FanGatedWind(turb)])
+    t = np.arange(0.0, 30.0, 0.01)
+    assert np.array_equal(w.sample(t), np.zeros((t.size, 3)))       # fans never switched on
+    w.set_fans(True, 10.0)                                           # live toggle (dashboard key)
+    w.reset()
+    w.set_fans(True, 10.0)
+    got = w.sample(t)
+    level = sched.level(t)
+    expect = ref.sample(t) * level[:, None]
+    expect[:, 1] += 5.0 * level
+    assert np.allclose(got, expect)
+    assert np.all(got[t < 10.0] == 0.0)
+
+
+def test_gate_option_in_files():
+    def build(gate_line: str, with_fans: bool = True):
+        parts = ('[[wind.parts]]\nkind = "schedule"\nvelocity_ned_mps = [0.0, 5.0, 0.0]\nt_on_s = 5.0\n'
+                 if with_fans else '[[wind.parts]]\nkind = "constant"\nvelocity_ned_mps = [0.0, 1.0, 0.0]\n')
+        text = ('[wind]\nkind = "sum"\n' + parts +
+                f'[[wind.parts]]\nkind = "dryden"\n{gate_line}\nsigma_mps = [0.3, 0.3, 0.3]\n')
+        import tomllib
+        from plant_sim.configfile import Section
+        return load_wind(Section(tomllib.loads(text), Path("test.toml"), "").section("wind"))
+
+    t = np.arange(0.0, 5.0, 0.01)   # fans off before 5 s
+    assert np.all(build('gate = "fans"').sample(t) == 0.0)
+    assert np.all(build('').sample(t) == 0.0)                       # default with fans: gated
+    assert np.all(np.abs(build('gate = "always"').sample(t)[:, 0]) > 0.0)   # ambient turbulence: blows always
+    assert np.all(np.abs(build('', with_fans=False).sample(t)[:, 0]) > 0.0)  # default without fans: always
+    with pytest.raises(ConfigError, match="gate"):
+        build('gate = "fans"', with_fans=False)
+    with pytest.raises(ConfigError, match="gate"):
+        build('gate = "sometimes"')
