@@ -1,9 +1,17 @@
-"""Motion-capture sensor model: fixed-rate pose samples with Gaussian noise and latency.
+"""Motion-capture sensor model: pose samples on the mocap's own clock, Gaussian noise, latency.
 
-Captures happen at t = k / rate_hz (k integer) from the true pose at that physics step. Position
-noise is white Gaussian (σ per axis, m); attitude noise is a small body-frame rotation with a
-Gaussian rotation vector (σ per axis, rad): q_meas = q ⊗ exp(½ δθ). A sample becomes available
-``latency_s`` after its capture.
+The mocap system (OptiTrack cameras and their PC) runs on its own quartz clock, not the autopilot's:
+its frames fall at t_k = φ + k·T (simulated = autopilot time), with a phase φ ∈ [0, 1/rate) and a
+period T = 1 / (rate·(1 + ε)) whose relative rate error ε is that of two free-running crystal
+oscillators (datasheet tolerances ±10…±50 ppm each). Both are drawn per seed (``clock_phase_s`` < 0,
+``clock_ppm``: ε uniform in ±clock_ppm·1e-6) unless fixed in the MocapParams. So the phase between
+the captures and anything periodic on the vehicle (the 50 Hz telemetry, the EKF's 10 ms steps) is
+arbitrary and drifts slowly (50 ppm at 50 Hz: the phase walks 1 µs per frame, one full period in
+≈ 400 s), as between two unsynchronized clocks — in fast lock-step and in real time alike.
+
+Each capture takes the true pose at the nearest physics step. Position noise is white Gaussian (σ
+per axis, m); attitude noise is a small body-frame rotation with a Gaussian rotation vector (σ per
+axis, rad): q_meas = q ⊗ exp(½ δθ). A sample becomes available ``latency_s`` after its capture.
 """
 
 from __future__ import annotations
@@ -37,34 +45,54 @@ def quat_perturb(q, rotvec) -> np.ndarray:
 
 
 class Mocap:
-    """Schedules captures, adds noise, and releases samples after the latency."""
+    """Schedules captures on the mocap clock, adds noise, and releases samples after the latency.
 
-    def __init__(self, params: MocapParams, rng: np.random.Generator) -> None:
+    ``rng`` draws the measurement noise; ``clock_rng`` (default: ``rng``) the clock's phase and rate
+    error once, at construction.
+    """
+
+    def __init__(self, params: MocapParams, rng: np.random.Generator,
+                 clock_rng: np.random.Generator | None = None) -> None:
         self.params = params
         self.rng = rng
-        self.period = 1.0 / params.rate_hz
+        clock_rng = clock_rng if clock_rng is not None else rng
+        nominal = 1.0 / params.rate_hz
+        eps = float(clock_rng.uniform(-1.0, 1.0)) * params.clock_ppm * 1e-6
+        phase_draw = float(clock_rng.uniform(0.0, 1.0))
+        self.rate_error = eps                                  # relative, mocap clock vs autopilot clock
+        self.period = nominal / (1.0 + eps)                    # s of autopilot time per mocap frame
+        self.phase = (params.clock_phase_s % nominal if params.clock_phase_s >= 0.0
+                      else phase_draw * nominal)               # s, first frame at or after t = 0
         self._next_k = 0
-        self._pending: deque[tuple[float, MocapSample]] = deque()   # (available_at, sample)
+        self._pending: deque[tuple[float, MocapSample, tuple]] = deque()
         self.latest: MocapSample | None = None
+        self.released_aux: list[tuple] = []   # (pose time, position noise, true velocity) of the last release()
         self._noise: list[list[float]] = []
         self._noise_i = 0
 
+    def capture_time(self, k: int) -> float:
+        """Autopilot time (s) of mocap frame k."""
+        return self.phase + k * self.period
+
     def reset(self, t: float) -> None:
-        self._next_k = int(math.floor(t / self.period + 1e-9))
+        """Start the schedule at the first frame at or after t (the clock itself keeps its phase)."""
+        self._next_k = int(math.ceil((t - self.phase) / self.period - 1e-9))
         self._pending.clear()
         self.latest = None
 
     def capture_times(self, t_end: float) -> list[float]:
         """Capture instants ≤ t_end not yet taken (advances the schedule)."""
         out = []
-        while self._next_k * self.period <= t_end + 1e-9:
-            out.append(self._next_k * self.period)
+        while self.capture_time(self._next_k) <= t_end + 1e-9:
+            out.append(self.capture_time(self._next_k))
             self._next_k += 1
         return out
 
-    def capture(self, t: float, position_ned, q_wxyz) -> None:
+    def capture(self, t: float, position_ned, q_wxyz, velocity_ned=(0.0, 0.0, 0.0),
+                pose_t: float | None = None) -> None:
         """Record a capture at time t from the true pose (position m NED, q wxyz; any 3/4-sequences of
-        floats; noise added here, the sample gets new arrays)."""
+        floats; noise added here, the sample gets new arrays). ``velocity_ned`` (m/s) and ``pose_t``
+        (the time of that true pose, default t) are kept for the onboard estimate's error model."""
         p = self.params
         if self._noise_i >= len(self._noise):  # draw noise in batches (same stream, fewer calls)
             self._noise = self.rng.standard_normal((256, 6)).tolist()  # plain floats: 3-vector math below
@@ -72,16 +100,30 @@ class Mocap:
         n = self._noise[self._noise_i]
         self._noise_i += 1
         sp = p.position_noise_m
-        pos = np.array((position_ned[0] + sp * n[0], position_ned[1] + sp * n[1], position_ned[2] + sp * n[2]))
+        noise = (sp * n[0], sp * n[1], sp * n[2])
+        pos = np.array((position_ned[0] + noise[0], position_ned[1] + noise[1], position_ned[2] + noise[2]))
         sa = p.attitude_noise_rad
         q = quat_perturb(q_wxyz, (sa * n[3], sa * n[4], sa * n[5])) if sa > 0 else np.array(q_wxyz, dtype=float)
-        self._pending.append((t + p.latency_s, MocapSample(t, pos, q)))
+        available = t + p.latency_s
+        aux = (t if pose_t is None else pose_t, noise, (velocity_ned[0], velocity_ned[1], velocity_ned[2]))
+        self._pending.append((available, MocapSample(t, pos, q, available), aux))
+
+    def next_available(self) -> float:
+        """Time (s) the next sample becomes available (a pending one, else the next capture's)."""
+        if self._pending:
+            return self._pending[0][0]
+        return self.capture_time(self._next_k) + self.params.latency_s
 
     def release(self, now: float) -> list[MocapSample]:
-        """Samples whose latency has elapsed by ``now`` (oldest first)."""
+        """Samples whose latency has elapsed by ``now`` (oldest first); :attr:`released_aux` holds
+        their (pose time, position noise, true velocity), same order, for the estimate's error model."""
         out = []
+        aux = []
         while self._pending and self._pending[0][0] <= now + 1e-9:
-            out.append(self._pending.popleft()[1])
+            _, sample, a = self._pending.popleft()
+            out.append(sample)
+            aux.append(a)
+        self.released_aux = aux
         if out:
             self.latest = out[-1]
         return out

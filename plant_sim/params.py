@@ -49,14 +49,41 @@ class AutopilotGains:
 
 @dataclass(frozen=True)
 class MocapParams:
-    """Motion-capture sensor: sample rate, white Gaussian noise (1σ), latency."""
+    """Motion capture (sensor and clock) and the onboard estimate built from it.
 
-    rate_hz: float = 50.0
-    position_noise_m: float = 0.0005
-    attitude_noise_rad: float = 0.002
-    latency_s: float = 0.005
-    velocity_noise_mps: float = 0.01      # noise on the onboard EKF-like velocity estimate
-    velocity_delay_s: float = 0.02        # delay of the onboard EKF-like velocity estimate
+    Sensor: ``rate_hz`` frames per second of the *mocap's own clock*, white Gaussian position and
+    attitude noise (1σ per axis), ``latency_s`` from capture to availability on the vehicle.
+    Clock (plant_sim.mocap): the mocap's frames are not synchronized with the autopilot: a phase
+    ``clock_phase_s`` of the first frame after t = 0 (< 0: drawn uniformly in [0, 1/rate) per seed)
+    and a rate error drawn uniformly in ±``clock_ppm`` per seed (two free-running quartz
+    oscillators, ±10…±50 ppm each).
+    Estimate (plant_sim.ekf, PX4 EKF2 + output predictor; PX4 parameter names in the comments):
+    position and velocity at the current time = truth + the error of the EKF2 model. The ``ekf_*``
+    values are what the filter *assumes* (its gains), the ``imu_*`` values what the IMU *does*.
+    ``velocity_noise_mps`` / ``velocity_delay_s`` described the old estimate (true velocity delayed
+    plus white noise); they are still read from old files and ignored.
+    """
+
+    rate_hz: float = 50.0                      # Hz, frames per second of the mocap clock (OptiTrack, seed 003)
+    position_noise_m: float = 0.0005           # m, 1σ per axis (OptiTrack: sub-millimetre)
+    attitude_noise_rad: float = 0.002          # rad, 1σ per axis
+    latency_s: float = 0.005                   # s, capture → available on the vehicle
+    clock_phase_s: float = -1.0                # s, first frame after t = 0; < 0: uniform in [0, 1/rate) per seed
+    clock_ppm: float = 50.0                    # ppm, rate error uniform in ±this per seed (two ±25 ppm crystals)
+    # the onboard EKF2's settings (PX4 defaults unless noted; src/modules/ekf2/*.yaml)
+    ekf_predict_s: float = 0.01                # s, EKF2_PREDICT_US = 10000: filter step
+    ekf_delay_max_s: float = 0.2               # s, EKF2_DELAY_MAX = 200 ms: delayed fusion horizon
+    ekf_evp_noise_m: float = 0.01              # m, EKF2_EVP_NOISE at its minimum (default 0.1; CHOICE for mocap)
+    ekf_acc_noise_mps2: float = 0.35           # m/s², EKF2_ACC_NOISE
+    ekf_acc_bias_noise_mps3: float = 0.003     # m/s³, EKF2_ACC_B_NOISE
+    ekf_tau_vel_s: float = 0.25                # s, EKF2_TAU_VEL (output predictor)
+    ekf_tau_pos_s: float = 0.25                # s, EKF2_TAU_POS (output predictor)
+    # what the IMU does (see configs/vehicles/mk_quad.toml [mocap] for the sources)
+    imu_accel_noise_mps2_rthz: float = 0.004   # m/s²/√Hz, accelerometer white noise density
+    imu_accel_bias_walk_mps3_rthz: float = 0.0003  # m/s³/√Hz, bias random walk (= EKF2_ACC_B_NOISE·√dt)
+    imu_accel_bias_tau_s: float = 0.0          # s, bias correlation time (Gauss-Markov); 0 = random walk
+    velocity_noise_mps: float = 0.0            # ignored (old estimate model)
+    velocity_delay_s: float = 0.0              # ignored (old estimate model)
 
 
 @dataclass(frozen=True)
@@ -183,13 +210,27 @@ def _gains(sec: Section) -> AutopilotGains:
 
 def _mocap(sec: Section) -> MocapParams:
     d = MocapParams()
+    for old_key in ("velocity_noise_mps", "velocity_delay_s"):   # the old estimate model: read, ignored
+        if sec.has(old_key):
+            sec.number(old_key, min=0.0)
     m = MocapParams(
         rate_hz=sec.positive("rate_hz", d.rate_hz),
         position_noise_m=sec.number("position_noise_m", d.position_noise_m, min=0.0),
         attitude_noise_rad=sec.number("attitude_noise_rad", d.attitude_noise_rad, min=0.0),
         latency_s=sec.number("latency_s", d.latency_s, min=0.0, max=1.0),
-        velocity_noise_mps=sec.number("velocity_noise_mps", d.velocity_noise_mps, min=0.0),
-        velocity_delay_s=sec.number("velocity_delay_s", d.velocity_delay_s, min=0.0, max=1.0),
+        clock_phase_s=sec.number("clock_phase_s", d.clock_phase_s, max=1.0),
+        clock_ppm=sec.number("clock_ppm", d.clock_ppm, min=0.0, max=1000.0),
+        ekf_predict_s=sec.number("ekf_predict_s", d.ekf_predict_s, min=0.001, max=0.02),
+        ekf_delay_max_s=sec.number("ekf_delay_max_s", d.ekf_delay_max_s, min=0.0, max=1.0),
+        ekf_evp_noise_m=sec.number("ekf_evp_noise_m", d.ekf_evp_noise_m, min=0.01),
+        ekf_acc_noise_mps2=sec.number("ekf_acc_noise_mps2", d.ekf_acc_noise_mps2, min=0.01, max=1.0),
+        ekf_acc_bias_noise_mps3=sec.number("ekf_acc_bias_noise_mps3", d.ekf_acc_bias_noise_mps3, min=0.0, max=0.01),
+        ekf_tau_vel_s=sec.number("ekf_tau_vel_s", d.ekf_tau_vel_s, min=0.0, max=1.0),
+        ekf_tau_pos_s=sec.number("ekf_tau_pos_s", d.ekf_tau_pos_s, min=0.1, max=1.0),
+        imu_accel_noise_mps2_rthz=sec.number("imu_accel_noise_mps2_rthz", d.imu_accel_noise_mps2_rthz, min=0.0),
+        imu_accel_bias_walk_mps3_rthz=sec.number("imu_accel_bias_walk_mps3_rthz", d.imu_accel_bias_walk_mps3_rthz,
+                                                 min=0.0),
+        imu_accel_bias_tau_s=sec.number("imu_accel_bias_tau_s", d.imu_accel_bias_tau_s, min=0.0),
     )
     sec.done()
     return m

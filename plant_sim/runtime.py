@@ -34,6 +34,12 @@ class SimRuntime:
 
     ``truth_sink(runtime)`` (optional) is called at every service point at ≥ ``truth_period_s``
     spacing — the real-time truth log hooks in here.
+
+    Mocap out (for a ground station that takes the mocap directly, e.g. a NatNet server):
+    :meth:`add_mocap_listener` registers ``callback(samples)``; it receives every released mocap
+    sample (:class:`plant_sim.state.MocapSample`: capture time ``t``, ``position_ned`` m, ``q_wxyz``,
+    ``t_available``), oldest first, exactly once, at the service point of its availability (with a
+    listener registered the runtime services at each availability time, also in lock-step).
     """
 
     def __init__(self, vehicle, endpoint: MavlinkEndpoint, commander: Commander, *,
@@ -51,7 +57,10 @@ class SimRuntime:
         self._next_truth = 0.0
         self.service_points = 0
         self._last_service_t = -math.inf
-        self.last_mocap_samples: list = []
+        self._mocap_listeners: list[Callable[[list], None]] = []
+        # a vehicle with its own current-time estimate (SimVehicle: EKF2 + output predictor) is read
+        # at every service instant, so telemetry always carries the estimate of its send time
+        self._estimate_every_instant = hasattr(vehicle, "estimate_values")
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
         self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
                                        for link in endpoint.links)
@@ -115,20 +124,30 @@ class SimRuntime:
     def estimate(self) -> LocalEstimate:
         return self.commander.estimate
 
-    def _refresh_estimate(self, force: bool = False) -> None:
-        """Update the shared onboard estimate when a new mocap sample arrived (or ``force``).
+    def add_mocap_listener(self, callback: Callable[[list], None]) -> None:
+        """Call ``callback(samples)`` with the mocap samples released at each service point (see the
+        class docstring); from now on the runtime also services at every sample's availability time."""
+        self._mocap_listeners.append(callback)
 
-        The runtime is the consumer of ``vehicle.mocap_samples()``; the samples of the last
-        service point stay available as :attr:`last_mocap_samples`.
+    def remove_mocap_listener(self, callback: Callable[[list], None]) -> None:
+        self._mocap_listeners.remove(callback)
+
+    def _refresh_estimate(self, force: bool = False) -> None:
+        """Update the shared onboard estimate: at every service instant for a vehicle with a
+        current-time estimate, else when a new mocap sample arrived (or ``force``).
+
+        The runtime is the consumer of ``vehicle.mocap_samples()`` and hands them to the mocap
+        listeners.
         """
         samples = self.vehicle.mocap_samples()
-        if samples:
-            self.last_mocap_samples = samples
+        if samples and self._mocap_listeners:
+            for listener in list(self._mocap_listeners):
+                listener(samples)
         if self.estimator is not None:
             if samples:
                 self.estimator.feed(samples)
             return
-        if not (samples or force):
+        if not (samples or force or self._estimate_every_instant):
             return
         t, pos, vel, q, omega, pos_t = self._estimate_values()
         target = self.commander.estimate
@@ -182,6 +201,11 @@ class SimRuntime:
         nxt = self.endpoint.next_due()
         if not self._inputs_predictable and t + self.input_period_s < nxt:
             nxt = t + self.input_period_s
+        if self._mocap_listeners:
+            mocap_due = getattr(self.vehicle, "next_mocap_available", None)
+            d = mocap_due() if mocap_due is not None else None
+            if d is not None and t + 1e-9 < d < nxt:
+                nxt = d
         cmd_next = self.commander.next_step_time()
         if cmd_next < nxt:
             nxt = max(cmd_next, t)  # -inf = "step now" (a mode entered at an input-only service point)

@@ -52,21 +52,26 @@ class Truth:
 @fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class MocapSample:
-    """One motion-capture measurement: the pose captured at ``t`` (s), with noise."""
+    """One motion-capture measurement: the pose captured at ``t`` (s), with noise.
+
+    ``t_available``: when it became available (capture + the mocap latency), s; NaN if unknown.
+    """
 
     t: float
     position_ned: np.ndarray   # (3,) m
     q_wxyz: np.ndarray         # (4,)
+    t_available: float = float("nan")
 
 
 @fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
 class Estimate:
-    """The onboard (EKF-like) estimate sent as telemetry.
+    """The onboard (EKF2-like) estimate sent as telemetry (LOCAL_POSITION_NED).
 
-    position: latest available mocap sample; velocity: true velocity delayed by
-    ``MocapParams.velocity_delay_s`` plus white noise (as PX4's EKF fusing IMU + vision would give);
-    q and body rates: the true ones (the IMU makes them good). ``t`` is the estimate's time (s).
+    position and velocity: at the current time, as PX4's EKF2 output predictor gives them — the
+    truth now plus the error of the EKF2 model (plant_sim.ekf: mocap fused on the delayed horizon,
+    IMU carried forward); q and body rates: the true ones (the IMU makes them good). ``t`` is the
+    estimate's time (s); ``position_time`` is the time position and velocity refer to (= ``t``).
     """
 
     t: float
@@ -74,4 +79,4 @@ class Estimate:
     velocity_ned: np.ndarray
     q_wxyz: np.ndarray
     omega_frd: np.ndarray
-    position_time: float       # capture time of the mocap sample behind position_ned (s)
+    position_time: float       # time the position/velocity refer to (s): now

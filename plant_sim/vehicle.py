@@ -5,8 +5,9 @@ PX4-like attitude P → rate PID → quad-X mixer → ESC lag → thrust (P_V wi
 rotor wrench + aerodynamic wrench (air-relative drag, rotor H-force, centre of pressure) → rigid
 body on SE(3) with ground contact, plus the optional attitude ESO and the battery. The onboard
 controllers run at the physics rate. The wind (and any scripted disturbance) for the chunk is
-sampled beforehand (vectorized, block-cached); the mocap sensor and the EKF-like estimate are made
-in Python from a ring buffer of the true states the kernel writes. Speed: ≈ 1 µs per physics step,
+sampled beforehand (vectorized, block-cached); the mocap sensor is made in Python from a ring buffer
+of the true states the kernel writes, and the onboard EKF2-like estimate is the truth now plus the
+error of an error-state EKF2 + output-predictor model (plant_sim.ekf, its own small numba kernel). Speed: ≈ 1 µs per physics step,
 ≈ 300× real time at 1 kHz including a 50 Hz caller (bench/sim_speed.py).
 
 Frames and units: world NED, body FRD, q = (w, x, y, z) body → world, SI units.
@@ -31,6 +32,7 @@ from plant_sim.autopilot.mixer import MIX_PITCH, MIX_ROLL, MIX_YAW, mix_quad_x
 from plant_sim.autopilot.rate_control import rate_pid
 from plant_sim.battery import electrical_power, open_circuit_voltage, terminal_voltage
 from plant_sim.dynamics import ground_contact, quat_to_rot, rotation_step, translation_step
+from plant_sim.ekf import Ekf2ErrorModel
 from plant_sim.mocap import Mocap
 from plant_sim.params import G_MPS2, MocapParams, VehicleParams
 from plant_sim.rotors import (QUAD_X_SPIN, command_from_normalized_thrust, esc_alpha, esc_step,
@@ -274,9 +276,7 @@ class SimVehicle:
         self.battery_drain = bool(battery_drain)
         self.mocap_params = mocap if mocap is not None else params.mocap
         self._chunk = max(1, int(round(self.CHUNK_S * self.rate_hz)))
-        delay_steps = int(round(max(self.mocap_params.velocity_delay_s, 0.0) * self.rate_hz))
-        self._vel_delay_steps = int(round(self.mocap_params.velocity_delay_s * self.rate_hz))  # estimate()
-        self._ring = np.zeros((self._chunk + delay_steps + 16, 13))
+        self._ring = np.zeros((self._chunk + 16, 13))
         self._pack_constants()
         self._eso_on = bool(attitude_eso)
         self.reset()
@@ -384,9 +384,9 @@ class SimVehicle:
         self._history_steps = 0
         self._rng_mocap = np.random.default_rng(np.random.SeedSequence([self.seed, 1]))
         self._rng_est = np.random.default_rng(np.random.SeedSequence([self.seed, 2]))
-        self._est_noise: list[list[float]] = []   # batch of standard normals for estimate_values()
-        self._est_noise_i = 0
-        self._mocap = Mocap(self.mocap_params, self._rng_mocap)
+        self._ekf = Ekf2ErrorModel(self.mocap_params, self._rng_est)
+        self._mocap = Mocap(self.mocap_params, self._rng_mocap,
+                            clock_rng=np.random.default_rng(np.random.SeedSequence([self.seed, 3])))
         self._mocap.reset(0.0)
         self._mocap_ready: deque[MocapSample] = deque(maxlen=4096)
         if self.wind is not None:
@@ -629,17 +629,30 @@ class SimVehicle:
             self._step += n
             self.t = self._step * self.h
             for tc in self._mocap.capture_times(self.t):
-                s = int(round(tc * self.rate_hz)) - step0  # state after kernel step s − 1
-                if s <= 0:
-                    continue
+                # the true pose at the nearest physics step: state after kernel step s − 1 (s = 0: the
+                # last state of the previous chunk, still in the ring)
+                s = max(int(round(tc * self.rate_hz)) - step0, 0)
                 row = self._ring[(self._ring_pos + s - 1) % nring].tolist()  # plain floats for capture()
-                self._mocap.capture(tc, row[0:3], row[6:10])
+                self._mocap.capture(tc, row[0:3], row[6:10], row[3:6], (step0 + s) * self.h)
             self._ring_pos = (self._ring_pos + n) % nring
             self._history_steps += n
             steps_done += n
             n_total -= n
         self._steps_in_last_advance = steps_done
-        self._mocap_ready.extend(self._mocap.release(self.t))
+        self._release_mocap()
+
+    def _release_mocap(self) -> None:
+        """Hand the samples that became available to the caller's queue and to the estimate's EKF2
+        model (fused on its delayed horizon). The model runs lazily, up to now when the estimate is
+        read (or when 32 samples are waiting), so a caller that never reads it does not pay for it."""
+        released = self._mocap.release(self.t)
+        if released:
+            self._mocap_ready.extend(released)
+            ekf = self._ekf
+            for pose_t, noise, vel in self._mocap.released_aux:
+                ekf.fuse(pose_t, noise, vel)
+            if ekf.waiting >= 32:
+                ekf.advance_to(self.t)
 
     WIND_BLOCK_S = 1.0  # wind is sampled (vectorized) this far ahead, re-sampled if the field changes
 
@@ -668,8 +681,8 @@ class SimVehicle:
     def _capture_mocap_now(self) -> None:
         x = self.x.tolist()
         for tc in self._mocap.capture_times(self.t):
-            self._mocap.capture(tc, x[0:3], x[6:10])
-        self._mocap_ready.extend(self._mocap.release(self.t))
+            self._mocap.capture(tc, x[0:3], x[6:10], x[3:6], self.t)
+        self._release_mocap()
 
     # ---------------------------------------------------------------- outputs
     @property
@@ -709,8 +722,12 @@ class SimVehicle:
         self._mocap_ready.clear()
         return out
 
+    def next_mocap_available(self) -> float:
+        """Simulated time (s) the next mocap sample becomes available (for event-driven callers)."""
+        return self._mocap.next_available()
+
     def estimate(self) -> Estimate:
-        """Onboard EKF-like estimate (see :class:`plant_sim.state.Estimate`)."""
+        """Onboard EKF2-like estimate at the current time (see :class:`plant_sim.state.Estimate`)."""
         t, pos, vel, q, omega, pos_t = self.estimate_values()
         return Estimate(t=t, position_ned=np.array(pos), velocity_ned=np.array(vel), q_wxyz=np.array(q),
                         omega_frd=np.array(omega), position_time=pos_t)
@@ -719,30 +736,26 @@ class SimVehicle:
         """:meth:`estimate` as plain floats: ``(t, position_ned, velocity_ned, q_wxyz, omega_frd,
         position_time)`` with tuples for the vectors (same units/frames; the runtime's per-tick path).
 
-        Each call draws a new velocity noise sample (as ``estimate()``, which is built from this).
+        Position and velocity are the truth now plus the EKF2 model's error now
+        (:class:`plant_sim.ekf.Ekf2ErrorModel`, advanced with the vehicle); ``position_time`` = t.
         """
-        mp = self.mocap_params
         x = self.x.tolist()
-        t = self.t
-        latest = self._mocap.latest
-        if latest is None:
-            pos, pos_t = tuple(x[0:3]), t
-        else:
-            pos, pos_t = tuple(latest.position_ned.tolist()), latest.t
-        d = self._vel_delay_steps
-        if d <= 0 or self._history_steps <= d:
-            vx, vy, vz = x[3:6]
-        else:
-            vx, vy, vz = self._ring[(self._ring_pos - 1 - d) % self._ring.shape[0], 3:6].tolist()
-        sigma = mp.velocity_noise_mps
-        if sigma > 0:
-            if self._est_noise_i >= len(self._est_noise):  # batched draws: same stream as normal(0, σ, 3)
-                self._est_noise = self._rng_est.standard_normal((256, 3)).tolist()
-                self._est_noise_i = 0
-            g = self._est_noise[self._est_noise_i]
-            self._est_noise_i += 1
-            vx, vy, vz = vx + sigma * g[0], vy + sigma * g[1], vz + sigma * g[2]
-        return t, pos, (vx, vy, vz), tuple(x[6:10]), tuple(x[10:13]), pos_t
+        ekf = self._ekf
+        ekf.advance_to(self.t)
+        ex, ey, ez, evx, evy, evz = ekf.error()
+        return (self.t, (x[0] + ex, x[1] + ey, x[2] + ez), (x[3] + evx, x[4] + evy, x[5] + evz),
+                (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]), self.t)
+
+    @property
+    def estimate_error(self) -> tuple[float, float, float, float, float, float]:
+        """The onboard estimate's error now: position (m) and velocity (m/s), NED, estimate − truth."""
+        self._ekf.advance_to(self.t)
+        return self._ekf.error()
+
+    @property
+    def mocap_clock(self) -> tuple[float, float]:
+        """The mocap clock: (phase of the first frame after t = 0 in s, relative rate error)."""
+        return self._mocap.phase, self._mocap.rate_error
 
     # ---------------------------------------------------------------- battery / equilibrium
     def _emf(self) -> float:

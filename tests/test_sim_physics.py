@@ -217,7 +217,8 @@ def test_disarmed_on_ground_stays_put():
 
 
 def test_mocap_rate_latency_and_noise():
-    mocap = dataclasses.replace(MK.mocap, position_noise_m=0.002, latency_s=0.03)
+    # clock fixed (phase 0, no rate error): frames on the exact 20 ms grid
+    mocap = dataclasses.replace(MK.mocap, position_noise_m=0.002, latency_s=0.03, clock_phase_s=0.0, clock_ppm=0.0)
     v = SimVehicle(MK, seed=4, battery_drain=False, mocap=mocap)
     v.reset((0.5, -0.5, -1.0), hovering=True)
     samples = []
@@ -226,10 +227,11 @@ def test_mocap_rate_latency_and_noise():
         got = v.mocap_samples()
         for s in got:
             assert s.t <= v.t - 0.03 + 1e-9  # available only after the latency
+            assert s.t_available == pytest.approx(s.t + 0.03)
         samples += got
     times = np.array([s.t for s in samples])
     assert np.allclose(np.diff(times), 0.02)
-    assert times[-1] == pytest.approx(10.0 - 0.04)   # 9.98 s capture arrives at 10.01 s
+    assert times[-1] == pytest.approx(10.0 - 0.04)   # 9.96 s capture arrives at 9.99 s
     err = np.array([s.position_ned for s in samples]) - np.array([0.5, -0.5, -1.0])
     assert np.allclose(err.std(axis=0), 0.002, rtol=0.15)
     assert np.all(np.abs(err.mean(axis=0)) < 0.0005)
@@ -242,15 +244,127 @@ def test_mocap_rate_latency_and_noise():
     assert np.allclose(first[0].position_ned, samples[0].position_ned)
 
 
-def test_estimate_velocity_is_delayed_and_position_from_mocap():
+def test_mocap_clock_has_its_own_phase_and_rate():
+    """Default clock: phase uniform in [0, 20 ms) and rate error within ±50 ppm, drawn per seed
+    (deterministic); the capture period is 1/(rate·(1+ε)); the latency from capture to
+    availability is exactly latency_s whatever the phase; the phase against the 50 Hz tick drifts."""
+    phases, errors = [], []
+    for seed in range(40):
+        v = SimVehicle(MK, seed=seed, battery_drain=False)
+        phase, eps = v.mocap_clock
+        assert 0.0 <= phase < 0.02 and abs(eps) <= 50e-6
+        assert v.mocap_clock == SimVehicle(MK, seed=seed, battery_drain=False).mocap_clock
+        phases.append(phase)
+        errors.append(eps)
+    assert np.ptp(phases) > 0.015 and np.ptp(errors) > 60e-6     # spread over the ranges
+    # a strong rate error so the drift shows within 20 s: 1000 ppm → 20 µs per frame, 20 ms in 20 s
+    mocap = dataclasses.replace(MK.mocap, clock_ppm=1000.0)
+    v = SimVehicle(MK, seed=7, battery_drain=False, mocap=mocap)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    phase, eps = v.mocap_clock
+    samples = []
+    for _ in range(1000):
+        v.advance(0.02)
+        samples += v.mocap_samples()
+    t = np.array([s.t for s in samples])
+    assert np.allclose(np.diff(t), 0.02 / (1.0 + eps), atol=1e-9)
+    assert t[0] == pytest.approx(phase)
+    avail = np.array([s.t_available for s in samples])
+    assert np.allclose(avail - t, MK.mocap.latency_s)
+    # the newest sample's age at the 50 Hz tick instants sweeps through the frame period
+    tick_phase = np.mod(t, 0.02)
+    assert abs(eps) > 1e-4 and np.ptp(tick_phase) > 0.5 * 0.02 * min(1.0, abs(eps) * 1000.0)
+
+
+def test_estimate_is_at_current_time():
+    """Free fall, no drag: the estimate's position and velocity follow the truth *now* (EKF2 output
+    predictor), not 20 ms ago (the old estimate's v_z = g·0.98 s); position_time is now. At 10 m/s
+    the error is larger than in hover: EKF2 fuses each sample at the first filter step at or after
+    its time (up to 10 ms late), i.e. the innovation sees up to v·10 ms = 10 cm of motion."""
     v = SimVehicle(NO_AERO, battery_drain=False)
     v.reset((0.0, 0.0, -100.0))     # disarmed, no drag: free fall, v_z = g t
     v.advance(1.0)
     e = v.estimate()
-    d = MK.mocap.velocity_delay_s
-    assert e.velocity_ned[2] == pytest.approx(G_MPS2 * (1.0 - d), abs=0.05)
-    assert e.position_time <= 1.0 - MK.mocap.latency_s + 1e-9
-    assert e.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * e.position_time ** 2, abs=0.01)
+    assert e.t == pytest.approx(1.0) and e.position_time == pytest.approx(1.0)
+    assert e.velocity_ned[2] == pytest.approx(G_MPS2 * 1.0, abs=0.06)
+    assert e.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * 1.0 ** 2, abs=0.03)
+    s = v.state
+    err = np.concatenate([e.position_ned - s.position_ned, e.velocity_ned - s.velocity_ned])
+    assert np.allclose(err, v.estimate_error)
+
+
+def _estimate_errors(seed: int, seconds: float, mocap=None):
+    v = SimVehicle(MK, seed=seed, battery_drain=False, mocap=mocap)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    rows = []
+    for _ in range(int(seconds / 0.02)):
+        v.advance(0.02)
+        v.mocap_samples()
+        _, pos, vel, _, _, _ = v.estimate_values()
+        s = v.state
+        rows.append((*pos, *vel, *s.position_ned, *s.velocity_ned))
+    a = np.array(rows)
+    return a[:, 0:3], a[:, 3:6], a[:, 6:9], a[:, 9:12]
+
+
+# The estimate's error with mk_quad's [mocap] (EKF2 defaults, EKF2_EVP_NOISE 0.01 m, IMU 0.004
+# m/s²/√Hz): measured 1σ over 4 × 200 s ≈ 1.3 mm position, 0.31 cm/s velocity per axis.
+EST_POS_SIGMA_M = 0.0013
+EST_VEL_SIGMA_MPS = 0.0031
+
+
+def test_estimate_error_statistics():
+    """Estimate − truth: zero mean, 1σ ≈ 1.3 mm (position) and ≈ 0.31 cm/s (velocity) per axis (±30 %,
+    the error is correlated over ~1 s so 4 × 200 s give ≈ 10 % standard error), and deterministic."""
+    pe, ve = [], []
+    for seed in (1, 2, 3, 4):
+        pos, vel, tp, tv = _estimate_errors(seed, 200.0)
+        pe.append(pos - tp)
+        ve.append(vel - tv)
+    pe, ve = np.concatenate(pe), np.concatenate(ve)
+    assert np.allclose(pe.std(axis=0), EST_POS_SIGMA_M, rtol=0.3)
+    assert np.allclose(ve.std(axis=0), EST_VEL_SIGMA_MPS, rtol=0.3)
+    assert np.all(np.abs(pe.mean(axis=0)) < 0.5 * EST_POS_SIGMA_M)
+    assert np.all(np.abs(ve.mean(axis=0)) < 0.5 * EST_VEL_SIGMA_MPS)
+    a = _estimate_errors(5, 2.0)
+    b = _estimate_errors(5, 2.0)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    c = _estimate_errors(6, 2.0)
+    assert not np.allclose(a[0], c[0])
+
+
+def test_estimate_has_no_lag_against_truth():
+    """A flight that moves (the vehicle swings under a tilted hover attitude): the cross-correlation
+    of the estimated and the true velocity peaks at lag 0 (the old estimate peaked at +20 ms)."""
+    v = SimVehicle(MK, seed=3, battery_drain=False)
+    v.reset((0.0, 0.0, -5.0), hovering=True)
+    h = v.hover_thrust_norm()
+    est, true = [], []
+    for k in range(1500):   # 30 s at 50 Hz; roll ±3° at 0.5 Hz → a few m/s² sideways
+        roll = math.radians(3.0) * math.sin(2 * math.pi * 0.5 * k * 0.02)
+        v.set_attitude_target((math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0), h / math.cos(roll))
+        v.advance(0.02)
+        v.mocap_samples()
+        est.append(v.estimate_values()[2][1])
+        true.append(float(v.state.velocity_ned[1]))
+    est, true = np.array(est[100:]), np.array(true[100:])
+    est, true = est - est.mean(), true - true.mean()
+    lags = range(-5, 6)
+    xc = [float(np.dot(est[max(0, L):len(est) + min(0, L)], true[max(0, -L):len(true) - max(0, L)])) for L in lags]
+    assert list(lags)[int(np.argmax(xc))] == 0
+    # a 20 ms delay alone would leave 2 sin(π·0.5 Hz·20 ms) = 6.3 % of the signal as error
+    assert np.std(true) > 0.1 and np.std(est - true) < 0.04 * np.std(true)
+
+
+def test_estimate_fusion_follows_the_filter_gains():
+    """Without IMU noise and with a large mocap noise the estimate error is the mocap noise filtered
+    by EKF2 + output predictor: much smaller than the mocap noise (the IMU carries the estimate) and
+    with the steady-state Kalman gain PX4's parameters give."""
+    mocap = dataclasses.replace(MK.mocap, position_noise_m=0.02, ekf_evp_noise_m=0.02,
+                                imu_accel_noise_mps2_rthz=0.0, imu_accel_bias_walk_mps3_rthz=0.0)
+    pos, vel, tp, tv = _estimate_errors(2, 100.0, mocap)
+    sd = (pos - tp).std(axis=0)
+    assert np.all(sd < 0.5 * 0.02) and np.all(sd > 0.02 * 0.02)
 
 
 def test_invalid_inputs_do_not_corrupt_state():
