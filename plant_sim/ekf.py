@@ -227,23 +227,24 @@ class Ekf2ErrorModel:
         self._nfus = 0
         self._queued: list[tuple] = []   # fusions not yet copied into the kernel's queue
         self._err = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        # burn-in on negative time with fusions at the mocap rate (pose noise drawn here, vehicle still)
+        # burn-in on negative time with fusions at the mocap rate (pose noise drawn here, vehicle still);
+        # each 0.5 s chunk queues ≤ 26 samples, within the kernel's 64-row queue
         period = 1.0 / self.params.rate_hz
-        sp = self.params.position_noise_m
         self._k = -int(round(self.BURN_IN_S / self.dt))
-        next_f = self._k * self.dt
+        t0 = self._k * self.dt
+        n_samples = int(math.ceil(-t0 / period - 1e-9))
+        noise = (self.rng.standard_normal((n_samples, 3)) * self.params.position_noise_m).tolist()
+        i = 0
         while self._k < 0:
             n = min(50, -self._k)
             t_h_end = (self._k + n - self.nh) * self.dt
-            while next_f <= t_h_end + 1e-9 and self._nfus < self._fus.shape[0]:
-                g = self.rng.standard_normal(3) * sp
-                self.fuse(next_f, (g[0], g[1], g[2]), (0.0, 0.0, 0.0))
-                next_f += period
+            while i < n_samples and t0 + i * period <= t_h_end + 1e-9:
+                self.fuse(t0 + i * period, noise[i], (0.0, 0.0, 0.0))
+                i += 1
             self._run(n)
-        while next_f < -1e-9:   # burn-in samples the horizon has not reached yet stay queued
-            g = self.rng.standard_normal(3) * sp
-            self.fuse(next_f, (g[0], g[1], g[2]), (0.0, 0.0, 0.0))
-            next_f += period
+        while i < n_samples:   # burn-in samples the horizon has not reached yet stay queued
+            self.fuse(t0 + i * period, noise[i], (0.0, 0.0, 0.0))
+            i += 1
 
     def _run(self, n: int) -> None:
         if n <= 0:
