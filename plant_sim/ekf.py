@@ -275,6 +275,10 @@ class Ekf2ErrorModel:
                 self._fus[:rest] = self._fus[fused:self._nfus]
             self._nfus = rest
 
+    def fuse_rows(self, rows: list[tuple]) -> None:
+        """Queue several samples at once, each ``(pose_t, nx, ny, nz, vx, vy, vz)`` (see :meth:`fuse`)."""
+        self._queued.extend(rows)
+
     def fuse(self, pose_t: float, noise, velocity) -> None:
         """Queue a mocap sample available now: pose time (s), its position noise (m, NED), true
         velocity at that time (m/s, NED). Fused when the delayed horizon reaches ``pose_t``."""

@@ -66,7 +66,7 @@ class Mocap:
         self._next_k = 0
         self._pending: deque[tuple[float, MocapSample, tuple]] = deque()
         self.latest: MocapSample | None = None
-        self.released_aux: list[tuple] = []   # (pose time, position noise, true velocity) of the last release()
+        self.released_aux: list[tuple] = []   # (pose time, noise x y z, true velocity x y z) of the last release()
         self._noise: list[list[float]] = []
         self._noise_i = 0
 
@@ -83,9 +83,13 @@ class Mocap:
     def capture_times(self, t_end: float) -> list[float]:
         """Capture instants ≤ t_end not yet taken (advances the schedule)."""
         out = []
-        while self.capture_time(self._next_k) <= t_end + 1e-9:
-            out.append(self.capture_time(self._next_k))
-            self._next_k += 1
+        k, phase, period, limit = self._next_k, self.phase, self.period, t_end + 1e-9
+        tc = phase + k * period
+        while tc <= limit:
+            out.append(tc)
+            k += 1
+            tc = phase + k * period
+        self._next_k = k
         return out
 
     def capture(self, t: float, position_ned, q_wxyz, velocity_ned=(0.0, 0.0, 0.0),
@@ -105,7 +109,8 @@ class Mocap:
         sa = p.attitude_noise_rad
         q = quat_perturb(q_wxyz, (sa * n[3], sa * n[4], sa * n[5])) if sa > 0 else np.array(q_wxyz, dtype=float)
         available = t + p.latency_s
-        aux = (t if pose_t is None else pose_t, noise, (velocity_ned[0], velocity_ned[1], velocity_ned[2]))
+        aux = (t if pose_t is None else pose_t, noise[0], noise[1], noise[2],
+               velocity_ned[0], velocity_ned[1], velocity_ned[2])
         self._pending.append((available, MocapSample(t, pos, q, available), aux))
 
     def next_available(self) -> float:
@@ -116,7 +121,8 @@ class Mocap:
 
     def release(self, now: float) -> list[MocapSample]:
         """Samples whose latency has elapsed by ``now`` (oldest first); :attr:`released_aux` holds
-        their (pose time, position noise, true velocity), same order, for the estimate's error model."""
+        their (pose time, position noise x y z in m, true velocity x y z in m/s), same order, for the
+        estimate's error model."""
         out = []
         aux = []
         while self._pending and self._pending[0][0] <= now + 1e-9:

@@ -649,8 +649,7 @@ class SimVehicle:
         if released:
             self._mocap_ready.extend(released)
             ekf = self._ekf
-            for pose_t, noise, vel in self._mocap.released_aux:
-                ekf.fuse(pose_t, noise, vel)
+            ekf.fuse_rows(self._mocap.released_aux)
             if ekf.waiting >= 32:
                 ekf.advance_to(self.t)
 
