@@ -192,9 +192,12 @@ def test_tilt_model_matches_the_simulated_attitude_loop(gains, axis):
 
 def test_model_follows_the_vehicle_files_gains():
     p = load_vehicle("mk_quad")
-    slow, fast = ActuationDynamics(p), ActuationDynamics(_fast_gains(p))
-    # issue 9 measured t63 of a 5° step on the sim: 165 ms (file gains) and 94 ms (ROLL_P 15, rate P 0.4)
-    assert slow.step_response_t63(ROLL) == pytest.approx(0.165, abs=0.01)
+    tuned, fast = ActuationDynamics(p), ActuationDynamics(_fast_gains(p))
+    px4 = ActuationDynamics(load_vehicle("mk_quad_px4default"))
+    # t63 of a 5° roll step measured on the nonlinear sim: 102 ms with mk_quad's autotuned gains
+    # (plant_sim.autopilot.autotune), 222 ms with PX4's defaults, 94 ms with ROLL_P 15 / rate P 0.4 (issue 9)
+    assert tuned.step_response_t63(ROLL) == pytest.approx(0.102, abs=0.01)
+    assert px4.step_response_t63(ROLL) == pytest.approx(0.222, abs=0.015)
     assert fast.step_response_t63(ROLL) == pytest.approx(0.094, abs=0.01)
 
 
