@@ -303,10 +303,9 @@ def test_disarm_in_the_air_is_refused_and_the_flight_goes_on():
 
 # Presets that are known NOT to hold hover on this rig, with the measured reason. Strict xfail:
 # if one of them starts holding, the test fails and this note (and the reproduction report) must change.
-KNOWN_UNSTABLE = {
-    "pi_tr2": "seed 003 Table V's faster PI (tr95 = 2 s, kv = 13.1 N·s/m) has no delay margin against the "
-              "rig's ≈ 0.2 s of uplink + sampling + attitude/ESC lag; it oscillates with ~1 m amplitude",
-}
+# (Empty since issue 9: `pi_tr2` holds on the rig with the current-time estimate and the derived
+# attitude tuning; before, it limit-cycled with ~1 m amplitude.)
+KNOWN_UNSTABLE: dict[str, str] = {}
 
 
 def _all_controller_names():
