@@ -1,10 +1,19 @@
-"""Run a GroundStation at its rate (50 Hz) against ``time.monotonic`` in a background thread.
+"""Run a GroundStation in real time on ``time.monotonic`` in a background thread, measurement-synchronous.
 
-Scheduling uses absolute deadlines (t_k = t_0 + k·dt, never "sleep dt after the work"), so the
-loop does not drift; a tick that starts late is measured, and if the loop falls more than one
-period behind it skips ahead instead of bursting. Jitter = how late each tick starts against its
-deadline, in ms; :meth:`RealtimeRunner.jitter_ms` gives p50/p99 over the recent ticks and the
-station's snapshot shows the p99.
+The loop of a mocap-driven ground station: the thread blocks on the transport (``select`` on its
+socket, :meth:`gcs.link.transport.MavutilTransport.wait_readable`) and runs the control step as
+soon as a datagram carrying a new position sample (LOCAL_POSITION_NED) has arrived, so every step
+acts on a pose that is as young as the link allows, whatever the phase of the vehicle's telemetry
+grid against this process. When no new pose arrives within the watchdog timeout (``watchdog_s``,
+1.5 periods = 30 ms at 50 Hz) a watchdog step runs, and then one every period on absolute
+deadlines while the telemetry stays away: the session (heartbeats, commands, arming, failsafes,
+the setpoint stream) never depends on telemetry. Other datagrams (heartbeats, ACKs, status)
+are drained when they arrive and do not trigger a step.
+
+Measured per step: ``lateness`` (how late the step started against its trigger: the wake-up on a
+pose, or the watchdog deadline; :meth:`RealtimeRunner.jitter_ms`), ``latency`` (wake-up on the
+pose → setpoint sent, :meth:`RealtimeRunner.latency_ms`) and the position age (the station's
+:meth:`~gcs.station.GroundStation.pose_age_ms`). The station's snapshot shows the p99 values.
 
 ``install_signal_handlers(runner)`` turns SIGINT/SIGTERM into a stop request; whoever waits
 (``gcs fly``) then calls ``station.shutdown()`` (Hold, or land when low) before exiting.
@@ -12,6 +21,7 @@ station's snapshot shows the p99.
 
 from __future__ import annotations
 
+import select
 import signal
 import threading
 import time
@@ -21,8 +31,11 @@ from collections.abc import Callable
 import numpy as np
 
 
+WATCHDOG_PERIODS = 1.5   # no new pose for this many periods → a watchdog step
+
+
 class RealtimeRunner:
-    """Ticks ``station`` every ``1/rate_hz`` s on ``clock`` in a daemon thread; stoppable.
+    """Steps ``station`` on each new position sample (watchdog: ``watchdog_s``) in a daemon thread.
 
     Also a station handle for the dashboard: snapshot/commands are forwarded to the station, and
     :meth:`shutdown` stops the thread and then shuts the station down (so the vehicle is left in
@@ -30,14 +43,19 @@ class RealtimeRunner:
     """
 
     def __init__(self, station, rate_hz: float | None = None, clock: Callable[[], float] = time.monotonic,
-                 sleep: Callable[[float], None] = time.sleep, jitter_window: int = 3000) -> None:
+                 sleep: Callable[[float], None] = time.sleep, jitter_window: int = 3000,
+                 watchdog_s: float | None = None) -> None:
         self.station = station
         self.rate_hz = float(rate_hz or getattr(station, "rate_hz", 50.0))
         self.period_s = 1.0 / self.rate_hz
+        self.watchdog_s = float(watchdog_s) if watchdog_s is not None else WATCHDOG_PERIODS * self.period_s
         self.clock = clock
         self.sleep = sleep
         self.lateness_s: deque[float] = deque(maxlen=jitter_window)
+        self.latency_s: deque[float] = deque(maxlen=jitter_window)
         self.ticks = 0
+        self.pose_ticks = 0
+        self.watchdog_ticks = 0
         self.skipped = 0
         self.errors = 0
         self.last_error: BaseException | None = None
@@ -52,7 +70,7 @@ class RealtimeRunner:
         if self._thread is not None:
             return self
         self._stop.clear()
-        self._thread = threading.Thread(target=self._loop, name="gcs-50Hz", daemon=True)
+        self._thread = threading.Thread(target=self._loop, name="gcs-pose-sync", daemon=True)
         self._thread.start()
         return self
 
@@ -61,47 +79,102 @@ class RealtimeRunner:
         return self._thread is not None and self._thread.is_alive()
 
     def stop(self, timeout_s: float = 2.0) -> None:
-        """Stop ticking (returns once the thread has finished its current tick)."""
+        """Stop stepping (returns once the thread has finished its current step)."""
         self._stop.set()
         t = self._thread
         if t is not None and t is not threading.current_thread():
             t.join(timeout_s)
         self._thread = None
 
+    def _wait_input(self, timeout_s: float) -> None:
+        """Block until the station's transport is readable or ``timeout_s`` passed."""
+        transport = getattr(getattr(self.station, "link", None), "transport", None)
+        wait = getattr(transport, "wait_readable", None)
+        if callable(wait):
+            wait(timeout_s)
+            return
+        fileno = getattr(transport, "fileno", None)
+        if callable(fileno):
+            try:
+                fd = fileno()
+                if fd >= 0:
+                    select.select([fd], [], [], timeout_s)
+                    return
+            except (OSError, ValueError, TypeError):
+                pass
+        self.sleep(min(timeout_s, 0.001))  # no OS handle (in-memory pipes): poll every 1 ms
+
     def _loop(self) -> None:
         period = self.period_s
-        next_deadline = self.clock()
-        last_publish = next_deadline
+        clock = self.clock
+        station = self.station
+        poll_input = getattr(station, "poll_input", None)
+        next_watchdog = clock()   # the first step runs at once
+        last_publish = next_watchdog
         while not self._stop.is_set():
-            now = self.clock()
-            delay = next_deadline - now
-            if delay > 0:
-                self.sleep(delay)
-                now = self.clock()
-            self.lateness_s.append(max(0.0, now - next_deadline))
-            try:
-                self.station.tick()
-            except Exception as exc:  # keep flying; the error is visible in the runner and events
-                self.errors += 1
-                self.last_error = exc
-                if getattr(self.station, "closed", False):
+            now = clock()
+            wait = next_watchdog - now
+            if wait > 0.0:
+                self._wait_input(min(wait, 0.05))
+                if self._stop.is_set():
                     break
-                note = getattr(self.station, "_gcs_event", None)
-                if note is not None and self.errors <= 5:
-                    note(3, f"tick error: {type(exc).__name__}: {exc}")
+            t_wake = clock()
+            try:
+                fresh = bool(poll_input()) if poll_input is not None else False
+            except Exception as exc:
+                fresh = False
+                self._note_error(exc)
+                if getattr(station, "closed", False):
+                    break
+            if fresh:
+                trigger_t = t_wake
+            elif t_wake >= next_watchdog:
+                trigger_t = next_watchdog
+            else:
+                continue            # something else arrived (ACK, heartbeat): drained, keep waiting
+            t_start = clock()
+            self.lateness_s.append(max(0.0, t_start - trigger_t))
+            try:
+                station.tick()
+            except Exception as exc:  # keep flying; the error is visible in the runner and events
+                self._note_error(exc)
+                if getattr(station, "closed", False):
+                    break
+            t_done = clock()
             self.ticks += 1
-            next_deadline += period
-            behind = self.clock() - next_deadline
-            if behind > period:  # more than a period late: skip the missed ticks, do not burst
-                missed = int(behind // period)
-                self.skipped += missed
-                next_deadline += missed * period
-            if now - last_publish >= 1.0:
-                last_publish = now
-                self.station.loop_jitter_p99_ms = self.jitter_ms()[1]
+            if fresh:
+                self.pose_ticks += 1
+                self.latency_s.append(t_done - t_wake)
+                next_watchdog = t_start + self.watchdog_s
+            else:
+                self.watchdog_ticks += 1
+                next_watchdog += period
+                behind = t_done - next_watchdog
+                if behind > period:  # more than a period late: skip the missed steps, do not burst
+                    missed = int(behind // period)
+                    self.skipped += missed
+                    next_watchdog += missed * period
+            if t_done - last_publish >= 1.0:
+                last_publish = t_done
+                station.loop_jitter_p99_ms = self.jitter_ms()[1]
+
+    def _note_error(self, exc: BaseException) -> None:
+        self.errors += 1
+        self.last_error = exc
+        note = getattr(self.station, "_gcs_event", None)
+        if note is not None and self.errors <= 5:
+            note(3, f"tick error: {type(exc).__name__}: {exc}")
+
+    def latency_ms(self) -> tuple[float | None, float | None]:
+        """(p50, p99) of wake-up on a new pose → setpoint sent, ms (None before any pose step)."""
+        if not self.latency_s:
+            return None, None
+        a = np.fromiter(self.latency_s, float) * 1000.0
+        return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
     def jitter_ms(self) -> tuple[float | None, float | None]:
-        """(p50, p99) of tick start lateness in ms over the recent window (None before any tick)."""
+        """(p50, p99) of step start lateness against its trigger (pose wake-up or watchdog deadline),
+        ms, over the recent window (None before any step)."""
         if not self.lateness_s:
             return None, None
         a = np.fromiter(self.lateness_s, float) * 1000.0

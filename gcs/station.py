@@ -12,6 +12,14 @@
 
 It is driven by a clock callable (``time.monotonic`` in real time, the simulated clock in fast
 mode) and never sleeps or blocks, so a lock-step runner can call ``tick()`` as fast as it likes.
+
+Measurement-synchronous control (the loop of a mocap-driven ground station): the runners call
+``tick()`` when a new position sample has arrived (:meth:`GroundStation.poll_input` says so), and
+otherwise on a watchdog (1.5 periods after the last step, then every period) so that the session
+(heartbeats, commands, arming, failsafes) runs without telemetry too. The controller is updated
+only on a tick that has a new position sample; a tick without one (the watchdog) re-sends the last
+setpoint, so a controller never integrates the same measurement twice. The position age at each
+control step (step time − the sample's time, :meth:`GroundStation.pose_age_ms`) is recorded.
 Frames/units: NED world, FRD body, quaternions (w, x, y, z) body → NED, SI.
 """
 
@@ -50,12 +58,23 @@ class StepRecord:
     setpoint_q_wxyz: tuple[float, float, float, float] | None
     setpoint_thrust: float | None      # normalized 0..1 as sent
     output: str                        # what was sent: "none", "idle", "control", "last"
+    trigger: str = "pose"              # why the step ran: "pose" (a new position sample) or "watchdog"
+    pose_age_s: float | None = None    # step time − the pose's sample time (see GroundStation.pose_age_ms)
 
 
 def _vec(v) -> Vec3 | None:
     if v is None:
         return None
     return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _percentiles_ms(values) -> tuple[float | None, float | None]:
+    if not values:
+        return None, None
+    import numpy as np
+
+    a = np.fromiter(values, float) * 1000.0
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
 
 def _level_q(yaw: float) -> tuple[float, float, float, float]:
@@ -135,6 +154,16 @@ class GroundStation:
         self.loop_jitter_p99_ms: float | None = None
         self.shutting_down = False
         self.closed = False
+        # measurement-synchronous control: update the controller only on a new position sample
+        self.pose_sync = True
+        self._pose_used_stamp: float | None = None   # receive stamp of the pose the last step used
+        self._vehicle_clock_offset_s = math.inf      # min(receive − sample time): vehicle → station clock
+        self._last_boot_ms: int | None = None
+        self.pose_ages_s: deque[float] = deque(maxlen=3000)    # per control step: step − sample time
+        self.pose_waits_s: deque[float] = deque(maxlen=3000)   # per control step: step − receive time
+        self.pose_steps = 0
+        self.watchdog_steps = 0
+        self._pose_age_s: float | None = None
         self.runner = None                 # set by gcs.realtime.RealtimeRunner
         # once the vehicle is seen, ask for the streams the loop needs, one command at a time
         # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
@@ -278,6 +307,62 @@ class GroundStation:
             except Exception as exc:
                 self._gcs_event(3, f"{what} failed: {exc}")
 
+    # ---- measurement-synchronous input ---------------------------------------------------------
+    def _pose_stamp(self) -> float | None:
+        """Receive time of the latest position sample (the trigger of a control step). One place to
+        extend when a direct mocap pose joins LOCAL_POSITION_NED as a position source."""
+        return self.link.state.received_at.get("position")
+
+    def new_pose_available(self) -> bool:
+        """True when a position sample arrived that no control step has used yet."""
+        stamp = self._pose_stamp()
+        return stamp is not None and stamp != self._pose_used_stamp
+
+    def poll_input(self) -> bool:
+        """Drain the transport now (non-blocking) and say whether a new position sample arrived.
+
+        The runners call this when the transport became readable; a True answer means "run the
+        control step now" (:meth:`tick`)."""
+        with self._lock:
+            if self.closed:
+                return False
+            self.link.now = self.clock()
+            self.link.poll()
+            return self.new_pose_available()
+
+    def _take_pose(self, now: float) -> bool:
+        """Mark the latest position sample as used by this step; records its age. False: none new."""
+        if not self.new_pose_available():
+            return False
+        st = self.link.state
+        stamp = self._pose_stamp()
+        self._pose_used_stamp = stamp
+        boot_ms = st.position_time_boot_ms
+        if boot_ms is not None:
+            if self._last_boot_ms is not None and boot_ms < self._last_boot_ms:
+                self._vehicle_clock_offset_s = math.inf   # the vehicle rebooted: a new time base
+            self._last_boot_ms = boot_ms
+            sample_t = 1e-3 * boot_ms
+            self._vehicle_clock_offset_s = min(self._vehicle_clock_offset_s, stamp - sample_t)
+            self._pose_age_s = now - (sample_t + self._vehicle_clock_offset_s)
+            self.pose_ages_s.append(self._pose_age_s)
+        else:
+            self._pose_age_s = now - stamp
+        self.pose_waits_s.append(now - stamp)
+        return True
+
+    def pose_age_ms(self) -> tuple[float | None, float | None]:
+        """(p50, p99) of the position age at the control steps, ms, over the recent steps.
+
+        Age = step time − the sample's time (LOCAL_POSITION_NED ``time_boot_ms`` mapped onto the
+        station clock by the smallest receive − sample difference seen, so the fastest delivery
+        counts as zero transit and ``time_boot_ms``'s 1 ms resolution limits it)."""
+        return _percentiles_ms(self.pose_ages_s)
+
+    def pose_wait_ms(self) -> tuple[float | None, float | None]:
+        """(p50, p99) of receive → control step, ms (exact: one clock)."""
+        return _percentiles_ms(self.pose_waits_s)
+
     # ---- the tick ----------------------------------------------------------------------------
     def tick(self) -> StepRecord:
         """One control period (see module docstring); returns (and stores) the step record."""
@@ -291,7 +376,13 @@ class GroundStation:
             if self._stream_requests and self.link.state.has("heartbeat"):
                 self._request_streams()
             self.session.update(now)
-            record = self._control_step(now)
+            self._pose_age_s = None
+            fresh = self._take_pose(now)
+            if fresh:
+                self.pose_steps += 1
+            else:
+                self.watchdog_steps += 1
+            record = self._control_step(now, fresh)
             if self.simctl is not None:
                 self._poll_sim_side_channel(now)
             tlog = self.link.tlog
@@ -303,7 +394,7 @@ class GroundStation:
             self.on_step(record)
         return record
 
-    def _control_step(self, now: float) -> StepRecord:
+    def _control_step(self, now: float, fresh: bool = True) -> StepRecord:
         session = self.session
         out = session.output
         st = self.link.state
@@ -318,6 +409,12 @@ class GroundStation:
                 self.link.send_position_target(ref.position_ned, ref.velocity_ned, ref.accel_ned, ref.yaw)
                 self._last_setpoint = ("pos", ref)
                 self.last_output = None
+            elif not fresh and self.pose_sync and self._last_setpoint is not None \
+                    and self._last_setpoint[0] == "att":
+                # watchdog step: no new position sample, so no controller update (it would
+                # integrate the same measurement twice); keep the setpoint stream alive
+                _, q_sp, thrust_sp = self._last_setpoint
+                self.link.send_attitude_target(q_sp, thrust_sp)
             else:
                 q_sp, thrust_sp = self._attitude_control(now, ref)
                 if q_sp is not None:
@@ -339,7 +436,8 @@ class GroundStation:
             u_T=_vec(lo.force_ned) if lo is not None else None,
             u_d=_vec(getattr(lo, "u_d", None)) if lo is not None else None,
             disturbance_force_ned=_vec(getattr(lo, "disturbance_force_ned", None)) if lo is not None else None,
-            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out)
+            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out,
+            trigger="pose" if fresh else "watchdog", pose_age_s=self._pose_age_s if fresh else None)
 
     def _attitude_control(self, now: float, ref: ReferencePoint):
         meas = self.measurement()
@@ -444,6 +542,12 @@ class GroundStation:
                           "sim_torque_dist_z_Nm": sim_td[2]})
         if self.session.target_alt_m:
             extra["target_alt_m"] = self.session.target_alt_m
+        age50, age99 = self.pose_age_ms()
+        if age99 is not None:  # position age at the control steps (measurement-synchronous loop)
+            extra["pose_age_p50_ms"], extra["pose_age_p99_ms"] = age50, age99
+        wait99 = self.pose_wait_ms()[1]
+        if wait99 is not None:
+            extra["pose_wait_p99_ms"] = wait99
         return snap.StationSnapshot(
             t=now, session_state=self.session.state, link=link, vehicle=vehicle, motion=motion,
             controller=controller, events=tuple(list(self.events)[-30:]),

@@ -9,6 +9,7 @@ work the same. Only pymavlink's raw ``recv()``/``write()`` are used: parsing is 
 from __future__ import annotations
 
 import os
+import select
 
 os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 before pymavlink is imported
 
@@ -74,6 +75,38 @@ class MavutilTransport:
             chunks.append(bytes(data))
             self.bytes_in += len(data)
         return chunks
+
+    def fileno(self) -> int:
+        """The OS handle to wait on (select/poll) for incoming bytes; -1 when there is none."""
+        if self._closed:
+            return -1
+        fd = getattr(self._conn, "fd", None)
+        if fd is None:
+            port = getattr(self._conn, "port", None)
+            fileno = getattr(port, "fileno", None)
+            fd = fileno() if callable(fileno) else None
+        return int(fd) if fd is not None else -1
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Block until bytes can be read or ``timeout_s`` passed; True when readable.
+
+        The measurement-synchronous station loop (:class:`gcs.realtime.RealtimeRunner`) sleeps
+        here instead of on a deadline, so it wakes on the arrival of each telemetry datagram.
+        Without an OS handle (some serial/ws back ends) it sleeps up to 1 ms and answers True
+        (the caller then simply polls).
+        """
+        fd = self.fileno()
+        timeout_s = max(0.0, float(timeout_s))
+        if fd < 0:
+            import time
+
+            time.sleep(min(timeout_s, 0.001))
+            return True
+        try:
+            ready, _, _ = select.select([fd], [], [], timeout_s)
+        except (OSError, ValueError):  # closed under our feet
+            return False
+        return bool(ready)
 
     def send(self, data: bytes) -> None:
         """Write one or more MAVLink frames (udpin: to every peer heard so far; dropped before that)."""
