@@ -22,6 +22,8 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 from plant_sim.configfile import resolve_config
 from plant_sim.process import SimProcess, free_udp_ports, serve_argv
 
@@ -49,11 +51,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--summary-json", default=None, metavar="FILE", help="headless: write a flight summary (JSON)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S",
                    help="headless: give up on a phase (take-off, landing) after this long (default %(default)s)")
+    p.add_argument("--max-hover-error", type=float, default=0.5, metavar="M",
+                   help="headless: exit 1 when the hover error (MaxAE, any axis; the true error with --sim) "
+                        "exceeds this (default %(default)s m)")
+    p.add_argument("--max-oscillation", type=float, default=0.05, metavar="M",
+                   help="headless: a periodic error with a peak-to-peak above this in every 2 s window of the "
+                        "hover's second half (or growing) is an oscillation: exit 1 (default %(default)s m)")
+    p.add_argument("--settle-s", type=float, default=2.0, metavar="S",
+                   help="headless: the hover window is scored from this long after reaching the hover "
+                        "(default %(default)s s)")
+    p.add_argument("--truth-log", default=None, metavar="FILE",
+                   help="with --sim: keep the sim's ground-truth log here (default: a temporary file)")
     sim = p.add_argument_group("bundled sim (--sim)")
     sim.add_argument("--sim-api-port", type=int, default=None, help="port the sim binds for the offboard link")
-    sim.add_argument("--sim-gcs-port", type=int, default=None, help="port the sim binds for the QGC/MAVProxy link")
+    sim.add_argument("--sim-gcs-port", type=int, default=None, help="port the sim binds for the QGC/MAVProxy link; 0 = no QGC link")
     sim.add_argument("--sim-gcs-remote", type=int, default=None, help="port the sim's QGC link sends to (14550)")
-    sim.add_argument("--sim-control-port", type=int, default=None, help="sim side-channel port (wind, fans)")
+    sim.add_argument("--sim-control-port", type=int, default=None, help="sim side-channel port (wind, fans, truth); 0 = none")
     sim.add_argument("--sim-arg", action="append", default=[], metavar="ARG",
                      help="extra argument for plant-sim serve (repeatable), e.g. --sim-arg=--uplink-delay-ms=40")
 
@@ -76,15 +89,24 @@ def fail(message: str, code: int = 1) -> int:
 
 def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     default_ports = connect_port == SITL_API_REMOTE
-    api_port = args.sim_api_port or (SITL_API_PORT if default_ports else _free_udp_port())
-    gcs_port = args.sim_gcs_port or (SITL_GCS_PORT if default_ports else _free_udp_port())
-    gcs_remote = args.sim_gcs_remote or (SITL_GCS_REMOTE if default_ports else _free_udp_port())
-    control_port = args.sim_control_port if args.sim_control_port else _free_udp_port()
+    def given(value, default):  # None = not given; 0 is a value (--sim-gcs-port 0 = QGC link off)
+        return value if value is not None else default()
+
+    api_port = given(args.sim_api_port, lambda: SITL_API_PORT if default_ports else _free_udp_port())
+    gcs_port = given(args.sim_gcs_port, lambda: SITL_GCS_PORT if default_ports else _free_udp_port())
+    gcs_remote = given(args.sim_gcs_remote, lambda: SITL_GCS_REMOTE if default_ports else _free_udp_port())
+    control_port = given(args.sim_control_port, _free_udp_port)
     argv = serve_argv("--vehicle", args.vehicle, "--api-port", str(api_port), "--api-remote", str(connect_port),
-                      "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote),
-                      "--control-port", str(control_port))
+                      "--gcs-port", str(gcs_port), "--gcs-remote", str(gcs_remote))
+    if control_port:
+        argv += ["--control-port", str(control_port)]
+    else:
+        control_port = None  # --sim-control-port 0: no side channel
     if args.wind:
         argv += ["--wind", args.wind]
+    truth = getattr(args, "truth_path", None)
+    if truth:
+        argv += ["--truth-log", str(truth)]
     argv += list(args.sim_arg)
     return argv, control_port
 
@@ -116,6 +138,14 @@ def run(args: argparse.Namespace) -> int:
         return fail(f"--hover-alt must be 0.2..50 m (got {args.hover_alt})", 2)
     if not (math.isfinite(args.hover_s) and args.hover_s >= 0):
         return fail(f"--hover-s must be >= 0 (got {args.hover_s})", 2)
+    for flag in ("max_hover_error", "max_oscillation"):
+        value = getattr(args, flag)
+        if not (math.isfinite(value) and value > 0):
+            return fail(f"--{flag.replace('_', '-')} must be > 0 m (got {value})", 2)
+    if not (math.isfinite(args.settle_s) and args.settle_s >= 0):
+        return fail(f"--settle-s must be >= 0 (got {args.settle_s})", 2)
+    if args.truth_log and not args.sim:
+        return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
@@ -139,8 +169,16 @@ def run(args: argparse.Namespace) -> int:
     except Exception:
         transport.close()
         raise
+    tmpdir = None
     try:
         if args.sim:
+            if args.truth_log:
+                args.truth_path = Path(args.truth_log)
+            else:
+                import tempfile
+
+                tmpdir = tempfile.TemporaryDirectory(prefix="gcs-fly-")
+                args.truth_path = Path(tmpdir.name) / "truth.jsonl"
             argv, control_port = _sim_argv(args, _udp_port_of(args.connect)[1])
             sim = SimProcess(argv).start(ready_timeout_s=30.0)
             station.simctl = _make_simctl(control_port)
@@ -166,6 +204,8 @@ def run(args: argparse.Namespace) -> int:
             station.close()
         if sim is not None:
             sim.stop()
+        if tmpdir is not None:
+            tmpdir.cleanup()
 
 
 def _sigterm_shuts_down(runner):
@@ -195,34 +235,133 @@ def _wait(runner, predicate, timeout_s: float) -> str | None:
     return None
 
 
+def judge_hover(t: "np.ndarray", err: "np.ndarray", max_error_m: float, max_oscillation_m: float) -> dict:
+    """The hover window's error statistics (gcs.trials.metrics definitions: MAE/RMS/MaxAE per axis,
+    cm), its oscillation (metrics.detect_oscillation) and the problems that fail the flight."""
+    from gcs.trials import metrics
+
+    out: dict = {"samples": int(len(t))}
+    problems: list[str] = []
+    if len(t) == 0:
+        out["problems"] = ["no samples in the hover window"]
+        return out
+    finite = np.all(np.isfinite(err), axis=1)
+    out.update(metrics.error_stats_cm(np.where(np.isfinite(err), err, 1e3)))
+    out["mean_cm"] = [float(v) for v in np.nanmean(err, axis=0) * 100.0]
+    out["p2p_cm"] = [float(np.ptp(err[finite, i]) * 100.0) if np.any(finite) else math.nan for i in range(3)]
+    worst = max(out["max_cm"]) / 100.0
+    if worst > max_error_m:
+        axis = "xyz"[int(np.argmax(out["max_cm"]))]
+        problems.append(f"hover error {worst:.3f} m in {axis} > {max_error_m:g} m "
+                        f"(mean offset {[round(v / 100.0, 3) for v in out['mean_cm']]} m): not hovering where it should")
+    osc = metrics.detect_oscillation(t[finite], err[finite], p2p_threshold_m=max_oscillation_m)
+    out["oscillation"] = osc
+    if osc is not None:
+        problems.append(f"{osc['kind']} oscillation in {osc['axis']}: period {osc['period_s']:.2f} s, "
+                        f"peak to peak per 2 s up to {max(osc['p2p_m']) * 100.0:.1f} cm "
+                        f"(threshold {max_oscillation_m * 100.0:g} cm)")
+    out["problems"] = problems
+    return out
+
+
+def true_hover_errors(truth_path, t0_station: float, t1_station: float, offset_s: float,
+                      reference) -> tuple["np.ndarray", "np.ndarray"]:
+    """The sim's true position error over the station-clock window [t0, t1], from its truth log.
+
+    ``offset_s`` maps the vehicle's clock onto the station's (station = vehicle + offset, the
+    station's receive − sample minimum); ``reference(t_station)`` gives the reference position."""
+    from plant_sim.truthlog import read_truth_log
+
+    _, samples = read_truth_log(truth_path)
+    rows = [r for r in samples if "t" in r and r.get("position_ned") and None not in r["position_ned"]]
+    ts = np.array([r["t"] + offset_s for r in rows], dtype=float)
+    keep = (ts >= t0_station) & (ts <= t1_station)
+    ts = ts[keep]
+    pos = np.array([r["position_ned"] for r, k in zip(rows, keep) if k], dtype=float).reshape(-1, 3)
+    ref = np.array([reference(ti) for ti in ts], dtype=float).reshape(-1, 3)
+    return ts, pos - ref
+
+
 def headless_flight(station, runner, args) -> int:
-    """Take off to --hover-alt, hover --hover-s s, land, disarm; exit code 0 on success."""
+    """Take off to --hover-alt, hover --hover-s s, land, disarm; judge the hover; exit 0 only when
+    the flight was what was asked (no fault, hover error under --max-hover-error, no oscillation)."""
     session = station.session
     summary: dict = {"controller": args.controller, "hover_alt_m": args.hover_alt, "ok": False}
-    errors: list[tuple[float, float, float]] = []
+    hover: dict = {"t": [], "pos": [], "ref": []}
+    window: dict = {}
 
     def record(step) -> None:
-        if step.session_state == "HOVER" and step.position_ned is not None and step.reference_ned is not None:
-            errors.append(tuple(p - r for p, r in zip(step.position_ned, step.reference_ned)))
+        if step.session_state == "HOVER" and step.trigger == "pose" and step.position_ned is not None \
+                and step.reference_ned is not None:
+            hover["t"].append(step.t)
+            hover["pos"].append(step.position_ned)
+            hover["ref"].append(step.reference_ned)
+
+    def reference_at(ts: float):
+        t = hover["t"]
+        k = max(0, min(len(t) - 1, int(np.searchsorted(np.asarray(t), ts, side="right")) - 1))
+        return hover["ref"][k]
+
+    def judge() -> list[str]:
+        """Fill the summary's error figures; the problems that fail the flight."""
+        if not hover["t"]:
+            return []
+        t = np.asarray(hover["t"], dtype=float)
+        err = np.asarray(hover["pos"], dtype=float) - np.asarray(hover["ref"], dtype=float)
+        t0 = window.get("t0", t[0]) + args.settle_s
+        t1 = window.get("t1", t[-1])
+        m = (t >= t0) & (t <= t1)
+        if np.count_nonzero(m) < 10:  # a very short hover: score what there is
+            m = np.ones_like(t, dtype=bool)
+            t0 = float(t[0])
+        measured = judge_hover(t[m], err[m], args.max_hover_error, args.max_oscillation)
+        summary["hover_window_s"] = [float(t0), float(t1)]
+        summary["measured"] = measured
+        summary["hover_samples"] = measured["samples"]
+        if measured["samples"]:
+            summary["hover_max_abs_err_m"] = [v / 100.0 for v in measured["max_cm"]]
+            summary["hover_mean_abs_err_m"] = [v / 100.0 for v in measured["mae_cm"]]
+        judged = measured
+        truth_path = getattr(args, "truth_path", None)
+        if truth_path is not None:
+            try:
+                offset = station._vehicle_clock_offset_s
+                ts, terr = true_hover_errors(truth_path, t0, t1, offset if math.isfinite(offset) else 0.0,
+                                             reference_at)
+                true = judge_hover(ts, terr, args.max_hover_error, args.max_oscillation)
+                summary["true"] = true
+                judged = true if true["samples"] >= 10 else measured
+            except (OSError, ValueError) as exc:
+                summary["true"] = {"error": f"truth log unreadable: {exc}"}
+        summary["judged_on"] = "true" if judged is summary.get("true") else "measured"
+        return list(judged.get("problems", []))
 
     def finish(code: int, message: str) -> int:
+        problems = judge()
+        summary["problems"] = problems
+        if code == 0 and problems:
+            code, message = 1, "flight not as asked: " + "; ".join(problems)
+        elif problems:
+            message += " — and " + "; ".join(problems)
         summary["ok"] = code == 0
         summary["message"] = message
         summary["final_state"] = session.state
         summary["failure"] = session.failure
-        p99 = runner.jitter_ms()[1]
-        summary["loop_jitter_p99_ms"] = p99
-        if errors:
-            import numpy as np
-
-            e = np.abs(np.array(errors))
-            settle = min(len(e) // 3, int(2.0 * station.rate_hz))  # skip the first 2 s of the hover
-            e = e[settle:]
-            summary["hover_samples"] = int(len(e))
-            summary["hover_max_abs_err_m"] = [float(x) for x in e.max(axis=0)]
-            summary["hover_mean_abs_err_m"] = [float(x) for x in e.mean(axis=0)]
+        summary["loop_jitter_p99_ms"] = runner.jitter_ms()[1]
+        p50, p99 = station.pose_age_ms()
+        summary["pose_age_ms"] = {"p50": p50, "p99": p99}
+        w50, w99 = station.pose_wait_ms()
+        summary["pose_wait_ms"] = {"p50": w50, "p99": w99}
+        l50, l99 = runner.latency_ms()
+        summary["pose_to_setpoint_ms"] = {"p50": l50, "p99": l99}
+        summary["steps"] = {"pose": station.pose_steps, "watchdog": station.watchdog_steps}
         if args.summary_json:
             Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")
+        figures = summary.get("true") or summary.get("measured")
+        if figures and figures.get("rms_cm"):
+            which = "true" if summary.get("true") and "rms_cm" in summary["true"] else "measured"
+            print(f"gcs fly: hover ({which}) RMS x/y/z " + "/".join(f"{v:.2f}" for v in figures["rms_cm"])
+                  + " cm, MaxAE " + "/".join(f"{v:.2f}" for v in figures["max_cm"]) + " cm", flush=True)
         print(("gcs fly: " if code else "") + message, file=sys.stderr if code else sys.stdout, flush=True)
         return code
 
@@ -252,10 +391,12 @@ def headless_flight(station, runner, args) -> int:
         return aborted(why or session.state.lower(), "take-off")
     print(f"gcs fly: hovering at {args.hover_alt:.2f} m for {args.hover_s:.1f} s", flush=True)
     station.on_step = record
+    window["t0"] = station.clock()
     t_end = time.monotonic() + args.hover_s
     why = _wait(runner, lambda: time.monotonic() >= t_end or session.state not in ("HOVER", "TELEMETRY_LOST"),
                 args.hover_s + 5.0)
     station.on_step = None
+    window["t1"] = station.clock()
     if why or session.state not in ("HOVER",):
         return aborted(why or session.state.lower(), "hover")
     station.land()

@@ -309,3 +309,86 @@ def score(record: TrialRecord, window_s: tuple[float, float], mass_kg: float,
         extra=extra,
     )
     return metrics, crash
+
+
+# --- flight judgement (gcs fly --headless) -------------------------------------------------------
+
+def error_stats_cm(err: np.ndarray) -> dict[str, list[float]]:
+    """MAE / RMS / MaxAE per axis in cm of an error series (n, 3) in m: the definitions above."""
+    return {"mae_cm": [float(v) for v in mae(err) * M_TO_CM], "rms_cm": [float(v) for v in rms(err) * M_TO_CM],
+            "max_cm": [float(v) for v in max_abs(err) * M_TO_CM]}
+
+
+def peak_to_peak_windows(t: np.ndarray, signal: np.ndarray, window_s: float = 2.0) -> list[float]:
+    """Peak-to-peak of ``signal`` in consecutive ``window_s`` windows from ``t[0]`` (full windows
+    only; one partial window if the series is shorter than one)."""
+    if t.size == 0:
+        return []
+    n_win = max(1, int((t[-1] - t[0] + 1e-9) // window_s))
+    out = []
+    for k in range(n_win):
+        m = (t >= t[0] + k * window_s) & (t < t[0] + (k + 1) * window_s + (1e-9 if k == n_win - 1 else 0.0))
+        if np.count_nonzero(m) >= 2:
+            out.append(float(np.ptp(signal[m])))
+    return out
+
+
+def spectral_peak(t: np.ndarray, signal: np.ndarray, band_hz: tuple[float, float] = (0.2, 10.0)) \
+        -> tuple[float | None, float]:
+    """(frequency Hz of the largest spectral line in ``band_hz``, the share of the detrended signal's
+    power within ±20 % of it). Resamples onto a uniform grid first. (None, 0) when too short."""
+    if t.size < 32 or t[-1] - t[0] < 2.0:
+        return None, 0.0
+    n = int(2 ** math.ceil(math.log2(t.size)))
+    tu = np.linspace(t[0], t[-1], n)
+    x = np.interp(tu, t, signal)
+    x = x - np.polyval(np.polyfit(tu - tu[0], x, 1), tu - tu[0])   # remove offset and drift
+    spec = np.abs(np.fft.rfft(x * np.hanning(n))) ** 2
+    freq = np.fft.rfftfreq(n, (tu[-1] - tu[0]) / (n - 1))
+    total = float(np.sum(spec[1:]))
+    band = (freq >= band_hz[0]) & (freq <= band_hz[1])
+    if total <= 0.0 or not np.any(band):
+        return None, 0.0
+    idx = np.flatnonzero(band)[np.argmax(spec[band])]
+    f0 = float(freq[idx])
+    near = (freq >= 0.8 * f0) & (freq <= 1.2 * f0)
+    return f0, float(np.sum(spec[near]) / total)
+
+
+def detect_oscillation(t: np.ndarray, err: np.ndarray, p2p_threshold_m: float = 0.05, window_s: float = 2.0,
+                       min_share: float = 0.5) -> dict | None:
+    """A sustained or growing oscillation of the position error ``err`` (n, 3) m over ``t`` (s), or None.
+
+    Per axis, the peak-to-peak in ``window_s`` windows and the dominant spectral line
+    (:func:`spectral_peak`). It is an oscillation when the error is periodic (one line holds at least
+    ``min_share`` of its power) and either its peak-to-peak exceeds ``p2p_threshold_m`` in every one
+    of the last half of the windows (sustained), or the peak-to-peak grows (last window at least twice
+    the first and over half the threshold). Random turbulence or a single gust is not periodic, so it
+    does not count. Returns ``{"axis", "kind", "period_s", "p2p_m": [...], "share"}``.
+    """
+    worst = None
+    for axis, name in enumerate("xyz"):
+        x = err[:, axis]
+        ok = np.isfinite(x)
+        if np.count_nonzero(ok) < 32:
+            continue
+        tt, xx = t[ok], x[ok]
+        p2p = peak_to_peak_windows(tt, xx, window_s)
+        if not p2p:
+            continue
+        f0, share = spectral_peak(tt, xx)
+        if f0 is None or share < min_share:
+            continue
+        tail = p2p[len(p2p) // 2:]
+        kind = None
+        if tail and min(tail) > p2p_threshold_m:
+            kind = "sustained"
+        elif len(p2p) >= 3 and p2p[-1] >= 2.0 * p2p[0] and p2p[-1] > 0.5 * p2p_threshold_m \
+                and p2p[-1] >= max(p2p[:-1]):
+            kind = "growing"
+        if kind is None:
+            continue
+        found = {"axis": name, "kind": kind, "period_s": 1.0 / f0, "p2p_m": p2p, "share": share}
+        if worst is None or max(p2p) > max(worst["p2p_m"]):
+            worst = found
+    return worst
