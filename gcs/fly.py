@@ -352,8 +352,7 @@ def headless_flight(station, runner, args) -> int:
         summary["pose_age_ms"] = {"p50": p50, "p99": p99}
         w50, w99 = station.pose_wait_ms()
         summary["pose_wait_ms"] = {"p50": w50, "p99": w99}
-        l50, l99 = runner.latency_ms()
-        summary["pose_to_setpoint_ms"] = {"p50": l50, "p99": l99}
+        summary["pose_to_setpoint_ms"] = runner.latency_quantiles_ms()
         summary["steps"] = {"pose": station.pose_steps, "watchdog": station.watchdog_steps}
         if args.summary_json:
             Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")

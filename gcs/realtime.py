@@ -167,10 +167,15 @@ class RealtimeRunner:
 
     def latency_ms(self) -> tuple[float | None, float | None]:
         """(p50, p99) of wake-up on a new pose → setpoint sent, ms (None before any pose step)."""
+        q = self.latency_quantiles_ms((50, 99))
+        return (q.get("p50"), q.get("p99"))
+
+    def latency_quantiles_ms(self, percents=(0, 10, 50, 90, 99, 100)) -> dict[str, float]:
+        """{"p50": ms, ...} of wake-up on a new pose → setpoint sent ({} before any pose step)."""
         if not self.latency_s:
-            return None, None
+            return {}
         a = np.fromiter(self.latency_s, float) * 1000.0
-        return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+        return {f"p{p:g}": float(np.percentile(a, p)) for p in percents}
 
     def jitter_ms(self) -> tuple[float | None, float | None]:
         """(p50, p99) of step start lateness against its trigger (pose wake-up or watchdog deadline),

@@ -158,6 +158,7 @@ class GroundStation:
         self.pose_sync = True
         self._pose_used_stamp: float | None = None   # receive stamp of the pose the last step used
         self._vehicle_clock_offset_s = math.inf      # min(receive − sample time): vehicle → station clock
+        self.vehicle_clock_offset_s: float | None = None  # set when the offset is known exactly
         self._last_boot_ms: int | None = None
         self.pose_ages_s: deque[float] = deque(maxlen=3000)    # per control step: step − sample time
         self.pose_waits_s: deque[float] = deque(maxlen=3000)   # per control step: step − receive time
@@ -343,7 +344,10 @@ class GroundStation:
                 self._vehicle_clock_offset_s = math.inf   # the vehicle rebooted: a new time base
             self._last_boot_ms = boot_ms
             sample_t = 1e-3 * boot_ms
-            self._vehicle_clock_offset_s = min(self._vehicle_clock_offset_s, stamp - sample_t)
+            if self.vehicle_clock_offset_s is not None:   # known (fast mode: one simulated clock)
+                self._vehicle_clock_offset_s = self.vehicle_clock_offset_s
+            else:
+                self._vehicle_clock_offset_s = min(self._vehicle_clock_offset_s, stamp - sample_t)
             self._pose_age_s = now - (sample_t + self._vehicle_clock_offset_s)
             self.pose_ages_s.append(self._pose_age_s)
         else:
@@ -354,9 +358,11 @@ class GroundStation:
     def pose_age_ms(self) -> tuple[float | None, float | None]:
         """(p50, p99) of the position age at the control steps, ms, over the recent steps.
 
-        Age = step time − the sample's time (LOCAL_POSITION_NED ``time_boot_ms`` mapped onto the
-        station clock by the smallest receive − sample difference seen, so the fastest delivery
-        counts as zero transit and ``time_boot_ms``'s 1 ms resolution limits it)."""
+        Age = step time − the sample's time (LOCAL_POSITION_NED ``time_boot_ms``), mapped onto the
+        station clock by :attr:`vehicle_clock_offset_s` when it is known (fast mode: 0, one clock),
+        else by the smallest receive − sample difference seen (real time: the fastest delivery
+        counts as zero transit, about 0.1 ms on loopback UDP; ``time_boot_ms`` has 1 ms resolution,
+        exact for the bundled sim whose telemetry leaves on a 1 ms grid)."""
         return _percentiles_ms(self.pose_ages_s)
 
     def pose_wait_ms(self) -> tuple[float | None, float | None]:

@@ -156,6 +156,17 @@ class PipeEnd:
         """Clock time at which the next datagram for *this* end arrives, or None."""
         return None if self.closed else self._in.next_due()
 
+    def next_arrival(self, predicate: Callable[[bytes], bool]) -> float | None:
+        """Arrival time of the first datagram still in flight to *this* end for which
+        ``predicate(data)`` is true (e.g. "carries a position sample"), or None. Read-only: a
+        lock-step runner uses it to wake its ground station on the arrival of a pose."""
+        if self.closed:
+            return None
+        for arrival, data in self._in._queue:
+            if predicate(data):
+                return arrival
+        return None
+
     def close(self) -> None:
         self.closed = True
         self._in.clear()

@@ -5,8 +5,22 @@ MAVLink endpoint) and the :class:`gcs.station.GroundStation` (link, offboard ses
 setpoint builder) exchange the same MAVLink 2 bytes through a :class:`plant_sim.link.MemoryPipe` whose
 :class:`~plant_sim.link.LinkImpairment` applies the trial's delay/jitter/loss on the simulated clock.
 The station takes off, holds the hover point (or follows the trial's step/spiral reference) and is
-scored on the sim's ground truth. Each tick: the sim runs up to the tick time, then the station ticks
-once (50 Hz), then one row of truth + station record is stored.
+scored on the sim's ground truth.
+
+Timing: the loop of the real-time station (:mod:`gcs.realtime`), event by event on simulated time.
+
+- The sim runs until the next downlink datagram carrying a position sample (LOCAL_POSITION_NED)
+  reaches the station end of the pipe (its send time + the trial's downlink delay/jitter), then on
+  for the host timing drawn for that step (:class:`HostTiming`: the sim's wake-up + loopback UDP +
+  the station thread's wake-up + the station's processing, measured on this machine by
+  ``bench/station_latency.py``), and the station steps there: its setpoint leaves at that instant
+  and the uplink delay counts from it.
+- No pose within 1.5 periods → a watchdog step (then every period), as in real time.
+- Metrics rows are sampled on a fixed 50 Hz grid of simulated time (t = k/50 s), the same grid as
+  the real-time sim's truth log; each row joins the latest station step at or before it.
+
+So the position age at each control step is the host timing alone (p50 ≈ 0.8 ms), deterministic
+for a seed, whatever the phase of the telemetry stream (``stream_phase_s``).
 """
 
 from __future__ import annotations
@@ -71,7 +85,7 @@ def session_config_for(cfg: TrialConfig):
     return SessionConfig(hover_point_ned=(start[0], start[1], start[2]))
 
 
-def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport):
+def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport, stream_phase_s: float | None = None):
     """The in-process simulated PX4 vehicle on ``transport`` (its API link): (runtime, vehicle)."""
     from plant_sim.runtime import SimRuntime
     from plant_sim.vehicle import SimVehicle
@@ -83,7 +97,11 @@ def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport):
     start = cfg.reference.start_ned
     vehicle.reset(position_ned=(start[0], start[1], 0.0), yaw=cfg.reference.yaw_rad)
     apply_disturbance(vehicle, cfg.disturbance, 0.0)
-    runtime = SimRuntime.build(vehicle, {"api": transport})
+    if stream_phase_s is None:
+        # the telemetry grid of the real-time sim (plant-sim serve): offset by the mocap latency, so
+        # each LOCAL_POSITION_NED leaves as soon as its sample exists (fast = real time)
+        stream_phase_s = float(getattr(vehicle.mocap_params, "latency_s", 0.0) or 0.0)
+    runtime = SimRuntime.build(vehicle, {"api": transport}, stream_phase_s=stream_phase_s)
     return runtime, vehicle
 
 
@@ -95,35 +113,199 @@ def apply_disturbance(vehicle, dist: DisturbanceConfig, t: float) -> None:
     vehicle.set_external_disturbance(force, torque)
 
 
-def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str | None = None) -> RunResult:
-    """Fly one run in lock-step and score it; never raises for a crash (``crashed`` says so)."""
+#: Host timing measured on the project's 2-core machine (load average 0.9, five engineers' jobs
+#: idle), ``python bench/station_latency.py --seconds 30 --hover-s 20`` (2026-12-16): quantiles
+#: p0/p10/p50/p90/p99/p100 in ms of
+#: - NET: the sim's due time → the station thread awake (sim wake-up lateness + loopback UDP +
+#:   select wake-up), 1500 datagrams;
+#: - PROC: the station's wake-up on a pose → its setpoint sent (pi_eso), 1404 steps.
+HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 1.0)
+HOST_NET_MS = (0.115, 0.199, 0.356, 0.466, 2.474, 5.359)
+HOST_PROC_MS = (0.192, 0.366, 0.478, 0.914, 5.089, 18.145)
+
+
+class HostTiming:
+    """Seeded draws of the real-time host timing: pose due on the sim → setpoint out, seconds.
+
+    Each draw is NET + PROC, each by inverse-CDF interpolation of its measured quantile table
+    (independent uniforms). ``scale=0`` gives an ideal host (steps exactly at the pose arrival).
+    """
+
+    def __init__(self, seed: int, net_ms=HOST_NET_MS, proc_ms=HOST_PROC_MS, quantiles=HOST_QUANTILES,
+                 scale: float = 1.0) -> None:
+        import numpy as np
+
+        self._rng = np.random.default_rng([seed, 0x5EED_7133])
+        self._q = np.asarray(quantiles, float)
+        self._net = np.asarray(net_ms, float) * 1e-3 * scale
+        self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
+        self.scale = scale
+
+    def draw(self) -> float:
+        import numpy as np
+
+        if self.scale == 0.0:
+            return 0.0
+        u1, u2 = self._rng.random(2)
+        return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
+
+
+_MSG_LOCAL_POSITION_NED = 32
+
+
+def carries_pose(data: bytes) -> bool:
+    """True when a datagram holds a LOCAL_POSITION_NED frame (MAVLink 1 or 2, walked by length)."""
+    i, n = 0, len(data)
+    while i + 8 <= n:
+        magic = data[i]
+        if magic == 0xFD:
+            length, incompat = data[i + 1], data[i + 2]
+            msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16) if i + 10 <= n else -1
+            size = 12 + length + (13 if incompat & 0x01 else 0)
+        elif magic == 0xFE:
+            length, msgid = data[i + 1], data[i + 5]
+            size = 8 + length
+        else:
+            i += 1
+            continue
+        if msgid == _MSG_LOCAL_POSITION_NED:
+            return True
+        i += size
+    return False
+
+
+WATCHDOG_PERIODS = 1.5
+
+
+class LockStep:
+    """The measurement-synchronous station loop on simulated time (see the module docstring).
+
+    ``clock`` is the one simulated clock of the pipe, the sim and the station: the vehicle's time
+    while the sim runs, the exact step instant while the station steps (the vehicle, on its 1 ms
+    physics grid, may already be up to one physics step past it; nothing it sent after the step
+    instant has arrived yet, so causality holds).
+    """
+
+    def __init__(self, runtime, vehicle, station, gcs_end, host: HostTiming, rate_hz: float = STATION_RATE_HZ,
+                 on_step=None, start_s: float | None = None) -> None:
+        self.runtime = runtime
+        self.vehicle = vehicle
+        self.station = station
+        self.gcs_end = gcs_end
+        self.host = host
+        self.period = 1.0 / rate_hz
+        self.watchdog = WATCHDOG_PERIODS * self.period
+        self.on_step = on_step
+        # the first step (a watchdog: nothing has arrived yet) one period in unless told otherwise;
+        # from the first pose on the steps follow the arrivals, so this phase does not persist
+        self.next_watchdog = self.period if start_s is None else float(start_s)
+        self._pose_arrival: float | None = None
+        self._pose_step_t: float | None = None
+        self.step_t: float | None = None      # set while the station steps
+        self.steps = 0
+        self.pose_steps = 0
+        self.watchdog_steps = 0
+
+    def clock(self) -> float:
+        t = self.step_t
+        return self.vehicle.t if t is None else t
+
+    def _next_station_step(self) -> float:
+        arrival = self.gcs_end.next_arrival(carries_pose)
+        if arrival is not None and arrival != self._pose_arrival:
+            self._pose_arrival = arrival
+            self._pose_step_t = arrival + self.host.draw()
+        elif arrival is None:
+            self._pose_arrival = self._pose_step_t = None
+        if self._pose_step_t is not None and self._pose_step_t < self.next_watchdog:
+            return self._pose_step_t
+        return self.next_watchdog
+
+    def advance_to(self, t_end: float) -> None:
+        """Run sim and station until simulated time ``t_end`` (the sim stops exactly there when on
+        its physics grid); every station step due before ``t_end`` happens on the way."""
+        runtime, endpoint = self.runtime, self.runtime.endpoint
+        while True:
+            target = self._next_station_step()
+            if target > t_end:
+                # run on to the next telemetry emission (a pose may be sent) or t_end
+                nxt = endpoint.next_due()
+                stop = min(t_end, nxt) if nxt > self.vehicle.t + 1e-9 else t_end
+                runtime.run_until(stop)
+                if stop >= t_end and self._next_station_step() > t_end:
+                    return
+                continue
+            nxt = endpoint.next_due()
+            if self.vehicle.t + 1e-9 < nxt < target:
+                runtime.run_until(nxt)    # a pose emitted there may arrive before the step
+                continue
+            runtime.run_until(target)
+            self._step(target)
+
+    def _step(self, t: float) -> None:
+        self.step_t = t
+        try:
+            record = self.station.tick()
+        finally:
+            self.step_t = None
+        self.steps += 1
+        if record.trigger == "pose":
+            self.pose_steps += 1
+            self.next_watchdog = t + self.watchdog
+        else:
+            self.watchdog_steps += 1
+            self.next_watchdog += self.period
+            if self.next_watchdog <= t:
+                self.next_watchdog = t + self.period
+        self._pose_arrival = self._pose_step_t = None
+        if self.on_step is not None:
+            self.on_step(record)
+
+
+def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str | None = None, *,
+             stream_phase_s: float | None = None, host_timing: HostTiming | None = None,
+             station_start_s: float | None = None) -> RunResult:
+    """Fly one run in lock-step and score it; never raises for a crash (``crashed`` says so).
+
+    ``stream_phase_s`` shifts the sim's telemetry grid (default: the mocap latency, as over UDP);
+    ``station_start_s`` is the station's first step (its start phase; tests fly every phase);
+    ``host_timing`` replaces the measured default (:class:`HostTiming` seeded from ``seed``)."""
     from gcs.link.tlog import TIME_BASE_SIMULATED
     from gcs.offboard import HOVER
     from gcs.station import GroundStation
     from plant_sim.link import MemoryPipe
 
     wall0 = time.perf_counter()
-    sim: list = []
+    loop: list = []
 
-    def clock() -> float:  # the one simulated clock: the vehicle's time (pipe, sim, station)
-        return sim[0].t if sim else 0.0
+    def clock() -> float:  # the one simulated clock (pipe, sim, station): see LockStep.clock
+        return loop[0].clock() if loop else 0.0
 
     up, down = link_impairments(cfg, seed)
     gcs_end, vehicle_end = MemoryPipe.pair(clock, up, down)
-    runtime, vehicle = build_sim(cfg, entry, seed, vehicle_end)
-    sim.append(vehicle)
+    runtime, vehicle = build_sim(cfg, entry, seed, vehicle_end, stream_phase_s=stream_phase_s)
     station = GroundStation(gcs_end, clock, entry.name, nominal_vehicle_params(cfg),
                             tlog_path=tlog_path, tlog_time_base=TIME_BASE_SIMULATED if tlog_path else None,
                             session_config=session_config_for(cfg),
                             controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ)
+    station.vehicle_clock_offset_s = 0.0   # one simulated clock: the position age is exact
+    path = TrialPath(cfg.reference) if cfg.reference.kind != "hover" else None
+    state = {"installed": False}
+
+    def on_step(step) -> None:
+        if path is not None and not state["installed"] and step.session_state == HOVER:
+            follow_path(station.session, path)
+            state["installed"] = True
+
+    lock = LockStep(runtime, vehicle, station, gcs_end, host_timing or HostTiming(seed), on_step=on_step,
+                    start_s=station_start_s)
+    loop.append(lock)
     altitude = -cfg.reference.start_ned[2]
     station.takeoff(altitude)
 
     dt = 1.0 / STATION_RATE_HZ
     n_ticks = int(round(cfg.duration_s * STATION_RATE_HZ))
     rec = Recorder(n_ticks + 1)
-    path = TrialPath(cfg.reference) if cfg.reference.kind != "hover" else None
-    path_installed = False
     limits = crash_limits(cfg)
     abort_m = 3.0 * limits.flyaway_m
     dist = cfg.disturbance
@@ -136,14 +318,11 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     checked_ready = False
     try:
         for k in range(1, n_ticks + 1):
-            t = k * dt
-            runtime.run_until(t)
+            t = k * dt                      # the metrics grid: fixed 50 Hz of simulated time
+            lock.advance_to(t)
             apply_disturbance(vehicle, dist, t)
-            step = station.tick()
-            if path is not None and not path_installed and station.session.state == HOVER:
-                follow_path(station.session, path)
-                path_installed = True
-            if not checked_ready and t >= cfg.takeoff_s:   # once, at the first tick past takeoff_s
+            step = station.last_step
+            if not checked_ready and t >= cfg.takeoff_s:   # once, at the first grid point past takeoff_s
                 checked_ready = True
                 if station.session.state != HOVER:
                     not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
@@ -153,8 +332,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
             ref_p = cfg.reference.at(t)[0]
             torque_est = vehicle.eso_torque_estimate_frd_Nm if eso else None
             rec.add(t, st.position_ned, ref_p, st.q_wxyz, st.rotor_thrust_N, st.landed,
-                    tr.force_dist_ned_N, step.disturbance_force_ned, tr.torque_dist_frd_Nm, torque_est,
-                    step.u_T, step.position_ned, tr.wind_ned)
+                    tr.force_dist_ned_N, step.disturbance_force_ned if step else None, tr.torque_dist_frd_Nm,
+                    torque_est, step.u_T if step else None, step.position_ned if step else None, tr.wind_ned)
             p = st.position_ned
             if not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])) or (
                     t > limits.airborne_after_s and math.dist(p, ref_p) > abort_m):
@@ -162,7 +341,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                 break  # lost: the rest of the run cannot change the verdict
         sim_end = t
         if cfg.land_at_end and not lost:
-            landing = land_and_disarm(station, runtime, t, dt)
+            landing = land_and_disarm(station, lock, t, dt)
     finally:
         station.close()
         close = getattr(runtime, "close", None)
@@ -173,17 +352,20 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                            cfg.metrics.quiet_window_s)
     crash = crash or not_ready
     wall = time.perf_counter() - wall0
+    age50, age99 = station.pose_age_ms()
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
                      sim_s=float(sim_end), wall_s=wall, metrics=metrics, crash_reason=crash, tlog_path=tlog_path,
                      record=record, extra={"mode": "fast", "attitude_eso": eso, "landing": landing,
                                            "final_session_state": station.session.state,
-                                           "sim_total_s": float(vehicle.t)})
+                                           "sim_total_s": float(vehicle.t),
+                                           "pose_steps": lock.pose_steps, "watchdog_steps": lock.watchdog_steps,
+                                           "pose_age_p50_ms": age50, "pose_age_p99_ms": age99})
 
 
 LAND_TIMEOUT_S = 20.0
 
 
-def land_and_disarm(station, runtime, t: float, dt: float) -> str:
+def land_and_disarm(station, lock: LockStep, t: float, dt: float) -> str:
     """After the scored part: land like a real flight (GCS descent, touchdown, disarm); returns the
     outcome ("landed and disarmed in X s" or what state the session was left in). Not scored."""
     from gcs.offboard import LANDED
@@ -192,8 +374,7 @@ def land_and_disarm(station, runtime, t: float, dt: float) -> str:
     t_start = t
     while t - t_start < LAND_TIMEOUT_S:
         t += dt
-        runtime.run_until(t)
-        station.tick()
+        lock.advance_to(t)
         if station.session.state == LANDED:
             return f"landed and disarmed in {t - t_start:.1f} s"
     return f"not landed after {LAND_TIMEOUT_S:g} s (session {station.session.state})"
