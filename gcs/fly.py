@@ -60,6 +60,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--settle-s", type=float, default=2.0, metavar="S",
                    help="headless: the hover window is scored from this long after reaching the hover "
                         "(default %(default)s s)")
+    p.add_argument("--loop-start-delay-ms", type=float, default=0.0, metavar="MS",
+                   help="start the station loop this long after the vehicle is up (timing tests: any phase "
+                        "against the telemetry grid; the loop follows the pose arrivals anyway)")
     p.add_argument("--truth-log", default=None, metavar="FILE",
                    help="with --sim: keep the sim's ground-truth log here (default: a temporary file)")
     sim = p.add_argument_group("bundled sim (--sim)")
@@ -142,6 +145,8 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, flag)
         if not (math.isfinite(value) and value > 0):
             return fail(f"--{flag.replace('_', '-')} must be > 0 m (got {value})", 2)
+    if not (math.isfinite(args.loop_start_delay_ms) and 0 <= args.loop_start_delay_ms <= 10000):
+        return fail(f"--loop-start-delay-ms must be 0..10000 (got {args.loop_start_delay_ms})", 2)
     if not (math.isfinite(args.settle_s) and args.settle_s >= 0):
         return fail(f"--settle-s must be >= 0 (got {args.settle_s})", 2)
     if args.truth_log and not args.sim:
@@ -182,6 +187,8 @@ def run(args: argparse.Namespace) -> int:
             argv, control_port = _sim_argv(args, _udp_port_of(args.connect)[1])
             sim = SimProcess(argv).start(ready_timeout_s=30.0)
             station.simctl = _make_simctl(control_port)
+        if args.loop_start_delay_ms > 0:
+            time.sleep(args.loop_start_delay_ms / 1000.0)
         runner = RealtimeRunner(station).start()
         restore = install_signal_handlers(runner) if threading.current_thread() is threading.main_thread() \
             else (lambda: None)

@@ -165,6 +165,7 @@ class GroundStation:
         self.pose_steps = 0
         self.watchdog_steps = 0
         self._pose_age_s: float | None = None
+        self._meas_t: float | None = None            # sample time of the latest pose, station clock
         self.runner = None                 # set by gcs.realtime.RealtimeRunner
         # once the vehicle is seen, ask for the streams the loop needs, one command at a time
         # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
@@ -197,7 +198,10 @@ class GroundStation:
         st = self.link.state
         if st.position_ned is None or st.velocity_ned is None:
             return None
-        return Measurement(t=self.link.now, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
+        # the measurement's time is its sample time (on the station clock) once known: the vehicle's
+        # exact 20 ms grid, whatever the arrival jitter
+        t = self._meas_t if self._meas_t is not None else self.link.now
+        return Measurement(t=t, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
                            q_wxyz=st.q_wxyz or (1.0, 0.0, 0.0, 0.0),
                            battery_v=st.battery_v if st.battery_v is not None else math.nan)
 
@@ -340,20 +344,54 @@ class GroundStation:
         self._pose_used_stamp = stamp
         boot_ms = st.position_time_boot_ms
         if boot_ms is not None:
-            if self._last_boot_ms is not None and boot_ms < self._last_boot_ms:
-                self._vehicle_clock_offset_s = math.inf   # the vehicle rebooted: a new time base
-            self._last_boot_ms = boot_ms
-            sample_t = 1e-3 * boot_ms
-            if self.vehicle_clock_offset_s is not None:   # known (fast mode: one simulated clock)
-                self._vehicle_clock_offset_s = self.vehicle_clock_offset_s
-            else:
-                self._vehicle_clock_offset_s = min(self._vehicle_clock_offset_s, stamp - sample_t)
-            self._pose_age_s = now - (sample_t + self._vehicle_clock_offset_s)
+            sample_t = self._sample_time(stamp, boot_ms)
+            self._pose_age_s = now - sample_t
             self.pose_ages_s.append(self._pose_age_s)
+            self._meas_t = sample_t
         else:
             self._pose_age_s = now - stamp
+            self._meas_t = None
         self.pose_waits_s.append(now - stamp)
         return True
+
+    #: samples used to fix the vehicle → station clock offset; re-fixed when it is off by more than
+    #: OFFSET_STEP_S (clock drift of a real autopilot, ~20 ppm) — rarely, so sample times stay on
+    #: the vehicle's exact grid
+    OFFSET_SAMPLES = 50
+    OFFSET_STEP_S = 0.0005
+    OFFSET_WINDOW_S = 10.0
+
+    def _sample_time(self, stamp: float, boot_ms: int) -> float:
+        """The pose's sample time (its ``time_boot_ms``) on the station clock.
+
+        Offset = the smallest receive − sample difference (the fastest delivery counts as zero
+        transit), fixed after :attr:`OFFSET_SAMPLES` samples and moved only in steps of more than
+        :attr:`OFFSET_STEP_S`, so consecutive sample times keep the vehicle's exact spacing (20 ms):
+        the controllers' delay models count whole samples, never flicker with arrival jitter."""
+        if self._last_boot_ms is not None and boot_ms < self._last_boot_ms:   # the vehicle rebooted
+            self._vehicle_clock_offset_s = math.inf
+            self._offset_n = 0
+        self._last_boot_ms = boot_ms
+        sample_t = 1e-3 * boot_ms
+        if self.vehicle_clock_offset_s is not None:   # known (fast mode: one simulated clock)
+            self._vehicle_clock_offset_s = self.vehicle_clock_offset_s
+            return sample_t + self._vehicle_clock_offset_s
+        d = stamp - sample_t
+        off = self._vehicle_clock_offset_s
+        n = self._offset_n = getattr(self, "_offset_n", 0) + 1
+        if n <= self.OFFSET_SAMPLES or d < off - self.OFFSET_STEP_S:
+            self._vehicle_clock_offset_s = min(off, d) if n <= self.OFFSET_SAMPLES else d
+            self._offset_window_min = d
+            self._offset_window_start = stamp
+        else:
+            wmin = min(getattr(self, "_offset_window_min", d), d)
+            self._offset_window_min = wmin
+            if stamp - getattr(self, "_offset_window_start", stamp) >= self.OFFSET_WINDOW_S:
+                if wmin > off + self.OFFSET_STEP_S:   # the vehicle's clock runs slow against ours
+                    self._vehicle_clock_offset_s = wmin
+                self._offset_window_min = math.inf
+                self._offset_window_start = stamp
+        return sample_t + self._vehicle_clock_offset_s
 
     def pose_age_ms(self) -> tuple[float | None, float | None]:
         """(p50, p99) of the position age at the control steps, ms, over the recent steps.
@@ -451,12 +489,14 @@ class GroundStation:
             return None, None
         dt = self.dt
         if self._last_control_t is not None:
-            measured = now - self._last_control_t
-            if abs(measured - self.dt) > 0.2 * self.dt:  # a late/skipped tick: use the real interval
+            # the interval between the samples (their sample times: exact 20 ms, 40 ms after a lost
+            # sample), not between the arrivals
+            measured = meas.t - self._last_control_t
+            if abs(measured - self.dt) > 0.2 * self.dt:  # a lost sample / late tick: the real interval
                 dt = min(max(measured, 0.25 * self.dt), 4.0 * self.dt)
             # else the nominal period: float noise in the clock must not look like a new dt to the
             # controllers (their discretizations are cached per dt)
-        self._last_control_t = now
+        self._last_control_t = meas.t
         reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
                               accel_ned=ref.accel_ned, yaw=ref.yaw)
         output = self.controller.update(meas, reference, dt)

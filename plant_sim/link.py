@@ -84,6 +84,9 @@ class ImpairedQueue:
         self._rng = np.random.default_rng(impairment.seed)
         self._queue: deque[tuple[float, bytes]] = deque()
         self._last_arrival = -math.inf
+        #: optional ``f(arrival) -> arrival``: a lock-step runner's model of how the receiving
+        #: process takes the datagram in (e.g. the real-time sim's wake-up and physics grid)
+        self.arrival_model: Callable[[float], float] | None = None
         self.sent = 0
         self.dropped = 0
         self.delivered = 0
@@ -98,6 +101,8 @@ class ImpairedQueue:
         arrival = self._clock() + imp.delay_s
         if imp.jitter_s > 0.0:
             arrival += imp.jitter_s * self._rng.random()
+        if self.arrival_model is not None:
+            arrival = self.arrival_model(arrival)
         arrival = max(arrival, self._last_arrival)  # FIFO: no reordering
         self._last_arrival = arrival
         self._queue.append((arrival, bytes(data)))
@@ -155,6 +160,10 @@ class PipeEnd:
     def next_due(self) -> float | None:
         """Clock time at which the next datagram for *this* end arrives, or None."""
         return None if self.closed else self._in.next_due()
+
+    def set_arrival_model(self, model: Callable[[float], float] | None) -> None:
+        """Model how the peer takes in what *this* end sends (see ``ImpairedQueue.arrival_model``)."""
+        self._out.arrival_model = model
 
     def next_arrival(self, predicate: Callable[[bytes], bool]) -> float | None:
         """Arrival time of the first datagram still in flight to *this* end for which

@@ -223,3 +223,56 @@ def test_sigint_mid_hover_leaves_vehicle_in_hold(sim_and_listener):
     assert after[0][0] - t_int < 2.0 and after[0][1] != "OFFBOARD" or after[1][1] != "OFFBOARD"
     alts = [a for t, a in listener.altitudes if t >= t_int]
     assert alts and min(alts) > 0.6
+
+
+# ---- the headless flight judges itself (issue 9 item 9) and the loop follows the pose arrivals --------------
+
+def headless_sim_flight(tmp_path: Path, udp_ports, name: str, *extra: str, controller: str = "pi_eso",
+                        hover_s: str = "10") -> tuple[int, str, dict]:
+    """`gcs fly --sim --headless` in still air (no --wind); returns (exit code, output, summary)."""
+    connect, = udp_ports(1)
+    summary = tmp_path / f"{name}.json"
+    proc = gcs("fly", "--sim", "--headless", "--controller", controller, "--connect", f"udpin:127.0.0.1:{connect}",
+               "--sim-gcs-port", "0", "--hover-s", hover_s, "--summary-json", str(summary), "--timeout", "40",
+               "--truth-log", str(tmp_path / f"{name}.truth.jsonl"), *extra)
+    try:
+        out, _ = proc.communicate(timeout=180)
+    finally:
+        stop_process(proc)
+    return proc.returncode, out, (json.loads(summary.read_text()) if summary.exists() else {})
+
+
+def test_headless_still_air_holds_under_1cm_at_any_loop_start_phase(tmp_path, udp_ports):
+    """The default controller in still air, the station loop started at two phases against the
+    sim's telemetry grid (today's 'right after the ready line' and 13 ms later): true RMS (sim truth
+    log) under 1 cm in every axis, no oscillation, and the pose at each control step is fresh."""
+    for delay in ("0", "13"):
+        code, out, s = headless_sim_flight(tmp_path, udp_ports, f"still_{delay}", "--loop-start-delay-ms", delay)
+        assert code == 0, out
+        assert "flight complete: took off, hovered, landed, disarmed" in out
+        assert s["judged_on"] == "true" and s["problems"] == []
+        true = s["true"]
+        assert true["samples"] > 300 and max(true["rms_cm"]) < 1.0, (delay, true)
+        assert true["oscillation"] is None
+        assert s["measured"]["samples"] > 300 and max(s["measured"]["rms_cm"]) < 1.0
+        # measurement-synchronous: steps on the poses, the pose a millisecond or so old (p99 < 5 ms)
+        assert s["steps"]["pose"] > 10 * s["steps"]["watchdog"], s["steps"]
+        assert s["pose_age_ms"]["p50"] < 2.0 and s["pose_age_ms"]["p99"] < 5.0, s["pose_age_ms"]
+
+
+def test_headless_oscillating_flight_exits_1_with_the_reason(tmp_path, udp_ports):
+    """A 120 ms uplink (three times the rig's) makes pi_eso limit-cycle: the flight lands but is not
+    'complete': exit 1, the oscillation named in the message and the summary."""
+    code, out, s = headless_sim_flight(tmp_path, udp_ports, "osc", "--sim-arg=--uplink-delay-ms=120", hover_s="12")
+    assert code == 1, out
+    assert "flight complete" not in out
+    assert "oscillation" in out, out
+    assert not s["ok"] and any("oscillation" in p for p in s["problems"]), s
+
+
+def test_headless_hover_error_threshold_fails_the_flight(tmp_path, udp_ports):
+    """Any hover error over --max-hover-error (here an absurdly tight 1 mm) exits 1 naming it."""
+    code, out, s = headless_sim_flight(tmp_path, udp_ports, "tight", "--max-hover-error", "0.001", hover_s="4")
+    assert code == 1, out
+    assert "flight not as asked: hover error" in out and "> 0.001 m" in out
+    assert s["final_state"] == "LANDED" and not s["ok"]

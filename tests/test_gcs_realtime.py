@@ -102,3 +102,58 @@ def test_shutdown_through_the_runner_stops_the_thread_and_closes():
     time.sleep(0.1)
     assert runner.shutdown() == "nothing"  # disarmed on the ground: nothing to do
     assert not runner.running and station.closed
+
+
+def test_runner_steps_on_each_pose_arrival_and_on_the_watchdog_without_one():
+    """Over real UDP: a fake vehicle sends LOCAL_POSITION_NED at 50 Hz (heartbeats at 1 Hz): the runner
+    steps once per pose, within about a millisecond of its arrival, never on the heartbeats; when the
+    poses stop, the watchdog keeps the station stepping at 50 Hz."""
+    import socket
+    import threading
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from gcs.link.transport import MavutilTransport
+    from plant_sim.process import free_udp_ports
+
+    port, = free_udp_ports(1)
+    station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle("mk_quad"))
+    runner = RealtimeRunner(station)
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sent: list[float] = []
+
+    def vehicle(n: int) -> None:
+        t0 = time.monotonic() + 0.013          # an arbitrary phase against the runner's start
+        for k in range(n):
+            due = t0 + 0.02 * k
+            time.sleep(max(0.0, due - time.monotonic()))
+            data = mav.local_position_ned_encode(int(1000 * (due - t0)), 0.0, 0.0, -1.0, 0.0, 0.0, 0.0).pack(mav)
+            if k % 50 == 0:
+                data = mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav) + data
+            sock.sendto(data, ("127.0.0.1", port))
+            sent.append(time.monotonic())
+            if k % 50 == 25:
+                sock.sendto(mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav), ("127.0.0.1", port))  # no pose
+
+    runner.start()
+    try:
+        feeder = threading.Thread(target=vehicle, args=(100,))
+        feeder.start()
+        feeder.join()
+        time.sleep(0.05)
+        pose_steps = station.pose_steps
+        w0 = station.watchdog_steps
+        time.sleep(0.5)                          # no telemetry: watchdog only
+        w1 = station.watchdog_steps
+    finally:
+        runner.stop()
+        sock.close()
+        station.close()
+    assert 97 <= pose_steps <= 100, pose_steps   # one step per pose (a loaded machine may merge one or two)
+    assert 20 <= w1 - w0 <= 27, (w0, w1)         # 0.5 s at 50 Hz on the watchdog
+    p50, p99 = station.pose_wait_ms()
+    assert p50 < 1.0 and p99 < 10.0, (p50, p99)  # receive → step: the loop woke on the datagram
+    lat50, _ = runner.latency_ms()
+    assert lat50 is not None and lat50 < 5.0

@@ -169,3 +169,24 @@ def test_per_rotor_thrust_variance():
     thrust = np.array([[1.0, 2.0, 3.0, 4.0], [3.0, 2.0, 1.0, 4.0]] * 10)   # rotors 1, 3 vary by ±1 N
     assert M.rotor_thrust_variance(thrust) == pytest.approx((1.0 + 0.0 + 1.0 + 0.0) / 4)
     assert M.thrust_variance(thrust) == pytest.approx(0.0)                    # the total does not change
+
+
+def test_oscillation_detector_finds_limit_cycles_not_noise_or_gusts():
+    from gcs.trials.metrics import detect_oscillation
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 10.0, 0.02)
+    quiet = np.column_stack([rng.normal(0, 0.003, t.size) for _ in range(3)])
+    assert detect_oscillation(t, quiet) is None                       # mocap-like noise, 3 mm
+    cycle = quiet.copy()
+    cycle[:, 1] += 0.05 * np.sin(2 * np.pi * 0.9 * t)                 # 10 cm peak to peak at 0.9 Hz
+    osc = detect_oscillation(t, cycle)
+    assert osc is not None and osc["axis"] == "y" and osc["kind"] == "sustained"
+    assert osc["period_s"] == pytest.approx(1 / 0.9, rel=0.1)
+    growing = quiet.copy()
+    growing[:, 0] += 0.002 * np.exp(0.4 * t) * np.sin(2 * np.pi * 1.2 * t)   # 2 mm → 11 cm
+    osc = detect_oscillation(t, growing)
+    assert osc is not None and osc["axis"] == "x"
+    gust = quiet.copy()
+    gust[:, 1] += 0.15 * (1 - np.exp(-np.clip(t - 4.0, 0, None) / 0.5)) * np.exp(-np.clip(t - 4.0, 0, None) / 2.0)
+    assert detect_oscillation(t, gust) is None                        # one push and recovery: not periodic

@@ -1,6 +1,9 @@
 """Fast lock-step and `--realtime` (plant-sim serve subprocess over real UDP, free ports) agree.
 
-One short gusty hover, same controller and seed in both modes: MaxAE_y within 10 %.
+- One short gusty hover, same controller and seed in both modes: MaxAE_y within 10 %.
+- The seven paper controllers (pi, pi_do, pi_eso, adrc, mrac, imrac, pi_adaptive): a trial with
+  20 s of still air (no turbulence) then a 4 m/s gust, same seed in both modes: MaxAE_y and the
+  still-air RMS y agree within 15 % (issue 9 item 8). Real-time runs two at a time (2 cores).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from gcs.cli import main as gcs_main
 from gcs.trials.config import load_trial
 from gcs.trials.fast import run_fast
 from gcs.trials.report import validate_results
-from tests.trial_files import short_gust_trial
+from tests.trial_files import short_gust_trial, still_air_gust_trial
 
 SHORT = short_gust_trial("short_gust", ["pi"], gust_s=(9.0, 14.0), duration_s=16.0, settle_s=7.0)
 
@@ -41,3 +44,33 @@ def test_fast_and_realtime_agree_on_maxae_y(tmp_path, capsys):
     y_fast, y_rt = fast.metrics.max_cm[1], rt["metrics"]["max_cm"][1]
     assert y_fast > 5.0                                     # the gust really moved the vehicle
     assert abs(y_rt - y_fast) <= 0.10 * y_fast, (y_fast, y_rt)
+
+
+PAPER_CONTROLLERS = ["pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive"]
+AGREE = 0.15
+
+
+@pytest.mark.e2e
+def test_seven_paper_controllers_fast_equals_realtime(tmp_path, capsys):
+    trial = tmp_path / "fast_vs_rt.toml"
+    trial.write_text(still_air_gust_trial("fast_vs_rt", PAPER_CONTROLLERS, quiet_s=(6.0, 26.0), gust_s=(26.0, 30.0),
+                                          duration_s=32.0))
+    out = tmp_path / "rt"
+    code = gcs_main(["trial", str(trial), "--realtime", "--jobs", "2", "--out", str(out), "--quiet", "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    rt = {r["controller"]: r for r in json.loads((out / "results.json").read_text())["runs"]}
+    cfg = load_trial(trial)
+    pairs, bad = [], []
+    for entry in cfg.entries:
+        fast = run_fast(cfg, entry, 1)
+        r = rt[entry.name]
+        assert not fast.crashed and not r["crashed"], (entry.name, fast.crash_reason, r.get("crash_reason"))
+        f_max, r_max = fast.metrics.max_cm[1], r["metrics"]["max_cm"][1]
+        f_rms, r_rms = fast.metrics.extra["quiet_rms_cm_y"], r["extra"]["quiet_rms_cm_y"]
+        pairs.append(f"{entry.name}: MaxAE_y {f_max:.2f}/{r_max:.2f} cm, still-air RMS y {f_rms:.3f}/{r_rms:.3f} cm "
+                     "(fast/real time)")
+        if abs(r_max - f_max) > AGREE * f_max or abs(r_rms - f_rms) > AGREE * f_rms:
+            bad.append(pairs[-1])
+    print("\n".join(pairs))
+    assert not bad, "fast and real time differ by more than 15 %:\n" + "\n".join(bad) + "\nall:\n" + "\n".join(pairs)

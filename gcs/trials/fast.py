@@ -141,6 +141,14 @@ class HostTiming:
         self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
         self.scale = scale
 
+    def draw_net(self) -> float:
+        """One draw of the NET part alone (the receiving process's wake-up + loopback UDP), s."""
+        import numpy as np
+
+        if self.scale == 0.0:
+            return 0.0
+        return float(np.interp(self._rng.random(), self._q, self._net))
+
     def draw(self) -> float:
         import numpy as np
 
@@ -148,6 +156,22 @@ class HostTiming:
             return 0.0
         u1, u2 = self._rng.random(2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
+
+
+def sim_intake_model(host: HostTiming, physics_dt: float):
+    """How the real-time sim (``plant-sim serve``) takes in an uplink datagram, as an arrival model
+    for the pipe's uplink: it pops the datagram from its delay queue once the wall clock has passed
+    the due time (+ its wake-up and loopback UDP: a NET draw), at the physics instant it stands at
+    then, which is the last 1 ms grid point *not after* the wall clock (serve_forever never runs the
+    physics ahead of the wall). So the setpoint acts at floor(due + wake) on the physics grid, not at
+    the next grid point after the due time (the lock-step runtime's rule, 1 ms later on average)."""
+    import math as _m
+
+    def model(arrival: float) -> float:
+        t = arrival + host.draw_net()
+        return _m.floor(t / physics_dt + 1e-6) * physics_dt
+
+    return model
 
 
 _MSG_LOCAL_POSITION_NED = 32
@@ -297,8 +321,9 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
             follow_path(station.session, path)
             state["installed"] = True
 
-    lock = LockStep(runtime, vehicle, station, gcs_end, host_timing or HostTiming(seed), on_step=on_step,
-                    start_s=station_start_s)
+    host = host_timing or HostTiming(seed)
+    gcs_end.set_arrival_model(sim_intake_model(host, runtime.physics_dt))
+    lock = LockStep(runtime, vehicle, station, gcs_end, host, on_step=on_step, start_s=station_start_s)
     loop.append(lock)
     altitude = -cfg.reference.start_ned[2]
     station.takeoff(altitude)
