@@ -1,8 +1,8 @@
 """Bench: jitter of the ground station's 50 Hz loop against the real-time simulated vehicle.
 
 Starts ``plant-sim serve`` on free loopback ports, runs a GroundStation in its real-time thread
-(gcs.realtime.RealtimeRunner: absolute-deadline scheduling on time.monotonic), takes off to 1 m,
-hovers for ``--seconds`` and lands. Jitter = how late each tick starts against its deadline
+(gcs.realtime.RealtimeRunner: steps on each pose arrival, watchdog deadlines without one), takes off to 1 m,
+hovers for ``--seconds`` and lands. Jitter = how late each tick starts against its trigger (pose wake-up or watchdog deadline)
 (ms); also reported: the spread of tick-to-tick intervals and the station's CPU time per tick.
 
     python bench/loop_jitter.py [--seconds 20] [--controller px4_cascade]

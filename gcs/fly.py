@@ -6,7 +6,12 @@
 ``--sim`` starts the bundled vehicle (``plant-sim serve``) as a child process whose offboard
 link sends to the port of ``--connect`` (PX4 SITL convention: the vehicle binds 14580 and sends
 to 14540) and stops it on exit. ``--headless`` flies take off → hover ``--hover-s`` s → land →
-disarm and exits 0, or non-zero with a message saying what failed. Without it the Textual
+disarm and judges the hover (from ``--settle-s`` after reaching it): MAE/RMS/MaxAE per axis with the
+trial metrics' definitions, from the measured positions and, with ``--sim``, the true ones from the
+sim's truth log (judged on the truth then), and a sustained or growing oscillation. It exits 0
+only when the flight was what was asked, 1 with the reason when not (a phase failed, the hover error
+exceeded ``--max-hover-error`` or the vehicle oscillated): an oscillating or dragged-away flight
+never ends with "flight complete". Without it the Textual
 dashboard opens. Exit codes: 0 success, 1 runtime failure, 2 bad input (unknown controller,
 bad config, bad URL).
 """

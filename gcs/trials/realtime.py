@@ -2,8 +2,9 @@
 
 The sim gets the trial's vehicle (a TOML file written from the same document the fast runner uses:
 drag gain and mocap overrides applied), its wind table, link delay/jitter/loss and seed, free UDP
-ports, and a ground-truth log. The :class:`gcs.station.GroundStation` runs at 50 Hz in
-:class:`gcs.realtime.RealtimeRunner`'s thread on ``time.monotonic`` over a
+ports, and a ground-truth log. The :class:`gcs.station.GroundStation` runs in
+:class:`gcs.realtime.RealtimeRunner`'s thread on ``time.monotonic`` — the loop of ``gcs fly``:
+a control step on each pose arrival, a watchdog without one — over a
 :class:`gcs.link.transport.MavutilTransport`. The run is scored from the sim's truth log (simulated
 time, 50 Hz); the station's disturbance estimates are joined by time. Ports are always free ones:
 never the fixed SITL ports.
