@@ -144,7 +144,8 @@ class RealtimeRunner:
             self.ticks += 1
             if fresh:
                 self.pose_ticks += 1
-                self.latency_s.append(t_done - t_wake)
+                sent = getattr(station, "sent_at", None)
+                self.latency_s.append((sent if sent is not None and sent >= t_wake else t_done) - t_wake)
                 next_watchdog = t_start + self.watchdog_s
             else:
                 self.watchdog_ticks += 1

@@ -166,6 +166,7 @@ class GroundStation:
         self.watchdog_steps = 0
         self._pose_age_s: float | None = None
         self._meas_t: float | None = None            # sample time of the latest pose, station clock
+        self.sent_at: float | None = None            # clock when the last step's setpoint left
         self.runner = None                 # set by gcs.realtime.RealtimeRunner
         # once the vehicle is seen, ask for the streams the loop needs, one command at a time
         # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
@@ -427,6 +428,7 @@ class GroundStation:
             else:
                 self.watchdog_steps += 1
             record = self._control_step(now, fresh)
+            self.sent_at = self.clock()   # the setpoint has left (the runner's latency measurement)
             if self.simctl is not None:
                 self._poll_sim_side_channel(now)
             tlog = self.link.tlog

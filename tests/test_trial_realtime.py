@@ -2,7 +2,7 @@
 
 - One short gusty hover, same controller and seed in both modes: MaxAE_y within 10 %.
 - The seven paper controllers (pi, pi_do, pi_eso, adrc, mrac, imrac, pi_adaptive): a trial with
-  20 s of still air (no turbulence) then a 4 m/s gust, same seed in both modes: MaxAE_y and the
+  16 s of still air (no turbulence, scored from 14 s) then a 4 m/s gust, same seed in both modes: MaxAE_y and the
   still-air RMS y agree within 15 % (issue 9 item 8). Real-time runs two at a time (2 cores).
 """
 
@@ -53,8 +53,10 @@ AGREE = 0.15
 @pytest.mark.e2e
 def test_seven_paper_controllers_fast_equals_realtime(tmp_path, capsys):
     trial = tmp_path / "fast_vs_rt.toml"
-    trial.write_text(still_air_gust_trial("fast_vs_rt", PAPER_CONTROLLERS, quiet_s=(6.0, 26.0), gust_s=(26.0, 30.0),
-                                          duration_s=32.0))
+    # still air scored from 14 s: by then the take-off transient of the adaptive laws (whose start
+    # differs by some 0.1 s between the modes: connection, arming) has died out
+    trial.write_text(still_air_gust_trial("fast_vs_rt", PAPER_CONTROLLERS, quiet_s=(14.0, 30.0), gust_s=(30.0, 34.0),
+                                          duration_s=36.0))
     out = tmp_path / "rt"
     code = gcs_main(["trial", str(trial), "--realtime", "--jobs", "2", "--out", str(out), "--quiet", "--no-plots"])
     err = capsys.readouterr().err

@@ -113,15 +113,18 @@ def apply_disturbance(vehicle, dist: DisturbanceConfig, t: float) -> None:
     vehicle.set_external_disturbance(force, torque)
 
 
-#: Host timing measured on the project's 2-core machine (load average 0.9, five engineers' jobs
-#: idle), ``python bench/station_latency.py --seconds 30 --hover-s 20`` (2026-12-16): quantiles
+#: Host timing measured on the project's 2-core machine (load average 1.0: other engineers' jobs),
+#: ``python bench/station_latency.py --seconds 30 --hover-s 20`` (2026-12-16 15:14 UTC): quantiles
 #: p0/p10/p50/p90/p99/p100 in ms of
-#: - NET: the sim's due time → the station thread awake (sim wake-up lateness + loopback UDP +
-#:   select wake-up), 1500 datagrams;
-#: - PROC: the station's wake-up on a pose → its setpoint sent (pi_eso), 1404 steps.
+#: - NET: the sim's due time → the station thread awake (the sim's wake-up lateness + loopback UDP
+#:   + the station's select wake-up), 1500 datagrams (p100 is one 16 ms scheduling hiccup);
+#: - PROC: the station's wake-up on a pose → its setpoint sent (pi_eso, `gcs fly --sim --headless`),
+#:   1405 steps.
+#: Earlier runs under more load gave NET p99 2.5 ms and PROC p99 1.7-5.1 ms; the result of a still-air
+#: trial moves by a few % between these tables (pi_eso quiet RMS y 0.156 vs 0.167 cm).
 HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 1.0)
-HOST_NET_MS = (0.115, 0.199, 0.356, 0.466, 2.474, 5.359)
-HOST_PROC_MS = (0.192, 0.366, 0.478, 0.914, 5.089, 18.145)
+HOST_NET_MS = (0.118, 0.259, 0.341, 0.454, 1.765, 16.553)
+HOST_PROC_MS = (0.244, 0.403, 0.526, 0.851, 1.401, 2.684)
 
 
 class HostTiming:
