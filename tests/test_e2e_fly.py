@@ -261,9 +261,11 @@ def test_headless_still_air_holds_under_1cm_at_any_loop_start_phase(tmp_path, ud
 
 
 def test_headless_oscillating_flight_exits_1_with_the_reason(tmp_path, udp_ports):
-    """A 120 ms uplink (three times the rig's) makes pi_eso limit-cycle: the flight lands but is not
-    'complete': exit 1, the oscillation named in the message and the summary."""
-    code, out, s = headless_sim_flight(tmp_path, udp_ports, "osc", "--sim-arg=--uplink-delay-ms=120", hover_s="12")
+    """A 70 ms uplink (the rig's is 40 ms) makes pi_eso limit-cycle (measured: period 1.1 s, peak to
+    peak per 2 s growing 7 -> 53 cm): the flight lands but is not 'complete': exit 1, the oscillation
+    named in the message and the summary. (At 120 ms the motion is wilder than periodic and the
+    hover error threshold is what fails it.)"""
+    code, out, s = headless_sim_flight(tmp_path, udp_ports, "osc", "--sim-arg=--uplink-delay-ms=70", hover_s="12")
     assert code == 1, out
     assert "flight complete" not in out
     assert "oscillation" in out, out
