@@ -12,6 +12,14 @@
 
 It is driven by a clock callable (``time.monotonic`` in real time, the simulated clock in fast
 mode) and never sleeps or blocks, so a lock-step runner can call ``tick()`` as fast as it likes.
+
+Measurement-synchronous control (the loop of a mocap-driven ground station): the runners call
+``tick()`` when a new position sample has arrived (:meth:`GroundStation.poll_input` says so), and
+otherwise on a watchdog (1.5 periods after the last step, then every period) so that the session
+(heartbeats, commands, arming, failsafes) runs without telemetry too. The controller is updated
+only on a tick that has a new position sample; a tick without one (the watchdog) re-sends the last
+setpoint, so a controller never integrates the same measurement twice. The position age at each
+control step (step time − the sample's time, :meth:`GroundStation.pose_age_ms`) is recorded.
 Frames/units: NED world, FRD body, quaternions (w, x, y, z) body → NED, SI.
 """
 
@@ -50,12 +58,23 @@ class StepRecord:
     setpoint_q_wxyz: tuple[float, float, float, float] | None
     setpoint_thrust: float | None      # normalized 0..1 as sent
     output: str                        # what was sent: "none", "idle", "control", "last"
+    trigger: str = "pose"              # why the step ran: "pose" (a new position sample) or "watchdog"
+    pose_age_s: float | None = None    # step time − the pose's sample time (see GroundStation.pose_age_ms)
 
 
 def _vec(v) -> Vec3 | None:
     if v is None:
         return None
     return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _percentiles_ms(values) -> tuple[float | None, float | None]:
+    if not values:
+        return None, None
+    import numpy as np
+
+    a = np.fromiter(values, float) * 1000.0
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
 
 
 def _level_q(yaw: float) -> tuple[float, float, float, float]:
@@ -139,6 +158,19 @@ class GroundStation:
         self.loop_jitter_p99_ms: float | None = None
         self.shutting_down = False
         self.closed = False
+        # measurement-synchronous control: update the controller only on a new position sample
+        self.pose_sync = True
+        self._pose_used_stamp: float | None = None   # receive stamp of the pose the last step used
+        self._vehicle_clock_offset_s = math.inf      # min(receive − sample time): vehicle → station clock
+        self.vehicle_clock_offset_s: float | None = None  # set when the offset is known exactly
+        self._last_boot_ms: int | None = None
+        self.pose_ages_s: deque[float] = deque(maxlen=3000)    # per control step: step − sample time
+        self.pose_waits_s: deque[float] = deque(maxlen=3000)   # per control step: step − receive time
+        self.pose_steps = 0
+        self.watchdog_steps = 0
+        self._pose_age_s: float | None = None
+        self._meas_t: float | None = None            # sample time of the latest pose, station clock
+        self.sent_at: float | None = None            # clock when the last step's setpoint left
         self.runner = None                 # set by gcs.realtime.RealtimeRunner
         # once the vehicle is seen, ask for the streams the loop needs, one command at a time
         # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
@@ -181,7 +213,10 @@ class GroundStation:
         st = self.link.state
         if st.position_ned is None or st.velocity_ned is None:
             return None
-        return Measurement(t=self.link.now, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
+        # the measurement's time is its sample time (on the station clock) once known: the vehicle's
+        # exact 20 ms grid, whatever the arrival jitter
+        t = self._meas_t if self._meas_t is not None else self.link.now
+        return Measurement(t=t, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
                            q_wxyz=st.q_wxyz or (1.0, 0.0, 0.0, 0.0),
                            battery_v=st.battery_v if st.battery_v is not None else math.nan)
 
@@ -292,6 +327,101 @@ class GroundStation:
             except Exception as exc:
                 self._gcs_event(3, f"{what} failed: {exc}")
 
+    # ---- measurement-synchronous input ---------------------------------------------------------
+    def _pose_stamp(self) -> float | None:
+        """Receive time of the latest position sample (the trigger of a control step). One place to
+        extend when a direct mocap pose joins LOCAL_POSITION_NED as a position source."""
+        return self.link.state.received_at.get("position")
+
+    def new_pose_available(self) -> bool:
+        """True when a position sample arrived that no control step has used yet."""
+        stamp = self._pose_stamp()
+        return stamp is not None and stamp != self._pose_used_stamp
+
+    def poll_input(self) -> bool:
+        """Drain the transport now (non-blocking) and say whether a new position sample arrived.
+
+        The runners call this when the transport became readable; a True answer means "run the
+        control step now" (:meth:`tick`)."""
+        with self._lock:
+            if self.closed:
+                return False
+            self.link.now = self.clock()
+            self.link.poll()
+            return self.new_pose_available()
+
+    def _take_pose(self, now: float) -> bool:
+        """Mark the latest position sample as used by this step; records its age. False: none new."""
+        if not self.new_pose_available():
+            return False
+        st = self.link.state
+        stamp = self._pose_stamp()
+        self._pose_used_stamp = stamp
+        boot_ms = st.position_time_boot_ms
+        if boot_ms is not None:
+            sample_t = self._sample_time(stamp, boot_ms)
+            self._pose_age_s = now - sample_t
+            self.pose_ages_s.append(self._pose_age_s)
+            self._meas_t = sample_t
+        else:
+            self._pose_age_s = now - stamp
+            self._meas_t = None
+        self.pose_waits_s.append(now - stamp)
+        return True
+
+    #: samples used to fix the vehicle → station clock offset; re-fixed when it is off by more than
+    #: OFFSET_STEP_S (clock drift of a real autopilot, ~20 ppm) — rarely, so sample times stay on
+    #: the vehicle's exact grid
+    OFFSET_SAMPLES = 50
+    OFFSET_STEP_S = 0.0005
+    OFFSET_WINDOW_S = 10.0
+
+    def _sample_time(self, stamp: float, boot_ms: int) -> float:
+        """The pose's sample time (its ``time_boot_ms``) on the station clock.
+
+        Offset = the smallest receive − sample difference (the fastest delivery counts as zero
+        transit), fixed after :attr:`OFFSET_SAMPLES` samples and moved only in steps of more than
+        :attr:`OFFSET_STEP_S`, so consecutive sample times keep the vehicle's exact spacing (20 ms):
+        the controllers' delay models count whole samples, never flicker with arrival jitter."""
+        if self._last_boot_ms is not None and boot_ms < self._last_boot_ms:   # the vehicle rebooted
+            self._vehicle_clock_offset_s = math.inf
+            self._offset_n = 0
+        self._last_boot_ms = boot_ms
+        sample_t = 1e-3 * boot_ms
+        if self.vehicle_clock_offset_s is not None:   # known (fast mode: one simulated clock)
+            self._vehicle_clock_offset_s = self.vehicle_clock_offset_s
+            return sample_t + self._vehicle_clock_offset_s
+        d = stamp - sample_t
+        off = self._vehicle_clock_offset_s
+        n = self._offset_n = getattr(self, "_offset_n", 0) + 1
+        if n <= self.OFFSET_SAMPLES or d < off - self.OFFSET_STEP_S:
+            self._vehicle_clock_offset_s = min(off, d) if n <= self.OFFSET_SAMPLES else d
+            self._offset_window_min = d
+            self._offset_window_start = stamp
+        else:
+            wmin = min(getattr(self, "_offset_window_min", d), d)
+            self._offset_window_min = wmin
+            if stamp - getattr(self, "_offset_window_start", stamp) >= self.OFFSET_WINDOW_S:
+                if wmin > off + self.OFFSET_STEP_S:   # the vehicle's clock runs slow against ours
+                    self._vehicle_clock_offset_s = wmin
+                self._offset_window_min = math.inf
+                self._offset_window_start = stamp
+        return sample_t + self._vehicle_clock_offset_s
+
+    def pose_age_ms(self) -> tuple[float | None, float | None]:
+        """(p50, p99) of the position age at the control steps, ms, over the recent steps.
+
+        Age = step time − the sample's time (LOCAL_POSITION_NED ``time_boot_ms``), mapped onto the
+        station clock by :attr:`vehicle_clock_offset_s` when it is known (fast mode: 0, one clock),
+        else by the smallest receive − sample difference seen (real time: the fastest delivery
+        counts as zero transit, about 0.1 ms on loopback UDP; ``time_boot_ms`` has 1 ms resolution,
+        exact for the bundled sim whose telemetry leaves on a 1 ms grid)."""
+        return _percentiles_ms(self.pose_ages_s)
+
+    def pose_wait_ms(self) -> tuple[float | None, float | None]:
+        """(p50, p99) of receive → control step, ms (exact: one clock)."""
+        return _percentiles_ms(self.pose_waits_s)
+
     # ---- the tick ----------------------------------------------------------------------------
     def tick(self) -> StepRecord:
         """One control period (see module docstring); returns (and stores) the step record."""
@@ -305,7 +435,14 @@ class GroundStation:
             if self._stream_requests and self.link.state.has("heartbeat"):
                 self._request_streams()
             self.session.update(now)
-            record = self._control_step(now)
+            self._pose_age_s = None
+            fresh = self._take_pose(now)
+            if fresh:
+                self.pose_steps += 1
+            else:
+                self.watchdog_steps += 1
+            record = self._control_step(now, fresh)
+            self.sent_at = self.clock()   # the setpoint has left (the runner's latency measurement)
             if self.simctl is not None:
                 self._poll_sim_side_channel(now)
             tlog = self.link.tlog
@@ -317,7 +454,7 @@ class GroundStation:
             self.on_step(record)
         return record
 
-    def _control_step(self, now: float) -> StepRecord:
+    def _control_step(self, now: float, fresh: bool = True) -> StepRecord:
         session = self.session
         out = session.output
         st = self.link.state
@@ -332,6 +469,12 @@ class GroundStation:
                 self.link.send_position_target(ref.position_ned, ref.velocity_ned, ref.accel_ned, ref.yaw)
                 self._last_setpoint = ("pos", ref)
                 self.last_output = None
+            elif not fresh and self.pose_sync and self._last_setpoint is not None \
+                    and self._last_setpoint[0] == "att":
+                # watchdog step: no new position sample, so no controller update (it would
+                # integrate the same measurement twice); keep the setpoint stream alive
+                _, q_sp, thrust_sp = self._last_setpoint
+                self.link.send_attitude_target(q_sp, thrust_sp)
             else:
                 q_sp, thrust_sp = self._attitude_control(now, ref)
                 if q_sp is not None:
@@ -353,7 +496,8 @@ class GroundStation:
             u_T=_vec(lo.force_ned) if lo is not None else None,
             u_d=_vec(getattr(lo, "u_d", None)) if lo is not None else None,
             disturbance_force_ned=_vec(getattr(lo, "disturbance_force_ned", None)) if lo is not None else None,
-            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out)
+            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out,
+            trigger="pose" if fresh else "watchdog", pose_age_s=self._pose_age_s if fresh else None)
 
     def _attitude_control(self, now: float, ref: ReferencePoint):
         meas = self.measurement()
@@ -361,12 +505,14 @@ class GroundStation:
             return None, None
         dt = self.dt
         if self._last_control_t is not None:
-            measured = now - self._last_control_t
-            if abs(measured - self.dt) > 0.2 * self.dt:  # a late/skipped tick: use the real interval
+            # the interval between the samples (their sample times: exact 20 ms, 40 ms after a lost
+            # sample), not between the arrivals
+            measured = meas.t - self._last_control_t
+            if abs(measured - self.dt) > 0.2 * self.dt:  # a lost sample / late tick: the real interval
                 dt = min(max(measured, 0.25 * self.dt), 4.0 * self.dt)
             # else the nominal period: float noise in the clock must not look like a new dt to the
             # controllers (their discretizations are cached per dt)
-        self._last_control_t = now
+        self._last_control_t = meas.t
         reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
                               accel_ned=ref.accel_ned, yaw=ref.yaw)
         output = self.controller.update(meas, reference, dt)
@@ -458,6 +604,12 @@ class GroundStation:
                           "sim_torque_dist_z_Nm": sim_td[2]})
         if self.session.target_alt_m:
             extra["target_alt_m"] = self.session.target_alt_m
+        age50, age99 = self.pose_age_ms()
+        if age99 is not None:  # position age at the control steps (measurement-synchronous loop)
+            extra["pose_age_p50_ms"], extra["pose_age_p99_ms"] = age50, age99
+        wait99 = self.pose_wait_ms()[1]
+        if wait99 is not None:
+            extra["pose_wait_p99_ms"] = wait99
         return snap.StationSnapshot(
             t=now, session_state=self.session.state, link=link, vehicle=vehicle, motion=motion,
             controller=controller, events=tuple(list(self.events)[-30:]),

@@ -49,9 +49,6 @@ def test_a_fast_trial_writes_its_series_and_provenance(trial_out):
     assert gust.F_d_true_e_N.mean() > 0.3 and np.corrcoef(hover.F_hat_d_e_N, hover.F_d_true_e_N)[0, 1] > 0.8
 
 
-@pytest.mark.xfail(strict=True, reason="gcs/trials/fast.py does not yet pass setpoint_q_wxyz=step.setpoint_q_wxyz,"
-                   " setpoint_thrust=step.setpoint_thrust, velocity=st.velocity_ned to Recorder.add (remove this"
-                   " marker when it does)")
 def test_the_fast_runner_records_what_the_station_sent(trial_out):
     from gcs.trials.data import load_series
 
