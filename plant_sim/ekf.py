@@ -262,7 +262,10 @@ class Ekf2ErrorModel:
                 self._nfus += len(queued)
             queued.clear()
         if self._noise_i + n > self._noise.shape[0]:
-            self._noise = self.rng.standard_normal((max(self.NOISE_BLOCK, n), 6))
+            # keep the rows not used yet: the stream is consumed row by row whatever the chunk sizes,
+            # so the estimate does not depend on when (or how often) it is read
+            self._noise = np.concatenate((self._noise[self._noise_i:],
+                                          self.rng.standard_normal((max(self.NOISE_BLOCK, n), 6))))
             self._noise_i = 0
         used, fused, ex, ey, ez, evx, evy, evz = ekf_error_steps(self._k, n, self.X, self.ring, self._noise,
                                                                  self._noise_i, self._fus, self._nfus)

@@ -59,9 +59,6 @@ def test_every_telemetry_phase_gives_the_same_position_age(phase_runs):
         assert r.extra["watchdog_steps"] <= 2, (phase, r.extra)
 
 
-@pytest.mark.xfail(strict=False, reason="the sim's LOCAL_POSITION_NED carries its latest mocap sample, 5 to 20 ms "
-                   "old depending on this phase, and pi_eso limit-cycles at ~19 ms (phase 4 ms: RMS y 2.9 cm, "
-                   "1.07 s period); passes once the vehicle reports a current-time estimate (issue 9 item 1)")
 def test_every_telemetry_phase_flies_still_air_without_a_limit_cycle(phase_runs):
     rms_y = []
     for phase, r in phase_runs:
@@ -81,6 +78,11 @@ def test_host_timing_follows_the_measured_quantiles():
     again = HostTiming(3)
     assert [again.draw() for _ in range(5)] == pytest.approx(list(draws[:5] / 1e3))   # seeded
     assert HostTiming(3, scale=0.0).draw() == 0.0
+    # keyed by the event's time: the same event, the same draw, whatever came before it
+    keyed = np.array([h.draw(0.02 * k + 0.0031) for k in range(20000)]) * 1e3
+    assert lo <= keyed.min() and keyed.max() <= hi
+    assert HOST_NET_MS[2] + HOST_PROC_MS[1] < np.median(keyed) < HOST_NET_MS[3] + HOST_PROC_MS[3]
+    assert HostTiming(3).draw(1.2345) == h.draw(1.2345) != h.draw(1.2346)
 
 
 def test_pose_detector_walks_mavlink_datagrams():

@@ -127,36 +127,75 @@ HOST_NET_MS = (0.118, 0.259, 0.341, 0.454, 1.765, 16.553)
 HOST_PROC_MS = (0.244, 0.403, 0.526, 0.851, 1.401, 2.684)
 
 
+_MASK64 = (1 << 64) - 1
+
+
+def _splitmix64(x: int) -> int:
+    """One round of SplitMix64 (a bijective 64-bit mixer): a counter-based uniform source."""
+    x = (x + 0x9E3779B97F4A7C15) & _MASK64
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK64
+    return x ^ (x >> 31)
+
+
 class HostTiming:
     """Seeded draws of the real-time host timing: pose due on the sim → setpoint out, seconds.
 
     Each draw is NET + PROC, each by inverse-CDF interpolation of its measured quantile table
     (independent uniforms). ``scale=0`` gives an ideal host (steps exactly at the pose arrival).
+
+    Given the event's time (``at_s``), a draw is keyed by (seed, stream, time) instead of taken from
+    one sequential stream: the same event gets the same draw however many other events (watchdog
+    steps before the first pose, say) came before it, so a run does not depend on the station's start
+    phase. Without ``at_s`` the draws come from a sequential seeded stream.
     """
+
+    STREAM_STEP, STREAM_INTAKE = 1, 2
 
     def __init__(self, seed: int, net_ms=HOST_NET_MS, proc_ms=HOST_PROC_MS, quantiles=HOST_QUANTILES,
                  scale: float = 1.0) -> None:
         import numpy as np
 
+        self._seed = int(seed) & _MASK64
         self._rng = np.random.default_rng([seed, 0x5EED_7133])
         self._q = np.asarray(quantiles, float)
         self._net = np.asarray(net_ms, float) * 1e-3 * scale
         self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
+        self._q_list, self._net_list, self._proc_list = self._q.tolist(), self._net.tolist(), self._proc.tolist()
         self.scale = scale
 
-    def draw_net(self) -> float:
+    def _keyed(self, stream: int, at_s: float, index: int) -> float:
+        """A uniform in [0, 1) from (seed, stream, event time to 0.1 µs, index)."""
+        key = _splitmix64(self._seed ^ (stream << 56))
+        key = _splitmix64(key ^ (int(round(at_s * 1e7)) & _MASK64))
+        return (_splitmix64(key ^ index) >> 11) * (1.0 / (1 << 53))
+
+    def _interp(self, u: float, table: list[float]) -> float:
+        import bisect
+
+        q = self._q_list
+        i = min(max(bisect.bisect_right(q, u) - 1, 0), len(q) - 2)
+        w = (u - q[i]) / (q[i + 1] - q[i])
+        return table[i] + w * (table[i + 1] - table[i])
+
+    def draw_net(self, at_s: float | None = None) -> float:
         """One draw of the NET part alone (the receiving process's wake-up + loopback UDP), s."""
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
+        if at_s is not None:
+            return self._interp(self._keyed(self.STREAM_INTAKE, at_s, 0), self._net_list)
         return float(np.interp(self._rng.random(), self._q, self._net))
 
-    def draw(self) -> float:
+    def draw(self, at_s: float | None = None) -> float:
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
+        if at_s is not None:
+            return (self._interp(self._keyed(self.STREAM_STEP, at_s, 0), self._net_list)
+                    + self._interp(self._keyed(self.STREAM_STEP, at_s, 1), self._proc_list))
         u1, u2 = self._rng.random(2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
 
@@ -171,7 +210,7 @@ def sim_intake_model(host: HostTiming, physics_dt: float):
     import math as _m
 
     def model(arrival: float) -> float:
-        t = arrival + host.draw_net()
+        t = arrival + host.draw_net(arrival)
         return _m.floor(t / physics_dt + 1e-6) * physics_dt
 
     return model
@@ -241,7 +280,7 @@ class LockStep:
         arrival = self.gcs_end.next_arrival(carries_pose)
         if arrival is not None and arrival != self._pose_arrival:
             self._pose_arrival = arrival
-            self._pose_step_t = arrival + self.host.draw()
+            self._pose_step_t = arrival + self.host.draw(arrival)
         elif arrival is None:
             self._pose_arrival = self._pose_step_t = None
         if self._pose_step_t is not None and self._pose_step_t < self.next_watchdog:
