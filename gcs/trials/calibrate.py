@@ -1,6 +1,6 @@
 """The one calibration of the project: the drag gain that makes `pi` match the paper's MaxAE_y.
 
-    python -m gcs.trials.calibrate [--trial hover_wind] [--target-cm 15.63] [--seeds 1]
+    python -m gcs.trials.calibrate [--trial hover_wind] [--target-cm 15.63] [--seeds 1] [--start 1.0]
 
 Runs ``pi`` (tr95 = 3 s) in the trial for a few values of ``[calibration] drag_gain`` and solves for
 the gain giving MaxAE_y = target (seed 003 Table I: 15.63 cm), by secant steps on the measured
@@ -51,10 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trial", default="hover_wind")
     parser.add_argument("--target-cm", type=float, default=PAPER_PI_MAXAE_Y_CM)
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--start", type=float, default=1.0,
+                        help="first drag gain tried (default 1.0: the vehicle file's documented drag, i.e. from scratch)")
     args = parser.parse_args(argv)
     cfg = load_trial(args.trial)
     seeds = [cfg.seed + k for k in range(args.seeds)]
-    gain = solve_gain(cfg, args.target_cm, seeds, start=cfg.drag_gain)
+    gain = solve_gain(cfg, args.target_cm, seeds, start=args.start)
     print(f"calibrated drag_gain: {gain:.3f}  (set [calibration] drag_gain in {cfg.file})")
     return 0
 
