@@ -24,11 +24,13 @@ os.environ["MAVLINK20"] = "1"
 from fastcrc.crc16 import mcrf4xx  # noqa: E402
 
 from plant_sim.autopilot.commander import (  # noqa: E402
-    RESULT_ACCEPTED, RESULT_DENIED, RESULT_UNSUPPORTED, Commander, FlightMode, OffboardAttitude, OffboardPosition, Outcome, SEV_INFO, SEV_WARNING)
+    RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_UNSUPPORTED, Commander, FlightMode, OffboardAttitude, OffboardPosition, Outcome, SEV_INFO, SEV_WARNING)
+from plant_sim.autopilot.navigator import GlobalOrigin, MissionItem, check_item  # noqa: E402
 from plant_sim.autopilot.params_store import ParamError  # noqa: E402
 from plant_sim.telemetry import (  # noqa: E402
     API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_ATTITUDE, MSG_ATTITUDE_QUATERNION, MSG_ATTITUDE_TARGET, MSG_AUTOPILOT_VERSION,
-    MSG_BATTERY_STATUS, MSG_EXTENDED_SYS_STATE, MSG_GLOBAL_POSITION_INT, MSG_HEARTBEAT, MSG_HOME_POSITION,
+    MSG_BATTERY_STATUS, MSG_EXTENDED_SYS_STATE, MSG_GLOBAL_POSITION_INT, MSG_GPS_GLOBAL_ORIGIN, MSG_GPS_RAW_INT,
+    MSG_HEARTBEAT, MSG_HOME_POSITION, MSG_MISSION_CURRENT,
     MSG_LOCAL_POSITION_NED, MSG_STATUSTEXT, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_VFR_HUD, STREAMABLE,
     FrameEncoder, LocalEstimate, StreamSchedule, mavlink, pack_plan, quaternion_to_euler, yaw_of)
 
@@ -49,6 +51,7 @@ SENSORS_PRESENT = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_
                    | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | m.MAV_SYS_STATUS_AHRS
                    | m.MAV_SYS_STATUS_SENSOR_BATTERY | m.MAV_SYS_STATUS_PREARM_CHECK)
 POSITION_SENSORS = m.MAV_SYS_STATUS_SENSOR_VISION_POSITION
+GPS_SENSOR = m.MAV_SYS_STATUS_SENSOR_GPS  # MAVSDK's health.is_global_position_ok (present and healthy)
 
 CAPABILITIES = (m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
                 | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -65,8 +68,12 @@ VEL_IGNORE = (8, 16, 32)
 ACC_IGNORE = (64, 128, 256)
 FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
 
-_EARTH_RADIUS_M = 6378137.0
 isfinite = math.isfinite
+
+#: mission transfer: PX4's retry timeout and count (mavlink_mission.cpp)
+MISSION_RETRY_S = 0.25
+MISSION_RETRIES = 10
+MISSION_TYPE_MISSION = 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,9 +325,10 @@ class MavlinkEndpoint:
         self.sysid = sysid
         self.compid = compid
         self.estimate = estimate if estimate is not None else commander.estimate
-        self.home_lat_deg = home_lat_deg
-        self.home_lon_deg = home_lon_deg
-        self.home_alt_m = home_alt_m
+        if commander.has_gps:  # the GPS's origin: PX4 SITL's home unless told otherwise
+            commander.origin = GlobalOrigin(home_lat_deg, home_lon_deg, home_alt_m)
+        self._mission_rx: dict | None = None   # upload in progress: link, peer, count, items, next, retries
+        self._last_mission_current: tuple | None = None
         if not isinstance(transports, Mapping):
             transports = {f"link{i}": t for i, t in enumerate(transports)}
         now = float(vehicle.t)
@@ -352,6 +360,16 @@ class MavlinkEndpoint:
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
             m.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            m.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: self._on_set_gps_global_origin,
+            m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
+            m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item_int,
+            m.MAVLINK_MSG_ID_MISSION_ITEM: self._on_mission_item,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: self._on_mission_request_list,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST_INT: self._on_mission_request_int,
+            m.MAVLINK_MSG_ID_MISSION_REQUEST: self._on_mission_request_int,
+            m.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: self._on_mission_clear_all,
+            m.MAVLINK_MSG_ID_MISSION_SET_CURRENT: self._on_mission_set_current,
+            m.MAVLINK_MSG_ID_MISSION_ACK: self._on_mission_ack,
         }
 
     # ------------------------------------------------------------------ time
@@ -422,11 +440,27 @@ class MavlinkEndpoint:
         msg = frame.msg
         if not self._targets_us(msg.target_system, msg.target_component):
             return
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
-        result = self._run_command(link, frame, msg.command, params)
+        x, y = float(msg.x), float(msg.y)
+        if msg.frame in _GLOBAL_COMMAND_FRAMES:  # lat/lon in degE7 (INT32_MAX = not given)
+            x = math.nan if msg.x == 0x7FFFFFFF else msg.x * 1e-7
+            y = math.nan if msg.y == 0x7FFFFFFF else msg.y * 1e-7
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+        result = self._run_command(link, frame, msg.command, params, coord_frame=msg.frame)
         self._ack(link, frame, msg.command, result)
 
-    def _run_command(self, link: Link, frame: Frame, command: int, p: Sequence[float]) -> int:
+    def _amsl(self, alt: float, coord_frame: int) -> float:
+        """A command's altitude as AMSL (COMMAND_INT relative frames are above home)."""
+        if coord_frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) and isfinite(alt):
+            home = self.commander.to_global(self.commander.home_ned)
+            return alt + (home[2] if home is not None else 0.0)
+        return alt
+
+    def _home_amsl(self) -> float:
+        home = self.commander.to_global(self.commander.home_ned)
+        return home[2] if home is not None else math.nan
+
+    def _run_command(self, link: Link, frame: Frame, command: int, p: Sequence[float],
+                     coord_frame: int = m.MAV_FRAME_GLOBAL) -> int:
         cmd = self.commander
         if command == m.MAV_CMD_COMPONENT_ARM_DISARM:
             if not _finite(p[0]) or p[0] not in (0.0, 1.0):
@@ -440,9 +474,21 @@ class MavlinkEndpoint:
                 return RESULT_UNSUPPORTED  # PX4 only understands custom modes here
             return self._outcome(cmd.handle_set_mode(int(p[1]), int(p[2])))
         if command == m.MAV_CMD_NAV_TAKEOFF:
-            return self._outcome(cmd.handle_takeoff(p[6], self.home_alt_m))
+            return self._outcome(cmd.handle_takeoff(self._amsl(p[6], coord_frame), self._home_amsl()))
         if command == m.MAV_CMD_NAV_LAND:
             return self._outcome(cmd.handle_land())
+        if command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self._outcome(cmd.handle_rtl())
+        if command == m.MAV_CMD_DO_REPOSITION:
+            speed = p[0] if isfinite(p[0]) and p[0] > 0 else math.nan
+            return self._outcome(cmd.handle_reposition(p[4], p[5], self._amsl(p[6], coord_frame), p[3], speed))
+        if command == m.MAV_CMD_MISSION_START:
+            first = int(p[0]) if isfinite(p[0]) else 0
+            return self._outcome(cmd.handle_mission_start(first))
+        if command == m.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if not isfinite(p[0]):
+                return RESULT_DENIED
+            return RESULT_ACCEPTED if cmd.set_mission_current(int(p[0])) else RESULT_DENIED
         if command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not (_finite(p[0]) and _finite(p[1])):
                 return RESULT_DENIED
@@ -461,7 +507,9 @@ class MavlinkEndpoint:
         if command == m.MAV_CMD_REQUEST_MESSAGE:
             if not _finite(p[0]):
                 return RESULT_DENIED
-            return RESULT_ACCEPTED if self._send_one(link, int(p[0])) else RESULT_UNSUPPORTED
+            if self._send_one(link, int(p[0])):
+                return RESULT_ACCEPTED
+            return RESULT_FAILED if int(p[0]) in _BUILDERS else RESULT_UNSUPPORTED  # known, no data yet
         if command == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send_one(link, MSG_AUTOPILOT_VERSION)
             return RESULT_ACCEPTED
@@ -583,6 +631,160 @@ class MavlinkEndpoint:
                 yaw += heading
         self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
 
+    # ------------------------------------------------------------------ global origin
+    def _on_set_gps_global_origin(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system):
+            return
+        self.commander.set_global_origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+
+    # ------------------------------------------------------------------ mission protocol (mavlink_mission.cpp)
+    def _mission_ack(self, link: Link, frame: Frame, result: int, mission_type: int = MISSION_TYPE_MISSION) -> None:
+        link.queue(m.MAVLINK_MSG_ID_MISSION_ACK, frame.sysid, frame.compid, result, mission_type)
+
+    def _mission_request(self, rx: dict) -> None:
+        rx["link"].queue(m.MAVLINK_MSG_ID_MISSION_REQUEST_INT, rx["sysid"], rx["compid"], rx["next"],
+                         MISSION_TYPE_MISSION)
+        rx["sent_at"] = self.now
+
+    def _on_mission_count(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        if msg.mission_type != MISSION_TYPE_MISSION:
+            self._mission_ack(link, frame, m.MAV_MISSION_UNSUPPORTED, msg.mission_type)
+            return
+        if msg.count == 0:
+            self._mission_rx = None
+            self.commander.mission.replace([])
+            self.commander.mission_replaced()
+            self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED)
+            return
+        if msg.count > 500:
+            self._mission_ack(link, frame, m.MAV_MISSION_NO_SPACE)
+            return
+        self._mission_rx = {"link": link, "sysid": frame.sysid, "compid": frame.compid, "count": int(msg.count),
+                            "items": [], "next": 0, "retries": 0, "sent_at": self.now}
+        self._mission_request(self._mission_rx)
+
+    def _on_mission_item(self, link: Link, frame: Frame) -> None:
+        """Legacy float MISSION_ITEM: stored as MISSION_ITEM_INT (lat/lon × 1e7)."""
+        msg = frame.msg
+        global_frame = msg.frame in (0, 3, 10)
+        scale = 1e7 if global_frame else 1e4
+        self._store_mission_item(link, frame, msg, int(round(msg.x * scale)), int(round(msg.y * scale)))
+
+    def _on_mission_item_int(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        self._store_mission_item(link, frame, msg, int(msg.x), int(msg.y))
+
+    def _store_mission_item(self, link: Link, frame: Frame, msg, x: int, y: int) -> None:
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        rx = self._mission_rx
+        if rx is None or (frame.sysid, frame.compid) != (rx["sysid"], rx["compid"]) or msg.mission_type != 0:
+            return  # no upload in progress from this peer (PX4 ignores stray items)
+        if msg.seq != rx["next"]:
+            if msg.seq < rx["next"]:  # a repeat of one we have: the peer missed our request
+                self._mission_request(rx)
+            return
+        item = MissionItem(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current), int(msg.autocontinue),
+                           float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), x, y,
+                           float(msg.z), 0)
+        problem = check_item(item)
+        if problem:
+            self._mission_rx = None
+            self._mission_ack(link, frame, getattr(m, problem, m.MAV_MISSION_ERROR))
+            self._statustext(SEV_WARNING, f"Mission rejected: item {msg.seq} {problem[12:].lower()}")
+            return
+        rx["items"].append(item)
+        rx["next"] += 1
+        rx["retries"] = 0
+        if rx["next"] < rx["count"]:
+            self._mission_request(rx)
+            return
+        self._mission_rx = None
+        self.commander.mission.replace(rx["items"])
+        self.commander.mission_replaced()
+        self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED)
+
+    def _on_mission_request_list(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        count = self.commander.mission.count if msg.mission_type == MISSION_TYPE_MISSION else 0
+        link.queue(m.MAVLINK_MSG_ID_MISSION_COUNT, frame.sysid, frame.compid, count, msg.mission_type)
+
+    def _on_mission_request_int(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        items = self.commander.mission.items
+        if msg.mission_type != MISSION_TYPE_MISSION or not 0 <= msg.seq < len(items):
+            self._mission_ack(link, frame, m.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)
+            return
+        item = items[msg.seq]
+        fields = item.fields(frame.sysid, frame.compid)
+        current = 1 if msg.seq == self.commander.mission.current else 0
+        fields = fields[:5] + (current,) + fields[6:]
+        if frame.msgid == m.MAVLINK_MSG_ID_MISSION_REQUEST:  # legacy: float MISSION_ITEM
+            scale = 1e-7 if item.frame in (0, 3, 5, 6, 10, 11) else 1e-4
+            fields = fields[:11] + (item.x * scale, item.y * scale) + fields[13:]
+            frame_no = {5: 0, 6: 3, 11: 10}.get(item.frame, item.frame)
+            fields = fields[:3] + (frame_no,) + fields[4:]
+            link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM, *fields)
+        else:
+            link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM_INT, *fields)
+
+    def _on_mission_clear_all(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        if msg.mission_type in (MISSION_TYPE_MISSION, 255):  # 255: MAV_MISSION_TYPE_ALL
+            self.commander.mission.replace([])
+            self.commander.mission_replaced()
+        self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED, msg.mission_type)
+
+    def _on_mission_set_current(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if not self._targets_us(msg.target_system, msg.target_component):
+            return
+        self.commander.set_mission_current(int(msg.seq))
+        self._last_mission_current = None  # announce at once
+
+    def _on_mission_ack(self, link: Link, frame: Frame) -> None:
+        pass  # the end of a download: nothing to release
+
+    def _service_mission(self) -> None:
+        """Re-request a missing item after MISSION_RETRY_S; give up after MISSION_RETRIES; send
+        MISSION_ITEM_REACHED and MISSION_CURRENT (on change) on every link."""
+        rx = self._mission_rx
+        if rx is not None and self.now - rx["sent_at"] >= MISSION_RETRY_S:
+            rx["retries"] += 1
+            if rx["retries"] > MISSION_RETRIES:
+                self._mission_rx = None
+                rx["link"].queue(m.MAVLINK_MSG_ID_MISSION_ACK, rx["sysid"], rx["compid"],
+                                 m.MAV_MISSION_OPERATION_CANCELLED, MISSION_TYPE_MISSION)
+            else:
+                self._mission_request(rx)
+        cmd = self.commander
+        if cmd.mission_reached:
+            for seq in cmd.mission_reached:
+                for link in self.links:
+                    link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM_REACHED, seq)
+            cmd.mission_reached.clear()
+        current = self._b_mission_current()
+        if current != self._last_mission_current:
+            self._last_mission_current = current
+            for link in self.links:
+                link.queue(MSG_MISSION_CURRENT, *current)
+        if cmd.origin_changed:
+            cmd.origin_changed = False
+            fields = self._b_gps_global_origin()
+            if fields is not None:
+                for link in self.links:
+                    link.queue(MSG_GPS_GLOBAL_ORIGIN, *fields)
+
     def _on_ping(self, link: Link, frame: Frame) -> None:
         msg = frame.msg
         if msg.target_system == 0 and msg.target_component == 0:  # a request, not a reply
@@ -670,6 +872,7 @@ class MavlinkEndpoint:
         """Send every stream that is due now (plus pending STATUSTEXT); returns frames sent."""
         now = self.now
         self._relay_events()
+        self._service_mission()
         sent = 0
         cache: dict[int, tuple] = {}
         cmd = self.commander
@@ -765,13 +968,16 @@ class MavlinkEndpoint:
     def _b_sys_status(self) -> tuple:
         cmd = self.commander
         volts, amps, pct = self._battery()
-        health = SENSORS_PRESENT
+        present = SENSORS_PRESENT | (GPS_SENSOR if cmd.has_gps else 0)
+        health = present
         if not cmd.estimate.valid(self.now):
             health &= ~POSITION_SENSORS
+        if not cmd.global_position_valid(self.now):
+            health &= ~GPS_SENSOR
         if not cmd.prearm_ok:
             health &= ~m.MAV_SYS_STATUS_PREARM_CHECK
         drops = sum(link.parser.counters["bad_crc"] for link in self.links)
-        return (SENSORS_PRESENT, SENSORS_PRESENT, health, 100, min(int(volts * 1000), 65534),
+        return (present, present, health, 100, min(int(volts * 1000), 65534),
                 max(min(int(amps * 100), 32767), -1), pct, 0, min(drops, 65535), 0, 0, 0, 0, 0, 0, 0)
 
     def _b_battery_status(self) -> tuple:
@@ -787,20 +993,63 @@ class MavlinkEndpoint:
     def _b_extended_sys_state(self) -> tuple:
         return (m.MAV_VTOL_STATE_UNDEFINED, self.commander.landed_state)
 
-    def _global(self, ned: Sequence[float]) -> tuple[int, int, int]:
-        lat = self.home_lat_deg + math.degrees(ned[0] / _EARTH_RADIUS_M)
-        lon = self.home_lon_deg + math.degrees(ned[1] / (_EARTH_RADIUS_M * math.cos(math.radians(self.home_lat_deg))))
-        return int(lat * 1e7), int(lon * 1e7), int((self.home_alt_m - ned[2]) * 1000)
+    def _global(self, ned: Sequence[float]) -> tuple[int, int, int] | None:
+        g = self.commander.to_global(ned)
+        if g is None:
+            return None
+        return int(round(g[0] * 1e7)), int(round(g[1] * 1e7)), int(round(g[2] * 1000))
 
-    def _b_home_position(self) -> tuple:
-        home = self.commander.home_ned
-        lat, lon, alt = self._global(home)
-        return (lat, lon, alt, home[0], home[1], home[2], [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-                int(self.vehicle.t * 1e6))
+    def _b_home_position(self) -> tuple | None:
+        """HOME_POSITION once home has a global position (PX4 valid_hpos), as MAVSDK's
+        is_home_position_ok expects."""
+        cmd = self.commander
+        if not cmd.home_global_valid:
+            return None
+        home = cmd.home_ned
+        lat, lon, alt = self._global(home)  # type: ignore[misc]
+        yaw = cmd.home_yaw
+        return (lat, lon, alt, home[0], home[1], home[2], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)],
+                0.0, 0.0, 0.0, int(self.now * 1e6))
 
-    def _b_global_position_int(self) -> tuple:
+    def _b_gps_global_origin(self) -> tuple | None:
+        origin = self.commander.origin
+        if origin is None:
+            return None
+        return (int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)), int(round(origin.alt_m * 1000)),
+                int(self.now * 1e6))
+
+    def _b_gps_raw_int(self) -> tuple | None:
+        """A simulated GPS receiver (3-D fix, 10 satellites) at the estimated position; none without GPS."""
+        cmd = self.commander
+        if not cmd.has_gps:
+            return None
+        g = self._global(self.estimate.position_ned)
+        if g is None:
+            return None
+        v = self.estimate.velocity_ned
+        ground = math.hypot(v[0], v[1])
+        cog = int(math.degrees(math.atan2(v[1], v[0])) % 360.0 * 100) % 36000 if ground > 0.1 else 65535
+        return (int(self.now * 1e6), m.GPS_FIX_TYPE_3D_FIX, g[0], g[1], g[2], 70, 100, int(ground * 100), cog, 10,
+                g[2], 500, 800, 200, 0, 0)
+
+    def _b_mission_current(self) -> tuple:
+        cmd = self.commander
+        mission = cmd.mission
+        if not mission.count:
+            state = m.MISSION_STATE_NO_MISSION
+        elif cmd.mission_finished:
+            state = m.MISSION_STATE_COMPLETE
+        elif cmd.mode is FlightMode.MISSION:
+            state = m.MISSION_STATE_ACTIVE
+        else:
+            state = m.MISSION_STATE_NOT_STARTED if mission.current == 0 else m.MISSION_STATE_PAUSED
+        return (min(mission.current, 65535), mission.count, state, 1 if cmd.mode is FlightMode.MISSION else 0)
+
+    def _b_global_position_int(self) -> tuple | None:
         e = self.estimate
-        lat, lon, alt = self._global(e.position_ned)
+        if not self.commander.global_position_valid(self.now):
+            return None
+        lat, lon, alt = self._global(e.position_ned)  # type: ignore[misc]
         rel = int((self.commander.home_ned[2] - e.position_ned[2]) * 1000)
         hdg = int(math.degrees(yaw_of(e.q_wxyz)) % 360.0 * 100) % 36000
         v = e.velocity_ned
@@ -813,7 +1062,9 @@ class MavlinkEndpoint:
         heading = int(math.degrees(yaw_of(e.q_wxyz)) % 360.0)
         throttle = int(min(max(self.commander.applied[3], 0.0), 1.0) * 100)
         ground = math.hypot(v[0], v[1])
-        return (ground, ground, heading, throttle, self.home_alt_m - e.position_ned[2], -v[2])
+        origin = self.commander.origin
+        alt = (origin.alt_m if origin is not None else 0.0) - e.position_ned[2]
+        return (ground, ground, heading, throttle, alt, -v[2])
 
     def _b_autopilot_version(self) -> tuple:
         return (CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
@@ -858,6 +1109,13 @@ _BUILDERS = {
     MSG_VFR_HUD: MavlinkEndpoint._b_vfr_hud,
     MSG_AUTOPILOT_VERSION: MavlinkEndpoint._b_autopilot_version,
     MSG_SYSTEM_TIME: MavlinkEndpoint._b_system_time,
+    MSG_GPS_RAW_INT: MavlinkEndpoint._b_gps_raw_int,
+    MSG_GPS_GLOBAL_ORIGIN: MavlinkEndpoint._b_gps_global_origin,
+    MSG_MISSION_CURRENT: MavlinkEndpoint._b_mission_current,
 }
+
+_GLOBAL_COMMAND_FRAMES = frozenset({m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_INT,
+                                    m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                                    m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
 
 __all__ = ["MavlinkEndpoint", "FrameParser", "Frame", "Link", "CMD_REPORT_COUNTERS", "FORCE_MAGIC"]

@@ -94,6 +94,7 @@ class VehicleParams:
     gains: AutopilotGains = field(default_factory=AutopilotGains)
     mocap: MocapParams = field(default_factory=MocapParams)
     rotor_count: int = 4
+    gps: bool = True   # a GPS receiver (PX4 SITL); False: mocap only, global position after SET_GPS_GLOBAL_ORIGIN
     source_file: str = ""
 
     @property
@@ -240,6 +241,7 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
 
     gains = _gains(root.section("autopilot", required=False))
     mocap = _mocap(root.section("mocap", required=False))
+    gps = root.boolean("gps", True)  # false: the indoor rig, mocap only (no GPS receiver)
     root.raw("description", "")
     root.done()
     if mass * G_MPS2 >= count * tmax * (cells * full / v_ref) ** 2:
@@ -253,7 +255,7 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
         battery_cells=cells, battery_capacity_Ah=cap, cell_full_V=full, cell_empty_V=empty,
         cell_resistance_ohm=res, power_efficiency=eff, avionics_power_W=avionics, air_density_kgpm3=rho,
         rotor_flap_moment_coeff_Nm_per_mps=kflap,
-        gains=gains, mocap=mocap, rotor_count=count, source_file=str(root.file),
+        gains=gains, mocap=mocap, rotor_count=count, gps=gps, source_file=str(root.file),
     )
 
 

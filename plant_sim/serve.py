@@ -16,6 +16,7 @@ SIGINT/SIGTERM stop it cleanly (exit 0).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import math
 import select
@@ -31,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wind", default=None, metavar="FILE", help="wind TOML (configs/winds/NAME or a path)")
     p.add_argument("--realtime", action="store_true", help="run against the wall clock (the default)")
     p.add_argument("--attitude-eso", action="store_true", help="onboard attitude ESO (seed 003 Table V)")
+    p.add_argument("--no-gps", action="store_true",
+                   help="mocap only, no GPS (the paper's indoor rig): a global position exists only after "
+                        "a ground station sends SET_GPS_GLOBAL_ORIGIN, as with PX4's EKF2 on external vision")
     p.add_argument("--uplink-delay-ms", type=float, default=40.0, help="GCS→vehicle delay, ms (default %(default)s)")
     p.add_argument("--downlink-delay-ms", type=float, default=0.0, help="vehicle→GCS delay, ms (default %(default)s)")
     p.add_argument("--jitter-ms", type=float, default=0.0, help="extra uniform delay 0..J ms, both directions")
@@ -87,6 +91,8 @@ def build_runtime(args: argparse.Namespace):
     from plant_sim.wind import load_wind_file
 
     params = load_vehicle(args.vehicle)
+    if getattr(args, "no_gps", False):
+        params = dataclasses.replace(params, gps=False)
     wind = load_wind_file(args.wind, seed=args.seed) if args.wind else None
     vehicle = SimVehicle(params, wind=wind, seed=args.seed, rate_hz=args.rate_hz, attitude_eso=args.attitude_eso)
     clock = WallSimClock(vehicle)

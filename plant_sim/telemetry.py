@@ -37,6 +37,9 @@ MSG_AUTOPILOT_VERSION = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 MSG_HOME_POSITION = mavlink.MAVLINK_MSG_ID_HOME_POSITION
 MSG_EXTENDED_SYS_STATE = mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE
 MSG_STATUSTEXT = mavlink.MAVLINK_MSG_ID_STATUSTEXT
+MSG_GPS_RAW_INT = mavlink.MAVLINK_MSG_ID_GPS_RAW_INT
+MSG_GPS_GLOBAL_ORIGIN = mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
+MSG_MISSION_CURRENT = mavlink.MAVLINK_MSG_ID_MISSION_CURRENT
 
 
 # --------------------------------------------------------------------------------------------
@@ -141,6 +144,9 @@ API_LINK_RATES_HZ: dict[int, float] = {
     MSG_BATTERY_STATUS: 1.0,
     MSG_HOME_POSITION: 0.5,
     MSG_SYSTEM_TIME: 1.0,
+    MSG_GLOBAL_POSITION_INT: 10.0,
+    MSG_GPS_RAW_INT: 5.0,
+    MSG_MISSION_CURRENT: 1.0,
 }
 #: PX4-like default rates (Hz) on the GCS link (PX4 "normal" mavlink instance, QGC/MAVProxy).
 GCS_LINK_RATES_HZ: dict[int, float] = {
@@ -155,6 +161,8 @@ GCS_LINK_RATES_HZ: dict[int, float] = {
     MSG_BATTERY_STATUS: 0.5,
     MSG_HOME_POSITION: 0.5,
     MSG_SYSTEM_TIME: 1.0,
+    MSG_GPS_RAW_INT: 1.0,
+    MSG_MISSION_CURRENT: 1.0,
 }
 #: What a fast lock-step trial needs (the rest only when a client asks for it).
 MINIMAL_RATES_HZ: dict[int, float] = {
@@ -170,7 +178,8 @@ MINIMAL_RATES_HZ: dict[int, float] = {
 #: Messages the sim can stream periodically (SET_MESSAGE_INTERVAL on anything else → UNSUPPORTED).
 STREAMABLE = frozenset({MSG_HEARTBEAT, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_ATTITUDE, MSG_ATTITUDE_QUATERNION,
                         MSG_LOCAL_POSITION_NED, MSG_GLOBAL_POSITION_INT, MSG_ATTITUDE_TARGET, MSG_VFR_HUD,
-                        MSG_BATTERY_STATUS, MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE})
+                        MSG_BATTERY_STATUS, MSG_HOME_POSITION, MSG_EXTENDED_SYS_STATE, MSG_GPS_RAW_INT,
+                        MSG_GPS_GLOBAL_ORIGIN, MSG_MISSION_CURRENT})
 
 
 class StreamSchedule:

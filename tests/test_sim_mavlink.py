@@ -4,6 +4,7 @@ offboard entry/loss, hold/land/disarm, parameters, telemetry rates."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 
@@ -30,8 +31,11 @@ class SimRig:
     """A ground-station stand-in (pymavlink encoder/decoder) wired to SimRuntime by a MemoryPipe."""
 
     def __init__(self, *, uplink: LinkImpairment | None = None, downlink: LinkImpairment | None = None,
-                 seed: int = 0, params: ParamStore | None = None, vehicle: str = "mk_quad") -> None:
-        self.vehicle = SimVehicle(load_vehicle(vehicle), seed=seed)
+                 seed: int = 0, params: ParamStore | None = None, vehicle: str = "mk_quad", gps: bool = True) -> None:
+        vehicle_params = load_vehicle(vehicle)
+        if not gps:  # the paper's indoor rig: mocap only
+            vehicle_params = dataclasses.replace(vehicle_params, gps=False)
+        self.vehicle = SimVehicle(vehicle_params, seed=seed)
         self.gcs, vehicle_end = MemoryPipe.pair(lambda: self.vehicle.t, uplink or LinkImpairment(),
                                                 downlink or LinkImpairment())
         self.rt = SimRuntime.build(self.vehicle, {"api": vehicle_end}, params=params)
@@ -164,11 +168,12 @@ def test_every_command_long_gets_an_ack_from_1_1(rig: SimRig):
         (m.MAV_CMD_REQUEST_MESSAGE, (m.MAVLINK_MSG_ID_HOME_POSITION,), m.MAV_RESULT_ACCEPTED),
         (m.MAV_CMD_REQUEST_MESSAGE, (9999,), m.MAV_RESULT_UNSUPPORTED),
         (m.MAV_CMD_SET_MESSAGE_INTERVAL, (m.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, 1e6), m.MAV_RESULT_ACCEPTED),
-        (m.MAV_CMD_SET_MESSAGE_INTERVAL, (m.MAVLINK_MSG_ID_GPS_RAW_INT, 1e6), m.MAV_RESULT_UNSUPPORTED),
+        (m.MAV_CMD_SET_MESSAGE_INTERVAL, (m.MAVLINK_MSG_ID_RAW_IMU, 1e6), m.MAV_RESULT_UNSUPPORTED),
         (m.MAV_CMD_GET_MESSAGE_INTERVAL, (m.MAVLINK_MSG_ID_LOCAL_POSITION_NED,), m.MAV_RESULT_ACCEPTED),
         (m.MAV_CMD_DO_SET_MODE, (1, 4, 3), m.MAV_RESULT_ACCEPTED),            # Hold (on the ground)
         (m.MAV_CMD_DO_SET_MODE, (1, 6, 0), m.MAV_RESULT_TEMPORARILY_REJECTED),  # OFFBOARD, no stream
-        (m.MAV_CMD_DO_SET_MODE, (1, 4, 4), m.MAV_RESULT_UNSUPPORTED),         # MISSION: not implemented
+        (m.MAV_CMD_DO_SET_MODE, (1, 4, 4), m.MAV_RESULT_TEMPORARILY_REJECTED),  # MISSION: no mission
+            (m.MAV_CMD_DO_SET_MODE, (1, 4, 7), m.MAV_RESULT_UNSUPPORTED),         # AUTO.FOLLOW_TARGET: not implemented
         (m.MAV_CMD_DO_SET_MODE, (1, 1, 0), m.MAV_RESULT_ACCEPTED),            # back to MANUAL
         (m.MAV_CMD_COMPONENT_ARM_DISARM, (1,), m.MAV_RESULT_ACCEPTED),
         (m.MAV_CMD_COMPONENT_ARM_DISARM, (0,), m.MAV_RESULT_ACCEPTED),
@@ -237,7 +242,8 @@ def test_offboard_available_after_one_recent_setpoint_as_px4_commander(rig: SimR
     start() at once). Older than that: refused, with PX4's reason."""
     ack = rig.command(176, 1, 6, 0)
     assert ack.result == m.MAV_RESULT_TEMPORARILY_REJECTED
-    assert any("Offboard denied" in s.text or "no recent offboard" in s.text for s in rig.messages("STATUSTEXT"))
+    texts = [s.text for s in rig.messages("STATUSTEXT")]
+    assert "Switching to Offboard is currently not possible" in texts and "No offboard signal" in texts
     rig.attitude_setpoint(0.3)          # one setpoint, 1.2 s ago: too old
     rig.run(1.2)
     assert rig.command(176, 1, 6, 0).result == m.MAV_RESULT_TEMPORARILY_REJECTED

@@ -15,9 +15,23 @@ Mode semantics (PX4 with no RC):
   is available while the latest offboard setpoint of any kind is younger than COM_OF_LOSS_T (one
   recent setpoint is enough), position/velocity kinds also needing a valid local position; loss
   after COM_OF_LOSS_T triggers COM_OBL_RC_ACT.
-- AUTO.LOITER (Hold): hold the position where Hold was entered.
+- AUTO.LOITER (Hold): hold the position where Hold was entered, or fly to a DO_REPOSITION target.
 - AUTO.TAKEOFF: climb to MIS_TAKEOFF_ALT (or the commanded altitude) then Hold.
-- AUTO.LAND: descend at MPC_LAND_SPEED, detect touchdown, disarm after COM_DISARM_LAND.
+- AUTO.LAND: descend (MPC_Z_VEL_MAX_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2),
+  detect touchdown, disarm after COM_DISARM_LAND. Without a local position: Descend (level, open loop).
+- AUTO.RTL: climb to the return altitude (RTL_RETURN_ALT inside the RTL_CONE_ANG cone), fly home,
+  descend to RTL_DESCEND_ALT, wait RTL_LAND_DELAY, land at home.
+- AUTO.MISSION: fly the uploaded mission (plant_sim.autopilot.navigator): waypoints, takeoff, land,
+  loiter and RTL items; from the ground it takes off to the first item's altitude first.
+
+Mode requirements are PX4's (commander ModeUtil/mode_requirements.cpp, multicopter): TAKEOFF needs a
+local position, LAND a (relaxed) local position, Hold a global and local position, RTL global +
+local position + home, Mission global + local position + a mission, OFFBOARD the offboard signal.
+A refused switch answers TEMPORARILY_REJECTED with "Switching to <mode> is currently not possible"
+and the failing check's text (modeCheck.cpp). Failsafe actions fall back in PX4's order
+(failsafe/framework.cpp): Hold → Return → Land → Descend → Terminate. The global position exists
+with GPS (PX4 SITL's home) or, on a mocap-only vehicle (``VehicleParams.gps`` false), once a ground
+station sets the EKF origin with SET_GPS_GLOBAL_ORIGIN, as EKF2 with external vision.
 """
 
 from __future__ import annotations
@@ -28,6 +42,10 @@ from enum import Enum
 
 from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
 from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams
+from plant_sim.autopilot.navigator import (
+    CMD_DO_CHANGE_SPEED, CMD_LAND, CMD_LOITER_TIME, CMD_LOITER_UNLIM, CMD_RETURN_TO_LAUNCH, CMD_TAKEOFF,
+    FRAME_GLOBAL, FRAME_GLOBAL_INT, NAV_COMMANDS, SITL_HOME, GlobalOrigin, Leg, Mission, land_speed,
+    rtl_return_altitude)
 from plant_sim.autopilot.params_store import ParamStore
 from plant_sim.telemetry import LocalEstimate, yaw_of
 
@@ -55,7 +73,9 @@ class FlightMode(Enum):
     OFFBOARD = (6, 0)
     HOLD = (4, 3)      # AUTO.LOITER
     TAKEOFF = (4, 2)   # AUTO.TAKEOFF
-    LAND = (4, 6)      # AUTO.LAND
+    LAND = (4, 6)      # AUTO.LAND (also PX4's Descend)
+    MISSION = (4, 4)   # AUTO.MISSION
+    RTL = (4, 5)       # AUTO.RTL
 
     @property
     def custom_mode(self) -> int:
@@ -66,7 +86,7 @@ class FlightMode(Enum):
     @property
     def label(self) -> str:
         return {"MANUAL": "Manual", "OFFBOARD": "Offboard", "HOLD": "Hold", "TAKEOFF": "Takeoff",
-                "LAND": "Land"}[self.name]
+                "LAND": "Land", "MISSION": "Mission", "RTL": "Return"}[self.name]
 
     @classmethod
     def from_px4(cls, main: int, sub: int) -> "FlightMode | None":
@@ -163,6 +183,22 @@ class Commander:
         self.home_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.home_yaw = 0.0
         self.home_set = False
+        # global position: GPS (PX4 SITL's home as the EKF origin) or, mocap only, none until a
+        # ground station sets the origin (SET_GPS_GLOBAL_ORIGIN)
+        self.has_gps = bool(getattr(getattr(vehicle, "params", None), "gps", True))
+        self.origin: GlobalOrigin | None = GlobalOrigin(*SITL_HOME) if self.has_gps else None
+        self.origin_changed = False        # the endpoint announces GPS_GLOBAL_ORIGIN when set
+        self.mission = Mission()
+        self.mission_reached: list[int] = []  # MISSION_ITEM_REACHED seqs to send
+        self.mission_finished = False
+        self._leg: Leg | None = None
+        self._leg_yaw = NAN
+        self._phase = ""                   # RTL / mission / hold sub-state
+        self._phase_until = math.inf
+        self._cruise = NAN                 # mission cruise speed (DO_CHANGE_SPEED), m/s
+        self._rtl_alt_z = 0.0
+        self._item_goal: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self._descend_blind = False        # LAND without a local position (PX4 Descend)
         self.applied: tuple[int, tuple[float, float, float, float], tuple[float, float, float], float] = (
             0, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)  # (type_mask, q, rates, thrust) last sent to the vehicle
         if hover_thrust is not None:
@@ -176,7 +212,8 @@ class Commander:
             self.params.adopt(px4_params())
         self.params.add_validator(self._apply_vehicle_param)
         self.params.on_change(self._param_changed)
-        self.counters = {"arm_refused": 0, "mode_refused": 0, "offboard_losses": 0, "pos_control_invalid": 0}
+        self.counters = {"arm_refused": 0, "mode_refused": 0, "offboard_losses": 0, "pos_control_invalid": 0,
+                         "mode_fallbacks": 0}
 
     # ------------------------------------------------------------------ parameters
     def _position_params(self, candidate: tuple[str, float] | None = None) -> PositionControlParams:
@@ -246,7 +283,8 @@ class Commander:
             return LANDED_ON_GROUND
         if self.mode is FlightMode.TAKEOFF:
             return LANDED_TAKEOFF
-        if self.mode is FlightMode.LAND:
+        if self.mode is FlightMode.LAND or (self.mode in (FlightMode.RTL, FlightMode.MISSION)
+                                             and self._phase == "land"):
             return LANDED_LANDING
         return LANDED_IN_AIR
 
@@ -268,6 +306,52 @@ class Commander:
     @property
     def last_offboard_t(self) -> float:
         return self._last_offboard_t
+
+    # ------------------------------------------------------------------ global position, modes
+    def global_position_valid(self, now: float | None = None) -> bool:
+        """A global position estimate: the local one plus an EKF origin (GPS, or one set by a GCS)."""
+        return self.origin is not None and self.estimate.valid(self.now if now is None else now)
+
+    @property
+    def home_global_valid(self) -> bool:
+        """PX4's home_position.valid_hpos: home set where a global position existed."""
+        return self.home_set and self.origin is not None
+
+    def to_global(self, ned) -> tuple[float, float, float] | None:
+        """Local NED → (lat°, lon°, alt m AMSL), or None without an origin."""
+        return None if self.origin is None else self.origin.to_global(ned)
+
+    def set_global_origin(self, lat_deg: float, lon_deg: float, alt_m: float) -> bool:
+        """SET_GPS_GLOBAL_ORIGIN. EKF2 takes it only while no GPS fixes the origin; returns accepted."""
+        if self.has_gps or not (math.isfinite(lat_deg) and math.isfinite(lon_deg) and math.isfinite(alt_m)):
+            return False
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
+            return False
+        self.origin = GlobalOrigin(float(lat_deg), float(lon_deg), float(alt_m))
+        self.origin_changed = True
+        self._event(SEV_INFO, "EKF global origin set")
+        return True
+
+    def mode_refusal(self, mode: "FlightMode", now: float | None = None) -> str:
+        """Why ``mode`` cannot run now (PX4 mode_requirements.cpp + modeCheck.cpp texts); '' = it can."""
+        now = self.now if now is None else now
+        local = self.estimate.valid(now)
+        if mode is FlightMode.OFFBOARD:
+            if not now < self._last_offboard_t + self.params["COM_OF_LOSS_T"]:
+                return "No offboard signal"
+            if self._offboard_kind == "position" and not local:
+                return "No valid local position estimate"
+            return ""
+        if mode in (FlightMode.TAKEOFF, FlightMode.LAND, FlightMode.HOLD, FlightMode.RTL, FlightMode.MISSION) \
+                and not local:
+            return "No valid local position estimate"
+        if mode in (FlightMode.HOLD, FlightMode.RTL, FlightMode.MISSION) and not self.global_position_valid(now):
+            return "No valid global position estimate"
+        if mode is FlightMode.RTL and not self.home_global_valid:
+            return "Home position not set"
+        if mode is FlightMode.MISSION and not self.mission.valid:
+            return "No mission available"
+        return ""
 
     def prearm_failures(self, now: float | None = None) -> list[str]:
         """Reasons the vehicle may not arm right now (empty list: ready). Mode checks excluded."""
@@ -304,6 +388,12 @@ class Commander:
                 failures = self.prearm_failures(now)
                 if self.mode is FlightMode.OFFBOARD and not self.offboard_available(now):
                     failures.append("no recent offboard setpoint")
+                if self.mode in (FlightMode.RTL, FlightMode.LAND):  # PX4 mode_req_prevent_arming
+                    failures.append("Mode not suitable for arming")
+                elif self.mode is not FlightMode.MANUAL and not failures:
+                    refusal = self.mode_refusal(self.mode, now)
+                    if refusal:
+                        failures.append(refusal)
                 if failures:
                     self.counters["arm_refused"] += 1
                     self._event(SEV_CRITICAL, f"Arming denied: {failures[0]}")
@@ -360,17 +450,13 @@ class Commander:
             if mode is FlightMode.OFFBOARD:
                 self.failsafe = False
             return Outcome(RESULT_ACCEPTED)
-        reason = ""
-        if mode is FlightMode.OFFBOARD and not self.offboard_available(now):
-            reason = "no recent offboard setpoint" if self._offboard_kind != "position" or \
-                not now < self._last_offboard_t + self.params["COM_OF_LOSS_T"] else "no local position"
-        elif mode is FlightMode.MANUAL and self.armed and not self.landed:
-            reason = "manual control lost (no RC)"
-        elif mode in (FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF) and not self.estimate.valid(now):
-            reason = "no local position"
+        reason = self.mode_refusal(mode, now)
+        if not reason and mode is FlightMode.MANUAL and self.armed and not self.landed:
+            reason = "No manual control input"
         if reason:
             self.counters["mode_refused"] += 1
-            self._event(SEV_CRITICAL, f"Switching to {mode.label} denied: {reason}")
+            self._event(SEV_CRITICAL, f"Switching to {mode.label} is currently not possible")
+            self._event(SEV_CRITICAL if mode is FlightMode.OFFBOARD else SEV_WARNING, reason)
             return Outcome(RESULT_TEMPORARILY_REJECTED, reason)
         self._enter_mode(mode, now)
         return Outcome(RESULT_ACCEPTED)
@@ -378,7 +464,15 @@ class Commander:
     def _enter_mode(self, mode: FlightMode, now: float, announce: bool = True) -> None:
         self.mode = mode
         self.failsafe = False if mode is FlightMode.OFFBOARD else self.failsafe
-        if mode is FlightMode.HOLD:
+        self._leg = None
+        self._phase = ""
+        self._phase_until = math.inf
+        self._descend_blind = False
+        if mode is FlightMode.RTL:
+            self._start_rtl(now)
+        elif mode is FlightMode.MISSION:
+            self._start_mission(now)
+        elif mode is FlightMode.HOLD:
             self._enter_hold(now)
         elif mode is FlightMode.TAKEOFF:
             self._takeoff_target_z = self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"] if self.home_set else (
@@ -388,6 +482,7 @@ class Commander:
         elif mode is FlightMode.LAND:
             self._hold_target = self.estimate.position_ned
             self._hold_yaw = yaw_of(self.estimate.q_wxyz)
+            self._descend_blind = not self.estimate.valid(now)
         elif mode is FlightMode.OFFBOARD:
             self._apply_offboard_attitude()
         elif mode is FlightMode.MANUAL:
@@ -418,6 +513,65 @@ class Commander:
 
     def handle_land(self) -> Outcome:
         return self.request_mode(FlightMode.LAND)
+
+    def handle_rtl(self) -> Outcome:
+        return self.request_mode(FlightMode.RTL)
+
+    def handle_reposition(self, lat_deg: float, lon_deg: float, alt_amsl_m: float, yaw_deg: float = NAN,
+                          speed_mps: float = NAN) -> Outcome:
+        """MAV_CMD_DO_REPOSITION: Hold (AUTO.LOITER) and fly to the point (NaN fields: keep)."""
+        now = self.now
+        if self.landed or not self.armed:
+            return Outcome(RESULT_TEMPORARILY_REJECTED, "vehicle landed")
+        if self.mode is not FlightMode.HOLD:
+            outcome = self.request_mode(FlightMode.HOLD)
+            if not outcome.accepted:
+                return outcome
+        elif self.mode_refusal(FlightMode.HOLD, now):
+            return Outcome(RESULT_TEMPORARILY_REJECTED, self.mode_refusal(FlightMode.HOLD, now))
+        here = self.estimate.position_ned
+        assert self.origin is not None
+        north, east, down = here
+        if math.isfinite(lat_deg) and math.isfinite(lon_deg):
+            north, east, _ = self.origin.to_local(lat_deg, lon_deg)
+        if math.isfinite(alt_amsl_m):
+            down = self.origin.alt_m - alt_amsl_m
+        target = (north, east, down)
+        yaw = math.radians(yaw_deg) if math.isfinite(yaw_deg) else NAN
+        self._start_leg(target, speed_mps if math.isfinite(speed_mps) and speed_mps > 0 else NAN, yaw)
+        self._hold_target = target
+        if math.isfinite(yaw):
+            self._hold_yaw = yaw
+        return Outcome(RESULT_ACCEPTED)
+
+    def handle_mission_start(self, first: int = 0) -> Outcome:
+        """MAV_CMD_MISSION_START: start the mission at item ``first``."""
+        if self.mission.valid and 0 <= first < self.mission.count:
+            self.mission.current = first
+        if self.mode is FlightMode.MISSION:
+            self._start_mission(self.now)
+            return Outcome(RESULT_ACCEPTED)
+        return self.request_mode(FlightMode.MISSION)
+
+    def set_mission_current(self, seq: int) -> bool:
+        """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT; restarts the leg when flying the mission."""
+        if not 0 <= seq < max(self.mission.count, 1) or not self.mission.items:
+            return False
+        self.mission.current = seq
+        self.mission_finished = False
+        if self.mode is FlightMode.MISSION:
+            self._start_mission(self.now)
+        return True
+
+    def mission_replaced(self) -> None:
+        """A new mission was uploaded (or cleared): PX4 restarts at item 0 (Hold if it was flying one)."""
+        self.mission_finished = False
+        self.mission_reached.clear()
+        if self.mode is FlightMode.MISSION and not self.landed:
+            if self.mission.valid:
+                self._start_mission(self.now)
+            else:
+                self._failsafe(self.now, "mission cleared", "hold")
 
     # ------------------------------------------------------------------ offboard input
     def offboard_attitude_setpoint(self, sp: OffboardAttitude) -> None:
@@ -508,8 +662,7 @@ class Commander:
         if not self.armed:
             return math.inf
         mode = self.mode
-        if mode in (FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF) or (
-                mode is FlightMode.OFFBOARD and self._offboard_kind == "position"):
+        if mode in _POSITION_MODES or (mode is FlightMode.OFFBOARD and self._offboard_kind == "position"):
             return self._next_pos_t
         return math.inf
 
@@ -529,7 +682,7 @@ class Commander:
         if not self.armed:
             return
         mode = self.mode
-        needs_position = (mode in (FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF)
+        needs_position = (mode in _POSITION_MODES
                           or (mode is FlightMode.OFFBOARD and self._offboard_kind == "position"))
         if not needs_position or now < self._next_pos_t:
             return
@@ -537,11 +690,15 @@ class Commander:
         self._next_pos_t = now + self._pos_dt
         dt = min(dt, 0.1)
         if mode is FlightMode.HOLD:
-            self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
+            self._step_hold(now, dt)
         elif mode is FlightMode.TAKEOFF:
             self._step_takeoff(now, dt)
         elif mode is FlightMode.LAND:
             self._step_land(now, dt)
+        elif mode is FlightMode.RTL:
+            self._step_rtl(now, dt)
+        elif mode is FlightMode.MISSION:
+            self._step_mission(now, dt)
         else:
             sp = self.offboard_position
             self._fly_position(now, dt, sp.position_ned, sp.velocity_ned, sp.acceleration_ned, sp.yaw, sp.yaw_rate)
@@ -553,8 +710,11 @@ class Commander:
         climb = self.params["MPC_TKO_SPEED"]
         if z - target_z < 0.15 and not self.landed:
             self._hold_target = (tx, ty, target_z)
-            self.mode = FlightMode.HOLD
-            self._event(SEV_INFO, "Takeoff complete: Hold")
+            self._takeoff_target_z = target_z
+            if not self.mode_refusal(FlightMode.HOLD, now):  # PX4: Takeoff done → Hold, if Hold can run
+                self.mode = FlightMode.HOLD
+                self._leg = None
+                self._event(SEV_INFO, "Takeoff complete: Hold")
             self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
             return
         # climb at MPC_TKO_SPEED, blend into a position hold near the target altitude
@@ -567,10 +727,258 @@ class Commander:
         if self.landed:
             self._send_attitude(0, self.estimate.q_wxyz, None, 0.0, 0.0)  # ground contact: thrust down
             return
-        self._fly_position(now, dt, (tx, ty, NAN), (0.0, 0.0, self.params["MPC_LAND_SPEED"]),
-                           yaw_sp=self._hold_yaw)
+        if self._descend_blind:  # PX4 Descend: level, a little below hover thrust, no position loop
+            self._send_attitude(0, _level(yaw_of(self.estimate.q_wxyz)), None, 0.0,
+                                0.85 * self.position_control.hover_thrust)
+            return
+        self._fly_position(now, dt, (tx, ty, NAN), (0.0, 0.0, self._land_speed()), yaw_sp=self._hold_yaw)
+
+    def _land_speed(self) -> float:
+        p = self.params
+        ground_z = self.home_ned[2] if self.home_set else 0.0
+        return land_speed(ground_z - self.estimate.position_ned[2], p["MPC_LAND_SPEED"], p["MPC_Z_VEL_MAX_DN"],
+                          p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"])
+
+    # ------------------------------------------------------------------ legs (Hold goto, RTL, mission)
+    def _start_leg(self, target, speed_xy: float = NAN, yaw: float = NAN) -> None:
+        p = self.params
+        cruise = speed_xy if math.isfinite(speed_xy) and speed_xy > 0 else (
+            self._cruise if math.isfinite(self._cruise) and self.mode is FlightMode.MISSION else p["MPC_XY_CRUISE"])
+        here = self.estimate.position_ned
+        self._leg = Leg(here, target, min(cruise, p["MPC_XY_VEL_MAX"]), p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"],
+                        p["MPC_ACC_HOR"], min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]))
+        dx, dy = target[0] - here[0], target[1] - here[1]
+        if math.isfinite(yaw):
+            self._leg_yaw = yaw
+        elif math.hypot(dx, dy) > 1.0:  # MIS_YAWMODE 0: heading towards the waypoint
+            self._leg_yaw = math.atan2(dy, dx)
+        else:
+            self._leg_yaw = yaw_of(self.estimate.q_wxyz) if not math.isfinite(self._hold_yaw) else self._hold_yaw
+        self._hold_yaw = self._leg_yaw
+
+    def _fly_leg(self, now: float, dt: float) -> bool:
+        """Fly the current leg one step; True once its setpoint is at the target and the vehicle
+        within the acceptance radius (NAV_ACC_RAD horizontally, NAV_MC_ALT_RAD vertically)."""
+        leg = self._leg
+        if leg is None:
+            return True
+        position_sp, velocity_sp = leg.step(dt)
+        self._fly_position(now, dt, position_sp, velocity_sp, yaw_sp=self._leg_yaw)
+        if not leg.done:
+            return False
+        return self._near(leg.target)
+
+    def _near(self, target, radius: float | None = None) -> bool:
+        here = self.estimate.position_ned
+        radius = self.params["NAV_ACC_RAD"] if radius is None else radius
+        return (math.hypot(target[0] - here[0], target[1] - here[1]) <= radius
+                and abs(target[2] - here[2]) <= self.params["NAV_MC_ALT_RAD"])
+
+    def _step_hold(self, now: float, dt: float) -> None:
+        if self._leg is not None:
+            if self._fly_leg(now, dt):
+                self._hold_target = self._leg.target
+                self._leg = None
+            return
+        self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
+
+    # ------------------------------------------------------------------ RTL
+    def _start_rtl(self, now: float, announce_phase: bool = True) -> None:
+        """Climb to the return altitude, fly home, descend to RTL_DESCEND_ALT, wait, land at home."""
+        p = self.params
+        here = self.estimate.position_ned
+        home = self.home_ned
+        self._hold_yaw = yaw_of(self.estimate.q_wxyz)
+        if self.landed:
+            self._phase = "land"
+            self._hold_target = here
+            return
+        distance = math.hypot(home[0] - here[0], home[1] - here[1])
+        rel = home[2] - here[2]
+        alt = rtl_return_altitude(rel, distance, p["RTL_RETURN_ALT"], float(p.get_int("RTL_CONE_ANG")), p["NAV_ACC_RAD"])
+        self._rtl_alt_z = home[2] - alt
+        if alt > rel + 0.5:
+            self._phase = "climb"
+            self._start_leg((here[0], here[1], self._rtl_alt_z), yaw=self._hold_yaw)
+        else:
+            self._begin_rtl_return()
+
+    def _begin_rtl_return(self) -> None:
+        home = self.home_ned
+        self._phase = "return"
+        self._start_leg((home[0], home[1], self._rtl_alt_z))
+
+    def _step_rtl(self, now: float, dt: float) -> None:
+        p = self.params
+        home = self.home_ned
+        phase = self._phase
+        if phase == "climb":
+            if self._fly_leg(now, dt):
+                self._begin_rtl_return()
+        elif phase == "return":
+            if self._fly_leg(now, dt):
+                descend_z = home[2] - p["RTL_DESCEND_ALT"]
+                if self.estimate.position_ned[2] < descend_z - 0.5:
+                    self._phase = "descend"
+                    self._start_leg((home[0], home[1], descend_z), yaw=self._hold_yaw)
+                else:
+                    self._begin_rtl_wait(now, self._leg.target if self._leg else self.estimate.position_ned)
+        elif phase == "descend":
+            if self._fly_leg(now, dt):
+                self._begin_rtl_wait(now, self._leg.target if self._leg else self.estimate.position_ned)
+        elif phase == "wait":
+            self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
+            if now >= self._phase_until:
+                self._phase = "land"
+                self._hold_target = (home[0], home[1], self._hold_target[2])
+        else:  # land at home
+            self._step_land(now, dt)
+
+    def _begin_rtl_wait(self, now: float, where) -> None:
+        delay = self.params["RTL_LAND_DELAY"]
+        self._leg = None
+        self._hold_target = tuple(where)
+        self._phase = "wait"
+        self._phase_until = math.inf if delay < 0 else now + delay
+
+    # ------------------------------------------------------------------ mission
+    def _item_target(self, item) -> tuple[float, float, float]:
+        """A mission item's position in local NED (lat/lon 0 or NaN: here; NaN altitude: current)."""
+        here = self.estimate.position_ned
+        assert self.origin is not None
+        north, east = here[0], here[1]
+        if item.x != 0 or item.y != 0:
+            north, east, _ = self.origin.to_local(item.lat_deg, item.lon_deg)
+        down = here[2]
+        if math.isfinite(item.z):
+            if item.frame in (FRAME_GLOBAL, FRAME_GLOBAL_INT):
+                down = self.origin.alt_m - item.z
+            else:  # relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT*, MAV_FRAME_MISSION)
+                down = self.home_ned[2] - item.z
+        return north, east, down
+
+    def _start_mission(self, now: float) -> None:
+        self._leg = None
+        self.mission_finished = False
+        self._hold_target = self.estimate.position_ned
+        self._hold_yaw = yaw_of(self.estimate.q_wxyz)
+        self._begin_item(now)
+
+    def _begin_item(self, now: float) -> None:
+        """Set up the current item: skip (and apply) DO items, start a nav item's leg(s)."""
+        mission = self.mission
+        while mission.current < mission.count and mission.items[mission.current].command not in NAV_COMMANDS:
+            item = mission.items[mission.current]
+            if item.command == CMD_DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
+                self._cruise = item.param2
+            mission.current += 1
+        if mission.current >= mission.count:
+            self._finish_mission()
+            return
+        item = mission.items[mission.current]
+        if item.command == CMD_RETURN_TO_LAUNCH:
+            self._item_reached(mission.current)
+            self._enter_mode(FlightMode.RTL, now)  # PX4 hands an RTL item to the Return mode
+            return
+        target = self._item_target(item)
+        here = self.estimate.position_ned
+        yaw = math.radians(item.param4) if item.command != CMD_LAND and math.isfinite(item.param4) else NAN
+        if item.command == CMD_TAKEOFF:
+            target = (here[0], here[1], min(target[2], here[2]))
+            self._phase = "takeoff"
+            self._start_leg(target, yaw=self._hold_yaw)
+        elif self.landed:  # mission takeoff: climb to the item's altitude first (PX4 navigator)
+            climb_z = min(target[2], self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"])
+            self._phase = "takeoff_then"
+            self._start_leg((here[0], here[1], climb_z), yaw=self._hold_yaw)
+        elif item.command == CMD_LAND:
+            self._phase = "to_land"
+            self._start_leg((target[0], target[1], here[2]))
+        else:
+            self._phase = "leg"
+            self._start_leg(target, yaw=yaw)
+        self._item_goal = target
+
+    def _item_reached(self, seq: int) -> None:
+        self.mission_reached.append(seq)
+
+    def _finish_mission(self) -> None:
+        """Past the last item: PX4 loiters where it is (or stays landed) in Mission mode."""
+        self.mission_finished = True
+        self.mission.current = max(self.mission.count - 1, 0)
+        self._phase = "done"
+        self._leg = None
+        self._hold_target = self.estimate.position_ned
+        self._event(SEV_INFO, "Mission finished, loitering" if not self.landed else "Mission finished")
+
+    def _next_item(self, now: float) -> None:
+        self._item_reached(self.mission.current)
+        self._advance(now)
+
+    def _step_mission(self, now: float, dt: float) -> None:
+        phase = self._phase
+        mission = self.mission
+        if phase == "done" or mission.current >= mission.count:
+            if self.landed:
+                self._send_attitude(0, self.estimate.q_wxyz, None, 0.0, 0.0)
+            else:
+                self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
+            return
+        item = mission.items[mission.current]
+        if phase == "takeoff_then":
+            if self._fly_leg(now, dt):
+                self._phase = "leg" if item.command != CMD_LAND else "to_land"
+                goal = self._item_goal
+                self._start_leg(goal if item.command != CMD_LAND else (goal[0], goal[1], self.estimate.position_ned[2]))
+        elif phase in ("leg", "takeoff"):
+            if self._fly_leg(now, dt):
+                self._hold_target = self._leg.target if self._leg else self.estimate.position_ned
+                self._leg = None
+                hold = item.param1 if item.command != CMD_TAKEOFF and math.isfinite(item.param1) else 0.0
+                if item.command == CMD_LOITER_UNLIM:
+                    hold = math.inf
+                self._item_reached(mission.current)  # PX4 reports arrival, then waits the hold time
+                if hold > 0.0:
+                    self._phase = "hold"
+                    self._phase_until = now + hold
+                else:
+                    self._advance(now)
+        elif phase == "hold":
+            self._fly_position(now, dt, self._hold_target, (0.0, 0.0, 0.0), yaw_sp=self._hold_yaw)
+            if now >= self._phase_until:
+                self._advance(now)
+        elif phase == "to_land":
+            if self._fly_leg(now, dt):
+                self._hold_target = self._leg.target if self._leg else self.estimate.position_ned
+                self._leg = None
+                self._phase = "land"
+        elif phase == "land":
+            self._step_land(now, dt)
+            if self.landed:
+                self._next_item(now)
+
+    def _advance(self, now: float) -> None:
+        """Leave a reached item for the next one (or finish)."""
+        self.mission.current += 1
+        if self.mission.current >= self.mission.count:
+            self._finish_mission()
+        else:
+            self._begin_item(now)
 
     # ------------------------------------------------------------------ detectors and failsafes
+    def _check_mode_requirements(self, now: float) -> None:
+        """PX4: a mode whose requirements are lost in flight falls back (Hold → Return → Land → Descend)."""
+        mode = self.mode
+        if not self.armed or self.landed or mode not in _POSITION_MODES or self._descend_blind:
+            return
+        reason = self.mode_refusal(mode, now)
+        if mode is FlightMode.MISSION and reason == "No mission available":
+            reason = ""  # an exhausted or replaced mission is handled by the navigator
+        if reason:
+            self.counters["mode_fallbacks"] += 1
+            start = "land" if mode is FlightMode.LAND else "hold"
+            self._failsafe(now, reason[:32], start)
+
     def _update_land_detector(self, now: float) -> None:
         """Landed = ground contact with small speed (held 0.3 s); airborne = off the ground 0.1 s.
 
@@ -605,6 +1013,7 @@ class Commander:
 
     def _check_failsafes(self, now: float) -> None:
         p = self.params
+        self._check_mode_requirements(now)
         if self.mode is FlightMode.OFFBOARD and self.armed:
             if now - self.last_offboard_t > p["COM_OF_LOSS_T"]:
                 self.counters["offboard_losses"] += 1
@@ -612,24 +1021,39 @@ class Commander:
         if p.get_int("NAV_DLL_ACT") != 0 and self.armed and not self.landed and not self._gcs_link_lost:
             if now - self._last_gcs_heartbeat > p["COM_DL_LOSS_T"] and self._last_gcs_heartbeat > -math.inf:
                 self._gcs_link_lost = True
-                action = {1: "hold", 2: "land", 3: "land", 5: "terminate", 6: "disarm"}.get(p.get_int("NAV_DLL_ACT"), "hold")
+                action = {1: "hold", 2: "rtl", 3: "land", 5: "terminate", 6: "disarm"}.get(p.get_int("NAV_DLL_ACT"), "hold")
                 self._failsafe(now, "no connection to GCS", action)
 
     def _offboard_loss_action(self) -> str:
         """COM_OBL_RC_ACT → action. Without RC: 0 position, 1 altitude, 2 stabilized, 5 hold → Hold;
-        3 return → Land (the sim has no RTL), 4 land → Land; 6 terminate / 7 disarm → disarm."""
-        return {3: "land", 4: "land", 6: "terminate", 7: "disarm"}.get(self.params.get_int("COM_OBL_RC_ACT"), "hold")
+        3 Return, 4 Land; 6 terminate / 7 disarm → disarm. Unavailable modes fall back (_failsafe)."""
+        return {3: "rtl", 4: "land", 6: "terminate", 7: "disarm"}.get(self.params.get_int("COM_OBL_RC_ACT"), "hold")
+
+    def fallback_action(self, action: str, now: float | None = None) -> str:
+        """PX4's failsafe fallback (failsafe/framework.cpp): the first of Hold → Return → Land →
+        Descend → Terminate, from ``action`` on, whose mode can run now."""
+        now = self.now if now is None else now
+        if action in ("terminate", "disarm"):
+            return action
+        chain = ("hold", "rtl", "land", "descend")
+        modes = {"hold": FlightMode.HOLD, "rtl": FlightMode.RTL, "land": FlightMode.LAND}
+        for candidate in chain[chain.index(action):]:
+            if candidate == "descend" or not self.mode_refusal(modes[candidate], now):
+                return candidate
+        return "terminate"
 
     def _failsafe(self, now: float, reason: str, action: str) -> None:
+        action = self.fallback_action(action, now)
         self.failsafe = True
         self.failsafe_reason = reason
-        label = {"hold": "Hold", "land": "Land", "terminate": "Terminate", "disarm": "Disarm"}[action]
+        label = {"hold": "Hold", "rtl": "Return", "land": "Land", "descend": "Descend", "terminate": "Terminate",
+                 "disarm": "Disarm"}[action]
         self._event(SEV_CRITICAL, f"Failsafe: {reason} - {label}")
-        if action == "hold":
-            self._enter_mode(FlightMode.HOLD, now, announce=False)
-            self.failsafe = True
-        elif action == "land":
-            self._enter_mode(FlightMode.LAND, now, announce=False)
+        if action in ("hold", "rtl", "land", "descend"):
+            mode = {"hold": FlightMode.HOLD, "rtl": FlightMode.RTL}.get(action, FlightMode.LAND)
+            self._enter_mode(mode, now, announce=False)
+            if action == "descend":
+                self._descend_blind = True
             self.failsafe = True
         else:
             self._enter_mode(FlightMode.HOLD, now, announce=False)
@@ -648,3 +1072,12 @@ class Commander:
             delay = p["COM_DISARM_PRFLT"]
             if delay > 0.0 and now - self._arm_time >= delay:
                 self._disarm("no takeoff")
+
+
+#: modes flown by the onboard position controller (and the navigator)
+_POSITION_MODES = frozenset({FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF, FlightMode.RTL, FlightMode.MISSION})
+
+
+def _level(yaw: float) -> tuple[float, float, float, float]:
+    """Level attitude with heading ``yaw`` (w, x, y, z)."""
+    return (math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0))

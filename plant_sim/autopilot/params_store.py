@@ -51,6 +51,13 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _i("NAV_DLL_ACT", 0, 0, 6, "data link loss action: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate, 6 lockdown"),
     _f("BAT_CRIT_THR", 0.07, 0.05, 0.5, "critical battery fraction (arming refused below)"),
     _f("MIS_TAKEOFF_ALT", 2.5, 0.0, 80.0, "default takeoff altitude above home, m"),
+    # navigator (AUTO modes, missions)
+    _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "waypoint acceptance radius, m (PX4 default 10; sim 2: no look-ahead)"),
+    _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "multicopter waypoint altitude acceptance, m"),
+    _f("RTL_RETURN_ALT", 60.0, 0.0, 150.0, "RTL return altitude above home, m"),
+    _f("RTL_DESCEND_ALT", 30.0, 2.0, 100.0, "RTL loiter altitude above home before landing, m"),
+    _f("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "RTL hover time above home before landing, s (-1 forever)"),
+    _i("RTL_CONE_ANG", 45, 0, 90, "RTL return altitude cone half-angle, deg (0 off)"),
     # position control (mc_pos_control)
     _f("MPC_THR_HOVER", 0.5, 0.1, 0.8, "hover thrust, normalized"),
     _i("MPC_USE_HTE", 1, 0, 1, "use the hover thrust estimator"),
@@ -70,6 +77,12 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "descent speed limit, m/s"),
     _f("MPC_LAND_SPEED", 0.7, 0.6, 4.0, "landing descent speed, m/s"),
     _f("MPC_TKO_SPEED", 1.5, 1.0, 5.0, "takeoff climb speed, m/s"),
+    _f("MPC_XY_CRUISE", 5.0, 3.0, 20.0, "horizontal cruise speed in AUTO modes, m/s"),
+    _f("MPC_ACC_HOR", 3.0, 2.0, 15.0, "horizontal acceleration in AUTO modes, m/s^2"),
+    _f("MPC_ACC_UP_MAX", 4.0, 2.0, 15.0, "maximum upward acceleration in AUTO modes, m/s^2"),
+    _f("MPC_ACC_DOWN_MAX", 3.0, 2.0, 15.0, "maximum downward acceleration in AUTO modes, m/s^2"),
+    _f("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "below this height the landing descent slows down, m"),
+    _f("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "below this height the vehicle descends at MPC_LAND_SPEED, m"),
     # attitude / rate control (mc_att_control, mc_rate_control) — applied by the vehicle if it can
     _f("MC_ROLL_P", 6.5, 0.0, 12.0, "roll attitude P, 1/s"),
     _f("MC_PITCH_P", 6.5, 0.0, 12.0, "pitch attitude P, 1/s"),
@@ -87,9 +100,15 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _i("MAV_SYS_ID", 1, 1, 250, "this vehicle's MAVLink system id (read-only here)"),
     _i("MAV_TYPE", 2, 0, 40, "MAV_TYPE_QUADROTOR (read-only)"),
     _i("SYS_AUTOSTART", 10016, 0, 9999999, "airframe id (informational)"),
+    _i("SYS_HITL", 0, -1, 2, "hardware in the loop (0: off; read-only here)"),
+    # calibration ids: MAVSDK and QGC read them as "calibrated" (SITL's simulated sensor ids)
+    _i("CAL_GYRO0_ID", 1310988, 0, 2147483647, "gyro 0 device id (calibrated when non-zero)"),
+    _i("CAL_ACC0_ID", 1310988, 0, 2147483647, "accelerometer 0 device id (calibrated when non-zero)"),
+    _i("CAL_MAG0_ID", 197388, 0, 2147483647, "magnetometer 0 device id (calibrated when non-zero)"),
 )
 
-READ_ONLY = frozenset({"MAV_SYS_ID", "MAV_TYPE", "SYS_AUTOSTART"})
+READ_ONLY = frozenset({"MAV_SYS_ID", "MAV_TYPE", "SYS_AUTOSTART", "SYS_HITL", "CAL_GYRO0_ID", "CAL_ACC0_ID",
+                       "CAL_MAG0_ID"})
 
 
 class ParamError(ValueError):
