@@ -35,6 +35,7 @@ Vec3 = tuple[float, float, float]
 
 # severities (MAV_SEVERITY)
 SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
+MAV_SYS_STATUS_SENSOR_GPS = 32
 
 IDLE, PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD = (
     "IDLE", "PREFLIGHT", "STREAMING", "ARMING", "ARMED", "ENTERING_OFFBOARD")
@@ -75,6 +76,10 @@ class SessionConfig:
     hold_after_loss_s: float = 1.0        # ... and after this long, command Hold and stop streaming
     low_alt_m: float = 0.3                # shutdown below this height lands instead of holding
     hover_point_ned: Vec3 | None = None   # default: x, y where the take-off starts
+    # EKF origin (lat°, lon°, m AMSL) given to a vehicle without GPS (SYS_STATUS lacks the GPS sensor)
+    # by SET_GPS_GLOBAL_ORIGIN, so its global position, home, Hold and RTL exist (PX4 EKF2 with external
+    # vision, the paper's mocap rig); None: never set. Default: PX4 SITL's home.
+    global_origin: tuple[float, float, float] | None = (47.397742, 8.545594, 488.0)
 
 
 @fast_frozen_init  # built every control tick (see plant_sim.records)
@@ -153,6 +158,8 @@ class OffboardSession:
         self._mode_seen = False
         self._landing_requested = False
         self._yaw = 0.0
+        self._origin_done = self.config.global_origin is None
+        self._origin_next_t = -math.inf
 
     # ---- helpers ---------------------------------------------------------------------------
     @property
@@ -374,10 +381,29 @@ class OffboardSession:
                 self.output = "none"
                 self._enter(LANDED, now, "landed and disarmed")
             return
+        if not self._origin_done and self.state != IDLE:
+            self._set_origin_if_needed(now)
         handler = _TICK_METHOD.get(self.state)
         if handler is None:  # method names cached per state (the state machine ticks at 50 Hz)
             handler = _TICK_METHOD[self.state] = "_tick_" + self.state.lower()
         getattr(self, handler)(now)
+
+    def _set_origin_if_needed(self, now: float) -> None:
+        """A vehicle without GPS gets the EKF origin (SET_GPS_GLOBAL_ORIGIN, once a second until its
+        HOME_POSITION shows it took it); a vehicle with GPS needs nothing."""
+        v = self.vehicle
+        if not v.has("sys_status") or now < self._origin_next_t:
+            return
+        if v.sensors_present & MAV_SYS_STATUS_SENSOR_GPS or v.has("home"):
+            self._origin_done = True
+            return
+        lat, lon, alt = self.config.global_origin  # type: ignore[misc]
+        mav = self.link.mav
+        self.link.send(mav.set_gps_global_origin_encode(self.link.target_system, int(round(lat * 1e7)),
+                                                        int(round(lon * 1e7)), int(round(alt * 1000)), 0))
+        if self._origin_next_t == -math.inf:
+            self._event(SEV_INFO, f"vehicle has no GPS: EKF origin set to {lat:.6f}, {lon:.6f}, {alt:.1f} m")
+        self._origin_next_t = now + 1.0
 
     def _tick_idle(self, now: float) -> None:
         self.output = "none"
