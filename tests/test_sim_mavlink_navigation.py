@@ -282,5 +282,8 @@ def test_mission_rtl_item_hands_over_to_return_mode():
         return not rig.latest("HEARTBEAT").base_mode & 128
     assert _run_until(rig, finished, 60.0)
     assert modes[:2] == [MISSION, RTL]
+    # PX4 ≥ 1.16 (and MAVSDK's mission progress): the RTL item is reached and the mission complete
+    assert [msg.seq for msg in rig.messages("MISSION_ITEM_REACHED")] == [0, 1]
+    assert rig.latest("MISSION_CURRENT").mission_state == m.MISSION_STATE_COMPLETE
     p = rig.position()
     assert math.hypot(p.x, p.y) < 0.5

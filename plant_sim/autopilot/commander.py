@@ -871,14 +871,16 @@ class Commander:
             item = mission.items[mission.current]
             if item.command == CMD_DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
                 self._cruise = item.param2
+            self._item_reached(mission.current)  # PX4 reports DO items as reached when passed
             mission.current += 1
         if mission.current >= mission.count:
             self._finish_mission()
             return
         item = mission.items[mission.current]
-        if item.command == CMD_RETURN_TO_LAUNCH:
+        if item.command == CMD_RETURN_TO_LAUNCH:  # PX4 ≥ 1.16: reached, mission complete, Return mode
             self._item_reached(mission.current)
-            self._enter_mode(FlightMode.RTL, now)  # PX4 hands an RTL item to the Return mode
+            self.mission_finished = True
+            self._enter_mode(FlightMode.RTL, now)
             return
         target = self._item_target(item)
         here = self.estimate.position_ned
