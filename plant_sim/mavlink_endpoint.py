@@ -330,6 +330,7 @@ class MavlinkEndpoint:
             commander.origin = GlobalOrigin(home_lat_deg, home_lon_deg, home_alt_m)
         self._mission_rx: dict | None = None   # upload in progress: link, peer, count, items, next, retries
         self._last_mission_current: tuple | None = None
+        self._mission_key: tuple | None = None
         if not isinstance(transports, Mapping):
             transports = {f"link{i}": t for i, t in enumerate(transports)}
         now = float(vehicle.t)
@@ -751,7 +752,7 @@ class MavlinkEndpoint:
         if not self._targets_us(msg.target_system, msg.target_component):
             return
         self.commander.set_mission_current(int(msg.seq))
-        self._last_mission_current = None  # announce at once
+        self._last_mission_current = self._mission_key = None  # announce at once
 
     def _on_mission_ack(self, link: Link, frame: Frame) -> None:
         pass  # the end of a download: nothing to release
@@ -769,6 +770,10 @@ class MavlinkEndpoint:
             else:
                 self._mission_request(rx)
         cmd = self.commander
+        key = (cmd.mission.version, cmd.mission.current, cmd.mission_finished, cmd.mode)
+        if rx is None and not cmd.mission_reached and not cmd.origin_changed and key == self._mission_key:
+            return  # nothing changed (the common case, every service point)
+        self._mission_key = key
         if cmd.mission_reached:
             for seq in cmd.mission_reached:
                 for link in self.links:
