@@ -204,8 +204,10 @@ def test_example_offboard_position_ned(example_flight):
     for target in ((0.0, 0.0, -5.0), (5.0, 0.0, -5.0), (5.0, 10.0, -5.0), (0.0, 10.0, 0.0)):
         assert obs.closest(target) < 0.5, (target, obs.positions[-1])
     assert any(abs(y - 90.0) < 5.0 for y in obs.yaws_deg) and any(abs(abs(y) - 180.0) < 5.0 for y in obs.yaws_deg)
-    # set down at (0, 10, 0): the land detector sees the touchdown once the vertical integrator has let go
-    assert obs.wait_disarmed_on_ground(30), obs.modes
+    # the example ends at (0, 10, 0), ground level, in Hold: it neither lands nor disarms (a position
+    # setpoint at ground height is not a landing for PX4's land detector either), so none is asserted
+    _, x, y, z = obs.positions[-1]
+    assert math.dist((x, y, z), (0.0, 10.0, 0.0)) < 0.4
 
 
 def test_example_offboard_velocity_ned(example_flight):

@@ -287,3 +287,16 @@ def test_mission_rtl_item_hands_over_to_return_mode():
     assert rig.latest("MISSION_CURRENT").mission_state == m.MISSION_STATE_COMPLETE
     p = rig.position()
     assert math.hypot(p.x, p.y) < 0.5
+
+
+def test_mission_cleared_in_flight_loiters():
+    rig = SimRig()
+    assert _upload(rig, [_item(0, m.MAV_CMD_NAV_WAYPOINT, 30.0, 0.0, 4.0)]) == m.MAV_MISSION_ACCEPTED
+    assert rig.command(400, 1).result == 0
+    assert rig.command(176, 1 | 128, 4, 4).result == 0
+    rig.run(6.0)
+    assert rig.position().z < -2.0 and _mode(rig) == MISSION
+    rig.send(rig.mav.mission_clear_all_encode(1, 1, 0))
+    assert rig.wait("MISSION_ACK").type == m.MAV_MISSION_ACCEPTED
+    rig.run(0.2)
+    assert _mode(rig) == HOLD and rig.latest("HEARTBEAT").system_status == m.MAV_STATE_ACTIVE

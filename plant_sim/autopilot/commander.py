@@ -570,6 +570,8 @@ class Commander:
         if self.mode is FlightMode.MISSION and not self.landed:
             if self.mission.valid:
                 self._start_mission(self.now)
+            elif not self.mode_refusal(FlightMode.HOLD):  # PX4: no mission left to fly → loiter
+                self._enter_mode(FlightMode.HOLD, self.now)
             else:
                 self._failsafe(self.now, "mission cleared", "hold")
 
