@@ -180,7 +180,6 @@ def _item(seq: int, command: int, north: float = 0.0, east: float = 0.0, rel_alt
 
 def _upload(rig: SimRig, items: list[tuple]) -> int:
     """The pymavlink side of the mission upload; returns the MISSION_ACK type."""
-    mark = len(rig.log)
     rig.send(rig.mav.mission_count_encode(1, 1, len(items), 0))
     sent = 0
     end = rig.t + 10.0
@@ -192,7 +191,6 @@ def _upload(rig: SimRig, items: list[tuple]) -> int:
                 sent += 1
             elif msg.get_type() == "MISSION_ACK":
                 assert sent >= len(items) or msg.type != 0
-                del mark
                 return msg.type
     raise AssertionError("no MISSION_ACK")
 

@@ -43,7 +43,7 @@ from enum import Enum
 from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
 from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams
 from plant_sim.autopilot.navigator import (
-    CMD_DO_CHANGE_SPEED, CMD_LAND, CMD_LOITER_TIME, CMD_LOITER_UNLIM, CMD_RETURN_TO_LAUNCH, CMD_TAKEOFF,
+    CMD_DO_CHANGE_SPEED, CMD_LAND, CMD_LOITER_UNLIM, CMD_RETURN_TO_LAUNCH, CMD_TAKEOFF,
     FRAME_GLOBAL, FRAME_GLOBAL_INT, NAV_COMMANDS, SITL_HOME, GlobalOrigin, Leg, Mission, land_speed,
     rtl_return_altitude)
 from plant_sim.autopilot.params_store import ParamStore
