@@ -74,7 +74,9 @@ SPIRAL_ROWS = (
     ("PD", None, (0.4993, 0.8987, 0.9023)),
 )
 
-TRIALS = ("hover_wind", "hover_wind_torque", "step_ma2022", "spiral_quad2kg")
+TRIALS = ("hover_wind", "hover_wind_torque", "hover_wind_input_models", "step_ma2022", "spiral_quad2kg")
+#: The observers flown with their input model (delay_lag) and as printed in the paper (NAME_paper).
+INPUT_MODELS = "hover_wind_input_models"
 
 #: Fixed explanations appended to the document (how the numbers are made, known limits).
 NOTES: dict[str, str] = {
@@ -484,6 +486,13 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   " moves, the delay/lag of the simulated actuation path is what limits them here.", "",
                   sensitivity_section(load_runs(run_dirs["hover_wind"] / "results.json"), variants,
                                       f"canonical (ramp {canonical_ramp:g} s, 40 ms)"), ""]
+    if INPUT_MODELS in run_dirs:
+        parts += ["### The observers' input model: as built and as printed in the paper", "",
+                  "Each observer of `hover_wind`, flown with its input model (`input_model = \"delay_lag\"`: the"
+                  " command reaches the vehicle after the uplink delay and acts through the ESC lag and the attitude"
+                  " loop, `gcs/control/actuation.py`) and as the paper writes it (`NAME_paper`: the commanded force"
+                  " is felt at once). Same trial, same seeds, drag gain unchanged.", "",
+                  input_model_section(load_runs(run_dirs[INPUT_MODELS] / "results.json")), ""]
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
                   "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
@@ -568,6 +577,27 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
         if (out / "results.json").exists():
             dirs[name] = out
     return dirs
+
+
+def input_model_section(runs: list[dict[str, Any]]) -> str:
+    """Per observer: MaxAE_y, its ratio to PI, still-air RMS y and crashes, delay_lag vs paper."""
+    groups = by_label(runs)
+    base = metric_stats(groups.get("pi", []), "max_cm", 1)[0]
+    lines = ["| observer | input model | MaxAE_y (cm) | MaxAE_y / PI | still-air RMS y (cm) | crashed |",
+             "|---|---|---|---|---|---|"]
+    for label in groups:
+        if label == "pi" or label.endswith("_paper"):
+            continue
+        for name, kind in ((label, "delay_lag"), (f"{label}_paper", "paper (as printed)")):
+            ours = groups.get(name)
+            if not ours:
+                continue
+            y = metric_stats(ours, "max_cm", 1)[0]
+            quiet = _extra_mean(ours, "quiet_rms_cm_y")
+            crashed = sum(1 for r in ours if r["crashed"])
+            lines.append(f"| `{label}` | {kind} | {_pm(metric_stats(ours, 'max_cm', 1), len(ours))} | "
+                         f"{_f(y / base if (y is not None and base) else None)} | {_f(quiet)} | {crashed}/{len(ours)} |")
+    return "\n".join(lines) + "\n"
 
 
 def _preset_exists(vehicle: str) -> bool:
