@@ -106,14 +106,35 @@ NOTES: dict[str, str] = {
 
 #: Likely reasons when a row differs from the paper (written after looking at the runs; see the
 #: document for the numbers they refer to). Keys are run labels.
-REASONS: dict[str, str] = {}
+REASONS: dict[str, str] = {
+    "pi_do": ("This DO is not the paper's as printed: it models its input path (uplink delay, ESC lag, the"
+              " attitude loop; `input_model = \"delay_lag\"`), which is why it tracks the force so closely. The"
+              " paper's DO as printed (the commanded force felt at once) is unstable in z on this rig (see the"
+              " input-model table below), so the paper's rig evidently had less lag in its thrust path than this"
+              " one, or its DO ran at a lower bandwidth than the printed L = 2π·1.1 Hz rule gives."),
+    "pi_tr2": ("On this rig the tr95 = 2 s PI is stable (still-air RMS well under 1 cm) and stiffer than the"
+               " tr95 = 3 s PI, so it holds the fan steps much better; the paper's Table V PI peak (14.05 cm) is"
+               " nearly its Table I PI's (15.63 cm at tr95 = 3 s), which this rig does not reproduce: with the"
+               " calibrated drag, a 1.5× faster position loop cuts the peak by about 2.4× here."),
+    "pi_tr2+att_eso": ("The attitude ESO has almost nothing left to reject: mk_quad's attitude and rate gains are"
+                       " autotuned (plant_sim.autopilot.autotune), and the stiffer rate loop itself holds the wind"
+                       " torque — a constant 0.1 N·m roll torque step tilts the vehicle by 0.42° peak with these"
+                       " gains (0.39° with the ESO) against 2.46° (1.82°) with PX4's default gains"
+                       " (tests/test_sim_autopilot.py). The paper's rig ran PX4's attitude loop, whose defaults leave"
+                       " the torque to the ESO; on the PX4-default rig here the tr95 = 2 s PI limit-cycles, so the"
+                       " pair cannot be flown there either."),
+}
 
 
 # --- loading results -------------------------------------------------------------------------------
 
 def load_runs(results_json: Path) -> list[dict[str, Any]]:
+    """The runs of a results.json; each gets ``_dir``, the folder its relative file paths start from."""
     with Path(results_json).open(encoding="utf-8") as fh:
-        return json.load(fh)["runs"]
+        runs = json.load(fh)["runs"]
+    for r in runs:
+        r["_dir"] = str(Path(results_json).parent)
+    return runs
 
 
 def by_label(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
@@ -332,10 +353,17 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
         where = ", ".join(f"{p} in {n}/{len(runs)}" for p, n in counts.items())
         parts.append(f"Its MaxAE_y peaks fall at: {where}"
                      + (f"; its wind-axis MAE is {mae_ratio:.2f}× PI's" if mae_ratio is not None else "") + ".")
-    if ours is not None and base and paper_ratio is not None and \
+    if label == baseline and label != "pi":
+        parts.append(f"This row is the table's own baseline, so its MaxAE_y is a prediction of magnitude, not a"
+                     f" ratio: {_f(ours)} cm against the paper's"
+                     f" {next((r.max_cm[1] for r in TORQUE_ROWS + HOVER_ROWS if r.label == label), float('nan')):g} cm.")
+    elif ours is not None and base and paper_ratio is not None and \
             not any(p.startswith(("crashed", "It already")) for p in parts):
         ratio = ours / base
-        if ratio > paper_ratio:
+        measured = label in REASONS or bool(tracking_note(label, runs, fans))
+        if measured:   # a measured cause follows: state the ratio, leave out the generic speculation
+            parts.append(f"Ratio {ratio:.2f} against the paper's {paper_ratio:.2f}.")
+        elif ratio > paper_ratio:
             rmse = metric_stats(runs, "rmse_force_est_N")[0]
             lead = "It also" if any(p.startswith("It oscillates") for p in parts) else "Stable, but it"
             parts.append(
@@ -361,9 +389,79 @@ def explain(label: str, runs: list[dict[str, Any]], baseline_runs: list[dict[str
                 f"Better than the paper's ratio ({ratio:.2f} vs {paper_ratio:.2f}). Likely: the simulated wind is"
                 " cleaner (a ramped step plus Dryden turbulence) than three real fans with their interaction with"
                 " the rotor wash, so a disturbance estimate converges to a steadier value.")
+    note = tracking_note(label, runs, fans) if label != baseline else ""
+    if note:
+        parts.append(note)
     if label in REASONS:
         parts.append(REASONS[label])
     return " ".join(parts) or "no explanation found in the data: investigate before trusting this row."
+
+
+def estimator_tracking(runs: list[dict[str, Any]], fans: tuple[float, float], settle_s: float = 5.0) -> dict[str, float] | None:
+    """Measured from the runs' Parquet series over the fans-on plateau (t_on + settle_s .. t_off), mean
+    over seeds: mean wind-axis error (cm), the true disturbance force and its estimate F̂ along y (N,
+    their ratio), and how far F̂ lags the true force (s, cross-correlation peak over the fans window).
+    None when the series are not there."""
+    try:
+        import numpy as np
+        import pandas as pd
+    except ImportError:
+        return None
+    rows = []
+    for r in runs:
+        path = (r.get("extra") or {}).get("series")
+        if path and not Path(path).is_absolute():
+            path = Path(r.get("_dir", ".")) / path
+        if not path or not Path(path).exists():
+            continue
+        s = pd.read_parquet(path, columns=["t_s", "pos_true_e_m", "pos_ref_e_m", "F_d_true_e_N", "F_hat_d_e_N"])
+        t = s.t_s.to_numpy()
+        plateau = (t >= fans[0] + settle_s) & (t <= fans[1])
+        window = (t >= fans[0] - 2.0) & (t <= fans[1] + 5.0)
+        f, fh = s.F_d_true_e_N.to_numpy(), s.F_hat_d_e_N.to_numpy()
+        if not plateau.any() or not np.isfinite(fh[window]).all():
+            continue
+        a, b = f[window] - f[window].mean(), fh[window] - fh[window].mean()
+        dt = float(np.median(np.diff(t)))
+        lags = np.arange(0, int(1.0 / dt))
+        corr = [float(np.dot(a[: len(a) - k], b[k:])) for k in lags]
+        rows.append(((s.pos_true_e_m - s.pos_ref_e_m).to_numpy()[plateau].mean() * 100.0, f[plateau].mean(),
+                     fh[plateau].mean(), lags[int(np.argmax(corr))] * dt))
+    if not rows:
+        return None
+    m = [sum(c) / len(rows) for c in zip(*rows)]
+    return {"mean_err_y_cm": m[0], "force_y_N": m[1], "estimate_y_N": m[2], "estimate_ratio": m[2] / m[1] if m[1] else float("nan"),
+            "lag_s": m[3]}
+
+
+def tracking_note(label: str, runs: list[dict[str, Any]], fans: tuple[float, float] | None) -> str:
+    """A sentence of what the estimator did in the fans-on plateau (measured), with the adaptive laws'
+    predicted steady state where the controller is one of them."""
+    if fans is None:
+        return ""
+    m = estimator_tracking(runs, fans)
+    if m is None or abs(m["estimate_y_N"]) < 1e-9:   # no series, or a controller without an estimator
+        return ""
+    text = (f"Measured over the fans-on plateau ({fans[0] + 5:g}–{fans[1]:g} s): the true wind-axis force is"
+            f" {m['force_y_N']:.2f} N, its estimate F̂ {m['estimate_y_N']:.2f} N ({m['estimate_ratio']:.2f} of it),"
+            f" lagging it by {m['lag_s'] * 1000:.0f} ms; mean y error {m['mean_err_y_cm']:+.2f} cm.")
+    if label in ("mrac", "imrac", "pi_adaptive"):
+        from gcs.control.registry import make_controller
+
+        gains = make_controller(label, 1.5).key_gains()
+        nu = gains.get("adaptive.nu", 0.0)
+        text += (f" Nguyen's optimal modification (ν = {nu:g}, seed 003 eq. 22) makes the estimate converge to"
+                 f" F/(1+ν) = {1 / (1 + nu):.2f}·F")
+        if "ki" not in gains:
+            predicted = nu / (1 + nu) * m["force_y_N"] / gains["kp"] * 100.0
+            text += (f"; without an integrator the rest is held by k_p = {gains['kp']:.2f} N/m: a predicted offset of"
+                     f" {predicted:.1f} cm, which alone is most of the paper's MaxAE_y of 9.5 cm (its MAE_y was"
+                     " 1.72 cm). Faster adaptation does not remove an offset that the modification sets.")
+        else:
+            text += (f"; the adaptation rate γc(1+ν) = {gains.get('adaptive.rate_constant_per_s', 0) * (1 + nu):.2f} 1/s"
+                     " (γ = 50 in the paper's scaling, Q = I: the paper does not give Q) is too slow to follow a"
+                     " fan switch, so the PI integrator does the work and the peak stays PI's.")
+    return text
 
 
 def peak_phase(t_peak: float | None, fans: tuple[float, float]) -> str:
@@ -462,7 +560,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
     if differing_all:
         no_delay = by_label(load_runs(run_dirs[SENSITIVITY_NODELAY] / "results.json")) \
             if SENSITIVITY_NODELAY in run_dirs else None
-        parts += ["### Where we differ, and why (likely)", "",
+        parts += ["### Where we differ, and why (measured)", "",
                   reasons_block(differing_all, context, fan_times(hover_cfg), no_delay), ""]
     if diag:
         parts += ["### Diagnostics behind the verdicts", "",
