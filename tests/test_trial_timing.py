@@ -80,6 +80,7 @@ def test_host_timing_follows_the_measured_quantiles():
     assert HOST_NET_MS[2] + HOST_PROC_MS[1] < np.median(draws) < HOST_NET_MS[3] + HOST_PROC_MS[3]
     again = HostTiming(3)
     assert [again.draw() for _ in range(5)] == pytest.approx(list(draws[:5] / 1e3))   # seeded
+    assert HostTiming(3).draw(0.125) == HostTiming(3).draw(0.125) != HostTiming(3).draw(0.145)   # keyed
     assert HostTiming(3, scale=0.0).draw() == 0.0
 
 

@@ -128,36 +128,51 @@ HOST_PROC_MS = (0.244, 0.403, 0.526, 0.851, 1.401, 2.684)
 
 
 class HostTiming:
-    """Seeded draws of the real-time host timing: pose due on the sim → setpoint out, seconds.
+    """Seeded draws of the real-time host timing, seconds.
 
-    Each draw is NET + PROC, each by inverse-CDF interpolation of its measured quantile table
-    (independent uniforms). ``scale=0`` gives an ideal host (steps exactly at the pose arrival).
+    :meth:`draw` (pose due on the sim → setpoint out) is NET + PROC, :meth:`draw_net` NET alone, each
+    by inverse-CDF interpolation of its measured quantile table. A draw is keyed by the instant it is
+    for (``key_t``: a pose's arrival, a datagram's due time), not by how many draws came before, so
+    two runs that differ only in what happened before the loop locked onto the poses (the station's
+    start phase) draw the same timing from then on. ``scale=0`` gives an ideal host.
     """
 
     def __init__(self, seed: int, net_ms=HOST_NET_MS, proc_ms=HOST_PROC_MS, quantiles=HOST_QUANTILES,
                  scale: float = 1.0) -> None:
         import numpy as np
 
-        self._rng = np.random.default_rng([seed, 0x5EED_7133])
+        self.seed = int(seed)
         self._q = np.asarray(quantiles, float)
         self._net = np.asarray(net_ms, float) * 1e-3 * scale
         self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
         self.scale = scale
+        self._counter = 0
 
-    def draw_net(self) -> float:
+    def _uniforms(self, stream: int, key_t: float | None, n: int):
+        import numpy as np
+
+        if key_t is None:   # unkeyed: a running counter
+            self._counter += 1
+            key = self._counter
+        else:
+            key = int(round(key_t * 1e7)) & 0xFFFFFFFFFFFF   # 0.1 µs resolution
+        return np.random.default_rng([self.seed, stream, key]).random(n)
+
+    def draw_net(self, key_t: float | None = None) -> float:
         """One draw of the NET part alone (the receiving process's wake-up + loopback UDP), s."""
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
-        return float(np.interp(self._rng.random(), self._q, self._net))
+        u, = self._uniforms(1, key_t, 1)
+        return float(np.interp(u, self._q, self._net))
 
-    def draw(self) -> float:
+    def draw(self, key_t: float | None = None) -> float:
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
-        u1, u2 = self._rng.random(2)
+        u1, u2 = self._uniforms(2, key_t, 2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
 
 
@@ -171,7 +186,7 @@ def sim_intake_model(host: HostTiming, physics_dt: float):
     import math as _m
 
     def model(arrival: float) -> float:
-        t = arrival + host.draw_net()
+        t = arrival + host.draw_net(arrival)
         return _m.floor(t / physics_dt + 1e-6) * physics_dt
 
     return model
@@ -241,7 +256,7 @@ class LockStep:
         arrival = self.gcs_end.next_arrival(carries_pose)
         if arrival is not None and arrival != self._pose_arrival:
             self._pose_arrival = arrival
-            self._pose_step_t = arrival + self.host.draw()
+            self._pose_step_t = arrival + self.host.draw(arrival)
         elif arrival is None:
             self._pose_arrival = self._pose_step_t = None
         if self._pose_step_t is not None and self._pose_step_t < self.next_watchdog:
