@@ -1,6 +1,6 @@
 """Bench: the real-time timing that fast mode models — telemetry due → station wake → setpoint out.
 
-Two parts, each a distribution (ms) printed as quantiles p0/p10/p50/p90/p99/p100:
+Two parts, each a distribution (ms) printed as quantiles p0/p10/p50/p90/p99/p99.9/p100:
 
 1. ``net``: a sender process that waits for its 50 Hz deadlines the way ``plant-sim serve`` does
    (``select`` with a timeout to the next due time, then send) sends one 120-byte datagram per
@@ -38,7 +38,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 1.0)
+QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 0.999, 1.0)
 
 
 def sender(port: int, n: int, period_s: float = 0.02) -> int:
@@ -116,7 +116,7 @@ def main() -> int:
     print(f"  of which sender lateness (due -> sent), ms quantiles: {fmt(np.quantile(late, QUANTILES))}")
     s = measure_proc(args.hover_s, args.controller)
     proc = s.get("pose_to_setpoint_ms", {})
-    qp = [proc.get(k) for k in ("p0", "p10", "p50", "p90", "p99", "p100")]
+    qp = [proc.get(k) for k in ("p0", "p10", "p50", "p90", "p99", "p99.9", "p100")]
     print(f"proc (wake on pose -> setpoint sent), {s.get('steps', {}).get('pose')} steps, ms quantiles: "
           + " ".join(f"{q:g}:{v:.3f}" for q, v in zip(QUANTILES, qp) if v is not None))
     print(f"  flight: {s.get('message')}; pose age p50/p99 {s.get('pose_age_ms')}")

@@ -171,7 +171,7 @@ class RealtimeRunner:
         q = self.latency_quantiles_ms((50, 99))
         return (q.get("p50"), q.get("p99"))
 
-    def latency_quantiles_ms(self, percents=(0, 10, 50, 90, 99, 100)) -> dict[str, float]:
+    def latency_quantiles_ms(self, percents=(0, 10, 50, 90, 99, 99.9, 100)) -> dict[str, float]:
         """{"p50": ms, ...} of wake-up on a new pose → setpoint sent ({} before any pose step)."""
         if not self.latency_s:
             return {}

@@ -113,18 +113,18 @@ def apply_disturbance(vehicle, dist: DisturbanceConfig, t: float) -> None:
     vehicle.set_external_disturbance(force, torque)
 
 
-#: Host timing measured on the project's 2-core machine (load average 1.0: other engineers' jobs),
-#: ``python bench/station_latency.py --seconds 30 --hover-s 20`` (2026-12-16 15:14 UTC): quantiles
-#: p0/p10/p50/p90/p99/p100 in ms of
+#: Host timing measured on the project's 2-core machine (load average 0.7: other engineers' jobs),
+#: ``python bench/station_latency.py --seconds 40 --hover-s 30`` (2026-12-16 15:37 UTC): quantiles
+#: p0/p10/p50/p90/p99/p99.9/p100 in ms of
 #: - NET: the sim's due time → the station thread awake (the sim's wake-up lateness + loopback UDP
-#:   + the station's select wake-up), 1500 datagrams (p100 is one 16 ms scheduling hiccup);
+#:   + the station's select wake-up), 2000 datagrams;
 #: - PROC: the station's wake-up on a pose → its setpoint sent (pi_eso, `gcs fly --sim --headless`),
-#:   1405 steps.
-#: Earlier runs under more load gave NET p99 2.5 ms and PROC p99 1.7-5.1 ms; the result of a still-air
-#: trial moves by a few % between these tables (pi_eso quiet RMS y 0.156 vs 0.167 cm).
-HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 1.0)
-HOST_NET_MS = (0.118, 0.259, 0.341, 0.454, 1.765, 16.553)
-HOST_PROC_MS = (0.244, 0.403, 0.526, 0.851, 1.401, 2.684)
+#:   1905 steps.
+#: The tails (p99 and beyond) move with the machine's load from run to run (NET p99 1.0-2.5 ms,
+#: PROC p99 1.4-5.1 ms in five runs); the medians do not (NET 0.28-0.36 ms, PROC 0.48-0.57 ms).
+HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 0.999, 1.0)
+HOST_NET_MS = (0.142, 0.209, 0.275, 0.405, 1.017, 4.877, 18.998)
+HOST_PROC_MS = (0.154, 0.396, 0.571, 1.073, 3.833, 10.225, 13.727)
 
 
 class HostTiming:
