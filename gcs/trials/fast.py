@@ -19,8 +19,8 @@ Timing: the loop of the real-time station (:mod:`gcs.realtime`), event by event 
 - Metrics rows are sampled on a fixed 50 Hz grid of simulated time (t = k/50 s), the same grid as
   the real-time sim's truth log; each row joins the latest station step at or before it.
 
-So the position age at each control step is the host timing alone (p50 ≈ 0.8 ms), deterministic
-for a seed, whatever the phase of the telemetry stream (``stream_phase_s``).
+So the position age at each control step is the host timing alone, deterministic
+for a seed, whatever the start phase of the station; p50 0.94 ms, p99 8.6 ms with the default tables.
 """
 
 from __future__ import annotations
