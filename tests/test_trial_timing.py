@@ -49,11 +49,22 @@ def phase_runs(still):
     return _phase_runs(still)
 
 
-def test_every_telemetry_phase_gives_the_same_position_age(phase_runs):
+def test_every_telemetry_phase_gives_the_same_position_age(phase_runs, still):
     """The sim's telemetry grid shifted across the whole period: the station follows the arrivals,
-    so the age of the pose at each control step is the host timing alone, at every phase."""
+    so the age of the pose at each control step is the host timing alone, at every phase.
+
+    With an ideal host (no timing draws) the age is the same to the microsecond at every phase; with
+    the measured host timing each phase's median age is the timing model's median within the
+    sampling error of ~600 steps (the draws are keyed by the arrival instants, so phases draw
+    different samples of the same distribution)."""
+    entry = next(e for e in still.entries if e.name == "pi_eso")
+    ideal = [run_fast(still, entry, 1, stream_phase_s=float(p), host_timing=HostTiming(1, scale=0.0))
+             .extra["pose_age_p50_ms"] for p in (0.0, 0.007, 0.013)]
+    assert max(ideal) - min(ideal) < 1e-3 and max(ideal) < 0.05, ideal       # ms
+    model = HostTiming(1)
+    model_p50 = float(np.median([model.draw() for _ in range(20000)])) * 1e3
     ages = [r.extra["pose_age_p50_ms"] for _, r in phase_runs]
-    assert max(ages) - min(ages) < 0.05, ages
+    assert all(abs(a - model_p50) < 0.1 for a in ages), (model_p50, ages)
     assert max(ages) < 1.5, ages                                              # ms: host timing only
     for phase, r in phase_runs:
         assert r.extra["watchdog_steps"] <= 2, (phase, r.extra)
@@ -77,6 +88,7 @@ def test_host_timing_follows_the_measured_quantiles():
     assert HOST_NET_MS[2] + HOST_PROC_MS[1] < np.median(draws) < HOST_NET_MS[3] + HOST_PROC_MS[3]
     again = HostTiming(3)
     assert [again.draw() for _ in range(5)] == pytest.approx(list(draws[:5] / 1e3))   # seeded
+    assert HostTiming(3).draw(0.125) == HostTiming(3).draw(0.125) != HostTiming(3).draw(0.145)   # keyed
     assert HostTiming(3, scale=0.0).draw() == 0.0
     # keyed by the event's time: the same event, the same draw, whatever came before it
     keyed = np.array([h.draw(0.02 * k + 0.0031) for k in range(20000)]) * 1e3

@@ -19,8 +19,8 @@ Timing: the loop of the real-time station (:mod:`gcs.realtime`), event by event 
 - Metrics rows are sampled on a fixed 50 Hz grid of simulated time (t = k/50 s), the same grid as
   the real-time sim's truth log; each row joins the latest station step at or before it.
 
-So the position age at each control step is the host timing alone (p50 ≈ 0.8 ms), deterministic
-for a seed, whatever the phase of the telemetry stream (``stream_phase_s``).
+So the position age at each control step is the host timing alone, deterministic
+for a seed, whatever the start phase of the station; p50 0.94 ms, p99 8.6 ms with the default tables.
 """
 
 from __future__ import annotations
@@ -113,18 +113,18 @@ def apply_disturbance(vehicle, dist: DisturbanceConfig, t: float) -> None:
     vehicle.set_external_disturbance(force, torque)
 
 
-#: Host timing measured on the project's 2-core machine (load average 1.0: other engineers' jobs),
-#: ``python bench/station_latency.py --seconds 30 --hover-s 20`` (2026-12-16 15:14 UTC): quantiles
-#: p0/p10/p50/p90/p99/p100 in ms of
+#: Host timing measured on the project's 2-core machine (load average 0.7: other engineers' jobs),
+#: ``python bench/station_latency.py --seconds 40 --hover-s 30`` (2026-12-16 15:37 UTC): quantiles
+#: p0/p10/p50/p90/p99/p99.9/p100 in ms of
 #: - NET: the sim's due time → the station thread awake (the sim's wake-up lateness + loopback UDP
-#:   + the station's select wake-up), 1500 datagrams (p100 is one 16 ms scheduling hiccup);
+#:   + the station's select wake-up), 2000 datagrams;
 #: - PROC: the station's wake-up on a pose → its setpoint sent (pi_eso, `gcs fly --sim --headless`),
-#:   1405 steps.
-#: Earlier runs under more load gave NET p99 2.5 ms and PROC p99 1.7-5.1 ms; the result of a still-air
-#: trial moves by a few % between these tables (pi_eso quiet RMS y 0.156 vs 0.167 cm).
-HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 1.0)
-HOST_NET_MS = (0.118, 0.259, 0.341, 0.454, 1.765, 16.553)
-HOST_PROC_MS = (0.244, 0.403, 0.526, 0.851, 1.401, 2.684)
+#:   1905 steps.
+#: The tails (p99 and beyond) move with the machine's load from run to run (NET p99 1.0-2.5 ms,
+#: PROC p99 1.4-5.1 ms in five runs); the medians do not (NET 0.28-0.36 ms, PROC 0.48-0.57 ms).
+HOST_QUANTILES = (0.0, 0.10, 0.50, 0.90, 0.99, 0.999, 1.0)
+HOST_NET_MS = (0.142, 0.209, 0.275, 0.405, 1.017, 4.877, 18.998)
+HOST_PROC_MS = (0.154, 0.396, 0.571, 1.073, 3.833, 10.225, 13.727)
 
 
 _MASK64 = (1 << 64) - 1
@@ -139,15 +139,15 @@ def _splitmix64(x: int) -> int:
 
 
 class HostTiming:
-    """Seeded draws of the real-time host timing: pose due on the sim → setpoint out, seconds.
+    """Seeded draws of the real-time host timing, seconds.
 
     Each draw is NET + PROC, each by inverse-CDF interpolation of its measured quantile table
     (independent uniforms). ``scale=0`` gives an ideal host (steps exactly at the pose arrival).
 
-    Given the event's time (``at_s``), a draw is keyed by (seed, stream, time) instead of taken from
+    Given the instant it is for (``key_t``: a pose's arrival, a datagram's due time), a draw is keyed by (seed, stream, time) instead of taken from
     one sequential stream: the same event gets the same draw however many other events (watchdog
     steps before the first pose, say) came before it, so a run does not depend on the station's start
-    phase. Without ``at_s`` the draws come from a sequential seeded stream.
+    phase. Without ``key_t`` the draws come from a sequential seeded stream.
     """
 
     STREAM_STEP, STREAM_INTAKE = 1, 2
@@ -178,24 +178,24 @@ class HostTiming:
         w = (u - q[i]) / (q[i + 1] - q[i])
         return table[i] + w * (table[i + 1] - table[i])
 
-    def draw_net(self, at_s: float | None = None) -> float:
+    def draw_net(self, key_t: float | None = None) -> float:
         """One draw of the NET part alone (the receiving process's wake-up + loopback UDP), s."""
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
-        if at_s is not None:
-            return self._interp(self._keyed(self.STREAM_INTAKE, at_s, 0), self._net_list)
+        if key_t is not None:
+            return self._interp(self._keyed(self.STREAM_INTAKE, key_t, 0), self._net_list)
         return float(np.interp(self._rng.random(), self._q, self._net))
 
-    def draw(self, at_s: float | None = None) -> float:
+    def draw(self, key_t: float | None = None) -> float:
         import numpy as np
 
         if self.scale == 0.0:
             return 0.0
-        if at_s is not None:
-            return (self._interp(self._keyed(self.STREAM_STEP, at_s, 0), self._net_list)
-                    + self._interp(self._keyed(self.STREAM_STEP, at_s, 1), self._proc_list))
+        if key_t is not None:
+            return (self._interp(self._keyed(self.STREAM_STEP, key_t, 0), self._net_list)
+                    + self._interp(self._keyed(self.STREAM_STEP, key_t, 1), self._proc_list))
         u1, u2 = self._rng.random(2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
 
