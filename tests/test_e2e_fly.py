@@ -261,11 +261,17 @@ def test_headless_still_air_holds_under_1cm_at_any_loop_start_phase(tmp_path, ud
 
 
 def test_headless_oscillating_flight_exits_1_with_the_reason(tmp_path, udp_ports):
-    """A 70 ms uplink (the rig's is 40 ms) makes pi_eso limit-cycle (measured: period 1.1 s, peak to
-    peak per 2 s growing 7 -> 53 cm): the flight lands but is not 'complete': exit 1, the oscillation
-    named in the message and the summary. (At 120 ms the motion is wilder than periodic and the
-    hover error threshold is what fails it.)"""
-    code, out, s = headless_sim_flight(tmp_path, udp_ports, "osc", "--sim-arg=--uplink-delay-ms=70", hover_s="12")
+    """The ESO as the paper prints it (``input_model = "paper"``: the commanded force felt at once)
+    with a 55 ms uplink (the rig's is 40 ms) limit-cycles vertically (measured: period 1.25 s, peak
+    to peak per 2 s up to 25 cm): the flight lands but is not 'complete': exit 1, the oscillation
+    named in the message and the summary. (The delay-aware ESO, the default, holds the same flight;
+    at 70 ms the paper's ESO falls into the ground and the hover error fails the flight instead.)"""
+    config = tmp_path / "pi_eso_paper.toml"
+    text = (REPO / "configs" / "controllers" / "pi_eso.toml").read_text()
+    assert 'input_model = "delay_lag"' in text
+    config.write_text(text.replace('input_model = "delay_lag"', 'input_model = "paper"'))
+    code, out, s = headless_sim_flight(tmp_path, udp_ports, "osc", "--sim-arg=--uplink-delay-ms=55",
+                                       "--controller-config", str(config), hover_s="12")
     assert code == 1, out
     assert "flight complete" not in out
     assert "oscillation" in out, out
