@@ -14,19 +14,22 @@ import pytest
 
 from gcs.control.base import GRAVITY, ControlOutput, Measurement, Reference
 from gcs.control.plant import DelayedLagPlant
-from gcs.control.registry import CONTROLLER_NAMES, make_controller
+from gcs.control.registry import CONTROLLER_NAMES, controller_document, make_controller
 
 MASS = 1.5
 DT = 0.02
 HOLD = (0.0, 0.0, -1.0)
 
-# max |error| after the step (m) and |final error| (m) per controller, from the step physics:
-# the dead time alone lets a 2 N push move the vehicle several cm before anything can react.
-BOUNDS = {
-    "pi": (0.15, 0.005), "pi_tr2": (0.10, 0.005), "pi_do": (0.10, 0.005), "pi_eso": (0.12, 0.005),
-    "adrc": (0.12, 0.005), "mrac": (0.30, 0.10), "imrac": (0.15, 0.01), "pi_adaptive": (0.15, 0.01),
-    "px4_cascade": (0.80, 0.05), "pi_ndo": (0.10, 0.005), "pi_ftsdo": (0.10, 0.005),
-}
+# max |error| after the step (m) and |final error| (m) per controller come from its config's [test]
+# table (step_force_max_m, step_force_final_m), stated from the step physics: the dead time alone
+# lets a 2 N push move the vehicle several cm before anything can react.
+
+
+def bounds(name):
+    t = controller_document(name).get("test", {})
+    assert "step_force_max_m" in t and "step_force_final_m" in t, \
+        f"{name}: state [test] step_force_max_m / step_force_final_m in its config"
+    return t["step_force_max_m"], t["step_force_final_m"]
 
 
 def step_force(t):
@@ -54,11 +57,10 @@ def fly(controller, seconds=30.0, disturbance=step_force, plant=None):
 
 @pytest.mark.parametrize("name", [n for n in CONTROLLER_NAMES if n != "px4_onboard"])
 def test_controller_holds_hover_against_step_force(name):
-    assert name in BOUNDS, f"add a stated bound for {name}"
+    max_bound, final_bound = bounds(name)
     controller = make_controller(name, MASS)
     assert controller.kind == "attitude"
     worst, final, out = fly(controller)
-    max_bound, final_bound = BOUNDS[name]
     assert worst < max_bound, f"{name}: max error {worst:.3f} m"
     assert final < final_bound, f"{name}: final error {final:.4f} m"
     assert worst > 0.005  # the push is felt: the test plant really disturbs the vehicle

@@ -16,7 +16,9 @@ Map (all forces in N, world NED; see each module's docstring for its equations):
 * ``px4``         px4_cascade (PX4's mc_pos_control on the station) and px4_onboard.
 * ``thrust_model`` N ↔ normalized thrust (P_V with battery voltage, or a learned hover thrust).
 * ``setpoint``    u_T → attitude quaternion + normalized thrust (eq. 3), tilt/thrust guards.
-* ``registry``    CONTROLLER_NAMES, make_controller(name, mass_kg, config=None, overrides=None, dt=0.02,
+* ``plugins``     FeedbackLaw / Estimator (Protocols), register_feedback / register_estimator
+                  (each piece registers its ``law`` / ``kind`` with a from_config in its own module).
+* ``registry``    CONTROLLER_NAMES (the controllers/*.toml on the config search path), make_controller(name, mass_kg, config=None, overrides=None, dt=0.02,
                   *, vehicle_params=None, uplink_delay=None, clock=None), PAPER_VARIANTS.
 * ``plant``       a tiny delayed/lagged point-mass plant for tests and benches.
 

@@ -1,19 +1,25 @@
 """Controllers by name: ``make_controller(name, mass_kg, config=None, overrides=None, dt=0.02)``.
 
-Each name has a preset ``configs/controllers/<name>.toml`` that names the *rule parameters* of
-seed 003 section V (tr95_s, xi, observer_hz, gamma, nu, ...); the gains are computed from them in
-gcs.control.gains. ``config`` may be another TOML file with the same layout; ``overrides`` changes
-keys before reading, as a nested dict (``{"feedback": {"tr95_s": 2.0}}``) or dotted keys
-(``{"feedback.tr95_s": 2.0}``). Every problem is a plant_sim.configfile.ConfigError naming the
-file, the key and the reason (the CLIs turn it into exit code 2).
+A controller is a config file ``configs/controllers/<name>.toml`` (found through
+plant_sim.configfile.resolve_config: ``--config-dir`` folders and ``$QUAD_GCS_CONFIG_PATH`` first,
+then the bundled presets) that names one feedback law and one estimator and their *rule parameters*
+(seed 003 section V: tr95_s, xi, observer_hz, gamma, nu, ...); the gains are computed from them.
+The laws and estimators are plug-ins (gcs.control.plugins): each registers its ``law`` / ``kind``
+with a ``from_config(section, ctx)`` in its own module; this module only composes them, so the names
+come from the config files and the pieces from the plug-in registry. ``config`` may be another TOML
+file with the same layout; ``overrides`` changes keys before reading, as a nested dict
+(``{"feedback": {"tr95_s": 2.0}}``) or dotted keys (``{"feedback.tr95_s": 2.0}``). Every problem is
+a plant_sim.configfile.ConfigError naming the file, the key and the reason (exit code 2 in the CLIs).
 
 Config layout::
 
     description = "..."
-    [feedback]   law = "pi" | "pd" | "adrc" | "px4" | "onboard", + the law's rule parameters
-    [estimator]  kind = "none" | "do" | "eso" | "adaptive" | "ndo" | "ftsdo", + its parameters, and for
-                 the observers input_model = "delay_lag" (default) | "paper"
+    [feedback]   law = one of plugins.feedback_laws() (pi, pd, adrc, px4, onboard, ...), + its parameters
+    [estimator]  kind = one of plugins.estimator_kinds() (none, do, eso, ndo, ftsdo, adaptive, ...),
+                 + its parameters; for the observers input_model = "delay_lag" (default) | "paper";
+                 module = "pkg.mod" (optional) imports a plug-in that lives outside this package
     [limits]     max_tilt_deg, min_thrust_g, max_thrust_g, thrust_xy_margin   (force-space output guards)
+    [test]       what the test suite expects of it (e.g. step_force_max_m); ignored when building
 
 The observers' input model (``input_model = "delay_lag"``) holds no hand-set constant: the actuator
 response comes from ``vehicle_params`` (the vehicle file: ESC τ, attitude/rate gains, inertia; see
@@ -25,74 +31,159 @@ measured TIMESYNC round trip in ``gcs fly``, see gcs.station). ``NAME_paper`` (P
 from __future__ import annotations
 
 import copy
+import importlib
 import math
+import tomllib
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from gcs.control import plugins
 from gcs.control.base import GRAVITY, PositionController
 from gcs.control.composite import ComposedController
-from gcs.control.estimators import AdaptiveEstimator, DisturbanceObserver, ExtendedStateObserver, InputModel, NoEstimator
-from gcs.control.estimators.base import INPUT_MODELS, UplinkDelay
-from gcs.control.estimators.adaptive import REGRESSOR_TERMS
-from gcs.control.feedback import AdrcFeedback, IMracFeedback, MracFeedback, PiFeedback
-from gcs.control.gains import adrc_gains, pd_gains, pi_gains, td_omega
-from gcs.control.px4 import Px4CascadeController, Px4OnboardController
+from gcs.control.estimators.base import INPUT_MODELS, InputModel, UplinkDelay
 from gcs.control.setpoint import ForceLimits
-from plant_sim.autopilot.mc_pos_control import PositionControlParams
-from plant_sim.configfile import CONFIG_DIR, ConfigError, Section, resolve_config
+from plant_sim.configfile import ConfigError, Section, known_presets, resolve_config
 
-CONTROLLER_NAMES: tuple[str, ...] = (
-    "pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
-    "pi_tr2", "pi_ndo", "pi_ftsdo",
-)
-"""Every name ``make_controller`` accepts (DESIGN.md section 4 plus the extra variants)."""
+PAPER_SUFFIX = "_paper"
+DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
 
-PAPER_VARIANTS: tuple[str, ...] = ("pi_do_paper", "pi_eso_paper", "adrc_paper", "pi_ndo_paper", "pi_ftsdo_paper")
+
+class _ControllerNames(Sequence):
+    """The controller names: the stems of every ``controllers/*.toml`` on the config search path
+    (bundled presets plus user folders), read at each use so ``--config-dir`` counts."""
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(known_presets("controllers"))
+
+    def __getitem__(self, i):
+        return self._names()[i]
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def __contains__(self, name) -> bool:
+        return name in self._names()
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __repr__(self) -> str:
+        return repr(self._names())
+
+
+class _PaperVariants(Sequence):
+    """``NAME_paper`` for every controller whose estimator observes the applied force."""
+
+    def _names(self) -> tuple[str, ...]:
+        out = []
+        for name in known_presets("controllers"):
+            if name.endswith(PAPER_SUFFIX):
+                continue
+            try:
+                doc = controller_document(name)
+            except ConfigError:
+                continue
+            kind = doc.get("estimator", {}).get("kind", "none") if isinstance(doc.get("estimator"), dict) else "none"
+            plugins.discover()
+            plugin = plugins.ESTIMATORS.get(kind)
+            if plugin is not None and plugin.input_model:
+                out.append(name + PAPER_SUFFIX)
+        return tuple(out)
+
+    def __getitem__(self, i):
+        return self._names()[i]
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def __contains__(self, name) -> bool:
+        return name in self._names()
+
+    def __iter__(self):
+        return iter(self._names())
+
+    def __repr__(self) -> str:
+        return repr(self._names())
+
+
+CONTROLLER_NAMES: Sequence[str] = _ControllerNames()
+"""Every name ``make_controller`` accepts without ``config`` (sorted; DESIGN.md section 4 + added ones)."""
+
+PAPER_VARIANTS: Sequence[str] = _PaperVariants()
 """Also accepted by ``make_controller``: the observer controllers with ``input_model = "paper"``
 (seed 003's observers as written). Not in CONTROLLER_NAMES: on this rig (40 ms uplink, 0.1 s ESCs)
 they oscillate or crash, so they are not offered for flying; trials reach them by name or with
 ``[controller.NAME.estimator] input_model = "paper"``."""
 
-DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
 
-FEEDBACK_LAWS = ("pi", "pd", "adrc", "px4", "onboard")
-ESTIMATOR_KINDS = ("none", "do", "eso", "adaptive", "ndo", "ftsdo")
+def controller_names() -> tuple[str, ...]:
+    return tuple(CONTROLLER_NAMES)
+
+
+def feedback_laws() -> tuple[str, ...]:
+    return plugins.feedback_laws()
+
+
+def estimator_kinds() -> tuple[str, ...]:
+    return plugins.estimator_kinds()
 
 
 def controller_config_path(name: str) -> Path:
-    return CONFIG_DIR / "controllers" / f"{name}.toml"
+    """The config file of controller ``name`` (user folders first, then the bundled presets)."""
+    return resolve_config(name, "controllers")
+
+
+def controller_document(name: str) -> dict[str, Any]:
+    """The raw TOML table of controller ``name`` (e.g. its ``[test]`` expectations)."""
+    path = controller_config_path(name)
+    return _read_toml(path)
 
 
 def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
                     overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
                     hover_thrust_fn=None, vehicle_params=None, uplink_delay=None,
-                    clock=None) -> PositionController:
-    """Build a controller. ``name`` must be in CONTROLLER_NAMES unless ``config`` is given (a TOML
-    file, or the name of a preset in configs/controllers used under the label ``name``).
+                    clock=None, **extra: Any) -> PositionController:
+    """Build a controller. ``name`` must be in CONTROLLER_NAMES (or PAPER_VARIANTS) unless ``config``
+    is given (a TOML file, or the name of a preset, used under the label ``name``).
 
     ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
     period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
     The observers' delay_lag input model uses ``vehicle_params`` (plant_sim.params.VehicleParams;
     None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
     current estimate or None; None: 0) and ``clock`` (the station clock stamping each command's
-    send time; None: the measurement's time).
+    send time; None: the measurement's time). Other keyword arguments reach the builders as
+    ``BuildContext.extra``.
     """
-    if config is None and name in PAPER_VARIANTS:
+    names = controller_names()
+    if config is None and name not in names and name.endswith(PAPER_SUFFIX) and name[: -len(PAPER_SUFFIX)] in names:
         overrides = _merge_override(overrides, {"estimator": {"input_model": "paper"}})
-        config = name[: -len("_paper")]
+        config = name[: -len(PAPER_SUFFIX)]
     if config is None:
-        if name not in CONTROLLER_NAMES:
-            raise ConfigError(name, None, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
+        if name not in names:
+            raise ConfigError(name, None, f"unknown controller (known: {', '.join(names)})")
         path = controller_config_path(name)
     else:
-        path = resolve_config(config, "controllers")  # a file, or a preset name under configs/controllers
+        path = resolve_config(config, "controllers")  # a file, or a preset name on the search path
     if not (isinstance(mass_kg, (int, float)) and math.isfinite(mass_kg) and mass_kg > 0):
         raise ConfigError(path, "mass_kg", f"must be > 0 (got {mass_kg!r})")
     if not (dt > 0 and math.isfinite(dt)):
         raise ConfigError(path, "dt", f"must be > 0 (got {dt!r})")
     root = _load(path, overrides)
-    return _build(name, float(mass_kg), root, dt, hover_thrust_fn,
-                  _Actuation(vehicle_params, uplink_delay, clock))
+    extra = dict(extra, hover_thrust_fn=hover_thrust_fn)
+    return _build(name, float(mass_kg), root, dt, extra, _Actuation(vehicle_params, uplink_delay, clock))
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(path, None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(path, None, f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(path, None, f"cannot read: {exc}") from None
 
 
 class _Actuation:
@@ -122,17 +213,7 @@ def _merge_override(overrides: dict[str, Any] | None, extra: dict[str, Any]) -> 
 
 
 def _load(path: Path, overrides: dict[str, Any] | None) -> Section:
-    import tomllib
-
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(path, None, "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, None, f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(path, None, f"cannot read: {exc}") from None
+    data = _read_toml(path)
     if overrides:
         if not isinstance(overrides, dict):
             raise ConfigError(path, None, f"overrides must be a table of keys to values (got {type(overrides).__name__})")
@@ -174,120 +255,58 @@ def _limits(root: Section, mass_kg: float) -> ForceLimits:
 _REMOVED_KEYS = ("input_delay_s", "input_lag_s", "input_lag_xy_s", "input_delay_xy_s")
 
 
-def _input_model(est: Section, kind: str, act: _Actuation) -> InputModel:
+def _input_model(est: Section, kind: str, uses_input: bool, act: _Actuation) -> InputModel:
     for key in _REMOVED_KEYS:
         if est.has(key):
             raise est.error(key, "no longer a setting: the uplink delay comes from the link and the actuator "
                                  "response from the vehicle file (input_model = \"delay_lag\" | \"paper\")")
-    if kind in ("none", "adaptive"):
+    if not uses_input:
         if est.has("input_model"):
             raise est.error("input_model", f"only the observers use an input model (kind = {kind!r})")
         return InputModel("paper")
     return act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS))
 
 
-def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn, act: _Actuation) -> PositionController:
-    description = root.string("description", "")
-    fb = root.section("feedback")
-    law = fb.string("law", choices=FEEDBACK_LAWS)
+def _import_plugin_module(est: Section) -> None:
+    if not est.has("module"):
+        return
+    mod = est.string("module")
+    try:
+        importlib.import_module(mod)
+    except Exception as exc:   # a user's plug-in: report it as bad input, naming the key
+        raise est.error("module", f"cannot import {mod!r}: {exc}") from None
 
-    if law in ("px4", "onboard"):
-        params = _px4_params(fb)
-        fb.done()
-        est = root.section("estimator", required=False)
+
+def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any], act: _Actuation) -> PositionController:
+    plugins.discover()
+    description = root.string("description", "")
+    if root.has("test"):
+        root.raw("test")   # the test suite's expectations, not a build parameter
+    fb = root.section("feedback")
+    est = root.section("estimator", required=False)
+    _import_plugin_module(est)
+    law = fb.string("law", choices=sorted(plugins.FEEDBACK_LAWS))
+    fplug = plugins.FEEDBACK_LAWS[law]
+
+    if fplug.whole_controller:
         if est.has("kind") and est.string("kind") != "none":
             raise est.error("kind", f"the {law!r} law has its own integrator; only kind = \"none\" is allowed")
+        ctx = plugins.BuildContext(m, dt, name, "none", est, extra)
+        controller = fplug.from_config(fb, ctx)
+        fb.done()
         est.done()
         root.section("limits", required=False).done()  # PX4's own limits are feedback parameters
         root.done()
-        if law == "px4":
-            return Px4CascadeController(name, m, params, hover_thrust_fn)
-        return Px4OnboardController(name, m, params)
+        return controller
 
-    est = root.section("estimator", required=False)
-    kind = est.string("kind", "none", choices=ESTIMATOR_KINDS)
-    observer_hz = None
-    if kind in ("do", "eso", "ndo"):
-        observer_hz = est.positive("observer_hz", 1.1)
-        if observer_hz > 0.5 / dt:
-            raise est.error("observer_hz", f"must be below the Nyquist frequency {0.5 / dt:g} Hz (got {observer_hz:g})")
-
-    if law == "pi":
-        gains = pi_gains(m, fb.positive("tr95_s", 3.0), _xi(fb, "xi", 0.9, strict=True),
-                         fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
-        ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
-        feedback = IMracFeedback(m, gains, ilim) if kind == "adaptive" else PiFeedback(m, gains, ilim)
-    elif law == "pd":
-        gains = pd_gains(m, fb.positive("tr95_s", 3.0), _xi(fb, "xi", 0.9, strict=False))
-        feedback = MracFeedback(m, gains)
-    else:  # adrc
-        if kind != "eso":
-            raise est.error("kind", "ADRC needs kind = \"eso\" (its observer frequency sets the tracking gains)")
-        ag = adrc_gains(observer_hz, _xi(fb, "xi_t", 0.9, strict=False),
-                        fb.number("tracking_ratio", 0.5, min=0.05, max=2.0, min_exclusive=True))
-        feedback = AdrcFeedback(m, ag, td_omega(fb.positive("td_tr95_s", 3.0), _xi(fb, "td_xi", 1.0, strict=False)),
-                                _xi(fb, "td_xi", 1.0, strict=False))
+    kind = est.string("kind", "none", choices=sorted(plugins.ESTIMATORS))
+    eplug = plugins.ESTIMATORS[kind]
+    ctx = plugins.BuildContext(m, dt, name, kind, est, extra)
+    estimator = eplug.from_config(est, ctx)
+    feedback = fplug.from_config(fb, ctx)
     fb.done()
-
-    if kind == "none":
-        estimator = NoEstimator(m)
-    elif kind == "do":
-        estimator = DisturbanceObserver(m, observer_hz)
-    elif kind == "eso":
-        estimator = ExtendedStateObserver(m, observer_hz)
-    elif kind == "adaptive":
-        estimator = _adaptive(est, m)
-    elif kind == "ndo":
-        from gcs.control.estimators.ndo import FiniteTimeNdo
-        estimator = FiniteTimeNdo(m, observer_hz, est.number("exponent", 0.8, min=0.5, max=1.0),
-                                  est.positive("error_scale_mps", 0.05))
-    else:  # ftsdo
-        from gcs.control.estimators.ftsdo import FiniteTimeStableDo
-        r = est.number("r", 9.0 / 7.0, min=1.0, max=2.0, min_exclusive=True)
-        if r >= 2.0:
-            raise est.error("r", f"must be < 2 (got {r:g})")
-        estimator = FiniteTimeStableDo(m, est.positive("lambda", 1.0), r,
-                                       est.number("prefilter_hz", 2.0, min=0.0, max=0.5 / dt))
-    input_model = _input_model(est, kind, act)
+    input_model = _input_model(est, kind, eplug.input_model, act)
     est.done()
     limits = _limits(root, m)
     root.done()
     return ComposedController(name, m, feedback, estimator, limits, input_model, description, clock=act.clock)
-
-
-def _xi(sec: Section, key: str, default: float, strict: bool) -> float:
-    xi = sec.number(key, default, min=0.0, max=1.0, min_exclusive=True)
-    if strict and xi >= 1.0:
-        raise sec.error(key, f"must be < 1 (the rule places a complex pole pair; got {xi:g})")
-    return xi
-
-
-def _adaptive(est: Section, m: float) -> AdaptiveEstimator:
-    regressor = est.raw("regressor", list(REGRESSOR_TERMS))
-    if (not isinstance(regressor, list) or not regressor
-            or not all(isinstance(t, str) and t in REGRESSOR_TERMS for t in regressor)):
-        raise est.error("regressor", f"must be a non-empty list of {', '.join(REGRESSOR_TERMS)} (got {regressor!r})")
-    tm = est.section("theta_max", required=False)
-    theta_max = {}
-    for term in REGRESSOR_TERMS:
-        if tm.has(term):
-            theta_max[term] = tm.positive(term)
-    tm.done()
-    return AdaptiveEstimator(m, gamma=est.positive("gamma", 50.0), nu=est.number("nu", 0.1, min=0.0, max=10.0),
-                             q_scale=est.positive("q_scale", 1.0), regressor=tuple(regressor), theta_max=theta_max,
-                             projection_epsilon=est.number("projection_epsilon", 0.1, min=0.001, max=1.0))
-
-
-_PX4_KEYS = ("xy_p", "z_p", "xy_vel_p", "xy_vel_i", "xy_vel_d", "z_vel_p", "z_vel_i", "z_vel_d", "vel_max_xy",
-             "vel_max_up", "vel_max_down", "tilt_max_deg", "thrust_min", "thrust_max", "thrust_xy_margin",
-             "hover_thrust", "vel_deriv_lpf_hz")
-
-
-def _px4_params(fb: Section) -> PositionControlParams:
-    defaults = PositionControlParams()
-    values = {k: fb.number(k, getattr(defaults, k), min=0.0) for k in _PX4_KEYS}
-    values["decouple_acc"] = fb.boolean("decouple_acc", defaults.decouple_acc)
-    try:
-        return PositionControlParams(**values)
-    except ValueError as exc:
-        raise fb.error(None, str(exc)) from None

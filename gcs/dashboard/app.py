@@ -45,9 +45,6 @@ FLIGHT_ACTIONS = frozenset({"arm", "takeoff", "hold", "land", "disarm", "kill", 
                             "toggle_fans", "quit_station"})
 MODE_MAX_COLUMNS = 34  # inner width of the flight-mode box (large letters when the name fits)
 GIL_SWITCH_INTERVAL_S = 0.0005   # s, while the dashboard runs (see DashboardApp)
-# The contract names (DESIGN.md §4) if gcs.control.registry is not importable.
-FALLBACK_CONTROLLER_NAMES = ("pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive",
-                             "px4_cascade", "px4_onboard")
 # Methods tried, in order, to toggle the bundled sim's fans.
 FAN_TOGGLE_METHODS = ("toggle_sim_fans", "toggle_fans")
 FAN_SET_METHODS = ("set_sim_fans", "set_fans")
@@ -70,12 +67,9 @@ class StationHandle(Protocol):
 def known_controller_names() -> tuple[str, ...]:
     """The names ``c`` cycles through in flight: the registry's GCS-loop controllers
     (``px4_onboard`` hands control to the vehicle, so it is not in the in-flight cycle)."""
-    try:
-        from gcs.control.registry import CONTROLLER_NAMES
-        names = tuple(CONTROLLER_NAMES)
-    except Exception:
-        names = FALLBACK_CONTROLLER_NAMES
-    return tuple(n for n in names if n != "px4_onboard")
+    from gcs.control.registry import CONTROLLER_NAMES
+
+    return tuple(n for n in CONTROLLER_NAMES if n != "px4_onboard")
 
 
 def next_controller(current: str, names: Sequence[str]) -> str | None:

@@ -1,6 +1,7 @@
-"""Disturbance estimators F̂_d (u_d = −F̂_d), one small file each, and their registry.
+"""Disturbance estimators F̂_d (u_d = −F̂_d), one small module each.
 
-ESTIMATORS maps the ``[estimator] kind`` of a controller config to the class.
+Each module registers its ``[estimator] kind`` with gcs.control.plugins.register_estimator; the
+registry discovers the modules of this package, so adding one needs no edit here.
 """
 
 from gcs.control.estimators.adaptive import AdaptiveEstimator
@@ -8,12 +9,5 @@ from gcs.control.estimators.base import INPUT_MODELS, DisturbanceEstimator, Inpu
 from gcs.control.estimators.do import DisturbanceObserver
 from gcs.control.estimators.eso import ExtendedStateObserver
 
-ESTIMATORS: dict[str, type[DisturbanceEstimator]] = {
-    "none": NoEstimator,
-    "do": DisturbanceObserver,
-    "eso": ExtendedStateObserver,
-    "adaptive": AdaptiveEstimator,
-}
-
-__all__ = ["ESTIMATORS", "INPUT_MODELS", "UplinkDelay", "AdaptiveEstimator", "DisturbanceEstimator", "DisturbanceObserver",
+__all__ = ["INPUT_MODELS", "UplinkDelay", "AdaptiveEstimator", "DisturbanceEstimator", "DisturbanceObserver",
            "ExtendedStateObserver", "InputModel", "NoEstimator", "StepContext"]

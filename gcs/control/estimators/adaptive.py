@@ -288,3 +288,24 @@ class AdaptiveEstimator(DisturbanceEstimator):
             r = self.rates()
             out.update({"rate_constant_per_s": r["constant"], "leak_per_s": r["leak"]})
         return out
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("adaptive", input_model=False)
+def _adaptive_from_config(est, ctx) -> AdaptiveEstimator:
+    """``kind = "adaptive"``: gamma, nu, q_scale, regressor (terms), [theta_max], projection_epsilon."""
+    regressor = est.raw("regressor", list(REGRESSOR_TERMS))
+    if (not isinstance(regressor, list) or not regressor
+            or not all(isinstance(t, str) and t in REGRESSOR_TERMS for t in regressor)):
+        raise est.error("regressor", f"must be a non-empty list of {', '.join(REGRESSOR_TERMS)} (got {regressor!r})")
+    tm = est.section("theta_max", required=False)
+    theta_max = {}
+    for term in REGRESSOR_TERMS:
+        if tm.has(term):
+            theta_max[term] = tm.positive(term)
+    tm.done()
+    return AdaptiveEstimator(ctx.mass_kg, gamma=est.positive("gamma", 50.0), nu=est.number("nu", 0.1, min=0.0, max=10.0),
+                             q_scale=est.positive("q_scale", 1.0), regressor=tuple(regressor), theta_max=theta_max,
+                             projection_epsilon=est.number("projection_epsilon", 0.1, min=0.001, max=1.0))

@@ -287,3 +287,11 @@ class NoEstimator(DisturbanceEstimator):
 
     def _start(self, ctx: StepContext, fd0: Vec3) -> None:
         self.estimate = ZERO3
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("none", input_model=False)
+def _none_from_config(est, ctx) -> NoEstimator:
+    return NoEstimator(ctx.mass_kg)

@@ -60,3 +60,12 @@ class DisturbanceObserver(DisturbanceEstimator):
 
     def key_gains(self) -> dict[str, float]:
         return {"L": self.L, "observer_hz": self.observer_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("do")
+def _do_from_config(est, ctx) -> DisturbanceObserver:
+    """``kind = "do"``: observer_hz (f of eq. 13, L = 2π f)."""
+    return DisturbanceObserver(ctx.mass_kg, ctx.observer_hz(est))

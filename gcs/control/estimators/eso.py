@@ -97,3 +97,12 @@ class ExtendedStateObserver(DisturbanceEstimator):
     def key_gains(self) -> dict[str, float]:
         g = self.gains
         return {"Lp": g.lp, "Lv": g.lv, "Ld": g.ld, "observer_hz": self.observer_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("eso")
+def _eso_from_config(est, ctx) -> ExtendedStateObserver:
+    """``kind = "eso"``: observer_hz (all three poles at −2π f, eq. 16)."""
+    return ExtendedStateObserver(ctx.mass_kg, ctx.observer_hz(est))

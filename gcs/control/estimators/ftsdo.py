@@ -74,3 +74,16 @@ class FiniteTimeStableDo(DisturbanceEstimator):
 
     def key_gains(self) -> dict[str, float]:
         return {"lambda": self.lam, "r": self.r, "prefilter_hz": self.prefilter_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("ftsdo")
+def _ftsdo_from_config(est, ctx) -> FiniteTimeStableDo:
+    """``kind = "ftsdo"``: lambda, r ∈ (1, 2), prefilter_hz (0 = none)."""
+    r = est.number("r", 9.0 / 7.0, min=1.0, max=2.0, min_exclusive=True)
+    if r >= 2.0:
+        raise est.error("r", f"must be < 2 (got {r:g})")
+    return FiniteTimeStableDo(ctx.mass_kg, est.positive("lambda", 1.0), r,
+                              est.number("prefilter_hz", 2.0, min=0.0, max=0.5 / ctx.dt))

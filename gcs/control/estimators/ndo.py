@@ -77,3 +77,13 @@ class FiniteTimeNdo(DisturbanceEstimator):
     def key_gains(self) -> dict[str, float]:
         return {"k1": self.k1, "k2": self.k2, "exponent": self.rho, "error_scale_mps": self.e0,
                 "observer_hz": self.observer_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("ndo")
+def _ndo_from_config(est, ctx) -> FiniteTimeNdo:
+    """``kind = "ndo"``: observer_hz, exponent (ϱ; 1 = the linear 2nd-order ESO), error_scale_mps."""
+    return FiniteTimeNdo(ctx.mass_kg, ctx.observer_hz(est), est.number("exponent", 0.8, min=0.5, max=1.0),
+                         est.positive("error_scale_mps", 0.05))

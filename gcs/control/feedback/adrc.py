@@ -122,3 +122,20 @@ class AdrcFeedback:
 
     def key_gains(self) -> dict[str, float]:
         return {"k1": self.k1, "k2": self.k2, "ft_hz": self.gains.ft_hz, "td_omega": self.td.omega}
+
+
+from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa: E402
+
+
+@register_feedback("adrc")
+def adrc_from_config(fb, ctx: BuildContext):
+    """``[feedback] law = "adrc"``: eq. 8 with the tracking gains from the ESO's frequency (V-B)."""
+    from gcs.control.gains import adrc_gains, td_omega
+
+    est = ctx.estimator
+    if ctx.estimator_kind != "eso":
+        raise est.error("kind", "ADRC needs kind = \"eso\" (its observer frequency sets the tracking gains)")
+    ag = adrc_gains(ctx.observer_hz(), damping(fb, "xi_t", 0.9, strict=False),
+                    fb.number("tracking_ratio", 0.5, min=0.05, max=2.0, min_exclusive=True))
+    td_xi = damping(fb, "td_xi", 1.0, strict=False)
+    return AdrcFeedback(ctx.mass_kg, ag, td_omega(fb.positive("td_tr95_s", 3.0), td_xi), td_xi)

@@ -41,3 +41,15 @@ class IMracFeedback(PiFeedback):
 
     def __init__(self, mass_kg: float, gains: PiGains, integrator_limit_N: float = 10.0) -> None:
         super().__init__(mass_kg, gains, integrator_limit_N)
+
+
+from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa: E402
+
+
+@register_feedback("pd")
+def pd_from_config(fb, ctx: BuildContext):
+    """``[feedback] law = "pd"``: MRAC's constant part (eq. 17 without integrator)."""
+    from gcs.control.gains import pd_gains
+
+    return MracFeedback(ctx.mass_kg, pd_gains(ctx.mass_kg, fb.positive("tr95_s", 3.0),
+                                              damping(fb, "xi", 0.9, strict=False)))

@@ -110,3 +110,20 @@ class PiFeedback:
         if self.has_integrator:
             out["ki"] = self.ki
         return out
+
+
+from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa: E402
+
+
+@register_feedback("pi")
+def pi_from_config(fb, ctx: BuildContext):
+    """``[feedback] law = "pi"``: eq. 7 with the section V-A rule (tr95_s, xi); with the adaptive
+    estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model)."""
+    from gcs.control.feedback.mrac import IMracFeedback
+    from gcs.control.gains import pi_gains
+
+    m = ctx.mass_kg
+    gains = pi_gains(m, fb.positive("tr95_s", 3.0), damping(fb, "xi", 0.9, strict=True),
+                     fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+    ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
+    return IMracFeedback(m, gains, ilim) if ctx.estimator_kind == "adaptive" else PiFeedback(m, gains, ilim)
