@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import copy
 import importlib
+import importlib.util
 import math
+import sys
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -267,12 +269,28 @@ def _input_model(est: Section, kind: str, uses_input: bool, act: _Actuation) -> 
     return act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS))
 
 
-def _import_plugin_module(est: Section) -> None:
+def _import_plugin_module(est: Section, config_file: Path) -> None:
+    """``[estimator] module``: a dotted module name, or a ``.py`` file (relative to the config file)."""
     if not est.has("module"):
         return
     mod = est.string("module")
     try:
-        importlib.import_module(mod)
+        if mod.endswith(".py"):
+            path = (config_file.parent / mod).resolve()
+            key = "gcs_user_plugin_" + "".join(c if c.isalnum() else "_" for c in str(path))
+            if key not in sys.modules:
+                spec = importlib.util.spec_from_file_location(key, path)
+                if spec is None or spec.loader is None:
+                    raise ImportError(f"no such file {path}")
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[key] = module
+                try:
+                    spec.loader.exec_module(module)
+                except BaseException:
+                    del sys.modules[key]
+                    raise
+        else:
+            importlib.import_module(mod)
     except Exception as exc:   # a user's plug-in: report it as bad input, naming the key
         raise est.error("module", f"cannot import {mod!r}: {exc}") from None
 
@@ -284,7 +302,7 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
         root.raw("test")   # the test suite's expectations, not a build parameter
     fb = root.section("feedback")
     est = root.section("estimator", required=False)
-    _import_plugin_module(est)
+    _import_plugin_module(est, Path(root.file))
     law = fb.string("law", choices=sorted(plugins.FEEDBACK_LAWS))
     fplug = plugins.FEEDBACK_LAWS[law]
 

@@ -1,0 +1,75 @@
+"""Generalized NDOB of seed 002 (eq. 22 traditional, eq. 24 finite-time), translational part.
+
+On the momentum m₀ξ̇ (NED, u_T the applied force, G gravity):
+
+    ż = u_T + m₀ G + f̂                                                               eq. 22 / 24
+    f̂ = λ₁ sig^ϱ(m₀ξ̇ − z) + λ₂ ∫₀ᵗ sig^(2ϱ−1)(m₀ξ̇ − z) dτ                              eq. 24
+    (ϱ = 1: f̂ = λ₁ (m₀ξ̇ − z) + λ₂ ∫ (m₀ξ̇ − z) dτ, the traditional generalized NDOB, eq. 22)
+
+f̂ is the disturbance force (N). Seed 002's printed gains: λ₁ = 8, λ₂ = 2, ϱ₁ = 0.7, step 0.02 s.
+``exponent = 1`` gives the traditional observer ("the same observer gain for both", case 2).
+4 explicit substeps per control step.
+"""
+
+from __future__ import annotations
+
+from gcs.control.base import GRAVITY, Vec3
+from gcs.control.estimators.base import DisturbanceEstimator, StepContext
+from gcs.control.estimators.ftndo import sig
+from gcs.control.plugins import register_estimator
+
+
+@register_estimator("gndob")
+class GeneralizedNdob(DisturbanceEstimator):
+    name = "gndob"
+
+    def __init__(self, mass_kg: float, lambda1: float = 8.0, lambda2: float = 2.0, exponent: float = 0.7,
+                 substeps: int = 4) -> None:
+        super().__init__(mass_kg)
+        if not 0.5 < exponent <= 1.0:
+            raise ValueError(f"exponent must be in (0.5, 1] (got {exponent})")
+        self.l1, self.l2, self.rho = lambda1, lambda2, exponent
+        self.substeps = substeps
+        self.z = [0.0, 0.0, 0.0]
+        self.w = [0.0, 0.0, 0.0]     # ∫ sig^(2ϱ−1)(m ξ̇ − z)
+
+    @classmethod
+    def from_config(cls, est, ctx) -> "GeneralizedNdob":
+        """``kind = "gndob"``: lambda1 (8), lambda2 (2), exponent ϱ ∈ (0.5, 1] (0.7; 1 = traditional)."""
+        return cls(ctx.mass_kg, est.positive("lambda1", 8.0), est.positive("lambda2", 2.0),
+                   est.number("exponent", 0.7, min=0.5, max=1.0, min_exclusive=True))
+
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        v = ctx.meas.velocity_ned
+        m = self.mass_kg
+        self.z = [m * v[i] for i in range(3)]
+        self.w = [fd0[i] / self.l2 for i in range(3)]
+        self.estimate = fd0
+
+    def _step(self, ctx: StepContext) -> Vec3:
+        dt = ctx.dt
+        if dt <= 0.0:
+            return self.estimate
+        m, h = self.mass_kg, dt / self.substeps
+        v, u = ctx.meas.velocity_ned, ctx.u_observed
+        out = []
+        for i in range(3):
+            p, ui = m * v[i], u[i] + (m * GRAVITY if i == 2 else 0.0)
+            if p != p or ui != ui:
+                out.append(self.estimate[i])
+                continue
+            z, w = self.z[i], self.w[i]
+            for _ in range(self.substeps):
+                e = p - z
+                f = self.l1 * sig(e, self.rho) + self.l2 * w
+                z += h * (ui + f)
+                w += h * sig(e, 2.0 * self.rho - 1.0)
+            self.z[i], self.w[i] = z, w
+            out.append(self.l1 * sig(p - z, self.rho) + self.l2 * w)
+        return out[0], out[1], out[2]
+
+    def _resume(self, ctx: StepContext) -> None:
+        self._start(ctx, self.estimate)
+
+    def key_gains(self) -> dict[str, float]:
+        return {"lambda1": self.l1, "lambda2": self.l2, "exponent": self.rho}
