@@ -47,6 +47,8 @@ class AutopilotGains:
     thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes (PX4: 0.0; 1.0 = the presets' quadratic motors)
     eso_bandwidth_hz: float = 4.0                                # attitude ESO poles (all at 2π·f), seed 003 Table V
     eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
+    attitude_observer: str = "none"                              # onboard torque observer (autopilot/attitude_eso.py
+                                                                 # ATTITUDE_OBSERVERS: eso, ndo, reso, ftndo, fxtndo, ftsdo)
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,8 @@ def _gains(sec: Section) -> AutopilotGains:
         thr_mdl_fac=sec.number("thr_mdl_fac", d.thr_mdl_fac, min=0.0, max=1.0),
         eso_bandwidth_hz=sec.positive("eso_bandwidth_hz", d.eso_bandwidth_hz),
         eso_torque_limit_Nm=sec.positive("eso_torque_limit_Nm", d.eso_torque_limit_Nm),
+        attitude_observer=sec.string("attitude_observer", d.attitude_observer,
+                                     choices=("none", "eso", "ndo", "reso", "ftndo", "fxtndo", "ftsdo")),
     )
     sec.done()
     return g

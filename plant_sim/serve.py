@@ -1,6 +1,6 @@
 """`plant-sim serve`: the simulated PX4 quadrotor in real time on the PX4 SITL UDP ports.
 
-    plant-sim serve [--vehicle NAME|FILE] [--wind FILE] [--realtime] [--attitude-eso]
+    plant-sim serve [--vehicle NAME|FILE] [--wind FILE] [--realtime] [--attitude-eso] [--attitude-observer NAME]
                     [--uplink-delay-ms 40] [--downlink-delay-ms 0] [--jitter-ms 0] [--loss 0] [--seed 0]
                     [--api-port 14580 --api-remote 14540] [--gcs-port 18570 --gcs-remote 14550]
                     [--truth-log FILE] [--control-port N] [--duration S] [--rate-hz 1000]
@@ -32,6 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wind", default=None, metavar="FILE", help="wind TOML (configs/winds/NAME or a path)")
     p.add_argument("--realtime", action="store_true", help="run against the wall clock (the default)")
     p.add_argument("--attitude-eso", action="store_true", help="onboard attitude ESO (seed 003 Table V)")
+    p.add_argument("--attitude-observer", default=None, metavar="NAME",
+                   choices=("none", "eso", "ndo", "reso", "ftndo", "fxtndo", "ftsdo"),
+                   help="onboard torque observer by name (eso = --attitude-eso; default: the vehicle file's "
+                        "[autopilot] attitude_observer)")
     p.add_argument("--no-gps", action="store_true",
                    help="mocap only, no GPS (the paper's indoor rig): a global position exists only after "
                         "a ground station sends SET_GPS_GLOBAL_ORIGIN, as with PX4's EKF2 on external vision")
@@ -94,7 +98,11 @@ def build_runtime(args: argparse.Namespace):
     if getattr(args, "no_gps", False):
         params = dataclasses.replace(params, gps=False)
     wind = load_wind_file(args.wind, seed=args.seed) if args.wind else None
-    vehicle = SimVehicle(params, wind=wind, seed=args.seed, rate_hz=args.rate_hz, attitude_eso=args.attitude_eso)
+    observer = getattr(args, "attitude_observer", None)
+    if args.attitude_eso and observer not in (None, "eso"):
+        raise ConfigError("--attitude-observer", None, f"{observer!r} contradicts --attitude-eso (the ESO)")
+    vehicle = SimVehicle(params, wind=wind, seed=args.seed, rate_hz=args.rate_hz, attitude_eso=args.attitude_eso,
+                         attitude_observer=observer)
     clock = WallSimClock(vehicle)
     jitter = args.jitter_ms / 1000.0
     transports = {}

@@ -27,7 +27,8 @@ from numba import njit
 from plant_sim import battery as bat_mod
 from plant_sim.aero import aero_wrench
 from plant_sim.autopilot.attitude_control import attitude_rate_setpoint
-from plant_sim.autopilot.attitude_eso import eso_gains, eso_torque_estimate, eso_update
+from plant_sim.autopilot.attitude_eso import (ATTITUDE_OBSERVERS, OBSERVER_STATE, eso_gains, eso_torque_estimate,
+                                             observer_update)
 from plant_sim.autopilot.mixer import MIX_PITCH, MIX_ROLL, MIX_YAW, mix_quad_x
 from plant_sim.autopilot.rate_control import rate_pid
 from plant_sim.battery import electrical_power, open_circuit_voltage, terminal_voltage
@@ -152,10 +153,12 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
         fx = R[0, 2] * fz_b + fax
         fy = R[1, 2] * fz_b + fay
         fz = R[2, 2] * fz_b + faz + m * P[P_G]
-        # attitude ESO: measured rates + the torque the autopilot expects from its commands
+        # attitude torque observer (flags[F_ESO] = its ATTITUDE_OBSERVERS code): measured rates + the
+        # torque the autopilot expects from its commands
         if flags[F_ESO] != 0.0 and armed:
             _, mtx, mty, mtz = rotor_wrench(Tm, pos, spin, P[P_KQ])
-            eso_update(eso, x[10], x[11], x[12], mtx, mty, mtz, J, Jinv, P[P_ESO_L1], P[P_ESO_L2], h)
+            observer_update(int(flags[F_ESO]), eso, x[10], x[11], x[12], mtx, mty, mtz, J, Jinv,
+                            P[P_ESO_L1], P[P_ESO_L2], h)
         # battery: load power → terminal voltage (sag) → charge drawn
         p_el = electrical_power(T, P[P_IND], P[P_EFF], P[P_AVI])
         emf = open_circuit_voltage(bat[B_CHARGE], P[P_CAP_AS], P[P_CELLS], P[P_CELL_FULL], P[P_CELL_EMPTY])
@@ -257,7 +260,10 @@ class SimVehicle:
     ``params``: vehicle; ``wind``: a WindField (None = still air); ``seed``: sensor noise seed;
     ``rate_hz``: physics rate (1 kHz default; the onboard controllers run every physics step);
     ``attitude_eso``: the seed 003 Table V torque-disturbance observer on (switchable later via the
-    ``attitude_eso`` property); ``battery_drain``: False holds the state of charge constant;
+    ``attitude_eso`` property); ``attitude_observer``: a torque observer by name
+    (autopilot/attitude_eso.py ATTITUDE_OBSERVERS: "eso", "ndo"/"reso", "ftndo", "fxtndo", "ftsdo",
+    "none"; None: "eso" if ``attitude_eso`` else the vehicle file's ``[autopilot] attitude_observer``;
+    switchable via the ``attitude_observer`` property); ``battery_drain``: False holds the state of charge constant;
     ``mocap``: overrides the vehicle file's MocapParams.
     """
 
@@ -265,7 +271,7 @@ class SimVehicle:
 
     def __init__(self, params: VehicleParams, wind: WindField | None = None, seed: int = 0,
                  rate_hz: float = 1000.0, attitude_eso: bool = False, battery_drain: bool = True,
-                 mocap: MocapParams | None = None) -> None:
+                 mocap: MocapParams | None = None, attitude_observer: str | None = None) -> None:
         if not (math.isfinite(rate_hz) and 50.0 <= rate_hz <= 20000.0):
             raise ValueError(f"rate_hz must be in [50, 20000] Hz (got {rate_hz})")
         self.params = params
@@ -278,7 +284,9 @@ class SimVehicle:
         self._chunk = max(1, int(round(self.CHUNK_S * self.rate_hz)))
         self._ring = np.zeros((self._chunk + 16, 13))
         self._pack_constants()
-        self._eso_on = bool(attitude_eso)
+        if attitude_observer is None:
+            attitude_observer = "eso" if attitude_eso else params.gains.attitude_observer
+        self._observer = self._observer_code(attitude_observer)
         self.reset()
 
     # ---------------------------------------------------------------- setup
@@ -363,12 +371,13 @@ class SimVehicle:
         self.x[9] = math.sin(0.5 * yaw)
         self.u = np.zeros(4)
         self.ctrl = np.zeros(C_SIZE)
-        self.eso = np.zeros(6)
+        self.eso = np.zeros(OBSERVER_STATE)
+        self._restart_observer()
         self.bat = np.zeros(3)
         self.targets = np.zeros(T_SIZE)
         self.targets[T_Q:T_Q + 4] = self.x[6:10]
         self.flags = np.zeros(3)
-        self.flags[F_ESO] = 1.0 if self._eso_on else 0.0
+        self.flags[F_ESO] = float(self._observer)
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
         self._ext = np.zeros(6)          # constant part: force NED (N), torque FRD (N·m)
@@ -413,8 +422,7 @@ class SimVehicle:
         if armed and not self.armed:
             self.ctrl[C_INT:C_INT + 3] = 0.0
             self.ctrl[C_YAWF] = 0.0
-            self.eso[:3] = self.x[10:13]
-            self.eso[3:] = 0.0
+            self._restart_observer()
         self.flags[F_ARMED] = 1.0 if armed else 0.0
 
     def set_attitude_target(self, q_wxyz, thrust_norm: float, body_rates_frd=None, yaw_rate_ff: float = 0.0) -> bool:
@@ -469,19 +477,53 @@ class SimVehicle:
         self.targets[T_YAWFF] = 0.0
         return True
 
+    @staticmethod
+    def _observer_code(name: str) -> int:
+        if name not in ATTITUDE_OBSERVERS:
+            raise ValueError(f"unknown attitude observer {name!r} (known: {', '.join(ATTITUDE_OBSERVERS)})")
+        return ATTITUDE_OBSERVERS[name]
+
+    def _restart_observer(self) -> None:
+        """Observer state at rest on the current rates: no disturbance estimated yet."""
+        self.eso[:] = 0.0
+        if self._observer == 1:
+            self.eso[:3] = self.x[10:13]
+        elif self._observer == 2 or self._observer == 3:
+            w = math.sqrt(self._P[P_ESO_L2])
+            self.eso[:3] = -w * self.x[10:13]        # z = d̂ − L ω with d̂ = 0
+        elif self._observer == 4:
+            self.eso[:3] = self.x[10:13]
+        elif self._observer == 5:
+            self.eso[9] = math.nan                   # no previous 50 Hz sample yet
+
+    @property
+    def _eso_on(self) -> bool:
+        return self._observer != 0
+
     @property
     def attitude_eso(self) -> bool:
-        """Whether the onboard attitude ESO (seed 003 Table V) is rejecting torque disturbances."""
-        return self._eso_on
+        """Whether an onboard torque observer is rejecting torque disturbances (True sets the ESO)."""
+        return self._observer != 0
 
     @attitude_eso.setter
     def attitude_eso(self, on: bool) -> None:
-        on = bool(on)
-        if on and not self._eso_on:
-            self.eso[:3] = self.x[10:13]
-            self.eso[3:] = 0.0
-        self._eso_on = on
-        self.flags[F_ESO] = 1.0 if on else 0.0
+        self.attitude_observer = "eso" if on else "none"
+
+    @property
+    def attitude_observer(self) -> str:
+        """The onboard torque observer's name ("none" when off)."""
+        for name, code in ATTITUDE_OBSERVERS.items():
+            if code == self._observer:
+                return name
+        return "none"
+
+    @attitude_observer.setter
+    def attitude_observer(self, name: str) -> None:
+        code = self._observer_code(name)
+        if code != self._observer:
+            self._observer = code
+            self._restart_observer()
+        self.flags[F_ESO] = float(code)
 
     def set_external_disturbance(self, force_ned_N=(0.0, 0.0, 0.0), torque_frd_Nm=(0.0, 0.0, 0.0)) -> bool:
         """Apply an extra force (world NED, N) and torque (body FRD, N·m) from now on.

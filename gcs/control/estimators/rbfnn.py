@@ -1,7 +1,10 @@
 """Gaussian RBF network disturbance estimator with an adaptive law (seed 001 eq. 41–48).
 
-Per axis i, with the velocity tracking error e_i = v_i − v_ref,i as the network's input (survey:
-"only the tracking error is sufficient"):
+Per axis i, with the tracking error e_i as the network's input (survey: "only the tracking error is
+sufficient"; "the error terms e_v ... can vary depending on the control method; in sliding mode
+control they can be sliding mode variables"): e_i = (v_i − v_ref,i) + c (p_i − p_ref,i), the
+surface of the paired law (c = kp/kv: the PD part's own error combination; c = 0 gives the bare
+velocity error of eq. 52):
 
     P_l(e) = exp(−(e − χ_l)² / (2ς)),  l = 1..N                                       eq. 43
     d̂_i = N̂_iᵀ P(e_i)                                                                eq. 45
@@ -13,10 +16,11 @@ d̂ is an acceleration (m/s²); F̂_d = m d̂, u_d = −F̂_d. Integrated exactl
 Parameters (not printed in the survey; rule, not fitted): N = 5 centres χ_l evenly over
 ±``span_mps`` (0.5 m/s), ς = spacing² (neighbouring Gaussians cross at e^(−1/8)). The law's small-error
 gain k₁‖P(0)‖² (d̂̇ ≈ k₁‖P(0)‖² e) is set to p² and its leakage k₁k₂ to p, with p the real pole of
-the PI it is paired with (p = ki/(m ω0²) = ξω0, seed 003's pole placement); so the network adds a
-stiffness m p² on the position error that forgets on the PI's slowest time scale, and the PI's
-integrator keeps the constant part. Without a PI (no integrator pole) ``adapt_hz`` (0.3 Hz) gives p.
-The PI's pole is read when the estimator is bound to its feedback law (``bind``).
+the PI it is paired with (p = ki/(m ω0²) = ξω0, seed 003's pole placement); so the network adapts
+on the PI's slowest time scale and forgets ten times slower (leakage k₁k₂ = p/10, the
+σ-modification that keeps the weights bounded). Without a PI ``adapt_hz`` (0.3 Hz) gives p, and
+``surface_per_s`` c. The PI's pole and c are read when the estimator is bound to its feedback law
+(``bind``).
 """
 
 from __future__ import annotations
@@ -33,7 +37,8 @@ class BasisAdaptiveEstimator(DisturbanceEstimator):
 
     name = "basis"
 
-    def __init__(self, mass_kg: float, centers: int = 5, span_mps: float = 0.5, adapt_hz: float | None = None) -> None:
+    def __init__(self, mass_kg: float, centers: int = 5, span_mps: float = 0.5, adapt_hz: float | None = None,
+                 surface_per_s: float | None = None) -> None:
         super().__init__(mass_kg)
         if centers < 2:
             raise ValueError("need at least 2 basis functions")
@@ -41,6 +46,8 @@ class BasisAdaptiveEstimator(DisturbanceEstimator):
         self.width = (2.0 * span_mps / (centers - 1)) ** 2       # ς
         self.span_mps = span_mps
         self._adapt_hz_given = adapt_hz
+        self._c_given = surface_per_s
+        self.c = surface_per_s if surface_per_s is not None else 0.0
         self.theta = [[0.0] * centers for _ in range(3)]
         self._set_rate(2.0 * math.pi * (adapt_hz if adapt_hz is not None else 0.3))
 
@@ -53,10 +60,12 @@ class BasisAdaptiveEstimator(DisturbanceEstimator):
         n0 = sum(b * b for b in b0)
         self.p = p
         self.k1 = p * p / n0
-        self.k2 = p / self.k1
+        self.k2 = 0.1 * p / self.k1
 
     def bind(self, feedback) -> None:
         """Take p from the PI's real pole (ki/(m ω0²)) unless adapt_hz was given."""
+        if self._c_given is None and getattr(feedback, "kv", 0.0) > 0.0:
+            self.c = feedback.kp / feedback.kv
         if self._adapt_hz_given is not None:
             return
         ki = getattr(feedback, "ki", 0.0)
@@ -82,10 +91,11 @@ class BasisAdaptiveEstimator(DisturbanceEstimator):
         if dt <= 0.0:
             return self.estimate
         v, vr = ctx.meas.velocity_ned, ctx.ref.velocity_ned
+        p, pr, c = ctx.meas.position_ned, ctx.ref.position_ned, self.c
         decay = math.exp(-self.k1 * self.k2 * dt)
         out = []
         for i in range(3):
-            e = v[i] - vr[i]
+            e = v[i] - vr[i] + c * (p[i] - pr[i])
             if e != e:
                 out.append(self.estimate[i])
                 continue
@@ -97,7 +107,7 @@ class BasisAdaptiveEstimator(DisturbanceEstimator):
         return out[0], out[1], out[2]
 
     def key_gains(self) -> dict[str, float]:
-        return {"k1": self.k1, "k2": self.k2, "p": self.p, "centers": float(len(self.centers)),
+        return {"k1": self.k1, "k2": self.k2, "p": self.p, "c": self.c, "centers": float(len(self.centers)),
                 "width": self.width}
 
 
@@ -109,6 +119,7 @@ class RbfNetworkEstimator(BasisAdaptiveEstimator):
 
     @classmethod
     def from_config(cls, est, ctx) -> "RbfNetworkEstimator":
-        """``kind = "rbfnn"``: centers (5), span_mps (0.5), adapt_hz (default: from the PI's pole)."""
+        """``kind = "rbfnn"``: centers (5), span_mps (0.5), adapt_hz and surface_per_s (default: from the PI)."""
         adapt = est.positive("adapt_hz") if est.has("adapt_hz") else None
-        return cls(ctx.mass_kg, est.integer("centers", 5, min=2, max=41), est.positive("span_mps", 0.5), adapt)
+        c = est.number("surface_per_s", min=0.0) if est.has("surface_per_s") else None
+        return cls(ctx.mass_kg, est.integer("centers", 5, min=2, max=41), est.positive("span_mps", 0.5), adapt, c)
