@@ -106,8 +106,8 @@ def test_serve_speaks_on_both_links_and_logs_truth(served):
             hostile.sendto(b"\xfd" * 60000, sim_addr)
         assert command(api, mavutil.mavlink.MAV_CMD_DO_SET_SERVO, 1, 1500).result == 3
         # the 40 ms uplink delay: a PING round trip takes >= 40 ms
+        t0 = time.monotonic()   # before the send: a loaded machine may pause us between the two
         api.mav.ping_send(int(time.time() * 1e6), 42, 0, 0)
-        t0 = time.monotonic()
         pong = api.recv_match(type="PING", blocking=True, timeout=2)
         rtt = time.monotonic() - t0
         assert pong is not None and pong.seq == 42 and rtt >= 0.038
