@@ -70,6 +70,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "against the telemetry grid; the loop follows the pose arrivals anyway)")
     p.add_argument("--truth-log", default=None, metavar="FILE",
                    help="with --sim: keep the sim's ground-truth log here (default: a temporary file)")
+    from gcs.mocap import cli as mocap_cli
+
+    mocap_cli.add_argument(p)
     sim = p.add_argument_group("bundled sim (--sim)")
     sim.add_argument("--sim-api-port", type=int, default=None, help="port the sim binds for the offboard link")
     sim.add_argument("--sim-gcs-port", type=int, default=None, help="port the sim binds for the QGC/MAVProxy link; 0 = no QGC link")
@@ -115,7 +118,9 @@ def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     truth = getattr(args, "truth_path", None)
     if truth:
         argv += ["--truth-log", str(truth)]
-    argv += list(args.sim_arg)
+    from gcs.mocap import cli as mocap_cli
+
+    argv += mocap_cli.sim_args(args) + list(args.sim_arg)
     return argv, control_port
 
 
@@ -154,6 +159,10 @@ def run(args: argparse.Namespace) -> int:
         return fail(f"--loop-start-delay-ms must be 0..10000 (got {args.loop_start_delay_ms})", 2)
     if not (math.isfinite(args.settle_s) and args.settle_s >= 0):
         return fail(f"--settle-s must be >= 0 (got {args.settle_s})", 2)
+    from gcs.mocap import cli as mocap_cli
+
+    if getattr(args, "mocap", None) is not None and mocap_cli.check(args):
+        return fail(mocap_cli.check(args), 2)
     if args.truth_log and not args.sim:
         return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
@@ -172,6 +181,7 @@ def run(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:
         return fail(f"cannot open {args.connect}: {exc}", 1)
     sim: SimProcess | None = None
+    mocap = None
     try:
         station = GroundStation(transport, time.monotonic, args.controller, params, tlog_path=args.tlog,
                                 session_config=session_config, controller_config=args.controller_config,
@@ -192,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
             argv, control_port = _sim_argv(args, _udp_port_of(args.connect)[1])
             sim = SimProcess(argv).start(ready_timeout_s=30.0)
             station.simctl = _make_simctl(control_port)
+        mocap = mocap_cli.attach(station, args) if getattr(args, "mocap", None) else None
         if args.loop_start_delay_ms > 0:
             time.sleep(args.loop_start_delay_ms / 1000.0)
         runner = RealtimeRunner(station).start()
@@ -214,6 +225,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if not station.closed:
             station.close()
+        if mocap is not None:
+            mocap.close()
         if sim is not None:
             sim.stop()
         if tmpdir is not None:
@@ -366,6 +379,10 @@ def headless_flight(station, runner, args) -> int:
         summary["pose_wait_ms"] = {"p50": w50, "p99": w99}
         summary["pose_to_setpoint_ms"] = runner.latency_quantiles_ms()
         summary["steps"] = {"pose": station.pose_steps, "watchdog": station.watchdog_steps}
+        if station.mocap is not None:
+            from gcs.mocap import cli as mocap_cli
+
+            summary["mocap"] = mocap_cli.summary(station)
         if args.summary_json:
             Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")
         figures = summary.get("true") or summary.get("measured")

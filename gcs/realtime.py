@@ -87,8 +87,21 @@ class RealtimeRunner:
         self._thread = None
 
     def _wait_input(self, timeout_s: float) -> None:
-        """Block until the station's transport is readable or ``timeout_s`` passed."""
+        """Block until the station's transport (or its mocap) is readable or ``timeout_s`` passed."""
         transport = getattr(getattr(self.station, "link", None), "transport", None)
+        mocap_fileno = getattr(self.station, "mocap_fileno", None)
+        mocap_fd = mocap_fileno() if callable(mocap_fileno) else None
+        if mocap_fd is not None:   # a mocap pose is a trigger too: wait on both handles
+            fds = [mocap_fd]
+            fileno = getattr(transport, "fileno", None)
+            fd = fileno() if callable(fileno) else -1
+            if fd is not None and fd >= 0:
+                fds.append(fd)
+            try:
+                select.select(fds, [], [], timeout_s)
+            except (OSError, ValueError):
+                self.sleep(min(timeout_s, 0.001))
+            return
         wait = getattr(transport, "wait_readable", None)
         if callable(wait):
             wait(timeout_s)

@@ -32,12 +32,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from gcs import snapshot as snap
 from gcs.control.base import Measurement, Reference
 from gcs.link.commands import MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL
 from gcs.link.connection import GcsLink
 from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
-from gcs.offboard import CONTROL_STATES, OffboardSession, ReferencePoint, SessionConfig
+from gcs.offboard import AIRBORNE_STATES, CONTROL_STATES, OffboardSession, ReferencePoint, SessionConfig
 
 Vec3 = tuple[float, float, float]
 G_MPS2 = 9.80665
@@ -183,6 +185,14 @@ class GroundStation:
         self._stream_request_handle = None
         self._sim_wind: Vec3 | None = None
         self._sim_fans: bool | None = None
+        # direct motion capture (gcs.mocap; attach_mocap): the pose trigger and position source
+        self.mocap = None
+        self.mocap_timeout_s = 0.2
+        self.mocap_forward = True
+        self._mocap_pose = None            # latest gcs.mocap.MocapPose
+        self._mocap_lost = False
+        self.mocap_poses = 0
+        self.ev_forwarded = 0
 
     # ---- controller --------------------------------------------------------------------------
     def _make_controller(self, name: str):
@@ -209,10 +219,20 @@ class GroundStation:
         return getattr(self.controller, "kind", "attitude")
 
     def measurement(self):
-        """The controller's view of the vehicle now (gcs.control.base.Measurement), or None."""
+        """The controller's view of the vehicle now (gcs.control.base.Measurement), or None.
+
+        With a mocap attached: position and attitude are the latest mocap pose (the loop closes on
+        it directly, as seed 003's rig does); velocity is PX4's (LOCAL_POSITION_NED, EKF2 fusing the
+        forwarded poses with its IMU)."""
         st = self.link.state
         if st.position_ned is None or st.velocity_ned is None:
             return None
+        pose = self._mocap_pose if self.mocap is not None else None
+        if pose is not None:
+            t = self._meas_t if self._meas_t is not None else self.link.now
+            return Measurement(t=t, position_ned=pose.position_ned, velocity_ned=st.velocity_ned,
+                               q_wxyz=pose.q_wxyz,
+                               battery_v=st.battery_v if st.battery_v is not None else math.nan)
         # the measurement's time is its sample time (on the station clock) once known: the vehicle's
         # exact 20 ms grid, whatever the arrival jitter
         t = self._meas_t if self._meas_t is not None else self.link.now
@@ -327,10 +347,72 @@ class GroundStation:
             except Exception as exc:
                 self._gcs_event(3, f"{what} failed: {exc}")
 
+    # ---- direct motion capture -----------------------------------------------------------------
+    def attach_mocap(self, source, forward: bool = True, timeout_s: float = 0.2) -> None:
+        """Close the loop on ``source`` (``poll() -> [MocapPose]``, ``fileno()``, e.g.
+        :class:`gcs.mocap.natnet.NatNetSource`): each pose triggers a control step; with ``forward``
+        it goes on to PX4 as ODOMETRY (external vision); no pose for ``timeout_s`` while airborne is
+        a fault and the station commands Hold."""
+        self.mocap = source
+        self.mocap_forward = bool(forward)
+        self.mocap_timeout_s = float(timeout_s)
+
+    def mocap_fileno(self) -> int | None:
+        """The mocap's wake-up handle for the real-time runner's ``select`` (None: no mocap)."""
+        fileno = getattr(self.mocap, "fileno", None)
+        return fileno() if callable(fileno) else None
+
+    def _poll_mocap(self) -> None:
+        try:
+            poses = self.mocap.poll()
+        except Exception as exc:
+            self._gcs_event(3, f"mocap read failed: {exc}")
+            return
+        for pose in poses:
+            self._mocap_pose = pose
+            self.mocap_poses += 1
+            if self.mocap_forward:
+                self._forward_external_vision(pose)
+        if poses and self._mocap_lost:
+            self._mocap_lost = False
+            self._gcs_event(5, "mocap back")
+
+    def _forward_external_vision(self, pose) -> None:
+        """The pose to PX4 as ODOMETRY, as its external-vision guide asks: frame_id MAV_FRAME_LOCAL_FRD
+        (the mocap's heading is not north), child_frame_id MAV_FRAME_BODY_FRD, q body → local,
+        velocities and covariances unknown (NaN), estimator type MOCAP; sent on arrival, so at the
+        mocap rate. PX4 maps it to vehicle_visual_odometry (EKF2_EV_CTRL)."""
+        link = self.link
+        nan = math.nan
+        mav = link.mav
+        try:
+            link.send(mav.odometry_encode(
+                int(max(pose.t, 0.0) * 1e6), mavlink.MAV_FRAME_LOCAL_FRD, mavlink.MAV_FRAME_BODY_FRD,
+                *pose.position_ned, list(pose.q_wxyz), nan, nan, nan, nan, nan, nan,
+                [nan] + [0.0] * 20, [nan] + [0.0] * 20, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
+            self.ev_forwarded += 1
+        except Exception as exc:
+            self._gcs_event(3, f"external vision forward failed: {exc}")
+
+    def _check_mocap(self, now: float) -> None:
+        pose = self._mocap_pose
+        age = now - pose.received if pose is not None else math.inf
+        if age <= self.mocap_timeout_s or self._mocap_lost:
+            return
+        if pose is None and self.session.state not in AIRBORNE_STATES:
+            return   # not seen yet on the ground: preflight waits (no fault before the first pose)
+        self._mocap_lost = True
+        self._gcs_event(2, f"MOCAP LOST: no pose for {age * 1e3:.0f} ms; commanding Hold")
+        if self.session.state in AIRBORNE_STATES and self.session.state != "HOLD":
+            self.session.hold()
+
     # ---- measurement-synchronous input ---------------------------------------------------------
     def _pose_stamp(self) -> float | None:
-        """Receive time of the latest position sample (the trigger of a control step). One place to
-        extend when a direct mocap pose joins LOCAL_POSITION_NED as a position source."""
+        """Receive time of the latest position sample (the trigger of a control step): the latest
+        mocap pose when a mocap is attached, else LOCAL_POSITION_NED."""
+        if self.mocap is not None:
+            pose = self._mocap_pose
+            return pose.received if pose is not None else None
         return self.link.state.received_at.get("position")
 
     def new_pose_available(self) -> bool:
@@ -348,6 +430,8 @@ class GroundStation:
                 return False
             self.link.now = self.clock()
             self.link.poll()
+            if self.mocap is not None:
+                self._poll_mocap()
             return self.new_pose_available()
 
     def _take_pose(self, now: float) -> bool:
@@ -358,6 +442,8 @@ class GroundStation:
         stamp = self._pose_stamp()
         self._pose_used_stamp = stamp
         boot_ms = st.position_time_boot_ms
+        if self.mocap is not None:   # the mocap's capture time (ms) on the station clock
+            boot_ms = int(round(self._mocap_pose.t * 1000.0)) if math.isfinite(self._mocap_pose.t) else None
         if boot_ms is not None:
             sample_t = self._sample_time(stamp, boot_ms)
             self._pose_age_s = now - sample_t
@@ -431,6 +517,9 @@ class GroundStation:
             now = self.link.now = self.clock()
             self._drain_requests()
             self.link.poll()
+            if self.mocap is not None:
+                self._poll_mocap()
+                self._check_mocap(now)
             self.link.service(now)
             if self._stream_requests and self.link.state.has("heartbeat"):
                 self._request_streams()

@@ -336,6 +336,13 @@ class MavlinkEndpoint:
             "param_rejected": 0, "unsupported_frame": 0,
         }
         self.peers: dict[tuple[int, int], float] = {}
+        # external vision as EKF2 takes it in (PX4 mavlink_receiver: ODOMETRY with frame_id
+        # MAV_FRAME_LOCAL_FRD / LOCAL_NED / MOCAP_NED / VISION_NED, or VISION_POSITION_ESTIMATE,
+        # → vehicle_visual_odometry): counted and the latest kept; not fused (the estimate's error
+        # model already assumes a mocap position source, MocapParams.ekf_*)
+        self.external_vision: dict[str, Any] = {"odometry": 0, "vision_position_estimate": 0,
+                                                "rejected_frame": 0, "last_t": None,
+                                                "last_position_ned": None, "last_q_wxyz": None}
         self.service_t: float | None = None  # set by SimRuntime around each service point
         self._last_status: tuple = (commander.mode, commander.armed, commander.failsafe)
         self._consumed_mAh = 0.0
@@ -352,6 +359,8 @@ class MavlinkEndpoint:
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
             m.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            m.MAVLINK_MSG_ID_ODOMETRY: self._on_odometry,
+            m.MAVLINK_MSG_ID_VISION_POSITION_ESTIMATE: self._on_vision_position_estimate,
         }
 
     # ------------------------------------------------------------------ time
@@ -592,6 +601,35 @@ class MavlinkEndpoint:
         msg = frame.msg
         if msg.tc1 == 0:  # a request: answer with our time in ns
             link.queue(m.MAVLINK_MSG_ID_TIMESYNC, int(self.now * 1e9), msg.ts1)
+
+    # ------------------------------------------------------------------ external vision
+    _EV_FRAMES = (1, 14, 16, 20)   # MAV_FRAME_LOCAL_NED, MOCAP_NED, VISION_NED (both deprecated names), LOCAL_FRD
+
+    def _take_ev(self, kind: str, position, q) -> None:
+        if not all(_finite(v) for v in position):
+            self.counters["nan_fields"] += 1
+            return
+        ev = self.external_vision
+        ev[kind] += 1
+        ev["last_t"] = self.now
+        ev["last_position_ned"] = [float(v) for v in position]
+        ev["last_q_wxyz"] = [float(v) for v in q] if q is not None else None
+
+    def _on_odometry(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        if msg.frame_id not in self._EV_FRAMES:
+            self.external_vision["rejected_frame"] += 1
+            return
+        self._take_ev("odometry", (msg.x, msg.y, msg.z), msg.q)
+
+    def _on_vision_position_estimate(self, link: Link, frame: Frame) -> None:
+        msg = frame.msg
+        roll, pitch, yaw = msg.roll, msg.pitch, msg.yaw
+        cr, sr, cp, sp, cy, sy = (math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2),
+                                  math.sin(pitch / 2), math.cos(yaw / 2), math.sin(yaw / 2))
+        q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+        self._take_ev("vision_position_estimate", (msg.x, msg.y, msg.z), q)
 
     # ------------------------------------------------------------------ parameters
     def _param_value(self, link: Link, name: str) -> None:

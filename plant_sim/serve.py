@@ -45,6 +45,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--truth-log", default=None, metavar="FILE", help="write ground truth (JSON lines, 50 Hz)")
     p.add_argument("--control-port", type=int, default=None, metavar="N",
                    help="loopback JSON side channel (truth, wind, fans); default off")
+    p.add_argument("--natnet", action="store_true",
+                   help="publish the mocap as an OptiTrack NatNet stream (unicast, loopback; plant_sim.natnet)")
+    p.add_argument("--natnet-port", type=int, default=1510, metavar="N",
+                   help="NatNet command port the stream serves on (default %(default)s, Motive's)")
+    p.add_argument("--natnet-body", default="quad", metavar="NAME", help="NatNet rigid-body name (default %(default)s)")
+    p.add_argument("--natnet-up", choices=("y", "z"), default="y",
+                   help="NatNet up axis: y (Motive's default) or z (default %(default)s)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--rate-hz", type=float, default=1000.0, help="physics rate, Hz (default %(default)s)")
 
@@ -66,6 +73,8 @@ def _check_args(args: argparse.Namespace) -> None:
         bad("--gcs-port", f"must be 0 (off) or a UDP port (got {args.gcs_port})")
     if args.control_port is not None and not 1 <= args.control_port <= 65535:
         bad("--control-port", f"must be a UDP port 1..65535 (got {args.control_port})")
+    if getattr(args, "natnet", False) and not 1 <= args.natnet_port <= 65535:
+        bad("--natnet-port", f"must be a UDP port 1..65535 (got {args.natnet_port})")
     if args.duration is not None and not (args.duration > 0 and math.isfinite(args.duration)):
         bad("--duration", f"must be > 0 s (got {args.duration})")
     if not (50.0 <= args.rate_hz <= 20000.0):
@@ -111,6 +120,15 @@ def build_runtime(args: argparse.Namespace):
         control = SimControlServer(runtime, args.control_port) if args.control_port else None
         if control is not None:
             opened.append(control)
+        if getattr(args, "natnet", False):
+            from plant_sim.natnet import NatNetServer
+
+            natnet = NatNetServer(args.natnet_port, body_name=args.natnet_body, up=args.natnet_up)
+            opened.append(natnet)
+            runtime.add_mocap_listener(natnet.publish)
+            runtime.natnet = natnet   # serve_forever polls it; the side channel can pause it
+            if control is not None:
+                control.natnet = natnet
     except Exception:
         for item in opened:
             item.close()
@@ -154,6 +172,9 @@ def serve_forever(runtime, transports, control, duration_s: float | None, stop: 
     fds = [t.fileno() for t in transports.values()]
     if control is not None:
         fds.append(control.fileno())
+    natnet = getattr(runtime, "natnet", None)
+    if natnet is not None:
+        fds.append(natnet.fileno())
     t0 = monotonic() - runtime.t
     for transport in transports.values():
         start = getattr(getattr(transport, "clock", None), "start", None)
@@ -171,6 +192,8 @@ def serve_forever(runtime, transports, control, duration_s: float | None, stop: 
         runtime.run_until(math.floor(now / dt + 1e-9) * dt)
         if control is not None:
             control.poll()
+        if natnet is not None:
+            natnet.poll()
         wait = runtime.next_event_time() - (monotonic() - t0)
         if wait > 0.0:
             try:
@@ -197,6 +220,8 @@ def run(args: argparse.Namespace) -> int:
                      for name, t in transports.items())
     extra = f" control=udp:127.0.0.1:{control.port}" if control is not None else ""
     extra += f" truth_log={args.truth_log}" if args.truth_log else ""
+    natnet = getattr(runtime, "natnet", None)
+    extra += f" natnet=udp:127.0.0.1:{natnet.port}?body={natnet.body_name}" if natnet is not None else ""
     print(f"plant-sim: ready vehicle={runtime.vehicle.params.name} sysid={args.sysid} {links}{extra} "
           f"uplink_delay_ms={args.uplink_delay_ms:g} downlink_delay_ms={args.downlink_delay_ms:g}", flush=True)
     try:
@@ -208,6 +233,8 @@ def run(args: argparse.Namespace) -> int:
             t.close()
         if control is not None:
             control.close()
+        if natnet is not None:
+            natnet.close()
         if truth_log is not None:
             truth_log.close()
     print(f"plant-sim: stopped at t={result['sim_s']:.3f} s; counters {runtime.stats()}", flush=True)

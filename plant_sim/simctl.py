@@ -6,7 +6,12 @@ vehicle's MAVLink link. One JSON object per datagram, one reply per request:
 - ``{"cmd": "truth"}`` → ``{"ok": true, "truth": {...}}`` (see :func:`plant_sim.truthlog.truth_record`)
 - ``{"cmd": "wind"}`` → ``{"ok": true, "t": s, "wind_ned": [m/s x3], "fans": bool|null}``
 - ``{"cmd": "fans", "on": true}`` → ``{"ok": true, "fans": true}`` (``ok`` false if the wind has no fans)
-- ``{"cmd": "status"}`` → mode, armed, landed, hostile-input counters
+- ``{"cmd": "status"}`` → mode, armed, landed, hostile-input counters, external vision received
+- ``{"cmd": "mocap", "on": false}`` → pause (true: resume) the NatNet stream (``--natnet``): a
+  scripted mocap dropout; ``ok`` false without ``--natnet``
+- ``{"cmd": "disturbance", "force_ned_N": [x3], "torque_frd_Nm": [x3]}`` → a scripted constant
+  wrench from now on (``SimVehicle.set_external_disturbance``; zeros clear it)
+- ``{"cmd": "land"}`` → the commander's AUTO.LAND (as MAV_CMD_NAV_LAND would; test teardown)
 - ``{"id": ...}`` in a request is echoed back. Bad requests get ``{"ok": false, "error": "..."}``.
 
 Only loopback peers are answered; the server binds 127.0.0.1.
@@ -15,6 +20,7 @@ Only loopback peers are answered; the server binds 127.0.0.1.
 from __future__ import annotations
 
 import json
+import math
 import socket
 from typing import Any
 
@@ -33,6 +39,7 @@ class SimControlServer:
         self.sock.setblocking(False)
         self.port = self.sock.getsockname()[1]
         self.counters = {"requests": 0, "bad_requests": 0, "refused_peers": 0}
+        self.natnet = None   # the NatNet server of ``serve --natnet`` (mocap dropouts)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -90,8 +97,29 @@ class SimControlServer:
         if cmd == "status":
             c = rt.commander
             return {"ok": True, "t": rt.t, "mode": c.mode.name, "armed": c.armed, "landed": c.landed,
-                    "failsafe": c.failsafe, "fans": self.fans_state(), "counters": rt.stats()}
-        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status)")
+                    "failsafe": c.failsafe, "fans": self.fans_state(), "counters": rt.stats(),
+                    "external_vision": dict(getattr(rt.endpoint, "external_vision", {}))}
+        if cmd == "mocap":
+            on = req.get("on")
+            if not isinstance(on, bool):
+                raise ValueError("'on' must be true or false")
+            if self.natnet is None:
+                return {"ok": False, "error": "no NatNet stream (plant-sim serve --natnet)"}
+            self.natnet.enabled = on
+            return {"ok": True, "mocap": on}
+        if cmd == "disturbance":
+            force = [float(v) for v in req.get("force_ned_N", (0.0, 0.0, 0.0))]
+            torque = [float(v) for v in req.get("torque_frd_Nm", (0.0, 0.0, 0.0))]
+            if len(force) != 3 or len(torque) != 3 or not all(map(math.isfinite, force + torque)):
+                raise ValueError("force_ned_N and torque_frd_Nm must be 3 finite numbers each")
+            rt.vehicle.set_external_disturbance(force, torque)
+            return {"ok": True, "force_ned_N": force, "torque_frd_Nm": torque}
+        if cmd == "land":
+            outcome = rt.commander.handle_land()
+            ok = bool(getattr(outcome, "accepted", False))
+            return {"ok": ok, "mode": rt.commander.mode.name} if ok else \
+                {"ok": False, "error": f"land refused ({outcome})", "mode": rt.commander.mode.name}
+        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status, mocap, disturbance, land)")
 
     def fans_state(self) -> bool | None:
         """Whether the wind field's fans are commanded on now (None: the wind has no fans)."""
@@ -148,6 +176,19 @@ class SimControlClient:
 
     def status(self) -> dict[str, Any]:
         return self._ok(self.request("status"))
+
+    def disturbance(self, force_ned_N=(0.0, 0.0, 0.0), torque_frd_Nm=(0.0, 0.0, 0.0)) -> dict[str, Any]:
+        """A scripted constant wrench on the vehicle from now on (zeros clear it)."""
+        return self._ok(self.request("disturbance", force_ned_N=[float(v) for v in force_ned_N],
+                                     torque_frd_Nm=[float(v) for v in torque_frd_Nm]))
+
+    def land(self) -> dict[str, Any]:
+        """Command the sim's AUTO.LAND directly (RuntimeError if the commander refuses)."""
+        return self._ok(self.request("land"))
+
+    def mocap(self, on: bool) -> bool:
+        """Pause (False) or resume (True) the sim's NatNet stream: a scripted mocap dropout."""
+        return bool(self._ok(self.request("mocap", on=bool(on)))["mocap"])
 
     def close(self) -> None:
         self.sock.close()
