@@ -10,6 +10,17 @@ import pytest
 
 from plant_sim.process import free_udp_ports
 
+# the sim_vehicle fixture: registered by the installed package's pytest11 entry point; a checkout
+# whose install predates the entry point loads it here instead (never twice)
+try:
+    from importlib.metadata import entry_points
+
+    _registered = any(ep.value == "plant_sim.pytest_plugin" for ep in entry_points(group="pytest11"))
+except Exception:  # pragma: no cover
+    _registered = False
+if not _registered:
+    pytest_plugins = ["plant_sim.pytest_plugin"]
+
 
 @pytest.fixture
 def udp_ports():
