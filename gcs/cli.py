@@ -10,6 +10,7 @@ SUBCOMMANDS = {
     "fly": ("gcs.fly", "fly a vehicle with the dashboard (or --headless for a scripted flight)"),
     "trial": ("gcs.trials.cli", "run a scripted trial; writes results.json, tables, plots, tlogs"),
     "demo": ("gcs.trials.demo", "the canonical hover-in-wind comparison on the bundled vehicle"),
+    "replay": ("gcs.dashboard.replay", "play a recorded flight (.tlog) in the dashboard: pause, seek, speed"),
     "sweep": ("gcs.trials.sweep", "a grid of trial runs (any trial keys × controllers × seeds) on Dask"),
 }
 

@@ -76,5 +76,8 @@ class StationSnapshot:
     tlog_path: str | None = None         # shown while recording
     sim_wind_ned: Vec3 | None = None     # the wind the bundled sim applies (side channel), m/s
     sim_fans_on: bool | None = None
+    # "on" / "off"; "none": the sim's wind has no fans; "unknown": the side channel has not said yet;
+    # None: no side channel (a real vehicle)
+    sim_fans_state: str | None = None
     loop_jitter_p99_ms: float | None = None
     extra: dict[str, float] = field(default_factory=dict)

@@ -314,8 +314,22 @@ class GroundStation:
         """Toggle the bundled sim's fans through the side channel; returns the requested state or None."""
         return self.set_fans(not bool(self._sim_fans))
 
+    def fans_state(self) -> str | None:
+        """"on", "off", "none" (the sim's wind has no fans), "unknown" (not heard yet), None (no sim)."""
+        if self.simctl is None:
+            return None
+        if getattr(self.simctl, "has_fans", None) is False:
+            return "none"
+        if self._sim_fans is None:
+            return "unknown"
+        return "on" if self._sim_fans else "off"
+
     def set_fans(self, on: bool) -> bool | None:
-        """Switch the bundled sim's fans (side channel, non-blocking); None without a sim."""
+        """Switch the bundled sim's fans (side channel, non-blocking); None without a sim or when its
+        wind has no fans (an event says so)."""
+        if self.simctl is not None and getattr(self.simctl, "has_fans", None) is False:
+            self._gcs_event(4, "the sim has no fans: its wind has no fan schedule (plant-sim serve --wind FILE)")
+            return None
         if self.simctl is None:
             self._gcs_event(4, "no sim side channel: cannot switch fans")
             return None
@@ -703,7 +717,7 @@ class GroundStation:
             t=now, session_state=self.session.state, link=link, vehicle=vehicle, motion=motion,
             controller=controller, events=tuple(list(self.events)[-30:]),
             tlog_path=str(self.tlog_path) if self.tlog_path is not None else None,
-            sim_wind_ned=self._sim_wind, sim_fans_on=self._sim_fans,
+            sim_wind_ned=self._sim_wind, sim_fans_on=self._sim_fans, sim_fans_state=self.fans_state(),
             loop_jitter_p99_ms=self.loop_jitter_p99_ms, extra=extra)
 
     # ---- shutdown ----------------------------------------------------------------------------

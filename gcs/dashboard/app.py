@@ -319,7 +319,8 @@ class DashboardApp(App[int]):
         self._show("link-panel", fmt.link_text(snap.link))
         self._widget("link-panel").set_class(snap.link.link_lost, "lost")
         self._show("vehicle-panel", fmt.vehicle_text(snap))
-        self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on))
+        state = getattr(snap, "sim_fans_state", None)
+        self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on, "" if state is None else state))
         self._show("recording-panel", fmt.recording_text(snap.tlog_path))
         self._widget("recording-panel").set_class(bool(snap.tlog_path), "recording")
 
@@ -417,6 +418,15 @@ class DashboardApp(App[int]):
         self.send(f"controller → {target}", self.station.set_controller, target)
 
     def action_toggle_fans(self) -> None:
+        snap = self.latest
+        state = getattr(snap, "sim_fans_state", None) if snap is not None else None
+        if state == "none" or (snap is not None and state is None and snap.sim_wind_ned is None
+                               and snap.sim_fans_on is None):
+            why = ("the sim has no fans: its wind has no fan schedule" if state == "none"
+                   else "no sim fans: no sim side channel (real vehicle or --sim off)")
+            self._widget("status-panel").update(Text(f"fans: {why}", style="yellow"))
+            self.log_event(Event(self._ui_event_t, 4, "ui", why))
+            return
         for name in FAN_TOGGLE_METHODS:
             method = getattr(self.station, name, None)
             if callable(method):

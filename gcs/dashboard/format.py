@@ -260,15 +260,25 @@ def recording_text(tlog_path: str | None) -> Text:
     return t
 
 
-def wind_text(wind_ned: Vec3 | None, fans_on: bool | None) -> Text:
-    """The Sim wind panel: the wind the bundled sim applies (NED, m/s) and the fan state."""
+def wind_text(wind_ned: Vec3 | None, fans_on: bool | None, state: str | None = "") -> Text:
+    """The Sim wind panel: the wind the bundled sim applies (NED, m/s) and the fan state.
+
+    ``state`` (StationSnapshot.sim_fans_state): "on"/"off", "none" (the sim's wind has no fans),
+    "unknown" (not heard yet), None (no side channel); "" = derive from the other two (old callers)."""
     t = Text()
-    if wind_ned is None and fans_on is None:
+    if state == "":
+        state = None if wind_ned is None and fans_on is None else \
+            ("unknown" if fans_on is None else ("on" if fans_on else "off"))
+    if state is None:
         t.append("no sim side channel\n(real vehicle or --sim off)", style="dim")
         return t
     t.append("fans ")
-    if fans_on is None:
-        t.append("?", style="dim")
+    if state == "none":
+        t.append("none", style="dim")
+        t.append(" (no fan schedule in the sim's wind)", style="dim")
+    elif state == "unknown":
+        t.append("unknown", style="dim")
+        t.append(" (waiting for the sim)", style="dim")
     else:
         t.append("ON" if fans_on else "off", style="bold cyan" if fans_on else "dim")
     if wind_ned is not None:

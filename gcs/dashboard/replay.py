@@ -143,3 +143,273 @@ def main() -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# --- recorded flights: snapshots from a .tlog ------------------------------------------------------
+
+def snapshots_from_tlog(path, rate_hz: float = 10.0) -> list[StationSnapshot]:
+    """Rebuild the dashboard's snapshots of a recorded flight from its ``.tlog`` (both directions).
+
+    The vehicle's messages (HEARTBEAT, LOCAL_POSITION_NED, ATTITUDE_QUATERNION, SYS_STATUS, …) go
+    through the station's own :class:`gcs.link.state.VehicleState`, stamped with the tlog's time;
+    the station's setpoints (SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED) give the setpoint
+    rows; STATUSTEXT the event log. One snapshot every ``1/rate_hz`` s of log time, ``t`` from the
+    log's first record. What a tlog does not hold (controller estimates, the sim's wind) is None.
+    """
+    from gcs.link.state import VehicleState
+    from gcs.link.tlog import read_tlog
+
+    records = read_tlog(path)
+    if not records:
+        raise ValueError(f"{path}: no MAVLink messages in this tlog")
+    t0 = records[0][0]
+    period = 1.0 / float(rate_hz)
+    state = VehicleState()
+    events: list[Event] = []
+    sp_q = sp_thrust = sp_pos = None
+    vehicle_sys = None
+    rx_count: dict[str, int] = {}
+    tx_times: list[float] = []
+    snaps: list[StationSnapshot] = []
+    next_t = 0.0
+    flight_start = None
+
+    def emit(t: float) -> None:
+        nonlocal flight_start
+        hb_age = state.age("heartbeat", t)
+        connected = hb_age < 3.0
+        if state.armed and flight_start is None:
+            flight_start = t
+        if not state.armed:
+            flight_start = None
+        recent_tx = sum(1 for x in tx_times[-200:] if t - 1.0 < x <= t)
+        link = LinkSummary(connected=connected, link_lost=state.has("heartbeat") and not connected,
+                           heartbeat_age_s=None if math.isinf(hb_age) else hb_age,
+                           rx_rates_hz=dict(rx_count), loss_pct=0.0, delay_ms=None, tx_rate_hz=float(recent_tx))
+        vehicle = VehicleSummary(
+            armed=state.armed, flight_mode=state.flight_mode, landed_state=state.landed_state,
+            system_status=state.system_status, failsafe=state.system_status in ("CRITICAL", "EMERGENCY"),
+            ready_to_arm=state.ready_to_arm, not_ready_reasons=(), battery_v=state.battery_v,
+            battery_pct=None if state.battery_remaining is None else 100.0 * state.battery_remaining,
+            flight_time_s=0.0 if flight_start is None else t - flight_start)
+        motion = MotionSummary(position_ned=_tuple(state.position_ned), velocity_ned=_tuple(state.velocity_ned),
+                               attitude_rpy_deg=_rpy_deg(state.q_wxyz), setpoint_position_ned=sp_pos,
+                               setpoint_attitude_rpy_deg=_rpy_deg(sp_q), setpoint_thrust=sp_thrust)
+        snaps.append(StationSnapshot(
+            t=t, session_state="REPLAY", link=link, vehicle=vehicle, motion=motion,
+            controller=ControllerSummary(name="(recorded)", key_gains={}, force_ned_N=None,
+                                         disturbance_force_ned_N=None),
+            events=tuple(events[-20:]), tlog_path=str(path), sim_wind_ned=None, sim_fans_on=None,
+            sim_fans_state=None))
+
+    window: list[tuple[float, str]] = []
+    for stamp, msg in records:
+        t = stamp - t0
+        while t >= next_t:
+            rx_count = {}
+            for ts, name in window:
+                if next_t - 1.0 < ts <= next_t:
+                    rx_count[name] = rx_count.get(name, 0) + 1
+            window = [(ts, n) for ts, n in window if ts > next_t - 1.0]
+            emit(next_t)
+            next_t += period
+        name = msg.get_type()
+        src = msg.get_srcSystem()
+        if name in ("SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED", "ODOMETRY") or \
+                (name == "HEARTBEAT" and getattr(msg, "type", None) == 6):   # MAV_TYPE_GCS: ours
+            tx_times.append(t)
+            if name == "SET_ATTITUDE_TARGET":
+                sp_q, sp_thrust = tuple(float(v) for v in msg.q), float(msg.thrust)
+            elif name == "SET_POSITION_TARGET_LOCAL_NED":
+                sp_pos = (float(msg.x), float(msg.y), float(msg.z))
+            continue
+        if vehicle_sys is None and name == "HEARTBEAT":
+            vehicle_sys = src
+        if vehicle_sys is not None and src != vehicle_sys:
+            continue
+        window.append((t, name))
+        state.update(msg, t)
+        if name == "STATUSTEXT":
+            events.append(Event(t, int(msg.severity), "vehicle", str(msg.text).rstrip("\x00")))
+    emit(next_t)
+    return snaps
+
+
+def _tuple(v):
+    return None if v is None else tuple(float(x) for x in v)
+
+
+def _rpy_deg(q):
+    if q is None:
+        return None
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return tuple(math.degrees(a) for a in (roll, pitch, yaw))
+
+
+class TlogPlayer:
+    """A station handle that plays recorded snapshots on a clock: pause, seek, speed.
+
+    ``snapshot()`` answers the snapshot at the playback position; flight commands do nothing (a
+    recording cannot be flown) and are counted in ``refused``."""
+
+    SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+
+    def __init__(self, snapshots: Sequence[StationSnapshot], clock=None, speed: float = 1.0) -> None:
+        import time
+
+        if not snapshots:
+            raise ValueError("TlogPlayer needs at least one snapshot")
+        self._snaps = list(snapshots)
+        self._times = [s.t for s in self._snaps]
+        self.clock = clock or time.monotonic
+        self.duration_s = self._times[-1]
+        self.speed = float(speed)
+        self.paused = False
+        self._pos = 0.0
+        self._anchor = self.clock()
+        self.refused: list[str] = []
+        self._lock = threading.Lock()
+
+    @property
+    def position_s(self) -> float:
+        with self._lock:
+            return self._position()
+
+    def _position(self) -> float:
+        if self.paused:
+            return self._pos
+        pos = self._pos + (self.clock() - self._anchor) * self.speed
+        return min(pos, self.duration_s)
+
+    def _rebase(self, pos: float) -> None:
+        self._pos = min(max(0.0, pos), self.duration_s)
+        self._anchor = self.clock()
+
+    def toggle_pause(self) -> bool:
+        with self._lock:
+            self._rebase(self._position())
+            self.paused = not self.paused
+            return self.paused
+
+    def seek(self, delta_s: float) -> float:
+        with self._lock:
+            self._rebase(self._position() + float(delta_s))
+            return self._pos
+
+    def seek_to(self, t_s: float) -> float:
+        with self._lock:
+            self._rebase(float(t_s))
+            return self._pos
+
+    def faster(self) -> float:
+        return self._set_speed(+1)
+
+    def slower(self) -> float:
+        return self._set_speed(-1)
+
+    def _set_speed(self, step: int) -> float:
+        with self._lock:
+            self._rebase(self._position())
+            i = min(range(len(self.SPEEDS)), key=lambda k: abs(self.SPEEDS[k] - self.speed))
+            self.speed = self.SPEEDS[min(max(i + step, 0), len(self.SPEEDS) - 1)]
+            return self.speed
+
+    def snapshot(self) -> StationSnapshot:
+        import bisect
+
+        with self._lock:
+            pos = self._position()
+        i = max(0, bisect.bisect_right(self._times, pos + 1e-9) - 1)
+        snap = self._snaps[i]
+        state = "PAUSED" if self.paused else f"REPLAY x{self.speed:g}"
+        return replace(snap, session_state=f"{state} {pos:6.1f}/{self.duration_s:.1f} s")
+
+    def _refuse(self, name: str, *args: Any) -> None:
+        self.refused.append(name)
+
+    def arm(self) -> None: self._refuse("arm")
+    def takeoff(self, alt_m: float = 0.0) -> None: self._refuse("takeoff")
+    def hold(self) -> None: self._refuse("hold")
+    def land(self) -> None: self._refuse("land")
+    def disarm(self) -> None: self._refuse("disarm")
+    def kill(self) -> None: self._refuse("kill")
+    def set_controller(self, name: str) -> None: self._refuse("set_controller")
+    def shutdown(self) -> None: pass
+
+
+def replay_app(player: TlogPlayer, refresh_hz: float = 10.0):
+    """The dashboard on a :class:`TlogPlayer`, with replay keys: space pause, ←/→ seek 5 s,
+    [ / ] seek 30 s, home start, + / − speed; flight keys are refused (a recording)."""
+    from textual.binding import Binding
+
+    from .app import DashboardApp
+
+    class ReplayApp(DashboardApp):
+        BINDINGS = [
+            Binding("space", "replay_pause", "Pause"),
+            Binding("left", "replay_seek(-5)", "−5 s"),
+            Binding("right", "replay_seek(5)", "+5 s"),
+            Binding("[", "replay_seek(-30)", "−30 s", show=False),
+            Binding("]", "replay_seek(30)", "+30 s", show=False),
+            Binding("home,0", "replay_start", "Start", priority=True),
+            Binding("plus,equals_sign", "replay_speed(1)", "Faster"),
+            Binding("minus", "replay_speed(-1)", "Slower"),
+            Binding("q", "quit", "Quit"),
+            Binding("ctrl+q", "quit", "Quit", show=False, priority=True),
+        ]
+
+        def _note(self, text: str) -> None:
+            from rich.text import Text
+
+            self._widget("status-panel").update(Text(text, style="cyan"))
+
+        def action_replay_pause(self) -> None:
+            self._note("paused" if player.toggle_pause() else "playing")
+
+        def action_replay_seek(self, delta: float) -> None:
+            self._note(f"seek → {player.seek(float(delta)):.1f} s")
+
+        def action_replay_start(self) -> None:
+            self._note(f"seek → {player.seek_to(0.0):.1f} s")
+
+        def action_replay_speed(self, step: int) -> None:
+            speed = player.faster() if int(step) > 0 else player.slower()
+            self._note(f"speed ×{speed:g}")
+
+        async def action_quit(self) -> None:
+            self.shutdown_done = True
+            self.exit(0)
+
+    return ReplayApp(player, refresh_hz=refresh_hz, confirm_quit_when_armed=False)
+
+
+def add_arguments(p) -> None:
+    p.add_argument("tlog", help="a recorded flight (.tlog from gcs fly --tlog or gcs trial)")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (default %(default)s)")
+    p.add_argument("--start", type=float, default=0.0, metavar="S", help="start at S seconds into the log")
+
+
+def run(args) -> int:
+    """``gcs replay FILE.tlog``: play a recorded flight in the dashboard."""
+    import sys
+    from pathlib import Path
+
+    path = Path(args.tlog)
+    if not path.is_file():
+        print(f"gcs replay: {path}: no such file", file=sys.stderr)
+        return 2
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        print(f"gcs replay: --speed must be > 0 (got {args.speed})", file=sys.stderr)
+        return 2
+    try:
+        snaps = snapshots_from_tlog(path)
+    except ValueError as exc:
+        print(f"gcs replay: {exc}", file=sys.stderr)
+        return 2
+    player = TlogPlayer(snaps, speed=args.speed)
+    player.seek_to(args.start)
+    replay_app(player).run()
+    return 0

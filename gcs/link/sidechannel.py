@@ -32,6 +32,7 @@ class SimSideChannel:
         self.force_dist_ned_N: tuple[float, float, float] | None = None   # the sim's true disturbance
         self.torque_dist_frd_Nm: tuple[float, float, float] | None = None
         self.fans_on: bool | None = None
+        self.has_fans: bool | None = None   # False: the sim's wind has no fan schedule; None: not known yet
         self.sim_status: dict = {}
         self.replies = 0
         self.errors = 0
@@ -68,6 +69,10 @@ class SimSideChannel:
         except (ValueError, UnicodeDecodeError):
             self.errors += 1
             return
+        if isinstance(reply, dict) and not reply.get("ok") and "no fans" in str(reply.get("error", "")):
+            self.has_fans, self.fans_on = False, None   # a fan command the sim refused: it has none
+            self.errors += 1
+            return
         if not isinstance(reply, dict) or not reply.get("ok"):
             self.errors += 1
             return
@@ -77,8 +82,9 @@ class SimSideChannel:
         self.wind_ned = _vec3(body.get("wind_ned"), self.wind_ned)
         self.force_dist_ned_N = _vec3(body.get("force_dist_ned_N"), self.force_dist_ned_N)
         self.torque_dist_frd_Nm = _vec3(body.get("torque_dist_frd_Nm"), self.torque_dist_frd_Nm)
-        if isinstance(reply.get("fans"), bool):
-            self.fans_on = reply["fans"]
+        if "fans" in reply:   # wind/status/fans replies: null = the wind has no fan schedule
+            self.has_fans = reply["fans"] is not None
+            self.fans_on = reply["fans"] if isinstance(reply["fans"], bool) else None
         if "mode" in reply:
             self.sim_status = {k: reply[k] for k in ("mode", "armed", "landed", "failsafe") if k in reply}
 
