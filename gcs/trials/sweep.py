@@ -313,6 +313,16 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
             "host": os.uname().nodename, "pid": os.getpid()}
 
 
+def _warm_up_worker() -> bool:
+    import gcs.station  # noqa: F401
+    import gcs.trials.fast  # noqa: F401
+    from plant_sim.params import load_vehicle
+    from plant_sim.vehicle import SimVehicle
+
+    SimVehicle(load_vehicle("mk_quad")).advance(0.002)
+    return True
+
+
 def _parquet_bytes(cols: dict[str, Any], coords: list) -> bytes:
     import numpy as np
     import pyarrow as pa
@@ -397,6 +407,14 @@ def run_sweep(cfg: SweepConfig, out_dir: Path, *, scheduler: str | None = None, 
         client = Client(cluster)
     bar = ProgressBar(len(todo), progress)
     try:
+        t_warm = time.monotonic()
+        try:   # imports + the sim's numba kernel once per worker, before the clock of the runs starts
+            client.run(_warm_up_worker)
+        except Exception:  # noqa: BLE001 - an optimisation only
+            pass
+        summary["startup_s"] = time.monotonic() - t0
+        t0 = time.monotonic()
+        summary["warmup_s"] = t0 - t_warm
         futures = client.map(run_point, tasks_for(cfg, todo), pure=False, key=[f"sweep-{p.id}" for p in todo])
         by_key = {fut.key: p for fut, p in zip(futures, todo)}
         for fut in as_completed(futures):
@@ -413,7 +431,7 @@ def run_sweep(cfg: SweepConfig, out_dir: Path, *, scheduler: str | None = None, 
         client.close()
         if cluster is not None:
             cluster.close()
-    summary["wall_s"] = time.monotonic() - t0
+    summary["wall_s"] = time.monotonic() - t0   # the runs, after the cluster's start-up and warm-up
     return summary
 
 
