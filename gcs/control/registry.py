@@ -44,6 +44,7 @@ from plant_sim.configfile import CONFIG_DIR, ConfigError, Section, resolve_confi
 CONTROLLER_NAMES: tuple[str, ...] = (
     "pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard",
     "pi_tr2", "pi_ndo", "pi_ftsdo",
+    "tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc",   # seeds 002/004: see _build_seed002_004
 )
 """Every name ``make_controller`` accepts (DESIGN.md section 4 plus the extra variants)."""
 
@@ -55,7 +56,7 @@ they oscillate or crash, so they are not offered for flying; trials reach them b
 
 DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
 
-FEEDBACK_LAWS = ("pi", "pd", "adrc", "px4", "onboard")
+FEEDBACK_LAWS = ("pi", "pd", "adrc", "px4", "onboard", "tsmc", "ppdsc")
 ESTIMATOR_KINDS = ("none", "do", "eso", "adaptive", "ndo", "ftsdo")
 
 
@@ -190,6 +191,8 @@ def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn, act: 
     description = root.string("description", "")
     fb = root.section("feedback")
     law = fb.string("law", choices=FEEDBACK_LAWS)
+    if law in SEED_002_004_LAWS:
+        return _build_seed002_004(name, m, root, fb, law)
 
     if law in ("px4", "onboard"):
         params = _px4_params(fb)
@@ -291,3 +294,52 @@ def _px4_params(fb: Section) -> PositionControlParams:
         return PositionControlParams(**values)
     except ValueError as exc:
         raise fb.error(None, str(exc)) from None
+
+
+# ---- seeds 002 / 004 (tsmc_gndob, ppdsc, ppaisc) ----------------------------------------------------
+# One block so that it ports to a plug-in ``from_config`` as is: the law's own sections are read here.
+# Only the station (position) halves are built; the attitude halves are plant_sim.autopilot.tsmc_attitude
+# / dsc_attitude (onboard), run by gcs.trials.ideal_plant in paper mode.
+
+SEED_002_004_LAWS = ("tsmc", "ppdsc")
+
+
+def _build_seed002_004(name: str, m: float, root: Section, fb: Section, law: str) -> PositionController:
+    description = root.string("description", "")
+    est = root.section("estimator", required=False)
+    if law == "tsmc":
+        from gcs.control.estimators.gndob import GeneralizedNdob
+        from gcs.control.feedback.tsmc import TanSlidingSurface, TsmcGndobController
+
+        a1, a2 = fb.positive("alpha1", 1.2), fb.positive("alpha2", 0.2)
+        p, q = fb.integer("p1", 5, min=1), fb.integer("q1", 7, min=1)
+        try:
+            surface = TanSlidingSurface(a1, a2, p, q, fb.positive("beta1", a1), fb.positive("beta2", a2),
+                                        fb.number("eta1", 0.5, min=0.0, max=1.0, min_exclusive=True),
+                                        fb.positive("k_t1", 50.0), fb.number("switching_gain", 0.0, min=0.0),
+                                        fb.positive("singular_floor", 1e-3))
+            ndob = GeneralizedNdob((m, m, m), est.positive("lambda1", 8.0), est.positive("lambda2", 2.0),
+                                   est.number("rho1", 0.7, min=0.5, max=1.0, min_exclusive=True))
+        except ValueError as exc:
+            raise fb.error(None, str(exc)) from None
+        fb.done()
+        est.done()
+        limits = _limits(root, m)
+        root.done()
+        return TsmcGndobController(name, m, surface, ndob, limits, description)
+    from gcs.control.estimators.neso import VelocityEso
+    from gcs.control.feedback.ppdsc import PpdscController, PrescribedBound
+
+    k1 = fb.vector("k1", 3, [5.0, 5.0, 20.0], check=lambda v: v > 0)
+    k2 = fb.vector("k2", 3, [2.0, 2.0, 5.0], check=lambda v: v > 0)
+    bound = PrescribedBound(fb.positive("rho0", 6.0), fb.positive("rho_inf", 1.0), fb.positive("rho_rate", 0.7),
+                            fb.positive("delta_lo", 1.0), fb.positive("delta_hi", 1.0))
+    tilt = fb.number("tilt_limit_deg", 0.0, min=0.0, max=60.0)
+    ctl_kw = dict(tau_filter=fb.positive("tau_filter_s", 0.01), tilt_limit_deg=tilt or None,
+                  k_zeta1=fb.number("k_zeta1", 0.5, min=0.0), kappa1=fb.positive("kappa1", 5.0))
+    fb.done()
+    eso = VelocityEso(est.positive("bandwidth", 5.0))
+    est.done()
+    limits = _limits(root, m)
+    root.done()
+    return PpdscController(name, m, k1, k2, bound, eso, limits=limits, description=description, **ctl_kw)

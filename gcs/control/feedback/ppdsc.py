@@ -1,0 +1,163 @@
+"""Seed 004's prescribed-performance dynamic surface control, translational loop (eqs. 6–12, 33–47,
+56–63), the station half of ``ppdsc`` and ``ppaisc``.
+
+Per axis (x, y: K1, K2; z: K5, K6), e = x_d − x (the paper's sign):
+    ρ(t) = (ρ0 − ρ∞) e^(−l t) + ρ∞                                   (eq. 9)
+    α = ½ ln((δ̲ + e/ρ)/(δ̄ − e/ρ))                                   (eq. 10–11)
+    x̄2 = K1 α + ẋ_d − (ρ̇/ρ) e,   τ x2d' + x2d = x̄2                   (eqs. 34–35)
+    e2 = x2d − v,   a* = K2 e2 + ẋ2d − d̂                             (eq. 40, as an acceleration)
+and u_T = m (a* − g e3) in NED. PPAISC adds the inclination constraint (eqs. 4, 41): the horizontal
+component φ̄1 of the thrust direction is limited to sin(15°) with the auxiliary system ζ1 fed back
+through K_ζ1, and the thrust magnitude is set so that the vertical loop is met at the limited tilt.
+The prescribed bounds (ρ0, ρ∞, l, δ) are not printed in seed 004: CHOICES in the config.
+Time t of ρ(t) counts from the first update after ``reset`` (or from ``restart_at``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
+from gcs.control.estimators.neso import VelocityEso
+from gcs.control.setpoint import ForceLimits
+
+
+class PrescribedBound:
+    def __init__(self, rho0: float, rho_inf: float, rate: float, delta_lo: float, delta_hi: float) -> None:
+        self.rho0, self.rho_inf, self.rate = float(rho0), float(rho_inf), float(rate)
+        self.lo, self.hi = float(delta_lo), float(delta_hi)
+
+    def rho(self, t: float) -> tuple[float, float]:
+        ex = math.exp(-self.rate * t)
+        return (self.rho0 - self.rho_inf) * ex + self.rho_inf, -self.rate * (self.rho0 - self.rho_inf) * ex
+
+    def transform(self, e: float, rho: float) -> float:
+        r = e / rho
+        r = min(max(r, -self.lo + 1e-6), self.hi - 1e-6)    # outside the funnel: clip (the transform is infinite)
+        return 0.5 * math.log((self.lo + r) / (self.hi - r))
+
+    def inside(self, e: float, t: float) -> bool:
+        rho, _ = self.rho(t)
+        return -self.lo * rho < e < self.hi * rho
+
+
+class PpdscController(PositionController):
+    kind = "attitude"
+
+    def __init__(self, name: str, mass_kg: float, k1, k2, bound: PrescribedBound, eso: VelocityEso,
+                 tau_filter: float = 0.01, *, tilt_limit_deg: float | None = None, k_zeta1: float = 0.5,
+                 kappa1: float = 5.0, delta1: float = 1e-3, limits: ForceLimits | None = None,
+                 description: str = "") -> None:
+        super().__init__(name, mass_kg)
+        self.k1 = tuple(float(k) for k in k1)
+        self.k2 = tuple(float(k) for k in k2)
+        self.bound = bound
+        self.eso = eso
+        self.tau_f = float(tau_filter)
+        self.sin_max = math.sin(math.radians(tilt_limit_deg)) if tilt_limit_deg else None
+        self.k_zeta1, self.kappa1, self.delta1 = float(k_zeta1), float(kappa1), float(delta1)
+        self.limits = limits or ForceLimits(math.radians(80.0), 0.0, 10.0 * mass_kg * GRAVITY, 0.0)
+        self.description = description
+        self._reset_state(hover_force(mass_kg))
+
+    def _reset_state(self, u0: Vec3) -> None:
+        self._u_prev = u0
+        self._t0 = None
+        self.x2d = None
+        self.zeta1 = [0.0, 0.0]
+        self.eso.reset()
+        self.last_output = None
+
+    def set_limits(self, limits: ForceLimits) -> None:
+        self.limits = limits
+
+    def freeze(self, frozen: bool) -> None:
+        super().freeze(frozen)
+        self.eso.freeze(frozen)
+
+    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
+        u0 = hover_force(self.mass_kg)
+        if previous_output is not None and is_finite3(previous_output.force_ned):
+            u0 = previous_output.force_ned
+        self._reset_state(u0)
+
+    def restart_at(self, t0: float) -> None:
+        """Restart the prescribed funnel at time t0 (e.g. when a step of the reference starts)."""
+        self._t0 = t0
+
+    def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:
+        if not (is_finite3(meas.position_ned) and is_finite3(meas.velocity_ned) and is_finite3(ref.position_ned)):
+            return ControlOutput(self._u_prev, self._u_prev, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref.yaw, False, False)
+        m = self.mass_kg
+        if self._t0 is None:
+            self._t0 = meas.t
+        a_app = (self._u_prev[0] / m, self._u_prev[1] / m, self._u_prev[2] / m + GRAVITY)
+        d_hat = self.eso.update(meas.velocity_ned, a_app, dt)
+        rho, rho_dot = self.bound.rho(max(meas.t - self._t0, 0.0))
+        vel = ref.velocity_ned if is_finite3(ref.velocity_ned) else (0.0, 0.0, 0.0)
+        x2_bar = [0.0, 0.0, 0.0]
+        for i in range(3):
+            e = ref.position_ned[i] - meas.position_ned[i]
+            alpha = self.bound.transform(e, rho)
+            x2_bar[i] = self.k1[i] * alpha + vel[i] - rho_dot / rho * e          # eq. 34 / 57
+        if self.x2d is None or not dt > 0.0:
+            self.x2d = list(x2_bar)
+            x2d_dot = [0.0, 0.0, 0.0]
+        else:
+            a = 1.0 - math.exp(-dt / self.tau_f)
+            new = [self.x2d[i] + a * (x2_bar[i] - self.x2d[i]) for i in range(3)]
+            x2d_dot = [(x2_bar[i] - new[i]) / self.tau_f for i in range(3)]
+            self.x2d = new
+        acc = [self.k2[i] * (self.x2d[i] - meas.velocity_ned[i]) + x2d_dot[i] - d_hat[i] for i in range(3)]  # eq. 40 / 63
+        u_t = (m * acc[0], m * acc[1], m * (acc[2] - GRAVITY))
+        if self.sin_max is not None:
+            raw = self._constrain_tilt(acc, meas, dt)
+        else:
+            raw = u_t
+        valid = is_finite3(raw)
+        if not valid:
+            raw = hover_force(m)
+        limited, cut = self.limits.apply(raw)
+        self._u_prev = limited
+        fd = (m * d_hat[0], m * d_hat[1], m * d_hat[2])
+        out = ControlOutput(limited, u_t, (-fd[0], -fd[1], -fd[2]), fd, ref.yaw, cut or self._tilt_cut, valid)
+        self.last_output = out
+        return out
+
+    _tilt_cut = False
+
+    def _constrain_tilt(self, acc, meas: Measurement, dt: float) -> Vec3:
+        """PPAISC: φ̄1 = horizontal thrust direction wanted, − Kζ1 ζ1; u_φ1 = sat(φ̄1) (eq. 4); ζ1 per eq. 41."""
+        m = self.mass_kg
+        fz = acc[2] - GRAVITY                     # vertical specific force wanted (negative up)
+        g1 = math.sqrt(acc[0] ** 2 + acc[1] ** 2 + fz * fz)   # |specific thrust| (the paper's τ_f / m)
+        phi_bar = [acc[0] / g1 - self.k_zeta1 * self.zeta1[0], acc[1] / g1 - self.k_zeta1 * self.zeta1[1]]
+        n = math.hypot(phi_bar[0], phi_bar[1])
+        if n > self.sin_max:
+            u_phi = [phi_bar[0] * self.sin_max / n, phi_bar[1] * self.sin_max / n]
+            self._tilt_cut = True
+        else:
+            u_phi = list(phi_bar)
+            self._tilt_cut = False
+        eps = [phi_bar[0] - u_phi[0], phi_bar[1] - u_phi[1]]
+        if dt > 0.0:
+            z = self.zeta1
+            nz = z[0] * z[0] + z[1] * z[1]
+            dz = [-self.kappa1 * z[0] + eps[0], -self.kappa1 * z[1] + eps[1]]
+            if math.sqrt(nz) >= self.delta1:
+                e2 = [self.x2d[0] - meas.velocity_ned[0], self.x2d[1] - meas.velocity_ned[1]]
+                c = (abs(g1 * (e2[0] * eps[0] + e2[1] * eps[1])) + 0.5 * (eps[0] ** 2 + eps[1] ** 2)) / nz
+                dz = [dz[0] - c * z[0], dz[1] - c * z[1]]
+            self.zeta1 = [z[0] + dt * dz[0], z[1] + dt * dz[1]]
+        h = math.hypot(u_phi[0], u_phi[1])
+        cos_t = math.sqrt(max(1.0 - h * h, 1e-6))
+        thrust = m * max(-fz, 0.1 * GRAVITY) / cos_t  # meet the vertical loop at the limited tilt
+        return (thrust * u_phi[0], thrust * u_phi[1], -thrust * cos_t)
+
+    def key_gains(self) -> dict[str, float]:
+        out = {"k1_xy": self.k1[0], "k2_xy": self.k2[0], "k1_z": self.k1[2], "k2_z": self.k2[2],
+               "rho0": self.bound.rho0, "rho_inf": self.bound.rho_inf, "l": self.bound.rate}
+        if self.sin_max is not None:
+            out["tilt_limit_deg"] = math.degrees(math.asin(self.sin_max))
+        out.update({f"neso.{k}": v for k, v in self.eso.key_gains().items()})
+        return out

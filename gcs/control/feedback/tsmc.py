@@ -1,0 +1,130 @@
+"""Seed 002's terminal sliding-mode law with the tan-type compensator (eqs. 50–53, 54–56), and the
+station-side position controller ``tsmc_gndob`` (translational loop: eq. 24 NDOB + eq. 52 law).
+
+Per axis, with error e = ξ − ξ_d and ė:
+
+    s   = ė + α1 e + α2 sig^(p/q)(e)                                    (eq. 50)
+    ë*  = −α1 ė − α2 (p/q) |e|^((p−q)/q) ė + F(s) − M sign(s)           (eq. 52, divided by m0)
+    F(s) = −β1 sin(x) cos(x) / s − β2 cos²(x) tan^η(x) / s,  x = π s² / (2 k_t²)   (eq. 53)
+
+so that ṡ = F(s) − M sign(s) + (estimation error), V = Σ k_t²/π tan(x) and V̇ = −β1 tan x − β2 tan^η x
+(eqs. 65–67). Choices the paper leaves open (documented in configs/controllers/tsmc_gndob.toml):
+- β1, β2 are not printed; the proof (eqs. 63, 68) writes α1/α2 (α3/α4) where β1/β2 (β3/β4) belong, so
+  the default reads β = α ("as printed"); other values are config keys.
+- |e|^((p−q)/q) is singular at e = 0 (exponent −2/7): |e| is floored at ``singular_floor``.
+- |s| is kept below k_t (the compensator's domain Ω_s) by clipping x below π/2.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
+from gcs.control.estimators.gndob import GeneralizedNdob, sig
+from gcs.control.setpoint import ForceLimits
+
+
+class TanSlidingSurface:
+    """The per-axis terminal sliding surface and its reaching law (eqs. 50–53 or 54–56)."""
+
+    def __init__(self, alpha1: float, alpha2: float, p: int, q: int, beta1: float, beta2: float,
+                 eta: float, k_t: float, switching_gain: float, singular_floor: float = 1e-3) -> None:
+        if not (0 < p < q and p % 2 == 1 and q % 2 == 1):
+            raise ValueError(f"p, q must be odd positive integers with p < q (got {p}, {q})")
+        if not (0.0 < eta < 1.0):
+            raise ValueError(f"eta must be in (0, 1) (got {eta!r})")
+        self.alpha1, self.alpha2 = float(alpha1), float(alpha2)
+        self.p, self.q = int(p), int(q)
+        self.beta1, self.beta2, self.eta = float(beta1), float(beta2), float(eta)
+        self.k_t = float(k_t)
+        self.M = float(switching_gain)
+        self.floor = float(singular_floor)
+
+    def surface(self, e: float, de: float) -> float:
+        return de + self.alpha1 * e + self.alpha2 * sig(e, self.p / self.q)          # eq. 50 / 54
+
+    def compensator(self, s: float) -> float:
+        """F(s) of eq. 53 / 56 (0 at s = 0, its limit)."""
+        if s == 0.0:
+            return 0.0
+        x = min(math.pi * s * s / (2.0 * self.k_t * self.k_t), 0.5 * math.pi - 1e-6)
+        sx, cx = math.sin(x), math.cos(x)
+        return -self.beta1 * sx * cx / s - self.beta2 * cx * cx * math.tan(x) ** self.eta / s
+
+    def accel(self, e: float, de: float) -> tuple[float, float]:
+        """(ë* of eq. 52 / 55 without the model terms, s)."""
+        s = self.surface(e, de)
+        a = self.alpha1 * de
+        ae = max(abs(e), self.floor)
+        a += self.alpha2 * (self.p / self.q) * ae ** ((self.p - self.q) / self.q) * de
+        sgn = 0.0 if s == 0.0 else math.copysign(1.0, s)
+        return -a + self.compensator(s) - self.M * sgn, s
+
+
+class TsmcGndobController(PositionController):
+    """``tsmc_gndob`` on the station: u_T = m0 (ξ̈_d − g e3 + ë*) − f̂1 (eq. 52 in NED force form, R_d e3 T_d = −u_T).
+
+    The NDOB (eq. 24) observes the momentum m0 v with the applied force u_T (the previous output) and the
+    known gravity m0 g e3; eq. 24's −m0 ξ̈_d term is dropped because the observer runs on v, not on the
+    error velocity (the same estimate). Output guarded by ``ForceLimits`` like every station law.
+    """
+
+    kind = "attitude"
+
+    def __init__(self, name: str, mass_kg: float, surface: TanSlidingSurface, ndob: GeneralizedNdob,
+                 limits: ForceLimits | None = None, description: str = "") -> None:
+        super().__init__(name, mass_kg)
+        self.surface = surface
+        self.ndob = ndob
+        self.limits = limits or ForceLimits()
+        self.description = description
+        self._u_prev: Vec3 = hover_force(mass_kg)
+        self.last_output: ControlOutput | None = None
+        self.last_s: Vec3 = (0.0, 0.0, 0.0)
+
+    def set_limits(self, limits: ForceLimits) -> None:
+        self.limits = limits
+
+    def freeze(self, frozen: bool) -> None:
+        super().freeze(frozen)
+        self.ndob.freeze(frozen)
+
+    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
+        u0 = hover_force(self.mass_kg)
+        if previous_output is not None and is_finite3(previous_output.force_ned):
+            u0 = previous_output.force_ned
+        self.ndob.reset()
+        self._u_prev = u0
+
+    def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:
+        if not (is_finite3(meas.position_ned) and is_finite3(meas.velocity_ned) and is_finite3(ref.position_ned)):
+            return ControlOutput(self._u_prev, self._u_prev, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref.yaw, False, False)
+        m = self.mass_kg
+        f_hat = self.ndob.update(meas.velocity_ned, self._u_prev, (0.0, 0.0, m * GRAVITY), dt)
+        u_t = [0.0, 0.0, 0.0]
+        s_out = [0.0, 0.0, 0.0]
+        g = (0.0, 0.0, GRAVITY)
+        acc = ref.accel_ned if is_finite3(ref.accel_ned) else (0.0, 0.0, 0.0)
+        vel = ref.velocity_ned if is_finite3(ref.velocity_ned) else (0.0, 0.0, 0.0)
+        for i in range(3):
+            e = meas.position_ned[i] - ref.position_ned[i]
+            de = meas.velocity_ned[i] - vel[i]
+            a, s_out[i] = self.surface.accel(e, de)
+            u_t[i] = m * (acc[i] - g[i] + a)
+        raw = (u_t[0] - f_hat[0], u_t[1] - f_hat[1], u_t[2] - f_hat[2])
+        valid = is_finite3(raw)
+        if not valid:
+            raw = hover_force(m)
+        limited, cut = self.limits.apply(raw)
+        self._u_prev = limited
+        self.last_s = (s_out[0], s_out[1], s_out[2])
+        out = ControlOutput(limited, (u_t[0], u_t[1], u_t[2]), (-f_hat[0], -f_hat[1], -f_hat[2]), f_hat,
+                            ref.yaw, cut, valid)
+        self.last_output = out
+        return out
+
+    def key_gains(self) -> dict[str, float]:
+        s = self.surface
+        out = {"alpha1": s.alpha1, "alpha2": s.alpha2, "beta1": s.beta1, "beta2": s.beta2, "k_t": s.k_t, "M": s.M}
+        out.update({f"gndob.{k}": v for k, v in self.ndob.key_gains().items()})
+        return out

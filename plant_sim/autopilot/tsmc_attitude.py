@@ -1,0 +1,74 @@
+"""Seed 002's rotational loop (eqs. 25, 54–56): Rodrigues-parameter terminal SMC + finite-time
+generalized NDOB on J ω. The attitude half of ``tsmc_gndob``; it belongs onboard (a custom PX4 module).
+
+Error attitude q_e = q_d* ⊗ q (body relative to desired), Rodrigues parameters ρ = q_e,vec / q_e,w
+(shortest rotation), ρ̇ = H(ρ) ω with H = ½ (I + [ρ×] + ρ ρᵀ). The desired body rate ω_d is taken as
+zero (the station sends attitude only; seed 002's R ω̇_d − [ω×] R ω_d terms are dropped: CHOICE).
+
+    s2 = ρ̇ + α3 ρ + α4 sig^(p2/q2)(ρ)                                        (eq. 54)
+    τ  = J H⁻¹ (ρ̈* − Ḣ ω) + ω × J ω − f̂2,   ρ̈* = −α3 ρ̇ − α4 (p2/q2)|ρ|^((p2−q2)/q2) ρ̇ + F2(s2) − M2 sign s2   (eq. 55)
+    f̂2: eq. 25 on the body momentum J ω with the applied torque and −ω × J ω.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gcs.control.estimators.gndob import GeneralizedNdob
+from gcs.control.feedback.tsmc import TanSlidingSurface
+
+
+def quat_conj(q):
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+                     w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+                     w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def skew(v):
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+class TsmcAttitudeController:
+    """torque = update(q, ω, q_d, dt); J the (nominal) inertia diagonal."""
+
+    name = "tsmc_gndob"
+
+    def __init__(self, inertia_diag, surface: TanSlidingSurface, ndob: GeneralizedNdob) -> None:
+        self.J = np.asarray(inertia_diag, dtype=float)
+        self.surface = surface
+        self.ndob = ndob
+        self._tau_prev = np.zeros(3)
+        self.torque_estimate = np.zeros(3)
+
+    def reset(self) -> None:
+        self.ndob.reset()
+        self._tau_prev = np.zeros(3)
+
+    def update(self, q, omega, q_d, dt: float) -> np.ndarray:
+        q = np.asarray(q, float)
+        w = np.asarray(omega, float)
+        J = self.J
+        Jw = J * w
+        gyro = np.cross(w, Jw)
+        f2 = np.asarray(self.ndob.update(tuple(w), tuple(self._tau_prev), tuple(-gyro), dt))
+        self.torque_estimate = f2
+        qe = quat_mul(quat_conj(np.asarray(q_d, float)), q)
+        if qe[0] < 0.0:
+            qe = -qe
+        rho = qe[1:] / max(qe[0], 1e-6)
+        H = 0.5 * (np.eye(3) + skew(rho) + np.outer(rho, rho))
+        rho_dot = H @ w
+        Hdot = 0.5 * (skew(rho_dot) + np.outer(rho_dot, rho) + np.outer(rho, rho_dot))
+        acc = np.empty(3)
+        for i in range(3):
+            acc[i], _ = self.surface.accel(float(rho[i]), float(rho_dot[i]))
+        tau = J * np.linalg.solve(H, acc - Hdot @ w) + gyro - f2
+        self._tau_prev = tau
+        return tau
