@@ -1,0 +1,142 @@
+"""Seeds 002 / 004 laws: component tests on the ideal wrench plant (gcs.trials.ideal_plant) and the
+paper-mode numbers, asserted loosely where they are met (see docs/REPRODUCTION.md for the rest)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gcs.control.base import Measurement, Reference
+from gcs.control.estimators.gndob import GeneralizedNdob, sig
+from gcs.control.feedback.ppdsc import PrescribedBound
+from gcs.control.feedback.tsmc import TanSlidingSurface
+from gcs.control.registry import CONTROLLER_NAMES, make_controller
+from gcs.trials.ideal_plant import (IdealWrenchPlant, attitude_from_force, load_ideal_trial, make_attitude,
+                                    quat_to_rot, run_ideal)
+from plant_sim.autopilot.dsc_attitude import DscAttitudeController
+
+NEW = ("tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc")
+
+
+@pytest.mark.parametrize("name", NEW)
+def test_registered_and_hovers_on_a_point_mass(name):
+    assert name in CONTROLLER_NAMES
+    m, dt = 1.5, 0.02
+    c = make_controller(name, m, dt=dt)
+    p, v = np.array([0.3, -0.2, -1.2]), np.zeros(3)
+    c.reset(Measurement(0.0, tuple(p), tuple(v)))
+    for k in range(1500):
+        out = c.update(Measurement(k * dt, tuple(p), tuple(v)), Reference((0.0, 0.0, -1.0)), dt)
+        a = np.array([0.0, 0.0, 9.80665]) + (np.array(out.force_ned) + np.array([0.5, 1.0, 0.0])) / m
+        v = v + a * dt
+        p = p + v * dt
+    assert np.linalg.norm(p - np.array([0.0, 0.0, -1.0])) < 0.02
+
+
+def test_gndob_converges_in_finite_time_faster_than_the_traditional_one():
+    """Seed 002 case 2's claim in miniature: after a step of the disturbance the finite-time observer
+    (ϱ = 0.7) is within 5 % well before the traditional generalized NDOB (ϱ = 1), same λ."""
+    def settle(rho):
+        ob = GeneralizedNdob((2.0, 2.0, 2.0), 8.0, 2.0, rho)
+        v, dt, last_out = [0.0] * 3, 0.02, 0.0
+        for k in range(1000):
+            F = 4.0 if k * dt >= 1.0 else 0.0
+            f = ob.update(v, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), dt)
+            if k * dt >= 1.0 and abs(f[0] - F) > 0.2:
+                last_out = k * dt - 1.0          # the last time outside the 5 % band
+            v = [v[0] + dt * F / 2.0, 0.0, 0.0]
+        return last_out
+    fast, slow = settle(0.7), settle(1.0)
+    assert fast < 0.5                    # seed 002 case 2: "less than 0.5 sec"
+    assert fast < slow
+
+
+def test_tan_compensator_reaches_the_surface_and_stays_in_its_domain():
+    s_law = TanSlidingSurface(1.2, 0.2, 5, 7, 3000.0, 2.0, 0.5, 50.0, 0.0)
+    assert s_law.compensator(0.0) == 0.0
+    # ṡ = F(s): |s| decreases monotonically and reaches ~0 in finite time (the η < 1 term)
+    s, dt, t_hit = 20.0, 0.001, None
+    for k in range(20000):
+        s += dt * s_law.compensator(s)
+        if abs(s) < 1e-3 and t_hit is None:
+            t_hit = k * dt
+    assert t_hit is not None and t_hit < 20.0
+    assert sig(-8.0, 1.0 / 3.0) == pytest.approx(-2.0)
+
+
+def test_prescribed_bound_is_respected_on_the_seed004_step():
+    trial = load_ideal_trial("step_seed004_paper")
+    for name in ("ppdsc", "ppaisc"):
+        run = run_ideal(trial, name)
+        c = make_controller(name, trial.mass)
+        bound: PrescribedBound = c.bound
+        err = run.ref - run.pos       # the paper's e = x_d − x
+        for k in range(0, len(run.t), 25):
+            for i in range(3):
+                assert bound.inside(err[k, i], run.t[k]), (name, run.t[k], i, err[k, i])
+
+
+def test_ppaisc_keeps_the_inclination_and_rotor_limits():
+    trial = load_ideal_trial("step_seed004_paper")
+    run = run_ideal(trial, "ppaisc")
+    assert run.rotor_N is not None
+    assert run.rotor_N.min() >= 0.06 - 1e-9 and run.rotor_N.max() <= 6.1049 + 1e-9
+    assert run.metrics["mia_deg"] < 15.0 * 1.1      # the command is limited to 15°; attitude lag adds a little
+    c = make_controller("ppaisc", trial.mass, dt=trial.dt)
+    p, v = np.zeros(3), np.zeros(3)
+    c.reset(Measurement(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
+    for k in range(500):
+        out = c.update(Measurement(k * 0.002, tuple(p), tuple(v)), Reference((5.0, 5.0, 0.0)), 0.002)
+        f = np.array(out.force_ned)
+        assert math.degrees(math.acos(-f[2] / np.linalg.norm(f))) <= 15.0 + 1e-6
+
+
+def test_dsc_attitude_yaw_gives_way_first_under_saturation():
+    att = DscAttitudeController((5.196e-3, 5.196e-3, 10.272e-3), saturate=True)
+    cmd = att.Phi_inv @ np.array([0.2, 0.0, 0.5, 7.0])
+    out = att._yaw_first(cmd)
+    wrench = att.Phi @ out
+    assert np.all(out >= 0.06 - 1e-9) and np.all(out <= 6.1049 + 1e-9)
+    assert wrench[0] == pytest.approx(0.2) and wrench[3] == pytest.approx(7.0)
+    assert 0.0 < wrench[2] < 0.5
+
+
+def test_attitude_from_force_points_the_thrust_along_the_force():
+    q, T = attitude_from_force((1.0, -2.0, -15.0), 0.3)
+    R = quat_to_rot(q)
+    assert T == pytest.approx(math.sqrt(1 + 4 + 225))
+    assert np.allclose(-T * R[:, 2], (1.0, -2.0, -15.0))
+
+
+def test_tsmc_attitude_tracks_a_tilt_against_a_torque():
+    trial = load_ideal_trial("spiral_seed002_paper")
+    att = make_attitude(trial, "tsmc_gndob")
+    plant = IdealWrenchPlant(2.0, trial.inertia, (0, 0, 0), (0, 0, 0))
+    q_d, T = attitude_from_force((2.0, -3.0, -19.6), 0.0)
+    for _ in range(150):
+        tau, _, _ = att.fn(plant.q, plant.w, q_d, T, 0.02)
+        plant.step(T, tau, (0, 0, 0), (0.1, 0.2, 0.3), 0.02)
+    err = 2.0 * math.degrees(math.acos(min(1.0, abs(float(np.dot(plant.q, q_d))))))
+    assert err < 0.5
+
+
+def test_seed002_paper_mode_z_matches_table1():
+    """Table 1 z (0.0346 m) is met within 20 %; x and y are far below the table on the printed
+    reading of eq. 70 (documented in docs/REPRODUCTION.md), so only an upper bound is asserted."""
+    trial = load_ideal_trial("spiral_seed002_paper")
+    m = run_ideal(trial, "tsmc_gndob").metrics
+    assert not m["crashed"]
+    assert m["rms_m"][2] == pytest.approx(0.0346, rel=0.2)
+    assert m["rms_m"][0] < 0.1418 * 1.2 and m["rms_m"][1] < 0.1471 * 1.2
+
+
+def test_seed004_paper_mode_table2_rows():
+    trial = load_ideal_trial("step_seed004_paper")
+    rows = {"ppdsc": (1.6102, 1.2179, 22.3933), "ppaisc": (1.69476, 1.2330, 15.0335)}
+    for name, (ise, itae, mia) in rows.items():
+        m = run_ideal(trial, name).metrics
+        assert m["ise"] == pytest.approx(ise, rel=0.2)
+        assert m["itae"] == pytest.approx(itae, rel=0.2)
+        assert m["mia_deg"] == pytest.approx(mia, rel=0.2)
