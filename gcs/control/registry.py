@@ -192,7 +192,7 @@ def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn, act: 
     fb = root.section("feedback")
     law = fb.string("law", choices=FEEDBACK_LAWS)
     if law in SEED_002_004_LAWS:
-        return _build_seed002_004(name, m, root, fb, law)
+        return _build_seed002_004(name, m, root, fb, law, act)
 
     if law in ("px4", "onboard"):
         params = _px4_params(fb)
@@ -304,9 +304,11 @@ def _px4_params(fb: Section) -> PositionControlParams:
 SEED_002_004_LAWS = ("tsmc", "ppdsc")
 
 
-def _build_seed002_004(name: str, m: float, root: Section, fb: Section, law: str) -> PositionController:
+def _build_seed002_004(name: str, m: float, root: Section, fb: Section, law: str, act: _Actuation) -> PositionController:
     description = root.string("description", "")
     est = root.section("estimator", required=False)
+    # the observers' input model, as for the seed 003 observers ("paper": the command felt at once)
+    input_model = act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS))
     if law == "tsmc":
         from gcs.control.estimators.gndob import GeneralizedNdob
         from gcs.control.feedback.tsmc import TanSlidingSurface, TsmcGndobController
@@ -326,7 +328,7 @@ def _build_seed002_004(name: str, m: float, root: Section, fb: Section, law: str
         est.done()
         limits = _limits(root, m)
         root.done()
-        return TsmcGndobController(name, m, surface, ndob, limits, description)
+        return TsmcGndobController(name, m, surface, ndob, limits, description, input_model, act.clock)
     from gcs.control.estimators.neso import VelocityEso
     from gcs.control.feedback.ppdsc import PpdscController, PrescribedBound
 
@@ -342,4 +344,5 @@ def _build_seed002_004(name: str, m: float, root: Section, fb: Section, law: str
     est.done()
     limits = _limits(root, m)
     root.done()
-    return PpdscController(name, m, k1, k2, bound, eso, limits=limits, description=description, **ctl_kw)
+    return PpdscController(name, m, k1, k2, bound, eso, limits=limits, description=description,
+                           input_model=input_model, clock=act.clock, **ctl_kw)

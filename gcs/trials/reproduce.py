@@ -500,6 +500,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   " plant takes any torque; ours has rotors: " + yaw_authority_note("quad2kg", 0.3) +
                   " 'yaw turns' counts how far the heading wandered in the window.",
                   "", spiral_section(load_runs(run_dirs["spiral_quad2kg"] / "results.json")), ""]
+    parts += seed002_004_sections(run_dirs)   # seeds 002/004 (paper mode + rig): see the end of this file
     for title, text in (notes or {}).items():
         parts += [f"## {title}", "", text.rstrip(), ""]
     return "\n".join(parts).rstrip() + "\n"
@@ -567,6 +568,7 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
             print(f"reproduce: trial {name} had failures (exit {code}); its rows may be missing", file=sys.stderr)
         if (out / "results.json").exists():
             dirs[name] = out
+    dirs.update(run_seed002_004(out_root, seeds, jobs))   # seeds 002/004: see the end of this file
     return dirs
 
 
@@ -640,3 +642,125 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# ---- seeds 002 / 004: paper mode (ideal wrench plant) and the rig rows -----------------------------
+# Kept in these functions; build_document / run_all call them through one hook each.
+
+SEED002_TABLE1 = {"tsmc_gndob": (0.1418, 0.1471, 0.0346)}
+SEED004_TABLE2 = {  # ISE, ITAE, MIA (deg), VTF, RMSEEFD, RMSEETD
+    "seed004_pid": (2.3334, 2.4060, 19.5259, 3.3635, None, None),
+    "seed004_adrc": (1.8498, 1.9539, 23.8298, 3.0931, 1.8140, 4.0141),
+    "ppdsc": (1.6102, 1.2179, 22.3933, 2.9834, 1.5764, 3.2063),
+    "ppaisc": (1.69476, 1.2330, 15.0335, 2.2569, 0.6319, 2.1411),
+}
+SEED002_004_PAPER_TRIALS = ("spiral_seed002_paper", "step_seed004_paper")
+SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in",)
+SEED002_004_NEW = ("tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc")
+
+
+def _pct(ours: float | None, paper: float | None) -> str:
+    if ours is None or paper is None or paper == 0:
+        return "–"
+    return f"{100.0 * (ours - paper) / paper:+.0f} %"
+
+
+def seed002_paper_section(result: dict[str, Any]) -> str:
+    """Markdown: seed 002 Table 1 against the paper-mode run (gcs.trials.ideal_plant)."""
+    lines = ["| controller | RMS x (m) | RMS y (m) | RMS z (m) | paper x y z (m) | difference x / y / z |",
+             "|---|---|---|---|---|---|"]
+    for run in result.get("runs", []):
+        m = run["metrics"]
+        paper = SEED002_TABLE1.get(run["controller"])
+        rms = m["rms_m"]
+        diff = " / ".join(_pct(rms[i], paper[i]) for i in range(3)) if paper else "–"
+        lines.append(f"| `{run['controller']}` | {rms[0]:.4f} | {rms[1]:.4f} | {rms[2]:.4f} | "
+                     + (" ".join(f"{v:g}" for v in paper) if paper else "–") + f" | {diff} |")
+    return "\n".join(lines) + "\n"
+
+
+def seed004_paper_section(result: dict[str, Any]) -> str:
+    """Markdown: seed 004 Table 2 against the paper-mode run (disturbance RMSEs in m/s², rad/s²)."""
+    keys = ("ise", "itae", "mia_deg", "vtf", "rmse_force_est", "rmse_torque_est")
+    lines = ["| controller | source | ISE | ITAE | MIA (deg) | VTF | RMSEEFD | RMSEETD |",
+             "|---|---|---|---|---|---|---|---|"]
+    for run in result.get("runs", []):
+        m = run["metrics"]
+        paper = SEED004_TABLE2.get(run["controller"])
+        if paper:
+            lines.append(f"| {run['controller']} | paper | " + " | ".join(_f(v, 4) for v in paper) + " |")
+        lines.append(f"| `{run['controller']}` | paper mode | " + " | ".join(_f(m.get(k), 4) for k in keys) + " |")
+        if paper:
+            lines.append("| | difference | " + " | ".join(_pct(m.get(k), p) for k, p in zip(keys, paper)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def seed002_004_rig_section(runs_by_trial: dict[str, list[dict[str, Any]]]) -> str:
+    """Markdown: the new controllers (and the others flown beside them) on the rig, fast mode."""
+    lines = ["| trial | controller | RMS x y z (cm) | MaxAE x y z (cm) | ISE | MIA (deg) | crashed |",
+             "|---|---|---|---|---|---|---|"]
+    for trial, runs in runs_by_trial.items():
+        for label, rs in by_label(runs).items():
+            crashed = sum(1 for r in rs if r.get("crashed"))
+            lines.append(f"| {trial} | `{label}` | {_vec3(rs, 'rms_cm')} | {_vec3(rs, 'max_cm')} | "
+                         f"{_pm(metric_stats(rs, 'ise'), len(rs), 3)} | {_pm(metric_stats(rs, 'mia_deg'), len(rs), 1)} | "
+                         f"{crashed}/{len(rs)} |")
+    return "\n".join(lines) + "\n"
+
+
+def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
+    """The document's seed 002 / 004 parts (paper mode + rig), from what run_seed002_004 wrote."""
+    parts: list[str] = []
+    p2 = run_dirs.get("spiral_seed002_paper")
+    if p2 is not None and (p2 / "ideal.json").exists():
+        parts += ["## Seed 002 paper mode (`spiral_seed002_paper`, ideal wrench plant)", "",
+                  "The control law against its own paper before the rig: a rigid body taking the commanded thrust"
+                  " and torque directly, exact full state, 0.02 s step, station and attitude law in lock-step"
+                  " (`gcs/trials/ideal_plant.py`; no MAVLink). Gains as printed; see the trial file for the unprinted"
+                  " ones.", "", seed002_paper_section(json.loads((p2 / "ideal.json").read_text())), ""]
+    p4 = run_dirs.get("step_seed004_paper")
+    if p4 is not None and (p4 / "ideal.json").exists():
+        parts += ["## Seed 004 paper mode (`step_seed004_paper`, ideal wrench plant)", "",
+                  "Same runner, seed 004's vehicle, step to (1, 1, 1) with the constant disturbances read as"
+                  " accelerations (seed 004 eq. 1); 0.002 s step (not printed). RMSEEFD / RMSEETD in m/s² and rad/s².",
+                  "", seed004_paper_section(json.loads((p4 / "ideal.json").read_text())), ""]
+    rig = {t: load_runs(run_dirs[t] / "results.json") for t in SEED002_004_RIG_TRIALS + ("seed002_004_hover_wind",
+                                                                                         "seed002_004_step")
+           if t in run_dirs and (run_dirs[t] / "results.json").exists()}
+    if rig:
+        parts += ["## Seeds 002 / 004 on the rig (fast mode)", "",
+                  "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller (the"
+                  " onboard halves are not yet selectable in the simulated autopilot). `spiral_quad2kg_18in` flies"
+                  " seed 002's spiral on `quad2kg_18in` (18\" props, c = 0.032 m: ≈ 0.8 N·m of yaw against the"
+                  " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), ""]
+    return parts
+
+
+def run_seed002_004(out_root: Path, seeds: int = 1, jobs: int | None = None) -> dict[str, Path]:
+    """Paper mode for seeds 002/004 (ideal plant, results in DIR/ideal.json) and their rig trials."""
+    import dataclasses
+
+    from gcs.trials.cli import check_controllers, execute
+    from gcs.trials.config import load_trial
+    from gcs.trials.ideal_plant import run_trial
+
+    dirs: dict[str, Path] = {}
+    for name in SEED002_004_PAPER_TRIALS:
+        out = out_root / name
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "ideal.json").write_text(json.dumps(run_trial(name), indent=2))
+        dirs[name] = out
+    rig = [(t, load_trial(t)) for t in SEED002_004_RIG_TRIALS]
+    hover = load_trial("hover_wind")
+    rig.append(("seed002_004_hover_wind", dataclasses.replace(hover, name="hover_wind (seeds 002/004)")
+                .select(list(SEED002_004_NEW))))
+    step = load_trial("step_ma2022")
+    rig.append(("seed002_004_step", dataclasses.replace(step, name="step_ma2022 (seeds 002/004)")
+                .select(list(SEED002_004_NEW))))
+    for name, cfg in rig:
+        check_controllers(cfg)
+        out = out_root / name
+        execute(cfg, out, seeds=seeds, realtime=False, jobs=jobs, plots=False, quiet=True)
+        if (out / "results.json").exists():
+            dirs[name] = out
+    return dirs

@@ -117,8 +117,8 @@ class DscAttitudeController:
         z = self.zeta2
         pe = self.Phi @ eps
         nz = float(z @ z)
-        dz = -self.kappa2 * z + pe
+        c = self.kappa2
         if math.sqrt(nz) >= self.delta2:
             G = np.concatenate([e4 / self.J, [0.0]])
-            dz -= (abs(float(G @ pe)) + 0.5 * float(pe @ pe)) / nz * z
-        self.zeta2 = z + dt * dz
+            c += (abs(float(G @ pe)) + 0.5 * float(pe @ pe)) / nz
+        self.zeta2 = (z + dt * pe) / (1.0 + dt * c)     # damping terms semi-implicit (see ppdsc's ζ1)

@@ -27,17 +27,18 @@ class PrescribedBound:
         self.rho0, self.rho_inf, self.rate = float(rho0), float(rho_inf), float(rate)
         self.lo, self.hi = float(delta_lo), float(delta_hi)
 
-    def rho(self, t: float) -> tuple[float, float]:
+    def rho(self, t: float, rho0: float | None = None) -> tuple[float, float]:
+        r0 = self.rho0 if rho0 is None else rho0
         ex = math.exp(-self.rate * t)
-        return (self.rho0 - self.rho_inf) * ex + self.rho_inf, -self.rate * (self.rho0 - self.rho_inf) * ex
+        return (r0 - self.rho_inf) * ex + self.rho_inf, -self.rate * (r0 - self.rho_inf) * ex
 
     def transform(self, e: float, rho: float) -> float:
         r = e / rho
         r = min(max(r, -self.lo + 1e-6), self.hi - 1e-6)    # outside the funnel: clip (the transform is infinite)
         return 0.5 * math.log((self.lo + r) / (self.hi - r))
 
-    def inside(self, e: float, t: float) -> bool:
-        rho, _ = self.rho(t)
+    def inside(self, e: float, t: float, rho0: float | None = None) -> bool:
+        rho, _ = self.rho(t, rho0)
         return -self.lo * rho < e < self.hi * rho
 
 
@@ -47,8 +48,12 @@ class PpdscController(PositionController):
     def __init__(self, name: str, mass_kg: float, k1, k2, bound: PrescribedBound, eso: VelocityEso,
                  tau_filter: float = 0.01, *, tilt_limit_deg: float | None = None, k_zeta1: float = 0.5,
                  kappa1: float = 5.0, delta1: float = 1e-3, limits: ForceLimits | None = None,
-                 description: str = "") -> None:
+                 description: str = "", input_model=None, clock=None) -> None:
         super().__init__(name, mass_kg)
+        self.input_model = input_model   # the ESO's applied force (see TsmcGndobController)
+        self.clock = clock
+        if input_model is not None:
+            input_model.reset(hover_force(mass_kg))
         self.k1 = tuple(float(k) for k in k1)
         self.k2 = tuple(float(k) for k in k2)
         self.bound = bound
@@ -63,6 +68,8 @@ class PpdscController(PositionController):
     def _reset_state(self, u0: Vec3) -> None:
         self._u_prev = u0
         self._t0 = None
+        self._rho0 = self.bound.rho0
+        self.reanchors = 0
         self.x2d = None
         self.zeta1 = [0.0, 0.0]
         self.eso.reset()
@@ -80,6 +87,8 @@ class PpdscController(PositionController):
         if previous_output is not None and is_finite3(previous_output.force_ned):
             u0 = previous_output.force_ned
         self._reset_state(u0)
+        if self.input_model is not None:
+            self.input_model.reset(u0, meas.t, 0.0, meas.battery_v)
 
     def restart_at(self, t0: float) -> None:
         """Restart the prescribed funnel at time t0 (e.g. when a step of the reference starts)."""
@@ -91,9 +100,20 @@ class PpdscController(PositionController):
         m = self.mass_kg
         if self._t0 is None:
             self._t0 = meas.t
-        a_app = (self._u_prev[0] / m, self._u_prev[1] / m, self._u_prev[2] / m + GRAVITY)
+        u_felt = self.input_model.observe(meas.t, meas.battery_v) if self.input_model is not None else self._u_prev
+        a_app = (u_felt[0] / m, u_felt[1] / m, u_felt[2] / m + GRAVITY)
         d_hat = self.eso.update(meas.velocity_ned, a_app, dt)
-        rho, rho_dot = self.bound.rho(max(meas.t - self._t0, 0.0))
+        rho, rho_dot = self.bound.rho(max(meas.t - self._t0, 0.0), self._rho0)
+        emax = max(abs(ref.position_ned[i] - meas.position_ned[i]) for i in range(3))
+        edge = min(self.bound.lo, self.bound.hi) * rho
+        if emax > 0.9 * edge:
+            # Outside (or at the edge of) the funnel, e.g. a take-off or a jump of the reference that
+            # the paper's single step from t = 0 never has: the transform would be infinite. CHOICE:
+            # re-anchor the funnel here, ρ0' = max(ρ0, 2 |e| / δ), and let it decay again.
+            self._t0 = meas.t
+            self._rho0 = max(self.bound.rho0, 2.0 * emax / min(self.bound.lo, self.bound.hi))
+            self.reanchors += 1
+            rho, rho_dot = self.bound.rho(0.0, self._rho0)
         vel = ref.velocity_ned if is_finite3(ref.velocity_ned) else (0.0, 0.0, 0.0)
         x2_bar = [0.0, 0.0, 0.0]
         for i in range(3):
@@ -119,6 +139,8 @@ class PpdscController(PositionController):
             raw = hover_force(m)
         limited, cut = self.limits.apply(raw)
         self._u_prev = limited
+        if self.input_model is not None:
+            self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
         fd = (m * d_hat[0], m * d_hat[1], m * d_hat[2])
         out = ControlOutput(limited, u_t, (-fd[0], -fd[1], -fd[2]), fd, ref.yaw, cut or self._tilt_cut, valid)
         self.last_output = out
@@ -141,14 +163,15 @@ class PpdscController(PositionController):
             self._tilt_cut = False
         eps = [phi_bar[0] - u_phi[0], phi_bar[1] - u_phi[1]]
         if dt > 0.0:
+            # eq. 41, the damping terms (−κ1 ζ1 and the singular −c ζ1, c ~ 1/|ζ1|²) semi-implicit: an
+            # explicit step at 50 Hz overshoots through zero when c dt > 1 (measured: PPAISC oscillated)
             z = self.zeta1
             nz = z[0] * z[0] + z[1] * z[1]
-            dz = [-self.kappa1 * z[0] + eps[0], -self.kappa1 * z[1] + eps[1]]
+            c = self.kappa1
             if math.sqrt(nz) >= self.delta1:
                 e2 = [self.x2d[0] - meas.velocity_ned[0], self.x2d[1] - meas.velocity_ned[1]]
-                c = (abs(g1 * (e2[0] * eps[0] + e2[1] * eps[1])) + 0.5 * (eps[0] ** 2 + eps[1] ** 2)) / nz
-                dz = [dz[0] - c * z[0], dz[1] - c * z[1]]
-            self.zeta1 = [z[0] + dt * dz[0], z[1] + dt * dz[1]]
+                c += (abs(g1 * (e2[0] * eps[0] + e2[1] * eps[1])) + 0.5 * (eps[0] ** 2 + eps[1] ** 2)) / nz
+            self.zeta1 = [(z[0] + dt * eps[0]) / (1.0 + dt * c), (z[1] + dt * eps[1]) / (1.0 + dt * c)]
         h = math.hypot(u_phi[0], u_phi[1])
         cos_t = math.sqrt(max(1.0 - h * h, 1e-6))
         thrust = m * max(-fz, 0.1 * GRAVITY) / cos_t  # meet the vertical loop at the limited tilt

@@ -72,8 +72,14 @@ class TsmcGndobController(PositionController):
     kind = "attitude"
 
     def __init__(self, name: str, mass_kg: float, surface: TanSlidingSurface, ndob: GeneralizedNdob,
-                 limits: ForceLimits | None = None, description: str = "") -> None:
+                 limits: ForceLimits | None = None, description: str = "", input_model=None, clock=None) -> None:
         super().__init__(name, mass_kg)
+        # what the NDOB takes as the applied force: gcs.control.estimators.base.InputModel ("delay_lag":
+        # the commands through the uplink delay and the actuator response; "paper"/None: felt at once)
+        self.input_model = input_model
+        self.clock = clock
+        if input_model is not None:
+            input_model.reset(hover_force(mass_kg))
         self.surface = surface
         self.ndob = ndob
         self.limits = limits or ForceLimits()
@@ -95,12 +101,15 @@ class TsmcGndobController(PositionController):
             u0 = previous_output.force_ned
         self.ndob.reset()
         self._u_prev = u0
+        if self.input_model is not None:
+            self.input_model.reset(u0, meas.t, 0.0, meas.battery_v)
 
     def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:
         if not (is_finite3(meas.position_ned) and is_finite3(meas.velocity_ned) and is_finite3(ref.position_ned)):
             return ControlOutput(self._u_prev, self._u_prev, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref.yaw, False, False)
         m = self.mass_kg
-        f_hat = self.ndob.update(meas.velocity_ned, self._u_prev, (0.0, 0.0, m * GRAVITY), dt)
+        u_felt = self.input_model.observe(meas.t, meas.battery_v) if self.input_model is not None else self._u_prev
+        f_hat = self.ndob.update(meas.velocity_ned, u_felt, (0.0, 0.0, m * GRAVITY), dt)
         u_t = [0.0, 0.0, 0.0]
         s_out = [0.0, 0.0, 0.0]
         g = (0.0, 0.0, GRAVITY)
@@ -117,6 +126,8 @@ class TsmcGndobController(PositionController):
             raw = hover_force(m)
         limited, cut = self.limits.apply(raw)
         self._u_prev = limited
+        if self.input_model is not None:
+            self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
         self.last_s = (s_out[0], s_out[1], s_out[2])
         out = ControlOutput(limited, (u_t[0], u_t[1], u_t[2]), (-f_hat[0], -f_hat[1], -f_hat[2]), f_hat,
                             ref.yaw, cut, valid)
