@@ -141,3 +141,18 @@ def test_seed004_paper_mode_table2_rows():
         assert m["ise"] == pytest.approx(ise, rel=0.2)
         assert m["itae"] == pytest.approx(itae, rel=0.2)
         assert m["mia_deg"] == pytest.approx(mia, rel=0.2)
+
+
+@pytest.mark.parametrize("name", ("tsmc_gndob", "ppdsc"))
+def test_lock_step_hover_on_the_rig(name):
+    """The station halves over MAVLink in fast mode (hover_wind's vehicle, link and start), still air."""
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import run_fast
+
+    cfg = load_trial("hover_wind").select([name]).with_duration(20.0)
+    res = run_fast(cfg, cfg.entries[0], 1)
+    assert not res.crashed
+    t = res.record.t
+    late = (t > 15.0) & (t < 20.0)
+    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
+    assert np.nanmax(np.abs(err)) < 0.10
