@@ -47,6 +47,8 @@ class AutopilotGains:
     thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes (PX4: 0.0; 1.0 = the presets' quadratic motors)
     eso_bandwidth_hz: float = 4.0                                # attitude ESO poles (all at 2π·f), seed 003 Table V
     eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
+    attitude_controller: str = "px4"                             # onboard attitude law: "px4" | "tsmc_gndob" | "dsc" (plant_sim.autopilot.custom_attitude)
+    attitude_controller_hz: float = 250.0                        # rate of a custom attitude law (Python, between kernel calls)
 
 
 @dataclass(frozen=True)
@@ -206,6 +208,9 @@ def _gains(sec: Section) -> AutopilotGains:
         thr_mdl_fac=sec.number("thr_mdl_fac", d.thr_mdl_fac, min=0.0, max=1.0),
         eso_bandwidth_hz=sec.positive("eso_bandwidth_hz", d.eso_bandwidth_hz),
         eso_torque_limit_Nm=sec.positive("eso_torque_limit_Nm", d.eso_torque_limit_Nm),
+        attitude_controller=sec.string("attitude_controller", d.attitude_controller,
+                                       choices=("px4", "tsmc_gndob", "dsc")),
+        attitude_controller_hz=sec.number("attitude_controller_hz", d.attitude_controller_hz, min=50.0, max=2000.0),
     )
     sec.done()
     return g

@@ -55,6 +55,7 @@ C_SIZE = 20
 T_MODE, T_Q, T_THR, T_RATES, T_YAWFF = 0, 1, 5, 6, 9
 T_SIZE = 10
 MODE_ATTITUDE, MODE_RATES = 0.0, 1.0
+MODE_TORQUE = 2.0   # body torque (N·m in T_RATES) from an onboard custom attitude law (plant_sim.autopilot.custom_attitude)
 # flags
 F_ARMED, F_LANDED, F_ESO = 0, 1, 2
 # battery state
@@ -98,7 +99,16 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
             ctrl[C_ACC + i] += P[P_A_DGYRO] * (raw - ctrl[C_ACC + i])
             ctrl[C_WPREV + i] = x[10 + i]
             acc[i] = ctrl[C_ACC + i]
-        if armed:
+        if armed and targets[T_MODE] == MODE_TORQUE:
+            # a custom onboard attitude law (seed 002 / 004) gave the body torque: PX4's rate loop is bypassed
+            vsafe = vs if vs > 1e-6 else 1e-6
+            tau_n[0] = targets[T_RATES] / (P[P_SCALE_R] * vsafe)
+            tau_n[1] = targets[T_RATES + 1] / (P[P_SCALE_P] * vsafe)
+            tau_n[2] = targets[T_RATES + 2] / (P[P_SCALE_Y] * vsafe)
+            mix_quad_x(targets[T_THR], tau_n[0], tau_n[1], tau_n[2], P[P_TMIN_N], 1.0, tm, satp, satn)
+            for i in range(4):
+                ucmd[i] = command_from_normalized_thrust(tm[i], P[P_FAC_AP])
+        elif armed:
             if targets[T_MODE] == MODE_ATTITUDE:
                 sp_p, sp_q, sp_r = attitude_rate_setpoint(
                     x[6], x[7], x[8], x[9], targets[T_Q], targets[T_Q + 1], targets[T_Q + 2], targets[T_Q + 3],
@@ -279,6 +289,8 @@ class SimVehicle:
         self._ring = np.zeros((self._chunk + 16, 13))
         self._pack_constants()
         self._eso_on = bool(attitude_eso)
+        from plant_sim.autopilot.custom_attitude import make_custom_attitude
+        self._custom_att = make_custom_attitude(params)   # None: PX4's attitude + rate control
         self.reset()
 
     # ---------------------------------------------------------------- setup
@@ -603,7 +615,45 @@ class SimVehicle:
 
     # ---------------------------------------------------------------- stepping
     def advance(self, dt: float) -> None:
-        """Integrate ``dt`` seconds (rounded to whole physics steps; fractions carry over)."""
+        """Integrate ``dt`` seconds (rounded to whole physics steps; fractions carry over).
+
+        With a custom onboard attitude law (``[autopilot] attitude_controller``, not "px4") and an
+        attitude target, the law runs in Python every 1/attitude_controller_hz s on the true attitude and
+        gyro and hands the kernel a body torque (MODE_TORQUE); the rest of the model is unchanged."""
+        law = self._custom_att
+        if law is not None and (self.flags[F_LANDED] != 0.0 or not self.armed):
+            # on the ground PX4's loop (integrators held while landed) flies the take-off: the law's
+            # observer would integrate the ground reaction torque (measured: a flip at lift-off)
+            law.reset()
+            if self.targets[T_MODE] == MODE_TORQUE:
+                self.targets[T_MODE] = MODE_ATTITUDE
+                self.targets[T_RATES:T_RATES + 3] = 0.0
+            self._advance_physics(dt)
+            return
+        if law is None or self.targets[T_MODE] not in (MODE_ATTITUDE, MODE_TORQUE):
+            if law is not None and self.targets[T_MODE] == MODE_RATES:
+                law.reset()
+            self._advance_physics(dt)
+            return
+        try:
+            left = float(dt)
+        except (TypeError, ValueError):
+            return
+        if not (left > 0.0 and math.isfinite(left)):
+            return
+        while left > 1e-12:
+            piece = min(left, law.period_s)
+            x = self.x
+            T = self._out[O_T:O_T + 4]            # the rotor thrusts now (ESC telemetry): the torque that acts
+            applied = np.array([-float(self._pos[:, 1] @ T), float(self._pos[:, 0] @ T),
+                                float(self._spin @ T) * self.params.torque_coeff_m])
+            tau = law.torque(x[6:10], x[10:13], self.targets[T_Q:T_Q + 4], law.period_s, applied)
+            self.targets[T_MODE] = MODE_TORQUE
+            self.targets[T_RATES:T_RATES + 3] = tau
+            self._advance_physics(piece)
+            left -= piece
+
+    def _advance_physics(self, dt: float) -> None:
         try:
             dt = float(dt)
         except (TypeError, ValueError):

@@ -156,3 +156,27 @@ def test_lock_step_hover_on_the_rig(name):
     late = (t > 15.0) & (t < 20.0)
     err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
     assert np.nanmax(np.abs(err)) < 0.10
+
+
+def test_onboard_tsmc_attitude_is_selectable_and_tracks():
+    """[autopilot] attitude_controller = "tsmc_gndob": seed 002's rotational loop flies the simulated
+    vehicle (rotors, 50 ms ESCs) through the kernel's torque mode, against a constant torque."""
+    from plant_sim.params import load_vehicle
+    from plant_sim.vehicle import SimVehicle
+
+    params = load_vehicle("quad2kg_18in_tsmc")
+    assert params.gains.attitude_controller == "tsmc_gndob"
+    v = SimVehicle(params)
+    v.reset(position_ned=(0.0, 0.0, -5.0), hovering=True)
+    v.set_armed(True)
+    q = (math.cos(0.05), math.sin(0.05), 0.0, 0.0)
+    worst = 0.0
+    for k in range(200):
+        v.set_attitude_target(q, v.hover_thrust_norm())
+        v.set_external_disturbance((0.0, 0.0, 0.0), (0.1, 0.2, 0.3))
+        v.advance(0.02)
+        if k > 100:
+            c = abs(float(np.dot(v.state.q_wxyz, q)))
+            worst = max(worst, 2.0 * math.degrees(math.acos(min(1.0, c))))
+    assert worst < 0.5
+    assert load_vehicle("quad2kg_18in").gains.attitude_controller == "px4"

@@ -40,8 +40,14 @@ class TsmcAttitudeController:
 
     name = "tsmc_gndob"
 
-    def __init__(self, inertia_diag, surface: TanSlidingSurface, ndob: GeneralizedNdob) -> None:
+    def __init__(self, inertia_diag, surface: TanSlidingSurface, ndob: GeneralizedNdob,
+                 actuator_tau_s: float = 0.0) -> None:
         self.J = np.asarray(inertia_diag, dtype=float)
+        # the NDOB's applied torque: the command through a first-order actuator lag (the ESC τ; 0 = the
+        # paper's "felt at once"). Measured: with 50 ms ESCs and the command taken as felt, the loop diverges.
+        self.actuator_tau_s = float(actuator_tau_s)
+        self._tau_felt = np.zeros(3)
+        self.applied_torque = None   # set by the caller each step when the acting torque is measured
         self.surface = surface
         self.ndob = ndob
         self._tau_prev = np.zeros(3)
@@ -50,6 +56,7 @@ class TsmcAttitudeController:
     def reset(self) -> None:
         self.ndob.reset()
         self._tau_prev = np.zeros(3)
+        self._tau_felt = np.zeros(3)
 
     def update(self, q, omega, q_d, dt: float) -> np.ndarray:
         q = np.asarray(q, float)
@@ -57,7 +64,13 @@ class TsmcAttitudeController:
         J = self.J
         Jw = J * w
         gyro = np.cross(w, Jw)
-        f2 = np.asarray(self.ndob.update(tuple(w), tuple(self._tau_prev), tuple(-gyro), dt))
+        if self.applied_torque is not None:
+            self._tau_felt = self.applied_torque      # measured (rotor thrusts): lag and saturation included
+        elif self.actuator_tau_s > 0.0 and dt > 0.0:
+            self._tau_felt = self._tau_felt + (1.0 - np.exp(-dt / self.actuator_tau_s)) * (self._tau_prev - self._tau_felt)
+        else:
+            self._tau_felt = self._tau_prev
+        f2 = np.asarray(self.ndob.update(tuple(w), tuple(self._tau_felt), tuple(-gyro), dt))
         self.torque_estimate = f2
         qe = quat_mul(quat_conj(np.asarray(q_d, float)), q)
         if qe[0] < 0.0:
