@@ -340,6 +340,8 @@ def score_ideal(trial: IdealTrial, run: IdealRun) -> dict[str, Any]:
     rmse_f = float(np.sqrt(np.mean(np.sum((fe - ft) ** 2, axis=1))))
     if accel:
         rmse_f /= trial.mass
+    if not np.any(fe):
+        rmse_f = None          # no force estimator (e.g. the cascade PID)
     rmse_t = None
     if run.tq_est is not None:
         te, tq = run.tq_est[sel], run.tq_true[sel]
@@ -355,6 +357,8 @@ def score_ideal(trial: IdealTrial, run: IdealRun) -> dict[str, Any]:
         "itae": float(np.trapezoid(tt * ab, t)),
         "mia_deg": float(np.max(run.tilt_deg[sel])),
         "vtf": float(np.var(thrust)),
+        # another reading of VTF: the variance of the individual rotor forces (all four pooled), N²
+        "vtf_rotors": float(np.var(run.rotor_N[sel])) if run.rotor_N is not None else None,
         "rmse_force_est": rmse_f,
         "rmse_torque_est": rmse_t,
         "disturbance_units": "m/s², rad/s²" if accel else "N, N·m",
