@@ -568,7 +568,8 @@ def run_all(out_root: Path, seeds: int, jobs: int | None, trials: tuple[str, ...
             print(f"reproduce: trial {name} had failures (exit {code}); its rows may be missing", file=sys.stderr)
         if (out / "results.json").exists():
             dirs[name] = out
-    dirs.update(run_seed002_004(out_root, seeds, jobs))   # seeds 002/004: see the end of this file
+    if "spiral_quad2kg" in trials or "step_ma2022" in trials:   # seeds 002/004: see the end of this file
+        dirs.update(run_seed002_004(out_root, seeds, jobs))
     return dirs
 
 
