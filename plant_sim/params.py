@@ -49,6 +49,8 @@ class AutopilotGains:
     eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
     attitude_observer: str = "none"                              # onboard torque observer (autopilot/attitude_eso.py
                                                                  # ATTITUDE_OBSERVERS: eso, ndo, reso, ftndo, fxtndo, ftsdo)
+    attitude_controller: str = "px4"                             # onboard attitude law: "px4" | "tsmc_gndob" | "dsc" (plant_sim.autopilot.custom_attitude)
+    attitude_controller_hz: float = 250.0                        # rate of a custom attitude law (Python, between kernel calls)
 
 
 @dataclass(frozen=True)
@@ -210,6 +212,9 @@ def _gains(sec: Section) -> AutopilotGains:
         eso_torque_limit_Nm=sec.positive("eso_torque_limit_Nm", d.eso_torque_limit_Nm),
         attitude_observer=sec.string("attitude_observer", d.attitude_observer,
                                      choices=("none", "eso", "ndo", "reso", "ftndo", "fxtndo", "ftsdo")),
+        attitude_controller=sec.string("attitude_controller", d.attitude_controller,
+                                       choices=("px4", "tsmc_gndob", "dsc")),
+        attitude_controller_hz=sec.number("attitude_controller_hz", d.attitude_controller_hz, min=50.0, max=2000.0),
     )
     sec.done()
     return g

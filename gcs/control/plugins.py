@@ -76,6 +76,9 @@ class FeedbackPlugin:
     law: str
     from_config: Callable[..., Any]   # (fb Section, BuildContext) -> FeedbackLaw, or a whole controller
     whole_controller: bool = False    # builds a complete PositionController (px4, onboard): no estimator
+    # a whole controller with its own observer (seeds 002/004): reads [estimator] (ctx.estimator) and
+    # takes its limits and input model from ctx.extra["limits"]() / ctx.extra["input_model"](kind)
+    own_estimator: bool = False
 
 
 @dataclass(frozen=True)
@@ -97,12 +100,14 @@ def _builder(obj) -> Callable[..., Any]:
     return fn
 
 
-def register_feedback(law: str, *, whole_controller: bool = False, replace: bool = False):
-    """Decorator (class with ``from_config`` or a builder function) registering ``[feedback] law = law``."""
+def register_feedback(law: str, *, whole_controller: bool = False, own_estimator: bool = False,
+                      replace: bool = False):
+    """Decorator (class with ``from_config`` or a builder function) registering ``[feedback] law = law``.
+    ``own_estimator=True`` (implies a whole controller): the law builds its observer from [estimator]."""
     def deco(obj):
         if law in FEEDBACK_LAWS and not replace and FEEDBACK_LAWS[law].from_config is not _builder(obj):
             raise ValueError(f"feedback law {law!r} is already registered")
-        FEEDBACK_LAWS[law] = FeedbackPlugin(law, _builder(obj), whole_controller)
+        FEEDBACK_LAWS[law] = FeedbackPlugin(law, _builder(obj), whole_controller or own_estimator, own_estimator)
         return obj
     return deco
 

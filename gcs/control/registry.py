@@ -308,12 +308,17 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
 
     if fplug.whole_controller:
         if est.has("kind") and est.string("kind") != "none":
-            raise est.error("kind", f"the {law!r} law has its own integrator; only kind = \"none\" is allowed")
+            raise est.error("kind", f"the {law!r} law has its own integrator or observer; only kind = \"none\" "
+                                    "is allowed")
+        if fplug.own_estimator:   # seeds 002/004: the law reads [estimator] and [limits] itself
+            extra = dict(extra, limits=lambda: _limits(root, m), input_model=act.input_model, clock=act.clock,
+                         description=description)
         ctx = plugins.BuildContext(m, dt, name, "none", est, extra)
         controller = fplug.from_config(fb, ctx)
         fb.done()
         est.done()
-        root.section("limits", required=False).done()  # PX4's own limits are feedback parameters
+        if not fplug.own_estimator:
+            root.section("limits", required=False).done()  # PX4's own limits are feedback parameters
         root.done()
         return controller
 
