@@ -13,245 +13,34 @@ answer to the sim-specific command :data:`CMD_REPORT_COUNTERS`.
 from __future__ import annotations
 
 import math
-import os
 import struct
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
-os.environ["MAVLINK20"] = "1"
-
-from fastcrc.crc16 import mcrf4xx  # noqa: E402
-
-from plant_sim.autopilot.commander import (  # noqa: E402
-    RESULT_ACCEPTED, RESULT_DENIED, RESULT_FAILED, RESULT_UNSUPPORTED, Commander, FlightMode, OffboardAttitude, OffboardPosition, Outcome, SEV_INFO, SEV_WARNING)
-from plant_sim.autopilot.navigator import GlobalOrigin, MissionItem, check_item  # noqa: E402
-from plant_sim.autopilot.params_store import ParamError  # noqa: E402
-from plant_sim.telemetry import (  # noqa: E402
-    API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_ATTITUDE, MSG_ATTITUDE_QUATERNION, MSG_ATTITUDE_TARGET, MSG_AUTOPILOT_VERSION,
-    MSG_BATTERY_STATUS, MSG_EXTENDED_SYS_STATE, MSG_GLOBAL_POSITION_INT, MSG_GPS_GLOBAL_ORIGIN, MSG_GPS_RAW_INT,
-    MSG_HEARTBEAT, MSG_HOME_POSITION, MSG_MISSION_CURRENT,
-    MSG_LOCAL_POSITION_NED, MSG_STATUSTEXT, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_VFR_HUD, STREAMABLE,
-    FrameEncoder, LocalEstimate, StreamSchedule, mavlink, pack_plan, quaternion_to_euler, yaw_of)
+from mavwire import px4
+from mavwire.signing import SigningContext
+from plant_sim.autopilot.commander import Commander, OffboardAttitude, OffboardPosition
+from plant_sim.autopilot.navigator import GlobalOrigin
+from plant_sim.mavlink_commands import CMD_REPORT_COUNTERS, FORCE_MAGIC, CommandProtocol
+from plant_sim.mavlink_decode import DecodedFrame, FrameParser
+from plant_sim.mavlink_mission import MissionProtocol
+from plant_sim.mavlink_params import ParamProtocol
+from plant_sim.mavlink_streams import _BUILDERS, TelemetryBuilders
+from plant_sim.telemetry import (API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate,
+                                 MessageEncoder, StreamSchedule, mavlink, yaw_of)
 
 m = mavlink
+Frame = DecodedFrame
 
-#: A sim-specific command (in MAVLink's user range 31000–31999): reply with the hostile-input
-#: counters as STATUSTEXT lines and ACK ACCEPTED.
-CMD_REPORT_COUNTERS = 31000
-
-#: PX4 force-arm/disarm magic (param2 of MAV_CMD_COMPONENT_ARM_DISARM).
-FORCE_MAGIC = 21196
-
-SENSORS_PRESENT = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-                   | m.MAV_SYS_STATUS_SENSOR_3D_MAG | m.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-                   | m.MAV_SYS_STATUS_SENSOR_VISION_POSITION | m.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-                   | m.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION | m.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-                   | m.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL | m.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-                   | m.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | m.MAV_SYS_STATUS_AHRS
-                   | m.MAV_SYS_STATUS_SENSOR_BATTERY | m.MAV_SYS_STATUS_PREARM_CHECK)
-POSITION_SENSORS = m.MAV_SYS_STATUS_SENSOR_VISION_POSITION
-GPS_SENSOR = m.MAV_SYS_STATUS_SENSOR_GPS  # MAVSDK's health.is_global_position_ok (present and healthy)
-
-CAPABILITIES = (m.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | m.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-                | m.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | m.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-                | m.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-                | m.MAV_PROTOCOL_CAPABILITY_MISSION_INT)  # MAVSDK's mission plugin requires MISSION_INT
-FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255  # PX4 v1.15.0 release
-
-# SET_ATTITUDE_TARGET type_mask bits (PX4 semantics, see reference/px4_mavlink.md)
-ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = 1, 2, 4
-ATT_THRUST_BODY_SET, ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = 32, 64, 128
-
-# SET_POSITION_TARGET_LOCAL_NED type_mask bits
-POS_IGNORE = (1, 2, 4)
-VEL_IGNORE = (8, 16, 32)
-ACC_IGNORE = (64, 128, 256)
-FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = 512, 1024, 2048
+# type_mask bits: defined once, in mavwire.px4
+ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = (
+    px4.ATT_ROLL_RATE_IGNORE, px4.ATT_PITCH_RATE_IGNORE, px4.ATT_YAW_RATE_IGNORE)
+ATT_THRUST_BODY_SET, ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = (
+    px4.ATT_THRUST_BODY_SET, px4.ATT_THROTTLE_IGNORE, px4.ATT_ATTITUDE_IGNORE)
+POS_IGNORE, VEL_IGNORE, ACC_IGNORE = px4.POS_IGNORE_BITS, px4.VEL_IGNORE_BITS, px4.ACC_IGNORE_BITS
+FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = px4.FORCE_SET, px4.YAW_IGNORE, px4.YAW_RATE_IGNORE
 
 isfinite = math.isfinite
-
-#: mission transfer: PX4's retry timeout and count (mavlink_mission.cpp)
-MISSION_RETRY_S = 0.25
-MISSION_RETRIES = 10
-MISSION_TYPE_MISSION = 0
-
-
-# --------------------------------------------------------------------------------------------
-# parsing
-@dataclass(slots=True)
-class Frame:
-    """One decoded frame: message id, sender ids, the decoded message (:class:`Decoded`)."""
-
-    msgid: int
-    sysid: int
-    compid: int
-    msg: Any
-
-
-class Decoded:
-    """A decoded message: its fields as attributes (pymavlink's names), ``get_type()`` its name.
-
-    Lighter than a pymavlink message object (the fast path decodes ≈ 100 frames per simulated
-    second); arrays are lists, char fields str."""
-
-    __slots__ = ("__dict__",)
-
-    def __init__(self, msgname: str, fields: dict[str, Any]) -> None:
-        self.__dict__.update(fields)
-        self.__dict__["_msgname"] = msgname
-
-    def get_type(self) -> str:
-        return self._msgname  # type: ignore[attr-defined]
-
-    def __repr__(self) -> str:
-        fields = {k: v for k, v in self.__dict__.items() if k != "_msgname"}
-        return f"{self._msgname} {fields}"  # type: ignore[attr-defined]
-
-
-class _UnpackPlan:
-    __slots__ = ("name", "struct", "size", "items", "crc_extra", "simple_names")
-
-    def __init__(self, msgid: int) -> None:
-        plan = pack_plan(msgid)
-        cls = plan.cls
-        self.name = cls.msgname
-        self.struct = plan.struct
-        self.size = plan.struct.size
-        self.items = tuple((cls.fieldnames[d], length, is_char) for d, length, is_char in plan.items)
-        self.crc_extra = plan.crc_extra
-        simple = all(length == 0 and not is_char for _, length, is_char in self.items)
-        self.simple_names = tuple(name for name, _, _ in self.items) if simple else None
-
-    def decode(self, payload: bytes) -> Decoded:
-        if len(payload) < self.size:
-            payload = payload + bytes(self.size - len(payload))  # MAVLink 2 zero-truncation
-        elif len(payload) > self.size:
-            payload = payload[:self.size]  # extensions this dialect does not know
-        values = self.struct.unpack(payload)
-        if self.simple_names is not None:
-            return Decoded(self.name, dict(zip(self.simple_names, values)))
-        fields: dict[str, Any] = {}
-        pos = 0
-        for name, length, is_char in self.items:
-            if length:
-                fields[name] = list(values[pos:pos + length])
-                pos += length
-            elif is_char:
-                fields[name] = values[pos].split(b"\x00", 1)[0].decode("utf-8", "replace")
-                pos += 1
-            else:
-                fields[name] = values[pos]
-                pos += 1
-        return Decoded(self.name, fields)
-
-
-_UNPACK: dict[int, _UnpackPlan] = {}
-
-
-def _unpack_plan(msgid: int) -> _UnpackPlan | None:
-    plan = _UNPACK.get(msgid)
-    if plan is None:
-        if msgid not in mavlink.mavlink_map:
-            return None
-        plan = _UNPACK[msgid] = _UnpackPlan(msgid)
-    return plan
-
-
-class FrameParser:
-    """Decodes whole datagrams into frames (MAVLink 2 and 1); never raises.
-
-    Counters: ``frames`` decoded, ``bad_crc``, ``truncated`` (a start byte whose frame would run
-    past the datagram end), ``unknown_msgid``, ``garbage_bytes`` (bytes outside any valid frame),
-    ``decode_errors``, ``oversize_bytes`` (beyond :attr:`MAX_SCAN_BYTES`).
-    Frames do not span datagrams (UDP / in-memory datagram semantics).
-    """
-
-    def __init__(self) -> None:
-        self.counters = {"datagrams": 0, "frames": 0, "bad_crc": 0, "truncated": 0, "unknown_msgid": 0,
-                         "garbage_bytes": 0, "decode_errors": 0, "signed": 0, "oversize_bytes": 0}
-
-    #: bytes of one datagram that are scanned at most (MAVLink datagrams are ≤ ~1.5 kB; a huge
-    #: one must not stall the real-time loop); the rest is counted as ``oversize_bytes``
-    MAX_SCAN_BYTES = 8192
-
-    def parse(self, data: bytes) -> list[Frame]:
-        c = self.counters
-        c["datagrams"] += 1
-        out: list[Frame] = []
-        n = len(data)
-        if n > self.MAX_SCAN_BYTES:
-            c["oversize_bytes"] += n - self.MAX_SCAN_BYTES
-            data = data[:self.MAX_SCAN_BYTES]
-            n = self.MAX_SCAN_BYTES
-        i = 0
-        find = data.find
-        while i < n:
-            b = data[i]
-            if b != 0xFD and b != 0xFE:  # skip to the next start-of-frame byte (C speed)
-                j2, j1 = find(b"\xfd", i), find(b"\xfe", i)
-                j = min(j2 if j2 >= 0 else n, j1 if j1 >= 0 else n)
-                c["garbage_bytes"] += j - i
-                i = j
-                continue
-            if b == 0xFD:
-                if i + 10 > n:
-                    c["truncated"] += 1
-                    c["garbage_bytes"] += n - i
-                    break
-                plen = data[i + 1]
-                incompat = data[i + 2]
-                end = i + 10 + plen + 2
-                if incompat & ~0x01:  # unknown incompatibility flag: cannot parse (spec: drop)
-                    c["garbage_bytes"] += 1
-                    i += 1
-                    continue
-                if incompat & 0x01:
-                    end += 13
-                msgid = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
-                header_end = i + 10
-            else:
-                if i + 6 > n:
-                    c["truncated"] += 1
-                    c["garbage_bytes"] += n - i
-                    break
-                plen = data[i + 1]
-                end = i + 6 + plen + 2
-                msgid = data[i + 5]
-                header_end = i + 6
-                incompat = 0
-            if end > n:  # cut by the datagram's end (or a stray start byte): keep scanning
-                c["truncated"] += 1
-                c["garbage_bytes"] += 1
-                i += 1
-                continue
-            plan = _unpack_plan(msgid)
-            if plan is None:
-                c["unknown_msgid"] += 1
-                i += 1
-                continue
-            payload_end = header_end + plen
-            crc = mcrf4xx(plan.crc_extra, mcrf4xx(data[i + 1:payload_end]))
-            if crc != (data[payload_end] | (data[payload_end + 1] << 8)):
-                c["bad_crc"] += 1
-                i += 1
-                continue
-            if b == 0xFD:
-                sysid, compid = data[i + 5], data[i + 6]
-            else:
-                sysid, compid = data[i + 3], data[i + 4]
-            if incompat & 0x01:
-                c["signed"] += 1  # accepted unverified: the sim has no signing key (PX4 default)
-            try:
-                msg = plan.decode(data[header_end:payload_end])
-            except (struct.error, ValueError, TypeError):
-                c["decode_errors"] += 1
-                i = end
-                continue
-            c["frames"] += 1
-            out.append(Frame(msgid, sysid, compid, msg))
-            i = end
-        return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -260,11 +49,12 @@ class Link:
     """One transport with its own parser, encoder (sequence) and stream schedule."""
 
     def __init__(self, name: str, transport, rates_hz: Mapping[int, float], sysid: int, compid: int,
-                 start_s: float) -> None:
+                 start_s: float, *, signing: SigningContext | None = None, link_id: int = 0) -> None:
         self.name = name
         self.transport = transport
-        self.parser = FrameParser()
-        self.encoder = FrameEncoder(sysid, compid)
+        self.link_id = link_id
+        self.parser = FrameParser(signing=signing, stream=not getattr(transport, "datagrams", True))
+        self.encoder = MessageEncoder(sysid, compid, signing=signing, link_id=link_id)
         self.schedule = StreamSchedule(dict(rates_hz), start_s)
         self.outbox: list[bytes] = []
         self.send_errors = 0
@@ -307,7 +97,7 @@ def _rotate_yaw(v: Sequence[float], yaw: float) -> tuple[float, float, float]:
     return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
 
 
-class MavlinkEndpoint:
+class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, TelemetryBuilders):
     """PX4-on-the-wire for one simulated vehicle (see module docstring).
 
     ``transports`` maps a link name ("api", "gcs", ...) to a Transport; ``rates_hz`` maps a link
@@ -320,8 +110,11 @@ class MavlinkEndpoint:
     def __init__(self, vehicle, commander: Commander, transports: Mapping[str, Any] | Sequence[Any], *,
                  sysid: int = 1, compid: int = 1, rates_hz: Mapping[str, Mapping[int, float]] | None = None,
                  estimate: LocalEstimate | None = None, home_lat_deg: float = 47.397742,
-                 home_lon_deg: float = 8.545594, home_alt_m: float = 488.0, stream_phase_s: float = 0.0) -> None:
+                 home_lon_deg: float = 8.545594, home_alt_m: float = 488.0, stream_phase_s: float = 0.0,
+                 signing: SigningContext | None = None) -> None:
         self.vehicle = vehicle
+        #: MAVLink 2 signing shared by all links (PX4: one key, one timestamp); no key = unsigned
+        self.signing = signing if signing is not None else SigningContext()
         self.commander = commander
         self.sysid = sysid
         self.compid = compid
@@ -339,7 +132,8 @@ class MavlinkEndpoint:
             rates = (rates_hz or {}).get(name)
             if rates is None:
                 rates = GCS_LINK_RATES_HZ if name == "gcs" else API_LINK_RATES_HZ
-            self.links.append(Link(name, transport, rates, sysid, compid, now + stream_phase_s))
+            self.links.append(Link(name, transport, rates, sysid, compid, now + stream_phase_s,
+                                   signing=self.signing, link_id=len(self.links)))
         self.counters: dict[str, int] = {
             "wrong_target": 0, "rejected_setpoints": 0, "nan_fields": 0, "bad_quaternion": 0,
             "thrust_clamped": 0, "throttle_ignored": 0, "unsupported_commands": 0, "handler_errors": 0,
@@ -426,113 +220,6 @@ class MavlinkEndpoint:
     def _on_heartbeat(self, link: Link, frame: Frame) -> None:
         if frame.msg.type == m.MAV_TYPE_GCS:
             self.commander.gcs_heartbeat()
-
-    def _ack(self, link: Link, frame: Frame, command: int, result: int, param2: int = 0) -> None:
-        link.queue(m.MAVLINK_MSG_ID_COMMAND_ACK, command, result, 0, param2, frame.sysid, frame.compid)
-
-    def _on_command_long(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return  # PX4 ignores commands for other systems/components
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        result = self._run_command(link, frame, msg.command, params)
-        self._ack(link, frame, msg.command, result)
-
-    def _on_command_int(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        x, y = float(msg.x), float(msg.y)
-        if msg.frame in _GLOBAL_COMMAND_FRAMES:  # lat/lon in degE7 (INT32_MAX = not given)
-            x = math.nan if msg.x == 0x7FFFFFFF else msg.x * 1e-7
-            y = math.nan if msg.y == 0x7FFFFFFF else msg.y * 1e-7
-        params = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
-        result = self._run_command(link, frame, msg.command, params, coord_frame=msg.frame)
-        self._ack(link, frame, msg.command, result)
-
-    def _amsl(self, alt: float, coord_frame: int) -> float:
-        """A command's altitude as AMSL (COMMAND_INT relative frames are above home)."""
-        if coord_frame in (m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) and isfinite(alt):
-            home = self.commander.to_global(self.commander.home_ned)
-            return alt + (home[2] if home is not None else 0.0)
-        return alt
-
-    def _home_amsl(self) -> float:
-        home = self.commander.to_global(self.commander.home_ned)
-        return home[2] if home is not None else math.nan
-
-    def _run_command(self, link: Link, frame: Frame, command: int, p: Sequence[float],
-                     coord_frame: int = m.MAV_FRAME_GLOBAL) -> int:
-        cmd = self.commander
-        if command == m.MAV_CMD_COMPONENT_ARM_DISARM:
-            if not _finite(p[0]) or p[0] not in (0.0, 1.0):
-                return RESULT_DENIED
-            force = abs(p[1] - FORCE_MAGIC) < 0.5
-            return self._outcome(cmd.handle_arm(p[0] == 1.0, force))
-        if command == m.MAV_CMD_DO_SET_MODE:
-            if not (_finite(p[0]) and _finite(p[1]) and _finite(p[2])):
-                return RESULT_DENIED
-            if not int(p[0]) & m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return RESULT_UNSUPPORTED  # PX4 only understands custom modes here
-            return self._outcome(cmd.handle_set_mode(int(p[1]), int(p[2])))
-        if command == m.MAV_CMD_NAV_TAKEOFF:
-            return self._outcome(cmd.handle_takeoff(self._amsl(p[6], coord_frame), self._home_amsl()))
-        if command == m.MAV_CMD_NAV_LAND:
-            return self._outcome(cmd.handle_land())
-        if command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self._outcome(cmd.handle_rtl())
-        if command == m.MAV_CMD_DO_REPOSITION:
-            speed = p[0] if isfinite(p[0]) and p[0] > 0 else math.nan
-            return self._outcome(cmd.handle_reposition(p[4], p[5], self._amsl(p[6], coord_frame), p[3], speed))
-        if command == m.MAV_CMD_MISSION_START:
-            first = int(p[0]) if isfinite(p[0]) else 0
-            return self._outcome(cmd.handle_mission_start(first))
-        if command == m.MAV_CMD_DO_SET_MISSION_CURRENT:
-            if not isfinite(p[0]):
-                return RESULT_DENIED
-            return RESULT_ACCEPTED if cmd.set_mission_current(int(p[0])) else RESULT_DENIED
-        if command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not (_finite(p[0]) and _finite(p[1])):
-                return RESULT_DENIED
-            msgid = int(p[0])
-            if msgid not in STREAMABLE:
-                return RESULT_UNSUPPORTED
-            link.schedule.set_interval_us(msgid, p[1], self.now)
-            return RESULT_ACCEPTED
-        if command == m.MAV_CMD_GET_MESSAGE_INTERVAL:
-            if not _finite(p[0]):
-                return RESULT_DENIED
-            interval = link.schedule.interval_s(int(p[0]))
-            link.queue(m.MAVLINK_MSG_ID_MESSAGE_INTERVAL, int(p[0]) & 0xFFFF,
-                       -1 if interval is None else int(interval * 1e6))
-            return RESULT_ACCEPTED
-        if command == m.MAV_CMD_REQUEST_MESSAGE:
-            if not _finite(p[0]):
-                return RESULT_DENIED
-            if self._send_one(link, int(p[0])):
-                return RESULT_ACCEPTED
-            return RESULT_FAILED if int(p[0]) in _BUILDERS else RESULT_UNSUPPORTED  # known, no data yet
-        if command == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._send_one(link, MSG_AUTOPILOT_VERSION)
-            return RESULT_ACCEPTED
-        if command == CMD_REPORT_COUNTERS:
-            for line in self.counter_lines():
-                link.queue(MSG_STATUSTEXT, SEV_INFO, line[:50].encode(), 0, 0)
-            return RESULT_ACCEPTED
-        self.counters["unsupported_commands"] += 1
-        return RESULT_UNSUPPORTED
-
-    def _outcome(self, outcome: Outcome) -> int:
-        return outcome.result
-
-    def _on_set_mode(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system):
-            return
-        if msg.base_mode & m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            main = (msg.custom_mode >> 16) & 0xFF
-            sub = (msg.custom_mode >> 24) & 0xFF
-            self.commander.handle_set_mode(main, sub)
 
     def _on_set_attitude_target(self, link: Link, frame: Frame) -> None:
         """PX4 mavlink_receiver semantics; every refusal is counted."""
@@ -633,164 +320,6 @@ class MavlinkEndpoint:
                 yaw += heading
         self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
 
-    # ------------------------------------------------------------------ global origin
-    def _on_set_gps_global_origin(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system):
-            return
-        self.commander.set_global_origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
-
-    # ------------------------------------------------------------------ mission protocol (mavlink_mission.cpp)
-    def _mission_ack(self, link: Link, frame: Frame, result: int, mission_type: int = MISSION_TYPE_MISSION) -> None:
-        link.queue(m.MAVLINK_MSG_ID_MISSION_ACK, frame.sysid, frame.compid, result, mission_type)
-
-    def _mission_request(self, rx: dict) -> None:
-        rx["link"].queue(m.MAVLINK_MSG_ID_MISSION_REQUEST_INT, rx["sysid"], rx["compid"], rx["next"],
-                         MISSION_TYPE_MISSION)
-        rx["sent_at"] = self.now
-
-    def _on_mission_count(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        if msg.mission_type != MISSION_TYPE_MISSION:
-            self._mission_ack(link, frame, m.MAV_MISSION_UNSUPPORTED, msg.mission_type)
-            return
-        if msg.count == 0:
-            self._mission_rx = None
-            self.commander.mission.replace([])
-            self.commander.mission_replaced()
-            self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED)
-            return
-        if msg.count > 500:
-            self._mission_ack(link, frame, m.MAV_MISSION_NO_SPACE)
-            return
-        self._mission_rx = {"link": link, "sysid": frame.sysid, "compid": frame.compid, "count": int(msg.count),
-                            "items": [], "next": 0, "retries": 0, "sent_at": self.now}
-        self._mission_request(self._mission_rx)
-
-    def _on_mission_item(self, link: Link, frame: Frame) -> None:
-        """Legacy float MISSION_ITEM: stored as MISSION_ITEM_INT (lat/lon × 1e7)."""
-        msg = frame.msg
-        global_frame = msg.frame in (0, 3, 10)
-        scale = 1e7 if global_frame else 1e4
-        self._store_mission_item(link, frame, msg, int(round(msg.x * scale)), int(round(msg.y * scale)))
-
-    def _on_mission_item_int(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        self._store_mission_item(link, frame, msg, int(msg.x), int(msg.y))
-
-    def _store_mission_item(self, link: Link, frame: Frame, msg, x: int, y: int) -> None:
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        rx = self._mission_rx
-        if rx is None or (frame.sysid, frame.compid) != (rx["sysid"], rx["compid"]) or msg.mission_type != 0:
-            return  # no upload in progress from this peer (PX4 ignores stray items)
-        if msg.seq != rx["next"]:
-            if msg.seq < rx["next"]:  # a repeat of one we have: the peer missed our request
-                self._mission_request(rx)
-            return
-        item = MissionItem(int(msg.seq), int(msg.frame), int(msg.command), int(msg.current), int(msg.autocontinue),
-                           float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), x, y,
-                           float(msg.z), 0)
-        problem = check_item(item)
-        if problem:
-            self._mission_rx = None
-            self._mission_ack(link, frame, getattr(m, problem, m.MAV_MISSION_ERROR))
-            self._statustext(SEV_WARNING, f"Mission rejected: item {msg.seq} {problem[12:].lower()}")
-            return
-        rx["items"].append(item)
-        rx["next"] += 1
-        rx["retries"] = 0
-        if rx["next"] < rx["count"]:
-            self._mission_request(rx)
-            return
-        self._mission_rx = None
-        self.commander.mission.replace(rx["items"])
-        self.commander.mission_replaced()
-        self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED)
-
-    def _on_mission_request_list(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        count = self.commander.mission.count if msg.mission_type == MISSION_TYPE_MISSION else 0
-        link.queue(m.MAVLINK_MSG_ID_MISSION_COUNT, frame.sysid, frame.compid, count, msg.mission_type)
-
-    def _on_mission_request_int(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        items = self.commander.mission.items
-        if msg.mission_type != MISSION_TYPE_MISSION or not 0 <= msg.seq < len(items):
-            self._mission_ack(link, frame, m.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)
-            return
-        item = items[msg.seq]
-        fields = item.fields(frame.sysid, frame.compid)
-        current = 1 if msg.seq == self.commander.mission.current else 0
-        fields = fields[:5] + (current,) + fields[6:]
-        if frame.msgid == m.MAVLINK_MSG_ID_MISSION_REQUEST:  # legacy: float MISSION_ITEM
-            scale = 1e-7 if item.frame in (0, 3, 5, 6, 10, 11) else 1e-4
-            fields = fields[:11] + (item.x * scale, item.y * scale) + fields[13:]
-            frame_no = {5: 0, 6: 3, 11: 10}.get(item.frame, item.frame)
-            fields = fields[:3] + (frame_no,) + fields[4:]
-            link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM, *fields)
-        else:
-            link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM_INT, *fields)
-
-    def _on_mission_clear_all(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        if msg.mission_type in (MISSION_TYPE_MISSION, 255):  # 255: MAV_MISSION_TYPE_ALL
-            self.commander.mission.replace([])
-            self.commander.mission_replaced()
-        self._mission_ack(link, frame, m.MAV_MISSION_ACCEPTED, msg.mission_type)
-
-    def _on_mission_set_current(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        self.commander.set_mission_current(int(msg.seq))
-        self._last_mission_current = self._mission_key = None  # announce at once
-
-    def _on_mission_ack(self, link: Link, frame: Frame) -> None:
-        pass  # the end of a download: nothing to release
-
-    def _service_mission(self) -> None:
-        """Re-request a missing item after MISSION_RETRY_S; give up after MISSION_RETRIES; send
-        MISSION_ITEM_REACHED and MISSION_CURRENT (on change) on every link."""
-        rx = self._mission_rx
-        if rx is not None and self.now - rx["sent_at"] >= MISSION_RETRY_S:
-            rx["retries"] += 1
-            if rx["retries"] > MISSION_RETRIES:
-                self._mission_rx = None
-                rx["link"].queue(m.MAVLINK_MSG_ID_MISSION_ACK, rx["sysid"], rx["compid"],
-                                 m.MAV_MISSION_OPERATION_CANCELLED, MISSION_TYPE_MISSION)
-            else:
-                self._mission_request(rx)
-        cmd = self.commander
-        key = (cmd.mission.version, cmd.mission.current, cmd.mission_finished, cmd.mode)
-        if rx is None and not cmd.mission_reached and not cmd.origin_changed and key == self._mission_key:
-            return  # nothing changed (the common case, every service point)
-        self._mission_key = key
-        if cmd.mission_reached:
-            for seq in cmd.mission_reached:
-                for link in self.links:
-                    link.queue(m.MAVLINK_MSG_ID_MISSION_ITEM_REACHED, seq)
-            cmd.mission_reached.clear()
-        current = self._b_mission_current()
-        if current != self._last_mission_current:
-            self._last_mission_current = current
-            for link in self.links:
-                link.queue(MSG_MISSION_CURRENT, *current)
-        if cmd.origin_changed:
-            cmd.origin_changed = False
-            fields = self._b_gps_global_origin()
-            if fields is not None:
-                for link in self.links:
-                    link.queue(MSG_GPS_GLOBAL_ORIGIN, *fields)
-
     def _on_ping(self, link: Link, frame: Frame) -> None:
         msg = frame.msg
         if msg.target_system == 0 and msg.target_component == 0:  # a request, not a reply
@@ -800,63 +329,6 @@ class MavlinkEndpoint:
         msg = frame.msg
         if msg.tc1 == 0:  # a request: answer with our time in ns
             link.queue(m.MAVLINK_MSG_ID_TIMESYNC, int(self.now * 1e9), msg.ts1)
-
-    # ------------------------------------------------------------------ parameters
-    def _param_value(self, link: Link, name: str) -> None:
-        store = self.commander.params
-        spec = store.spec(name)
-        value = store.get(name)
-        if spec.is_int:  # PX4 bytewise encoding: the int32's bytes in the float field
-            wire = struct.unpack("<f", struct.pack("<i", int(value)))[0]
-        else:
-            wire = value
-        link.queue(m.MAVLINK_MSG_ID_PARAM_VALUE, name.encode(), wire, spec.mav_type, len(store),
-                   store.index_of(name))
-
-    def _on_param_request_list(self, link: Link, frame: Frame) -> None:
-        if not self._targets_us(frame.msg.target_system, frame.msg.target_component):
-            return
-        for name in self.commander.params.names:
-            self._param_value(link, name)
-
-    def _on_param_request_read(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        store = self.commander.params
-        name = msg.param_id
-        if msg.param_index >= 0:
-            if msg.param_index >= len(store):
-                self.counters["param_rejected"] += 1
-                return
-            name = store.names[msg.param_index]
-        if name not in store:
-            self.counters["param_rejected"] += 1
-            return
-        self._param_value(link, name)
-
-    def _on_param_set(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        store = self.commander.params
-        name = msg.param_id
-        if name not in store:
-            self.counters["param_rejected"] += 1
-            self._statustext(SEV_WARNING, f"Param {name[:16]} unknown")
-            return
-        value = float(msg.param_value)
-        if store.spec(name).is_int:
-            as_int = struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
-            spec = store.spec(name)
-            if spec.min <= as_int <= spec.max:
-                value = float(as_int)  # bytewise (PX4/MAVSDK); else a C-cast float from a simple client
-        try:
-            store.set(name, value)
-        except ParamError as exc:
-            self.counters["param_rejected"] += 1
-            self._statustext(SEV_WARNING, f"Param rejected: {exc}")
-        self._param_value(link, name)  # always answer with the value now in force
 
     # ------------------------------------------------------------------ output
     def _statustext(self, severity: int, text: str) -> None:
@@ -912,172 +384,9 @@ class MavlinkEndpoint:
         """Queue a STATUSTEXT on every link (sent with the next poll/emit)."""
         self._statustext(severity, text)
 
-    # ------------------------------------------------------------------ message builders
     def _build(self, msgid: int) -> tuple | None:
         builder = _BUILDERS.get(msgid)
         return builder(self) if builder is not None else None
-
-    def _b_heartbeat(self) -> tuple:
-        cmd = self.commander
-        base = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if cmd.armed:
-            base |= m.MAV_MODE_FLAG_SAFETY_ARMED
-        if cmd.mode is FlightMode.MANUAL:
-            base |= m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | m.MAV_MODE_FLAG_STABILIZE_ENABLED
-        else:
-            base |= m.MAV_MODE_FLAG_AUTO_ENABLED | m.MAV_MODE_FLAG_GUIDED_ENABLED | m.MAV_MODE_FLAG_STABILIZE_ENABLED
-        return (m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, base, cmd.mode.custom_mode, cmd.system_status, 3)
-
-    def _b_local_position(self) -> tuple:
-        e = self.estimate
-        p, v = e.position_ned, e.velocity_ned
-        return (self.time_boot_ms(), p[0], p[1], p[2], v[0], v[1], v[2])
-
-    def _attitude_source(self):
-        """(q_wxyz, omega_frd) now: the onboard estimate if it was refreshed this instant (it carries
-        the true attitude, as PX4's IMU-based attitude is good), else the vehicle's state."""
-        e = self.estimate
-        if e.omega_frd is not None and e.refreshed_at == self.now:
-            return e.q_wxyz, e.omega_frd
-        state = self.vehicle.state
-        return state.q_wxyz, state.omega_frd
-
-    def _b_attitude_quaternion(self) -> tuple:
-        q, w = self._attitude_source()
-        return (self.time_boot_ms(), float(q[0]), float(q[1]), float(q[2]), float(q[3]),
-                float(w[0]), float(w[1]), float(w[2]), [0.0, 0.0, 0.0, 0.0])
-
-    def _b_attitude(self) -> tuple:
-        q, w = self._attitude_source()
-        roll, pitch, yaw = quaternion_to_euler([float(c) for c in q])
-        return (self.time_boot_ms(), roll, pitch, yaw, float(w[0]), float(w[1]), float(w[2]))
-
-    def _b_attitude_target(self) -> tuple:
-        mask, q, rates, thrust = self.commander.applied
-        return (self.time_boot_ms(), mask, list(q), rates[0], rates[1], rates[2], thrust)
-
-    def _battery(self) -> tuple[float, float, int]:
-        state = self.vehicle.state
-        volts = float(getattr(state, "battery_voltage_V", 0.0))
-        amps = float(getattr(state, "battery_current_A", 0.0))
-        now = self.now
-        self._consumed_mAh += max(now - self._last_battery_t, 0.0) * amps / 3.6
-        self._last_battery_t = now
-        remaining = getattr(state, "battery_remaining", None)
-        if remaining is None:
-            params = getattr(self.vehicle, "params", None)
-            capacity = getattr(params, "battery_capacity_mAh", None) or getattr(params, "capacity_mAh", None)
-            remaining = 1.0 - self._consumed_mAh / capacity if capacity else -1.0
-        pct = -1 if remaining < 0 else int(round(min(max(remaining, 0.0), 1.0) * 100))
-        return volts, amps, pct
-
-    def _b_sys_status(self) -> tuple:
-        cmd = self.commander
-        volts, amps, pct = self._battery()
-        present = SENSORS_PRESENT | (GPS_SENSOR if cmd.has_gps else 0)
-        health = present
-        if not cmd.estimate.valid(self.now):
-            health &= ~POSITION_SENSORS
-        if not cmd.global_position_valid(self.now):
-            health &= ~GPS_SENSOR
-        if not cmd.prearm_ok:
-            health &= ~m.MAV_SYS_STATUS_PREARM_CHECK
-        drops = sum(link.parser.counters["bad_crc"] for link in self.links)
-        return (present, present, health, 100, min(int(volts * 1000), 65534),
-                max(min(int(amps * 100), 32767), -1), pct, 0, min(drops, 65535), 0, 0, 0, 0, 0, 0, 0)
-
-    def _b_battery_status(self) -> tuple:
-        volts, amps, pct = self._battery()
-        millivolts = int(volts * 1000)
-        cells = [65535] * 10
-        ext = [0, 0, 0, 0]
-        if millivolts < 65535:
-            cells[0] = millivolts
-        return (0, m.MAV_BATTERY_FUNCTION_ALL, m.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-                max(min(int(amps * 100), 32767), -1), int(self._consumed_mAh), -1, pct, 0, 0, ext, 0, 0)
-
-    def _b_extended_sys_state(self) -> tuple:
-        return (m.MAV_VTOL_STATE_UNDEFINED, self.commander.landed_state)
-
-    def _global(self, ned: Sequence[float]) -> tuple[int, int, int] | None:
-        g = self.commander.to_global(ned)
-        if g is None:
-            return None
-        return int(round(g[0] * 1e7)), int(round(g[1] * 1e7)), int(round(g[2] * 1000))
-
-    def _b_home_position(self) -> tuple | None:
-        """HOME_POSITION once home has a global position (PX4 valid_hpos), as MAVSDK's
-        is_home_position_ok expects."""
-        cmd = self.commander
-        if not cmd.home_global_valid:
-            return None
-        home = cmd.home_ned
-        lat, lon, alt = self._global(home)  # type: ignore[misc]
-        yaw = cmd.home_yaw
-        return (lat, lon, alt, home[0], home[1], home[2], [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)],
-                0.0, 0.0, 0.0, int(self.now * 1e6))
-
-    def _b_gps_global_origin(self) -> tuple | None:
-        origin = self.commander.origin
-        if origin is None:
-            return None
-        return (int(round(origin.lat_deg * 1e7)), int(round(origin.lon_deg * 1e7)), int(round(origin.alt_m * 1000)),
-                int(self.now * 1e6))
-
-    def _b_gps_raw_int(self) -> tuple | None:
-        """A simulated GPS receiver (3-D fix, 10 satellites) at the estimated position; none without GPS."""
-        cmd = self.commander
-        if not cmd.has_gps:
-            return None
-        g = self._global(self.estimate.position_ned)
-        if g is None:
-            return None
-        v = self.estimate.velocity_ned
-        ground = math.hypot(v[0], v[1])
-        cog = int(math.degrees(math.atan2(v[1], v[0])) % 360.0 * 100) % 36000 if ground > 0.1 else 65535
-        return (int(self.now * 1e6), m.GPS_FIX_TYPE_3D_FIX, g[0], g[1], g[2], 70, 100, int(ground * 100), cog, 10,
-                g[2], 500, 800, 200, 0, 0)
-
-    def _b_mission_current(self) -> tuple:
-        cmd = self.commander
-        mission = cmd.mission
-        if not mission.count:
-            state = m.MISSION_STATE_NO_MISSION
-        elif cmd.mission_finished:
-            state = m.MISSION_STATE_COMPLETE
-        elif cmd.mode is FlightMode.MISSION:
-            state = m.MISSION_STATE_ACTIVE
-        else:
-            state = m.MISSION_STATE_NOT_STARTED if mission.current == 0 else m.MISSION_STATE_PAUSED
-        return (min(mission.current, 65535), mission.count, state, 1 if cmd.mode is FlightMode.MISSION else 0)
-
-    def _b_global_position_int(self) -> tuple | None:
-        e = self.estimate
-        if not self.commander.global_position_valid(self.now):
-            return None
-        lat, lon, alt = self._global(e.position_ned)  # type: ignore[misc]
-        rel = int((self.commander.home_ned[2] - e.position_ned[2]) * 1000)
-        hdg = int(math.degrees(yaw_of(e.q_wxyz)) % 360.0 * 100) % 36000
-        v = e.velocity_ned
-        clamp = lambda x: max(min(int(x * 100), 32767), -32768)  # noqa: E731
-        return (self.time_boot_ms(), lat, lon, alt, rel, clamp(v[0]), clamp(v[1]), clamp(v[2]), hdg)
-
-    def _b_vfr_hud(self) -> tuple:
-        e = self.estimate
-        v = e.velocity_ned
-        heading = int(math.degrees(yaw_of(e.q_wxyz)) % 360.0)
-        throttle = int(min(max(self.commander.applied[3], 0.0), 1.0) * 100)
-        ground = math.hypot(v[0], v[1])
-        origin = self.commander.origin
-        alt = (origin.alt_m if origin is not None else 0.0) - e.position_ned[2]
-        return (ground, ground, heading, throttle, alt, -v[2])
-
-    def _b_autopilot_version(self) -> tuple:
-        return (CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
-                0x5349_4D00 + self.sysid, [0] * 18)
-
-    def _b_system_time(self) -> tuple:
-        return (0, self.time_boot_ms())
 
     # ------------------------------------------------------------------ counters
     def stats(self) -> dict[str, int]:
@@ -1101,27 +410,5 @@ class MavlinkEndpoint:
         return lines
 
 
-_BUILDERS = {
-    MSG_HEARTBEAT: MavlinkEndpoint._b_heartbeat,
-    MSG_LOCAL_POSITION_NED: MavlinkEndpoint._b_local_position,
-    MSG_ATTITUDE_QUATERNION: MavlinkEndpoint._b_attitude_quaternion,
-    MSG_ATTITUDE: MavlinkEndpoint._b_attitude,
-    MSG_ATTITUDE_TARGET: MavlinkEndpoint._b_attitude_target,
-    MSG_SYS_STATUS: MavlinkEndpoint._b_sys_status,
-    MSG_BATTERY_STATUS: MavlinkEndpoint._b_battery_status,
-    MSG_EXTENDED_SYS_STATE: MavlinkEndpoint._b_extended_sys_state,
-    MSG_HOME_POSITION: MavlinkEndpoint._b_home_position,
-    MSG_GLOBAL_POSITION_INT: MavlinkEndpoint._b_global_position_int,
-    MSG_VFR_HUD: MavlinkEndpoint._b_vfr_hud,
-    MSG_AUTOPILOT_VERSION: MavlinkEndpoint._b_autopilot_version,
-    MSG_SYSTEM_TIME: MavlinkEndpoint._b_system_time,
-    MSG_GPS_RAW_INT: MavlinkEndpoint._b_gps_raw_int,
-    MSG_GPS_GLOBAL_ORIGIN: MavlinkEndpoint._b_gps_global_origin,
-    MSG_MISSION_CURRENT: MavlinkEndpoint._b_mission_current,
-}
 
-_GLOBAL_COMMAND_FRAMES = frozenset({m.MAV_FRAME_GLOBAL, m.MAV_FRAME_GLOBAL_RELATIVE_ALT, m.MAV_FRAME_GLOBAL_INT,
-                                    m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, m.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                                    m.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT})
-
-__all__ = ["MavlinkEndpoint", "FrameParser", "Frame", "Link", "CMD_REPORT_COUNTERS", "FORCE_MAGIC"]
+__all__ = ["MavlinkEndpoint", "FrameParser", "DecodedFrame", "Link", "CMD_REPORT_COUNTERS", "FORCE_MAGIC"]

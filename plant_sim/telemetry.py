@@ -2,24 +2,21 @@
 scheduler (PX4-like default rates, changed by SET_MESSAGE_INTERVAL), and the onboard
 position/velocity estimate built from the vehicle's mocap samples.
 
-Why a hand-made encoder: pymavlink's ``msg.pack()`` costs ≈ 11–14 µs per message; the fast
+Framing, CRC and signing are the wire layer's (:class:`mavwire.FrameEncoder`); this module packs
+the fields. Why a hand-made encoder: pymavlink's ``msg.pack()`` costs ≈ 11–14 µs per message; the fast
 lock-step trials send ≈ 100 telemetry frames per simulated second and must run ≥ 100× real time.
-:class:`FrameEncoder` packs from pymavlink's own message metadata (struct layout, field order,
+:class:`MessageEncoder` packs from pymavlink's own message metadata (struct layout, field order,
 CRC extra) and produces byte-identical frames (tested against ``pymavlink``) in ≈ 3 µs.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-os.environ["MAVLINK20"] = "1"  # MAVLink 2 framing for any pymavlink user in this process
-
-from fastcrc.crc16 import mcrf4xx  # noqa: E402  (pymavlink's own CRC backend)
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from mavwire.frames import FrameEncoder, mavlink
 
 # --------------------------------------------------------------------------------------------
 # message ids used here
@@ -100,34 +97,18 @@ def pack_plan(msgid: int) -> _PackPlan:
     return plan
 
 
-_HEADER = struct.Struct("<BBBBBBBHB")
-_CRC = struct.Struct("<H")
+class MessageEncoder(FrameEncoder):
+    """:class:`mavwire.FrameEncoder` plus field packing: ``encode(msgid, *fields)`` takes the fields
+    in the order of pymavlink's ``*_encode`` functions (declaration order) and returns one complete
+    frame (signed when the encoder's signing context has a key)."""
 
-
-class FrameEncoder:
-    """MAVLink 2 framing for one link (its own sequence counter), unsigned.
-
-    ``encode(msgid, *fields)`` takes the fields in the order of pymavlink's ``*_encode`` functions
-    (declaration order) and returns one complete frame.
-    """
-
-    def __init__(self, sysid: int = 1, compid: int = 1) -> None:
-        self.sysid = sysid
-        self.compid = compid
-        self.seq = 0
+    __slots__ = ()
 
     def encode(self, msgid: int, *fields) -> bytes:
         plan = _PLANS.get(msgid) or pack_plan(msgid)
         if len(fields) != plan.n_fields:
             raise TypeError(f"{plan.cls.msgname} takes {plan.n_fields} fields, got {len(fields)}")
-        payload = plan.struct.pack(*plan.wire_values(fields))
-        payload = payload.rstrip(b"\x00") or b"\x00"  # MAVLink 2 trailing-zero truncation
-        header = _HEADER.pack(0xFD, len(payload), 0, 0, self.seq, self.sysid, self.compid,
-                              plan.msgid_lo, plan.msgid_hi)
-        self.seq = (self.seq + 1) & 0xFF
-        body = header + payload
-        crc = mcrf4xx(plan.crc_extra, mcrf4xx(body[1:]))
-        return body + _CRC.pack(crc)
+        return self.frame(msgid, plan.struct.pack(*plan.wire_values(fields)))
 
 
 # --------------------------------------------------------------------------------------------
@@ -345,6 +326,6 @@ def yaw_of(q: Sequence[float]) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-__all__ = ["FrameEncoder", "StreamSchedule", "MocapEstimator", "LocalEstimate", "pack_plan",
+__all__ = ["MessageEncoder", "StreamSchedule", "MocapEstimator", "LocalEstimate", "pack_plan",
            "API_LINK_RATES_HZ", "GCS_LINK_RATES_HZ", "MINIMAL_RATES_HZ", "STREAMABLE",
            "quaternion_to_euler", "yaw_of", "mavlink"]

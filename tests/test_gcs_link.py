@@ -292,15 +292,14 @@ def test_fast_frames_agree_with_pymavlink():
     for i in range(len(att)):  # any single-byte corruption is caught by the CRC or the framing
         mutated = bytearray(att)
         mutated[i] ^= 0x5A
-        ok, _ = frames.scan(bytes(mutated))
-        assert not ok or ok[0].raw != att
-    # the fast encoder's setpoint is what pymavlink would decode, sequence numbers shared
-    out_mav = mavlink.MAVLink(_Sink(), 245, 190)
-    fe = frames.FrameEncoder(out_mav)
-    raw = fe.encode(82, frames.SET_ATTITUDE_TARGET.pack(5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.55, 1, 1, 7))
-    out_mav.send(out_mav.heartbeat_encode(6, 8, 0, 0, 4))
+        ok, bad = frames.scan(bytes(mutated))
+        assert ok == [] and bad >= 1, i
+    # the fast encoder's setpoint is what pymavlink would decode, one sequence counter
+    fe = frames.FrameEncoder(245, 190)
+    raw = fe.frame(82, frames.SET_ATTITUDE_TARGET.pack(5, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.55, 1, 1, 7))
+    hb = mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(mavlink.MAVLink(None, 245, 190))
     parser = mavlink.MAVLink(None, 1, 1)
-    m1, m2 = parser.parse_buffer(raw + out_mav.file.frame)
+    m1, m2 = parser.parse_buffer(raw + fe.frame(0, hb[10:10 + hb[1]]))
     assert m1.get_type() == "SET_ATTITUDE_TARGET" and abs(m1.thrust - 0.55) < 1e-6 and m1.type_mask == 7
     assert (m1.get_seq(), m2.get_seq()) == (0, 1) and m1.get_srcSystem() == 245
 

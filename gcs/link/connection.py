@@ -22,19 +22,20 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs.link import frames  # noqa: E402
+from mavwire import px4  # noqa: E402
+from mavwire.signing import SigningContext  # noqa: E402
 from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
 from gcs.link.state import VehicleState  # noqa: E402
 from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter  # noqa: E402
 
 Clock = Callable[[], float]
 
-# SET_ATTITUDE_TARGET type_mask: ignore body roll/pitch/yaw rates (attitude + thrust only)
-ATTITUDE_TARGET_IGNORE_RATES = 1 | 2 | 4
-# SET_POSITION_TARGET_LOCAL_NED type_mask bits
-POS_IGNORE = 1 | 2 | 4
-VEL_IGNORE = 8 | 16 | 32
-ACC_IGNORE = 64 | 128 | 256
-YAW_RATE_IGNORE = 2048
+# type_mask bits (defined once, in mavwire.px4)
+ATTITUDE_TARGET_IGNORE_RATES = px4.ATT_BODY_RATES_IGNORE
+POS_IGNORE = px4.POS_IGNORE
+VEL_IGNORE = px4.VEL_IGNORE
+ACC_IGNORE = px4.ACC_IGNORE
+YAW_RATE_IGNORE = px4.YAW_RATE_IGNORE
 
 
 # HEARTBEAT, SYS_STATUS, ATTITUDE, COMMAND_ACK, EXTENDED_SYS_STATE, HOME_POSITION, BATTERY_STATUS,
@@ -51,6 +52,8 @@ class LinkStats:
     bytes_in: int = 0
     malformed: int = 0            # bad CRC, bad prefix, undecodable, parser exceptions
     foreign: int = 0              # well-formed frames from systems other than the target
+    signing_rejected: int = 0     # refused by the signing policy (details in ``wire``)
+    wire: dict[str, int] = field(default_factory=dict)  # the wire layer's counters (mavwire.frames)
     lost: int = 0                 # frames missing according to sequence numbers
     delay_s: float | None = None  # one-way estimate (half the TIMESYNC round trip), smoothed
     rtt_s: float | None = None
@@ -88,7 +91,8 @@ class GcsLink:
     def __init__(self, transport, clock: Clock, sysid: int = 245, compid: int = 190,
                  tlog: TlogWriter | None = None, *, target_system: int = 1, target_component: int = 1,
                  heartbeat_period_s: float = 1.0, timesync_period_s: float = 1.0,
-                 command_timeout_s: float = 0.5, command_retries: int = 3) -> None:
+                 command_timeout_s: float = 0.5, command_retries: int = 3,
+                 signing_key: bytes | None = None, stream: bool | None = None) -> None:
         if not (1 <= sysid <= 254) or not (1 <= compid <= 254) or sysid == 255:
             raise ValueError(f"GCS sysid/compid must be 1..254 (got {sysid}/{compid})")
         self.transport = transport
@@ -102,10 +106,16 @@ class GcsLink:
         self.timesync_period_s = timesync_period_s
         self._sink = _Capture()
         self.mav = mavlink.MAVLink(self._sink, srcSystem=sysid, srcComponent=compid)
-        self.encoder = frames.FrameEncoder(self.mav)
+        #: MAVLink 2 signing (None key: unsigned, everything accepted); shared by encoder and scanner
+        self.signing = SigningContext(signing_key)
+        self.encoder = frames.FrameEncoder(sysid, compid, signing=self.signing, link_id=0)
+        if stream is None:  # byte-stream transports (serial, TCP) need reassembly across reads
+            stream = not getattr(transport, "datagrams", True)
+        self.scanner = frames.FrameScanner(stream=stream, signing=self.signing)
         self.parser = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.state = VehicleState()
         self.stats = LinkStats()
+        self.stats.wire = self.scanner.counters  # live: the wire layer's counters
         self.now = clock()  # the clock at the latest poll()/service(): stamps frames sent in this tick
         self.commands = CommandSender(self._send_command_long, timeout_s=command_timeout_s,
                                       retries=command_retries)
@@ -133,12 +143,16 @@ class GcsLink:
         accepted = 0
         for chunk in self.transport.recv():
             self.stats.bytes_in += len(chunk)
+            scanner = self.scanner
+            before = scanner.malformed
+            rejected = scanner.signing_rejected
             try:
-                found, bad = frames.scan(chunk)
+                found = scanner.scan(chunk)
             except Exception:  # never let hostile bytes take the station down
                 self.stats.malformed += 1
                 continue
-            self.stats.malformed += bad
+            self.stats.malformed += scanner.malformed - before
+            self.stats.signing_rejected += scanner.signing_rejected - rejected
             for frame in found:
                 try:
                     if self._on_frame(frame, now):
@@ -216,9 +230,12 @@ class GcsLink:
 
     # ---- send ------------------------------------------------------------------------------
     def send(self, msg) -> bytes:
-        """Encode ``msg`` (a pymavlink message object), write it to the transport and the tlog."""
-        self.mav.send(msg)
-        frame = self._sink.frame
+        """Encode ``msg`` (a pymavlink message object), write it to the transport and the tlog.
+
+        pymavlink packs the payload; the frame (sequence, signature) is made by the one encoder."""
+        packed = msg.pack(self.mav)
+        payload = packed[10:10 + packed[1]]
+        frame = self.encoder.frame(msg.get_msgId(), payload)
         self._send_frame(frame)
         return frame
 
@@ -255,7 +272,7 @@ class GcsLink:
         payload = frames.SET_ATTITUDE_TARGET.pack(
             t_ms, float(q_wxyz[0]), float(q_wxyz[1]), float(q_wxyz[2]), float(q_wxyz[3]), r0, r1, r2, float(thrust),
             self.target_system, self.target_component, mask)
-        self._send_frame(self.encoder.encode(frames.MSG_SET_ATTITUDE_TARGET, payload))
+        self._send_frame(self.encoder.frame(frames.MSG_SET_ATTITUDE_TARGET, payload))
         self.stats.setpoints_out += 1
         self._setpoints_in_window += 1
 
@@ -273,7 +290,7 @@ class GcsLink:
             t_ms, float(position_ned[0]), float(position_ned[1]), float(position_ned[2]),
             float(vel[0]), float(vel[1]), float(vel[2]), float(acc[0]), float(acc[1]), float(acc[2]),
             float(yaw), 0.0, mask, self.target_system, self.target_component, mavlink.MAV_FRAME_LOCAL_NED)
-        self._send_frame(self.encoder.encode(frames.MSG_SET_POSITION_TARGET_LOCAL_NED, payload))
+        self._send_frame(self.encoder.frame(frames.MSG_SET_POSITION_TARGET_LOCAL_NED, payload))
         self.stats.setpoints_out += 1
         self._setpoints_in_window += 1
 

@@ -15,17 +15,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-# PX4 main modes (custom_mode byte 2) and AUTO sub modes (byte 3): px4_custom_mode.h
-PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD",
-                  7: "STABILIZED", 8: "RATTITUDE", 9: "SIMPLE", 10: "TERMINATION"}
-PX4_AUTO_SUB_MODES = {1: "READY", 2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5: "RTL", 6: "LAND",
-                      8: "FOLLOW_TARGET", 9: "PRECLAND", 10: "VTOL_TAKEOFF"}
-PX4_POSCTL_SUB_MODES = {0: "POSCTL", 1: "ORBIT", 2: "SLOW"}
-
-# The (main, sub) pairs to request a mode with DO_SET_MODE (param2, param3).
-PX4_MODE_REQUEST = {"MANUAL": (1, 0), "ALTCTL": (2, 0), "POSCTL": (3, 0), "OFFBOARD": (6, 0),
-                    "STABILIZED": (7, 0), "ACRO": (5, 0), "TAKEOFF": (4, 2), "HOLD": (4, 3),
-                    "MISSION": (4, 4), "RTL": (4, 5), "LAND": (4, 6)}
+# PX4 modes (custom_mode byte 2 main, byte 3 sub): defined once in mavwire.px4
+from mavwire.px4 import PX4_AUTO_SUB_MODES, PX4_MAIN_MODES, PX4_MODE_REQUEST, PX4_POSCTL_SUB_MODES  # noqa: E402,F401
 
 LANDED_STATES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
 SYSTEM_STATUS = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
