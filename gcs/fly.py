@@ -53,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tlog", default=None, metavar="FILE", help="write a MAVLink .tlog of both directions")
     p.add_argument("--sysid", type=int, default=245, help="GCS MAVLink system id (default %(default)s)")
     p.add_argument("--compid", type=int, default=190, help="GCS MAVLink component id (default %(default)s)")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (64 hex chars); with --sim the bundled sim gets it too")
     p.add_argument("--summary-json", default=None, metavar="FILE", help="headless: write a flight summary (JSON)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S",
                    help="headless: give up on a phase (take-off, landing) after this long (default %(default)s)")
@@ -115,6 +117,8 @@ def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     truth = getattr(args, "truth_path", None)
     if truth:
         argv += ["--truth-log", str(truth)]
+    if getattr(args, "signing_key", None):
+        argv += ["--signing-key", str(args.signing_key)]
     argv += list(args.sim_arg)
     return argv, control_port
 
@@ -156,6 +160,9 @@ def run(args: argparse.Namespace) -> int:
         return fail(f"--settle-s must be >= 0 (got {args.settle_s})", 2)
     if args.truth_log and not args.sim:
         return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
+    from gcs.link.signing import use_key_file
+
+    use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2; GcsLink signs
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2

@@ -38,20 +38,25 @@ KEY_LEN = 32
 
 
 class SigningKeyError(ValueError):
-    """A signing-key file that cannot be used; the message names the file and the reason."""
+    """A signing key that cannot be used: ``file`` (or "key"), ``reason``; str() = "FILE: reason"."""
+
+    def __init__(self, file: str, reason: str) -> None:
+        self.file = str(file)
+        self.reason = reason
+        super().__init__(f"{self.file}: {reason}")
 
 
 def parse_key(text: str, source: str = "key") -> bytes:
     """32 bytes from 64 hex characters (surrounding whitespace allowed)."""
     s = text.strip()
     if len(s) != 2 * KEY_LEN:
-        raise SigningKeyError(f"{source}: expected 64 hex characters (a 32-byte secret), got {len(s)} characters")
+        raise SigningKeyError(source, f"expected 64 hex characters (a 32-byte secret), got {len(s)} characters")
     try:
         key = bytes.fromhex(s)
     except ValueError:
-        raise SigningKeyError(f"{source}: not hexadecimal (expected 64 characters 0-9a-f)") from None
+        raise SigningKeyError(source, "not hexadecimal (expected 64 characters 0-9a-f)") from None
     if key == bytes(KEY_LEN):
-        raise SigningKeyError(f"{source}: the all-zero key disables signing; use a random secret")
+        raise SigningKeyError(source, "the all-zero key disables signing; use a random secret")
     return key
 
 
@@ -61,11 +66,11 @@ def load_key(path: str | Path) -> bytes:
     try:
         raw = p.read_bytes()
     except OSError as exc:
-        raise SigningKeyError(f"{p}: cannot read signing key: {exc.strerror or exc}") from None
+        raise SigningKeyError(str(p), f"cannot read the signing key: {exc.strerror or exc}") from None
     try:
         text = raw.decode("ascii")
     except UnicodeDecodeError:
-        raise SigningKeyError(f"{p}: not a text file (expected 64 hex characters)") from None
+        raise SigningKeyError(str(p), "not a text file (expected 64 hex characters)") from None
     return parse_key(text, str(p))
 
 

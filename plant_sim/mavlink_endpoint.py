@@ -19,7 +19,7 @@ from typing import Any
 
 from mavwire import px4
 from mavwire.signing import SigningContext
-from plant_sim.autopilot.commander import Commander, OffboardAttitude, OffboardPosition
+from plant_sim.autopilot.commander import SEV_INFO, SEV_WARNING, Commander, OffboardAttitude, OffboardPosition
 from plant_sim.autopilot.navigator import GlobalOrigin
 from plant_sim.mavlink_commands import CMD_REPORT_COUNTERS, FORCE_MAGIC, CommandProtocol
 from plant_sim.mavlink_decode import DecodedFrame, FrameParser
@@ -137,7 +137,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         self.counters: dict[str, int] = {
             "wrong_target": 0, "rejected_setpoints": 0, "nan_fields": 0, "bad_quaternion": 0,
             "thrust_clamped": 0, "throttle_ignored": 0, "unsupported_commands": 0, "handler_errors": 0,
-            "param_rejected": 0, "unsupported_frame": 0,
+            "param_rejected": 0, "unsupported_frame": 0, "setup_signing_refused": 0,
         }
         self.peers: dict[tuple[int, int], float] = {}
         self.service_t: float | None = None  # set by SimRuntime around each service point
@@ -156,6 +156,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
             m.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: self._on_param_request_list,
             m.MAVLINK_MSG_ID_PARAM_REQUEST_READ: self._on_param_request_read,
             m.MAVLINK_MSG_ID_PARAM_SET: self._on_param_set,
+            m.MAVLINK_MSG_ID_SETUP_SIGNING: self._on_setup_signing,
             m.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: self._on_set_gps_global_origin,
             m.MAVLINK_MSG_ID_MISSION_COUNT: self._on_mission_count,
             m.MAVLINK_MSG_ID_MISSION_ITEM_INT: self._on_mission_item_int,
@@ -319,6 +320,17 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
             if yaw == yaw:
                 yaw += heading
         self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
+
+    def _on_setup_signing(self, link: Link, frame: Frame) -> None:
+        """Refused over MAVLink: a key is set only over the loopback control channel (as PX4 takes
+        SETUP_SIGNING only over USB) — see :meth:`setup_signing`."""
+        self.counters["setup_signing_refused"] += 1
+        self._statustext(SEV_WARNING, "SETUP_SIGNING refused: use the control channel")
+
+    def setup_signing(self, secret_key: bytes, initial_timestamp: int = 0) -> None:
+        """SETUP_SIGNING from a trusted channel: install the key (all zeros: signing off)."""
+        self.signing.set_key(bytes(secret_key), initial_timestamp)
+        self._statustext(SEV_INFO, "signing " + ("on" if self.signing.enabled else "off"))
 
     def _on_ping(self, link: Link, frame: Frame) -> None:
         msg = frame.msg

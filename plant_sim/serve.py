@@ -51,6 +51,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="loopback JSON side channel (truth, wind, fans); default off")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
     p.add_argument("--rate-hz", type=float, default=1000.0, help="physics rate, Hz (default %(default)s)")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing: 64 hex chars (32-byte secret); sign all, refuse unsigned/bad/replayed")
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -90,6 +92,14 @@ def build_runtime(args: argparse.Namespace):
     from plant_sim.vehicle import SimVehicle
     from plant_sim.wind import load_wind_file
 
+    signing_key = None
+    if getattr(args, "signing_key", None):
+        from mavwire.signing import SigningKeyError, load_key
+
+        try:
+            signing_key = load_key(args.signing_key)
+        except SigningKeyError as exc:
+            raise ConfigError(exc.file, None, f"--signing-key: {exc.reason}") from None
     params = load_vehicle(args.vehicle)
     if getattr(args, "no_gps", False):
         params = dataclasses.replace(params, gps=False)
@@ -114,6 +124,7 @@ def build_runtime(args: argparse.Namespace):
             truth_log = TruthLog(args.truth_log, {"vehicle": params.name, "seed": args.seed,
                                                   "wind": args.wind, "rate_hz": args.rate_hz})
         runtime = SimRuntime.build(vehicle, transports, sysid=args.sysid, truth_sink=truth_log)
+        runtime.endpoint.signing.set_key(signing_key)
         control = SimControlServer(runtime, args.control_port) if args.control_port else None
         if control is not None:
             opened.append(control)
@@ -203,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
                      for name, t in transports.items())
     extra = f" control=udp:127.0.0.1:{control.port}" if control is not None else ""
     extra += f" truth_log={args.truth_log}" if args.truth_log else ""
+    extra += " signing=on" if runtime.endpoint.signing.enabled else ""
     print(f"plant-sim: ready vehicle={runtime.vehicle.params.name} sysid={args.sysid} {links}{extra} "
           f"uplink_delay_ms={args.uplink_delay_ms:g} downlink_delay_ms={args.downlink_delay_ms:g}", flush=True)
     try:

@@ -7,6 +7,10 @@ vehicle's MAVLink link. One JSON object per datagram, one reply per request:
 - ``{"cmd": "wind"}`` → ``{"ok": true, "t": s, "wind_ned": [m/s x3], "fans": bool|null}``
 - ``{"cmd": "fans", "on": true}`` → ``{"ok": true, "fans": true}`` (``ok`` false if the wind has no fans)
 - ``{"cmd": "status"}`` → mode, armed, landed, hostile-input counters
+- ``{"cmd": "setup_signing", "secret_key": "64 hex chars", "initial_timestamp": 0}`` → MAVLink 2
+  SETUP_SIGNING through the trusted channel (PX4 accepts it only over USB; over the MAVLink links the
+  sim refuses it): installs the key for every link; an all-zero key turns signing off.
+  ``{"ok": true, "signing": true|false}``
 - ``{"id": ...}`` in a request is echoed back. Bad requests get ``{"ok": false, "error": "..."}``.
 
 Only loopback peers are answered; the server binds 127.0.0.1.
@@ -91,7 +95,16 @@ class SimControlServer:
             c = rt.commander
             return {"ok": True, "t": rt.t, "mode": c.mode.name, "armed": c.armed, "landed": c.landed,
                     "failsafe": c.failsafe, "fans": self.fans_state(), "counters": rt.stats()}
-        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status)")
+        if cmd == "setup_signing":
+            key_hex = req.get("secret_key")
+            ts = req.get("initial_timestamp", 0)
+            if not isinstance(key_hex, str) or len(key_hex) != 64:
+                raise ValueError("'secret_key' must be 64 hex characters")
+            if not isinstance(ts, int) or isinstance(ts, bool) or not 0 <= ts < 1 << 48:
+                raise ValueError("'initial_timestamp' must be an integer 0..2^48-1")
+            rt.endpoint.setup_signing(bytes.fromhex(key_hex), ts)
+            return {"ok": True, "signing": rt.endpoint.signing.enabled}
+        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status, setup_signing)")
 
     def fans_state(self) -> bool | None:
         """Whether the wind field's fans are commanded on now (None: the wind has no fans)."""
@@ -148,6 +161,11 @@ class SimControlClient:
 
     def status(self) -> dict[str, Any]:
         return self._ok(self.request("status"))
+
+    def setup_signing(self, secret_key: bytes, initial_timestamp: int = 0) -> bool:
+        """SETUP_SIGNING over the trusted channel; returns whether signing is now on."""
+        return bool(self._ok(self.request("setup_signing", secret_key=bytes(secret_key).hex(),
+                                          initial_timestamp=int(initial_timestamp)))["signing"])
 
     def close(self) -> None:
         self.sock.close()

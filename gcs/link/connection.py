@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from gcs.link import frames  # noqa: E402
 from mavwire import px4  # noqa: E402
 from mavwire.signing import SigningContext  # noqa: E402
+from gcs.link.signing import session_key  # noqa: E402
 from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
 from gcs.link.state import VehicleState  # noqa: E402
 from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter  # noqa: E402
@@ -107,7 +108,7 @@ class GcsLink:
         self._sink = _Capture()
         self.mav = mavlink.MAVLink(self._sink, srcSystem=sysid, srcComponent=compid)
         #: MAVLink 2 signing (None key: unsigned, everything accepted); shared by encoder and scanner
-        self.signing = SigningContext(signing_key)
+        self.signing = SigningContext(signing_key if signing_key is not None else session_key())
         self.encoder = frames.FrameEncoder(sysid, compid, signing=self.signing, link_id=0)
         if stream is None:  # byte-stream transports (serial, TCP) need reassembly across reads
             stream = not getattr(transport, "datagrams", True)

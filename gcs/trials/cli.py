@@ -32,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: one per core)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--signing-key", default=None, metavar="FILE",
+                        help="MAVLink 2 signing key (64 hex chars) for both ends of every run")
 
 
 def default_out_dir(prefix: str) -> Path:
@@ -119,6 +121,9 @@ def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.link.signing import use_key_file
+
+    use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2
     cfg = prepare(args)
     out_dir = Path(args.out) if args.out else default_out_dir(cfg.name)
     check_out_dir(out_dir, "--out" if args.out else "output folder")

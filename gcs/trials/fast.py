@@ -102,6 +102,9 @@ def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport, st
         # each LOCAL_POSITION_NED leaves as soon as its sample exists (fast = real time)
         stream_phase_s = float(getattr(vehicle.mocap_params, "latency_s", 0.0) or 0.0)
     runtime = SimRuntime.build(vehicle, {"api": transport}, stream_phase_s=stream_phase_s)
+    from gcs.link.signing import session_key  # gcs trial --signing-key: the vehicle signs too
+
+    runtime.endpoint.signing.set_key(session_key())
     return runtime, vehicle
 
 

@@ -55,6 +55,10 @@ def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict
         cmd += ["--wind", str(files["wind"])]
     if attitude_eso_for(cfg, entry):
         cmd.append("--attitude-eso")
+    from gcs.link.signing import session_key_file
+
+    if session_key_file():  # gcs trial --signing-key: the sim signs with the same key
+        cmd += ["--signing-key", session_key_file()]
     return cmd
 
 
