@@ -357,6 +357,8 @@ def headless_flight(station, runner, args) -> int:
 
     def finish(code: int, message: str) -> int:
         problems = judge()
+        summary["link_trust"] = station.link.trust_summary()
+        problems += [f"link trust: {fault}" for fault in summary["link_trust"]["faults"]]
         summary["problems"] = problems
         if code == 0 and problems:
             code, message = 1, "flight not as asked: " + "; ".join(problems)

@@ -146,6 +146,8 @@ class GroundStation:
         self.events: deque[snap.Event] = deque(maxlen=event_history)
         self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
         self.link.message_hooks.append(self._on_message)
+        self.link.on_trust_event.append(self._gcs_event)                   # lock, spoofed frames, faults
+        self.link.on_trust_fault.append(lambda text: self.session.hold())   # a second vehicle: Hold
         self._lock = threading.RLock()
         self._requests: deque[tuple[str, tuple]] = deque()
         self.last_output = None            # the controller's last ControlOutput

@@ -266,14 +266,14 @@ def test_a_fast_trial_flies_a_signed_link(tmp_path, monkeypatch):
     from tests.trial_files import short_gust_trial
 
     trial = tmp_path / "t.toml"
-    trial.write_text(short_gust_trial("signed_fast", ["pi"], gust_s=(9.0, 14.0), duration_s=10.0, settle_s=6.0))
+    trial.write_text(short_gust_trial("signed_fast", ["pi"], gust_s=(9.0, 14.0), duration_s=16.0, settle_s=7.0))
     cfg = load_trial(trial)
     unsigned = run_fast(cfg, cfg.entries[0], 1)
     _use_key(tmp_path, monkeypatch)
     spy = _Spy(monkeypatch)
     signed = run_fast(cfg, cfg.entries[0], 1)
     assert not signed.crashed and spy.refused == 0
-    assert spy.accepted_signed > 1500          # 10 s: ~50 Hz setpoints up, ~100 Hz telemetry down, all signed
+    assert spy.accepted_signed > 2400          # 16 s: ~50 Hz setpoints up, ~100 Hz telemetry down, all signed
     assert signed.metrics.max_cm == pytest.approx(unsigned.metrics.max_cm, rel=1e-6)   # signing changes nothing
 
 
@@ -283,7 +283,7 @@ def test_a_realtime_trial_flies_a_signed_link(tmp_path, monkeypatch, capsys):
     from tests.trial_files import short_gust_trial
 
     trial = tmp_path / "t.toml"
-    trial.write_text(short_gust_trial("signed_rt", ["pi"], gust_s=(9.0, 14.0), duration_s=10.0, settle_s=6.0))
+    trial.write_text(short_gust_trial("signed_rt", ["pi"], gust_s=(9.0, 14.0), duration_s=16.0, settle_s=7.0))
     key = tmp_path / "k.hex"
     key.write_text(KEY.hex())
     spy = _Spy(monkeypatch)

@@ -54,6 +54,7 @@ class LinkStats:
     malformed: int = 0            # bad CRC, bad prefix, undecodable, parser exceptions
     foreign: int = 0              # well-formed frames from systems other than the target
     signing_rejected: int = 0     # refused by the signing policy (details in ``wire``)
+    spoofed: int = 0              # frames claiming the locked vehicle's sysid from another address
     wire: dict[str, int] = field(default_factory=dict)  # the wire layer's counters (mavwire.frames)
     lost: int = 0                 # frames missing according to sequence numbers
     delay_s: float | None = None  # one-way estimate (half the TIMESYNC round trip), smoothed
@@ -131,6 +132,16 @@ class GcsLink:
         self._window_frames = 0
         self._window_lost = 0
         self._setpoints_in_window = 0
+        # ---- trust: the vehicle is the first HEARTBEAT source of (target_system, target_component)
+        self.vehicle_addr: tuple[str, int] | None = None   # its address (None: point-to-point transport)
+        self.vehicle_locked = False
+        self.trust_faults: list[str] = []                   # second heartbeat sources (a fault: Hold)
+        self.trust_events: list[str] = []                   # lock, first spoofed frame per address, faults
+        #: ``hook(severity, text)`` for each trust event; ``hook(text)`` on a trust fault (the station holds)
+        self.on_trust_event: list[Callable[[int, str], None]] = []
+        self.on_trust_fault: list[Callable[[str], None]] = []
+        self._spoof_sources: set = set()
+        self._fault_sources: set = set()
 
     # ---- receive ---------------------------------------------------------------------------
     def poll(self) -> int:
@@ -142,7 +153,9 @@ class GcsLink:
         """
         now = self.now = self.clock()
         accepted = 0
-        for chunk in self.transport.recv():
+        recv_from = getattr(self.transport, "recv_from", None)
+        arrivals = recv_from() if recv_from is not None else [(c, None) for c in self.transport.recv()]
+        for chunk, addr in arrivals:
             self.stats.bytes_in += len(chunk)
             scanner = self.scanner
             before = scanner.malformed
@@ -156,17 +169,23 @@ class GcsLink:
             self.stats.signing_rejected += scanner.signing_rejected - rejected
             for frame in found:
                 try:
-                    if self._on_frame(frame, now):
+                    if self._on_frame(frame, now, addr):
                         accepted += 1
                 except Exception:  # nonsense field values in a well-formed frame
                     self.stats.malformed += 1
         return accepted
 
-    def _on_frame(self, frame: frames.Frame, now: float) -> bool:
+    def _on_frame(self, frame: frames.Frame, now: float, addr=None) -> bool:
         if self.tlog is not None:
             self.tlog.write(frame.raw, self._tlog_stamp(now))
         if frame.sysid != self.target_system:
             self.stats.foreign += 1
+            return False
+        if not self.vehicle_locked:
+            if frame.msgid == 0 and frame.compid == self.target_component:
+                self._lock_vehicle(addr)
+        elif addr != self.vehicle_addr:
+            self._spoofed(frame, addr)
             return False
         stats = self.stats
         stats.frames_in += 1
@@ -202,6 +221,44 @@ class GcsLink:
         for hook in self.message_hooks:
             hook(msg, now)
         return True
+
+    # ---- trust ----------------------------------------------------------------------------------
+    def _lock_vehicle(self, addr) -> None:
+        self.vehicle_locked = True
+        self.vehicle_addr = addr
+        lock = getattr(self.transport, "lock_peer", None)
+        if lock is not None:
+            lock(addr)
+        where = f" at {addr[0]}:{addr[1]}" if addr is not None else ""
+        self._trust_event(6, f"locked onto vehicle {self.target_system}/{self.target_component}{where}")
+
+    def _spoofed(self, frame: frames.Frame, addr) -> None:
+        self.stats.spoofed += 1
+        where = f"{addr[0]}:{addr[1]}" if addr is not None else "?"
+        if addr not in self._spoof_sources:
+            self._spoof_sources.add(addr)
+            self._trust_event(3, f"rejected frames claiming vehicle {frame.sysid} from {where}")
+        if frame.msgid == 0 and addr not in self._fault_sources:  # a second heartbeat source: a fault
+            self._fault_sources.add(addr)
+            text = f"second heartbeat source for sysid {frame.sysid} at {where}: link not trusted"
+            self.trust_faults.append(text)
+            self._trust_event(2, text)
+            for hook in self.on_trust_fault:
+                hook(text)
+
+    def _trust_event(self, severity: int, text: str) -> None:
+        self.trust_events.append(text)
+        for hook in self.on_trust_event:
+            hook(severity, text)
+
+    def trust_summary(self) -> dict:
+        """The vehicle lock, spoofed-frame count, faults and signing refusals (for summaries)."""
+        addr = self.vehicle_addr
+        return {"vehicle": f"{self.target_system}/{self.target_component}" if self.vehicle_locked else None,
+                "address": f"{addr[0]}:{addr[1]}" if addr is not None else None,
+                "spoofed_frames": self.stats.spoofed, "faults": list(self.trust_faults),
+                "signing": self.signing.enabled, "signing_rejected": self.stats.signing_rejected,
+                "signing_rejected_by_cause": {k: self.scanner.counters[k] for k in frames.SIGNING_REJECT_KEYS}}
 
     def _ack_is_for_us(self, msg) -> bool:
         ts = getattr(msg, "target_system", 0)

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import struct
 
-from mavwire.frames import (CRC_EXTRA, MSG_NAME, PAYLOAD_LEN, Frame, FrameEncoder, FrameScanner, crc16,  # noqa: F401
-                            mavlink, scan)
+from mavwire.frames import (CRC_EXTRA, MSG_NAME, PAYLOAD_LEN, SIGNING_REJECT_KEYS, Frame, FrameEncoder,  # noqa: F401
+                            FrameScanner, crc16, mavlink, scan)
 
 MSG_LOCAL_POSITION_NED = 32
 MSG_ATTITUDE_QUATERNION = 31

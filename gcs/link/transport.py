@@ -1,8 +1,12 @@
 """Bytes in, bytes out over any pymavlink connection URL (the ``Transport`` shape of docs/ARCHITECTURE.md).
 
-``MavutilTransport("udpin:0.0.0.0:14540")`` binds and answers the peer it heard (PX4 SITL's
-offboard API port); ``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:``, serial devices, etc.
-work the same. Only pymavlink's raw ``recv()``/``write()`` are used: parsing is done by
+``MavutilTransport("udpin:0.0.0.0:14540")`` binds (PX4 SITL's offboard API port) and sends only to
+the one peer it was told to trust (:meth:`MavutilTransport.lock_peer`, called by
+:class:`gcs.link.connection.GcsLink` when the vehicle's first HEARTBEAT arrives); until then it sends
+nothing. (pymavlink's own ``udpin`` answers every peer it has heard: a stranger who sends one datagram
+would receive the station's setpoints.) ``recv_from()`` gives each datagram with its source address.
+``udpout:HOST:PORT``, ``tcp:HOST:PORT``, ``tcpin:``, serial devices, etc. have one peer by construction
+and work as before. Only pymavlink's raw ``recv()``/``write()`` are used: parsing is done by
 :class:`gcs.link.connection.GcsLink`, so fast (in-memory) and UDP runs share one code path.
 """
 
@@ -56,11 +60,44 @@ class MavutilTransport:
         self.bytes_out = 0
         self.errors = 0
         self._closed = False
+        #: udpin: the bound socket, read and written directly (source addresses, one trusted peer)
+        self._server_sock = self._conn.port if url.startswith("udpin:") else None
+        self.peer: tuple[str, int] | None = None
+        self.unsent_before_lock = 0
+
+    def lock_peer(self, addr) -> None:
+        """Send only to ``addr`` from now on (udpin); other transports have one peer anyway."""
+        if addr is not None:
+            self.peer = (str(addr[0]), int(addr[1]))
+
+    def recv_from(self) -> list[tuple[bytes, tuple[str, int] | None]]:
+        """Like :meth:`recv`, with each datagram's source address (None when the transport has one peer)."""
+        sock = self._server_sock
+        if sock is None:
+            return [(chunk, None) for chunk in self.recv()]
+        if self._closed:
+            return []
+        out: list[tuple[bytes, tuple[str, int] | None]] = []
+        for _ in range(self._max_reads):
+            try:
+                data, addr = sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP port unreachable reported for an earlier send
+                self.errors += 1
+                break
+            if not data:
+                continue
+            out.append((data, (addr[0], addr[1])))
+            self.bytes_in += len(data)
+        return out
 
     def recv(self) -> list[bytes]:
         """Everything that has arrived (one item per datagram/read), without waiting."""
         if self._closed:
             return []
+        if self._server_sock is not None:
+            return [data for data, _ in self.recv_from()]
         chunks: list[bytes] = []
         for _ in range(self._max_reads):
             try:
@@ -109,8 +146,18 @@ class MavutilTransport:
         return bool(ready)
 
     def send(self, data: bytes) -> None:
-        """Write one or more MAVLink frames (udpin: to every peer heard so far; dropped before that)."""
+        """Write one or more MAVLink frames (udpin: to the locked peer only; dropped, counted, before)."""
         if self._closed or not data:
+            return
+        if self._server_sock is not None:
+            if self.peer is None:
+                self.unsent_before_lock += 1
+                return
+            try:
+                self._server_sock.sendto(data, self.peer)
+                self.bytes_out += len(data)
+            except OSError:
+                self.errors += 1
             return
         try:
             self._conn.write(data)
