@@ -127,6 +127,7 @@ class FrameScanner:
         self.signing = signing
         self.counters: dict[str, int] = dict.fromkeys(COUNTER_KEYS, 0)
         self._tail = b""
+        self._run_open = False  # stream mode: a garbage run continues from the previous read
 
     @property
     def malformed(self) -> int:
@@ -218,8 +219,10 @@ class FrameScanner:
                 continue
             if skipped:
                 c["garbage_bytes"] += skipped
-                c["garbage_runs"] += 1
+                if not self._run_open:
+                    c["garbage_runs"] += 1
                 skipped = 0
+            self._run_open = False
             link_id = None
             if b == 0xFD:
                 sysid = data[i + 5]
@@ -246,7 +249,9 @@ class FrameScanner:
             i = end
         if skipped:
             c["garbage_bytes"] += skipped
-            c["garbage_runs"] += 1
+            if not self._run_open:
+                c["garbage_runs"] += 1
+            self._run_open = stream
         c["frames"] += len(out)
         return out
 

@@ -143,7 +143,8 @@ port, truth, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 def airborne():
     try:
         lines = open(truth).read().splitlines()[-5:]
-        return any(-json.loads(l)["position_ned"][2] > 0.8 for l in lines if l.strip())
+        rows = [json.loads(l) for l in lines if l.strip()]
+        return any(-r["position_ned"][2] > 0.8 for r in rows if "position_ned" in r)
     except (OSError, ValueError, KeyError, IndexError):
         return False
 end = time.monotonic() + 60
@@ -191,8 +192,9 @@ def test_a_spoofer_process_during_a_flight_is_refused_loudly_and_the_vehicle_hol
     assert attack["stranger_received"] == 0                                  # nothing leaked to the stranger
     trust = doc["link_trust"]
     assert trust["faults"] and "second heartbeat source for sysid 1" in trust["faults"][0]
-    assert trust["spoofed_frames"] > 50
+    assert trust["spoofed_frames"] >= 2                                      # heartbeat + false position
     assert any("link trust" in p for p in doc["problems"])
     # the false 3 m position never reached the controller: the vehicle stayed near its hover point
-    xs = [json.loads(line)["position_ned"][0] for line in truth.read_text().splitlines() if line.strip()]
-    assert max(abs(x) for x in xs) < 0.3
+    rows = [json.loads(line) for line in truth.read_text().splitlines() if line.strip()]
+    xs = [r["position_ned"][0] for r in rows if "position_ned" in r]
+    assert len(xs) > 100 and max(abs(x) for x in xs) < 0.3
