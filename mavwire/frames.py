@@ -89,10 +89,11 @@ class Frame:
     """One accepted frame: ids, sequence, the raw bytes and the payload zero-filled to its full length.
 
     ``signed`` tells whether it carried a signature (checked when the scanner has a signing policy);
-    ``link_id`` is the signature's link id (None when unsigned).
+    ``link_id`` is the signature's link id (None when unsigned). ``msg`` is free for the layer above
+    to attach its decoded message (None here).
     """
 
-    __slots__ = ("msgid", "sysid", "compid", "seq", "raw", "payload", "signed", "link_id")
+    __slots__ = ("msgid", "sysid", "compid", "seq", "raw", "payload", "signed", "link_id", "msg")
 
     def __init__(self, msgid: int, sysid: int, compid: int, seq: int, raw: bytes, payload: bytes,
                  signed: bool = False, link_id: int | None = None) -> None:
@@ -104,6 +105,7 @@ class Frame:
         self.payload = payload
         self.signed = signed
         self.link_id = link_id
+        self.msg = None
 
     def __repr__(self) -> str:
         return f"Frame({MSG_NAME.get(self.msgid, self.msgid)} from {self.sysid}/{self.compid} seq {self.seq})"
@@ -156,6 +158,10 @@ class FrameScanner:
         find = data.find
         skipped = 0      # bytes skipped since the last accepted frame
         signing = self.signing
+        extra_of = _EXTRA_BYTE.get
+        full_len = PAYLOAD_LEN
+        crc = mcrf4xx
+        append = out.append
         while i < n:
             b = data[i]
             if b != 0xFD and b != 0xFE:  # skip to the next start byte at C speed
@@ -206,13 +212,13 @@ class FrameScanner:
                 skipped += 1
                 i += 1
                 continue
-            extra = _EXTRA_BYTE.get(msgid)
+            extra = extra_of(msgid)
             if extra is None:
                 c["unknown_msgid"] += 1
                 skipped += 1
                 i += 1
                 continue
-            if mcrf4xx(extra, mcrf4xx(data[i + 1:body_end])) != (data[body_end] | (data[body_end + 1] << 8)):
+            if crc(extra, crc(data[i + 1:body_end])) != (data[body_end] | (data[body_end + 1] << 8)):
                 c["bad_crc"] += 1
                 skipped += 1
                 i += 1
@@ -222,7 +228,9 @@ class FrameScanner:
                 if not self._run_open:
                     c["garbage_runs"] += 1
                 skipped = 0
-            self._run_open = False
+                self._run_open = False
+            elif self._run_open:
+                self._run_open = False
             link_id = None
             if b == 0xFD:
                 sysid = data[i + 5]
@@ -236,16 +244,16 @@ class FrameScanner:
                 compid = data[i + 4]
                 seq = data[i + 2]
             raw = data[i:end]
-            if signing is not None and not signing.accept(raw, msgid, sysid, compid, bool(incompat), c):
+            if signing is not None and not signing.accept(raw, msgid, sysid, compid, incompat != 0, c):
                 i = end  # a well-formed frame refused by policy: counted there, consumed whole
                 continue
             payload = data[header_end:body_end]
-            full = PAYLOAD_LEN[msgid]
+            full = full_len[msgid]
             if plen < full:
                 payload += bytes(full - plen)
             elif plen > full:
                 payload = payload[:full]  # extensions this dialect does not know
-            out.append(Frame(msgid, sysid, compid, seq, raw, payload, bool(incompat), link_id))
+            append(Frame(msgid, sysid, compid, seq, raw, payload, incompat != 0, link_id))
             i = end
         if skipped:
             c["garbage_bytes"] += skipped

@@ -10,21 +10,12 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from mavwire.frames import FrameScanner
+from mavwire.frames import Frame, FrameScanner
 from plant_sim.telemetry import mavlink, pack_plan
 
 
-class DecodedFrame:
-    """One decoded frame: message id, sender ids, the decoded message (:class:`Decoded`)."""
-
-    __slots__ = ("msgid", "sysid", "compid", "msg", "link_id")
-
-    def __init__(self, msgid: int, sysid: int, compid: int, msg: Any, link_id: int | None = None) -> None:
-        self.msgid = msgid
-        self.sysid = sysid
-        self.compid = compid
-        self.msg = msg
-        self.link_id = link_id
+#: a decoded frame is the wire layer's Frame with its message attached (``frame.msg``)
+DecodedFrame = Frame
 
 
 class Decoded:
@@ -97,7 +88,7 @@ def _unpack_plan(msgid: int) -> _UnpackPlan | None:
 
 
 class FrameParser:
-    """Decodes datagrams (or, with ``stream=True``, a byte stream) into :class:`DecodedFrame`; never raises.
+    """Decodes datagrams (or, with ``stream=True``, a byte stream) into frames with ``msg`` set; never raises.
 
     ``counters`` are the scanner's (``frames``, ``bad_crc``, ``truncated``, ``unknown_msgid``,
     ``garbage_bytes``, ``signed``, signing refusals …) plus ``decode_errors``. ``signing``: a
@@ -111,17 +102,17 @@ class FrameParser:
         self.counters = self.scanner.counters
         self.counters["decode_errors"] = 0
 
-    def parse(self, data: bytes) -> list[DecodedFrame]:
-        out: list[DecodedFrame] = []
-        for f in self.scanner.scan(data):
+    def parse(self, data: bytes) -> list[Frame]:
+        frames = self.scanner.scan(data)
+        bad = False
+        for f in frames:
             plan = _UNPACK.get(f.msgid) or _unpack_plan(f.msgid)
             try:
-                msg = plan.decode(f.payload)
+                f.msg = plan.decode(f.payload)
             except (struct.error, ValueError, TypeError, AttributeError):
                 self.counters["decode_errors"] += 1
-                continue
-            out.append(DecodedFrame(f.msgid, f.sysid, f.compid, msg, f.link_id))
-        return out
+                bad = True
+        return [f for f in frames if f.msg is not None] if bad else frames
 
 
 __all__ = ["FrameParser", "DecodedFrame", "Decoded"]
