@@ -307,4 +307,6 @@ def test_gcs_fly_sim_headless_on_a_signed_link(tmp_path, udp_ports):
                            "--summary-json", str(summary), "--timeout", "40", "--signing-key", str(key)],
                           cwd=REPO, env=ENV, capture_output=True, text=True, timeout=180)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    assert "signing=on" in proc.stdout + proc.stderr or summary.exists()
+    trust = json.loads(summary.read_text())["link_trust"]
+    assert trust["signing"] is True and trust["signing_rejected"] == 0 and not trust["faults"]
+    assert trust["vehicle"] == "1/1"
