@@ -28,10 +28,10 @@ N = 20000
 def best_us(fn, n: int = N) -> float:
     best = float("inf")
     for _ in range(ROUNDS):
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time of this process: robust to a shared, loaded machine
         for _ in range(n):
             fn()
-        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+        best = min(best, (time.process_time() - t0) / n * 1e6)
     return best
 
 

@@ -93,19 +93,25 @@ class Frame:
     to attach its decoded message (None here).
     """
 
-    __slots__ = ("msgid", "sysid", "compid", "seq", "raw", "payload", "signed", "link_id", "msg")
+    __slots__ = ("msgid", "sysid", "compid", "seq", "raw", "payload", "msg")
 
-    def __init__(self, msgid: int, sysid: int, compid: int, seq: int, raw: bytes, payload: bytes,
-                 signed: bool = False, link_id: int | None = None) -> None:
+    def __init__(self, msgid: int, sysid: int, compid: int, seq: int, raw: bytes, payload: bytes) -> None:
         self.msgid = msgid
         self.sysid = sysid
         self.compid = compid
         self.seq = seq
         self.raw = raw
         self.payload = payload
-        self.signed = signed
-        self.link_id = link_id
         self.msg = None
+
+    @property
+    def signed(self) -> bool:
+        raw = self.raw
+        return raw[0] == MAGIC_V2 and bool(raw[2] & IFLAG_SIGNED)
+
+    @property
+    def link_id(self) -> int | None:
+        return self.raw[-13] if self.signed else None
 
     def __repr__(self) -> str:
         return f"Frame({MSG_NAME.get(self.msgid, self.msgid)} from {self.sysid}/{self.compid} seq {self.seq})"
@@ -155,18 +161,13 @@ class FrameScanner:
         out: list[Frame] = []
         n = len(data)
         i = 0
-        find = data.find
         skipped = 0      # bytes skipped since the last accepted frame
         signing = self.signing
-        extra_of = _EXTRA_BYTE.get
-        full_len = PAYLOAD_LEN
-        crc = mcrf4xx
-        append = out.append
         while i < n:
             b = data[i]
             if b != 0xFD and b != 0xFE:  # skip to the next start byte at C speed
-                j2 = find(b"\xfd", i)
-                j1 = find(b"\xfe", i)
+                j2 = data.find(b"\xfd", i)
+                j1 = data.find(b"\xfe", i)
                 j = min(j2 if j2 >= 0 else n, j1 if j1 >= 0 else n)
                 skipped += j - i
                 i = j
@@ -212,13 +213,13 @@ class FrameScanner:
                 skipped += 1
                 i += 1
                 continue
-            extra = extra_of(msgid)
+            extra = _EXTRA_BYTE.get(msgid)
             if extra is None:
                 c["unknown_msgid"] += 1
                 skipped += 1
                 i += 1
                 continue
-            if crc(extra, crc(data[i + 1:body_end])) != (data[body_end] | (data[body_end + 1] << 8)):
+            if mcrf4xx(extra, mcrf4xx(data[i + 1:body_end])) != (data[body_end] | (data[body_end + 1] << 8)):
                 c["bad_crc"] += 1
                 skipped += 1
                 i += 1
@@ -231,14 +232,12 @@ class FrameScanner:
                 self._run_open = False
             elif self._run_open:
                 self._run_open = False
-            link_id = None
             if b == 0xFD:
                 sysid = data[i + 5]
                 compid = data[i + 6]
                 seq = data[i + 4]
                 if incompat:
                     c["signed"] += 1
-                    link_id = data[body_end + 2]
             else:
                 sysid = data[i + 3]
                 compid = data[i + 4]
@@ -248,19 +247,20 @@ class FrameScanner:
                 i = end  # a well-formed frame refused by policy: counted there, consumed whole
                 continue
             payload = data[header_end:body_end]
-            full = full_len[msgid]
+            full = PAYLOAD_LEN[msgid]
             if plen < full:
                 payload += bytes(full - plen)
             elif plen > full:
                 payload = payload[:full]  # extensions this dialect does not know
-            append(Frame(msgid, sysid, compid, seq, raw, payload, incompat != 0, link_id))
+            out.append(Frame(msgid, sysid, compid, seq, raw, payload))
             i = end
         if skipped:
             c["garbage_bytes"] += skipped
             if not self._run_open:
                 c["garbage_runs"] += 1
             self._run_open = stream
-        c["frames"] += len(out)
+        if out:
+            c["frames"] += len(out)
         return out
 
 

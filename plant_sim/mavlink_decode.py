@@ -106,9 +106,8 @@ class FrameParser:
         frames = self.scanner.scan(data)
         bad = False
         for f in frames:
-            plan = _UNPACK.get(f.msgid) or _unpack_plan(f.msgid)
             try:
-                f.msg = plan.decode(f.payload)
+                f.msg = (_UNPACK.get(f.msgid) or _unpack_plan(f.msgid)).decode(f.payload)
             except (struct.error, ValueError, TypeError, AttributeError):
                 self.counters["decode_errors"] += 1
                 bad = True
