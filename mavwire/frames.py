@@ -15,6 +15,7 @@ Counters (one meaning on both sides; every :class:`FrameScanner` holds them in `
 - ``bad_incompat``: a MAVLink 2 start byte with incompatibility flags other than "signed"
 - ``garbage_bytes``: bytes skipped, i.e. not part of any accepted frame or kept for reassembly
 - ``garbage_runs``: runs of such bytes between accepted frames (one per resynchronisation)
+- ``decode_errors``: well-formed frames the layer above could not decode (``decode`` hook), dropped
 - ``oversize_bytes``: bytes beyond :attr:`FrameScanner.max_scan_bytes` of one datagram, dropped
 - ``signed``: signed frames seen with a good CRC (verified or not)
 - ``unsigned_rejected``, ``bad_signature``, ``replay``, ``old_timestamp``: frames refused by the
@@ -130,10 +131,14 @@ class FrameScanner:
     #: stall a real-time loop); the rest is counted as ``oversize_bytes``
     max_scan_bytes = 8192
 
-    def __init__(self, *, stream: bool = False, signing=None) -> None:
+    def __init__(self, *, stream: bool = False, signing=None, decode=None) -> None:
         self.stream = stream
         self.signing = signing
+        #: optional ``decode(msgid, payload) -> message`` of the layer above, stored in ``frame.msg``;
+        #: a frame it raises ValueError/TypeError/struct.error on is dropped (``decode_errors``)
+        self.decode = decode
         self.counters: dict[str, int] = dict.fromkeys(COUNTER_KEYS, 0)
+        self.counters["decode_errors"] = 0
         self._tail = b""
         self._run_open = False  # stream mode: a garbage run continues from the previous read
 
@@ -252,8 +257,15 @@ class FrameScanner:
                 payload += bytes(full - plen)
             elif plen > full:
                 payload = payload[:full]  # extensions this dialect does not know
-            out.append(Frame(msgid, sysid, compid, seq, raw, payload))
+            frame = Frame(msgid, sysid, compid, seq, raw, payload)
             i = end
+            if self.decode is not None:
+                try:
+                    frame.msg = self.decode(msgid, payload)
+                except (ValueError, TypeError, struct.error, AttributeError):
+                    c["decode_errors"] += 1
+                    continue
+            out.append(frame)
         if skipped:
             c["garbage_bytes"] += skipped
             if not self._run_open:

@@ -98,20 +98,14 @@ class FrameParser:
     MAX_SCAN_BYTES = FrameScanner.max_scan_bytes
 
     def __init__(self, *, signing=None, stream: bool = False) -> None:
-        self.scanner = FrameScanner(stream=stream, signing=signing)
+        self.scanner = FrameScanner(stream=stream, signing=signing, decode=decode_payload)
         self.counters = self.scanner.counters
-        self.counters["decode_errors"] = 0
+        self.parse = self.scanner.scan  # frames with ``msg`` decoded (undecodable ones counted, dropped)
 
-    def parse(self, data: bytes) -> list[Frame]:
-        frames = self.scanner.scan(data)
-        bad = False
-        for f in frames:
-            try:
-                f.msg = (_UNPACK.get(f.msgid) or _unpack_plan(f.msgid)).decode(f.payload)
-            except (struct.error, ValueError, TypeError, AttributeError):
-                self.counters["decode_errors"] += 1
-                bad = True
-        return [f for f in frames if f.msg is not None] if bad else frames
+
+def decode_payload(msgid: int, payload: bytes) -> Decoded:
+    """The message of one frame (payload zero-filled to the message's full length by the scanner)."""
+    return (_UNPACK.get(msgid) or _unpack_plan(msgid)).decode(payload)
 
 
 __all__ = ["FrameParser", "DecodedFrame", "Decoded"]
