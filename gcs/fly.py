@@ -53,6 +53,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tlog", default=None, metavar="FILE", help="write a MAVLink .tlog of both directions")
     p.add_argument("--sysid", type=int, default=245, help="GCS MAVLink system id (default %(default)s)")
     p.add_argument("--compid", type=int, default=190, help="GCS MAVLink component id (default %(default)s)")
+    p.add_argument("--signing-key", default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (64 hex chars); with --sim the bundled sim gets it too")
     p.add_argument("--summary-json", default=None, metavar="FILE", help="headless: write a flight summary (JSON)")
     p.add_argument("--timeout", type=float, default=60.0, metavar="S",
                    help="headless: give up on a phase (take-off, landing) after this long (default %(default)s)")
@@ -120,6 +122,8 @@ def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
         argv += ["--truth-log", str(truth)]
     from gcs.mocap import cli as mocap_cli
 
+    if getattr(args, "signing_key", None):
+        argv += ["--signing-key", str(args.signing_key)]
     argv += mocap_cli.sim_args(args) + list(args.sim_arg)
     return argv, control_port
 
@@ -165,6 +169,9 @@ def run(args: argparse.Namespace) -> int:
         return fail(mocap_cli.check(args), 2)
     if args.truth_log and not args.sim:
         return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
+    from gcs.link.signing import use_key_file
+
+    use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2; GcsLink signs
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
@@ -363,6 +370,8 @@ def headless_flight(station, runner, args) -> int:
 
     def finish(code: int, message: str) -> int:
         problems = judge()
+        summary["link_trust"] = station.link.trust_summary()
+        problems += [f"link trust: {fault}" for fault in summary["link_trust"]["faults"]]
         summary["problems"] = problems
         if code == 0 and problems:
             code, message = 1, "flight not as asked: " + "; ".join(problems)

@@ -12,6 +12,10 @@ vehicle's MAVLink link. One JSON object per datagram, one reply per request:
 - ``{"cmd": "disturbance", "force_ned_N": [x3], "torque_frd_Nm": [x3]}`` → a scripted constant
   wrench from now on (``SimVehicle.set_external_disturbance``; zeros clear it)
 - ``{"cmd": "land"}`` → the commander's AUTO.LAND (as MAV_CMD_NAV_LAND would; test teardown)
+- ``{"cmd": "setup_signing", "secret_key": "64 hex chars", "initial_timestamp": 0}`` → MAVLink 2
+  SETUP_SIGNING through the trusted channel (PX4 accepts it only over USB; over the MAVLink links the
+  sim refuses it): installs the key for every link; an all-zero key turns signing off.
+  ``{"ok": true, "signing": true|false}``
 - ``{"id": ...}`` in a request is echoed back. Bad requests get ``{"ok": false, "error": "..."}``.
 
 Only loopback peers are answered; the server binds 127.0.0.1.
@@ -119,7 +123,16 @@ class SimControlServer:
             ok = bool(getattr(outcome, "accepted", False))
             return {"ok": ok, "mode": rt.commander.mode.name} if ok else \
                 {"ok": False, "error": f"land refused ({outcome})", "mode": rt.commander.mode.name}
-        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status, mocap, disturbance, land)")
+        if cmd == "setup_signing":
+            key_hex = req.get("secret_key")
+            ts = req.get("initial_timestamp", 0)
+            if not isinstance(key_hex, str) or len(key_hex) != 64:
+                raise ValueError("'secret_key' must be 64 hex characters")
+            if not isinstance(ts, int) or isinstance(ts, bool) or not 0 <= ts < 1 << 48:
+                raise ValueError("'initial_timestamp' must be an integer 0..2^48-1")
+            rt.endpoint.setup_signing(bytes.fromhex(key_hex), ts)
+            return {"ok": True, "signing": rt.endpoint.signing.enabled}
+        raise ValueError(f"unknown cmd {cmd!r} (known: truth, wind, fans, status, mocap, disturbance, land, setup_signing)")
 
     def fans_state(self) -> bool | None:
         """Whether the wind field's fans are commanded on now (None: the wind has no fans)."""
@@ -189,6 +202,11 @@ class SimControlClient:
     def mocap(self, on: bool) -> bool:
         """Pause (False) or resume (True) the sim's NatNet stream: a scripted mocap dropout."""
         return bool(self._ok(self.request("mocap", on=bool(on)))["mocap"])
+
+    def setup_signing(self, secret_key: bytes, initial_timestamp: int = 0) -> bool:
+        """SETUP_SIGNING over the trusted channel; returns whether signing is now on."""
+        return bool(self._ok(self.request("setup_signing", secret_key=bytes(secret_key).hex(),
+                                          initial_timestamp=int(initial_timestamp)))["signing"])
 
     def close(self) -> None:
         self.sock.close()
