@@ -25,6 +25,7 @@ measured TIMESYNC round trip in ``gcs fly``, see gcs.station). ``NAME_paper`` (P
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -103,15 +104,22 @@ class _Actuation:
         self.uplink_delay = uplink_delay
         self.clock = clock
 
-    def input_model(self, kind: str) -> InputModel:
+    def input_model(self, kind: str, cls=InputModel) -> InputModel:
         if kind == "paper":
-            return InputModel("paper")
+            return cls("paper")
         from gcs.control.actuation import ActuationDynamics
+
+        delay = self.uplink_delay if self.uplink_delay is not None else 0.0
+        return cls("delay_lag", ActuationDynamics(self.resolved_params()), UplinkDelay(delay))
+
+    def resolved_params(self):
         from plant_sim.params import load_vehicle
 
-        params = self.vehicle_params if self.vehicle_params is not None else load_vehicle(DEFAULT_VEHICLE)
-        delay = self.uplink_delay if self.uplink_delay is not None else 0.0
-        return InputModel("delay_lag", ActuationDynamics(params), UplinkDelay(delay))
+        return self.vehicle_params if self.vehicle_params is not None else load_vehicle(DEFAULT_VEHICLE)
+
+    def nominal_delay(self) -> float:
+        """The uplink delay now (s): the number, or the source's current value (None → 0)."""
+        return UplinkDelay(self.uplink_delay if self.uplink_delay is not None else 0.0).reset()
 
 
 def _merge_override(overrides: dict[str, Any] | None, extra: dict[str, Any]) -> dict[str, Any]:
@@ -187,6 +195,9 @@ def _input_model(est: Section, kind: str, act: _Actuation) -> InputModel:
 
 
 def _build(name: str, m: float, root: Section, dt: float, hover_thrust_fn, act: _Actuation) -> PositionController:
+    beyond = _build_beyond(name, m, root, dt, act)   # BEYOND THE PAPER block (end of this file)
+    if beyond is not None:
+        return beyond
     description = root.string("description", "")
     fb = root.section("feedback")
     law = fb.string("law", choices=FEEDBACK_LAWS)
@@ -291,3 +302,83 @@ def _px4_params(fb: Section) -> PositionControlParams:
         return PositionControlParams(**values)
     except ValueError as exc:
         raise fb.error(None, str(exc)) from None
+
+
+# =============================================================================================
+# BEYOND THE PAPER (issue 10) — one block, to port as a plug-in: names, config kinds, builder.
+# Prediction over the known delays (gcs.control.predictor), L1 adaptive (estimators/l1.py),
+# INDI (estimators/indi.py), and the designed combination (gcs.control.delay_design).
+# A config is one of these when its [estimator] kind is "l1"/"indi" or it has a [prediction] table.
+# =============================================================================================
+BEYOND_NAMES: tuple[str, ...] = ("pi_pred_do", "l1_ac", "indi", "best_pred")
+BEYOND_ESTIMATORS = ("l1", "indi")
+CONTROLLER_NAMES = CONTROLLER_NAMES + BEYOND_NAMES
+
+
+def _build_beyond(name: str, m: float, root: Section, dt: float, act: _Actuation) -> PositionController | None:
+    est = root.section("estimator", required=False)
+    kind = est.string("kind", "none") if est.has("kind") else "none"
+    if kind not in BEYOND_ESTIMATORS and not root.has("prediction"):
+        return None
+    from gcs.control.predictor import PredictedFeedback, PredictingInputModel, StatePredictor
+
+    description = root.string("description", "")
+    fb = root.section("feedback")
+    law = fb.string("law", choices=("pi", "pd"))
+    xi = _xi(fb, "xi", 0.9, strict=(law == "pi"))
+    pred = root.section("prediction", required=False)
+    predict = pred.boolean("enabled", True) if root.has("prediction") else False
+    design = None
+    if pred.has("phase_margin_deg"):
+        # the gains from the stated rule on the linear delay + actuation model (gcs.control.delay_design)
+        from gcs.control.delay_design import design_pred_do
+        design = design_pred_do(act.resolved_params(), m, act.nominal_delay(),
+                                phase_margin_deg=pred.number("phase_margin_deg", 45.0, min=10.0, max=80.0),
+                                mismatch_margin_deg=pred.number("mismatch_margin_deg", 30.0, min=5.0, max=80.0),
+                                delay_range_s=tuple(pred.vector("delay_range_s", 2, check=lambda v: v >= 0.0)),
+                                xi=xi, dt=dt)
+    actuator_feedback = pred.boolean("actuator_feedback", False) if predict else False
+    pred.done()
+    tr95 = design.tr95_s if design is not None else fb.positive("tr95_s", 3.0)
+    kf = 0.0
+    if law == "pi":
+        gains = pi_gains(m, tr95, xi, fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+        if actuator_feedback:
+            # poles placed on the plant with the actuator's lag τ_a (from the vehicle file's model)
+            from gcs.control.delay_design import actuator_time_constant, lag_pi_gains
+            lg = lag_pi_gains(m, tr95, xi, actuator_time_constant(act.resolved_params()))
+            gains = dataclasses.replace(gains, kp=lg.kp, kv=lg.kv, ki=lg.ki, lam=lg.kp)
+            kf = lg.kf
+        feedback = PiFeedback(m, gains, fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY)
+    else:
+        feedback = PiFeedback(m, pd_gains(m, tr95, xi))   # P-D (no integrator): INDI's outer loop
+    fb.done()
+    if kind == "do":
+        f_obs = design.observer_hz if design is not None else est.positive("observer_hz", 1.1)
+        estimator = DisturbanceObserver(m, f_obs)
+    elif kind == "l1":
+        from gcs.control.estimators.l1 import L1AdaptiveEstimator
+        estimator = L1AdaptiveEstimator(m, est.positive("filter_hz"), est.positive("predictor_hz"))
+    elif kind == "indi":
+        from gcs.control.estimators.indi import IncrementalForceEstimator
+        estimator = IncrementalForceEstimator(m, est.positive("filter_hz"))
+    elif kind == "none":
+        estimator = NoEstimator(m)
+    else:
+        raise est.error("kind", f"with [prediction] the estimator must be none, do, l1 or indi (got {kind!r})")
+    model = est.string("input_model", "delay_lag", choices=INPUT_MODELS)
+    est.done()
+    if predict and model != "delay_lag":
+        raise root.error("prediction", "prediction needs the estimator's input_model = \"delay_lag\"")
+    input_model = act.input_model(model, PredictingInputModel if predict else InputModel)
+    limits = _limits(root, m)
+    root.done()
+    if predict:
+        predictor = StatePredictor(m, input_model, act.clock)
+        predictor.estimator = estimator
+        feedback = PredictedFeedback(feedback, predictor, kf)
+    ctrl = ComposedController(name, m, feedback, estimator, limits, input_model, description, clock=act.clock)
+    if design is not None:
+        ctrl.design = design
+    return ctrl
+# ================================ end BEYOND THE PAPER ======================================

@@ -1,0 +1,88 @@
+"""L1 adaptive disturbance compensation at the station (beyond seed 003; the baseline Neural-Fly
+compares against, after Hovakimyan & Cao's L1 adaptive control with piecewise-constant adaptation).
+
+Per axis, on the velocity dynamics m v̇ = u + m G + σ (σ: the lumped force disturbance):
+
+    state predictor   m dv̂/dt = u_felt + m G + σ̂ + m a_s (v̂ − v),    a_s < 0          (Hurwitz)
+    adaptation        σ̂(kT) = −m Φ(T)⁻¹ e^{a_s T} ṽ(kT),   Φ(T) = (e^{a_s T} − 1)/a_s,  ṽ = v̂ − v
+                      (piecewise constant: the fastest law the sampling T allows; it cancels the
+                      prediction error within one step)
+    control           u_d = −C(s) σ̂,   C(s) = ω_c / (s + ω_c)                (the low-pass filter)
+
+so the estimate returned (F̂_d) is the filtered σ̂. The predictor is propagated exactly over each
+step with v held. u_felt is ``ctx.u_observed``: the input model's felt force (delay_lag: the sent
+commands through the uplink delay and the actuator response), so the adaptation is not fooled by the
+actuation path. The filter bandwidth ω_c bounds the loop's delay margin (as the DO's L does);
+a_s is the predictor pole.
+"""
+
+from __future__ import annotations
+
+import math
+
+from gcs.control.base import GRAVITY, Vec3
+from gcs.control.estimators.base import DisturbanceEstimator, StepContext
+
+
+class L1AdaptiveEstimator(DisturbanceEstimator):
+    name = "l1"
+
+    def __init__(self, mass_kg: float, filter_hz: float, predictor_hz: float) -> None:
+        super().__init__(mass_kg)
+        if not (filter_hz > 0 and predictor_hz > 0):
+            raise ValueError("filter_hz and predictor_hz must be > 0")
+        self.filter_hz = filter_hz
+        self.predictor_hz = predictor_hz
+        self.wc = 2.0 * math.pi * filter_hz
+        self.a_s = -2.0 * math.pi * predictor_hz
+        self.v_hat = [0.0, 0.0, 0.0]
+        self.v_prev = [0.0, 0.0, 0.0]
+        self.sigma = [0.0, 0.0, 0.0]      # σ̂ (unfiltered), N
+        self.filt = [0.0, 0.0, 0.0]       # C(s) σ̂, N
+        self._dt = -1.0
+        self._consts = (1.0, 0.0, 0.0, 1.0)
+
+    def _start(self, ctx: StepContext, fd0: Vec3) -> None:
+        v = ctx.meas.velocity_ned
+        self.v_hat = [v[0], v[1], v[2]]
+        self.v_prev = [v[0], v[1], v[2]]
+        self.sigma = [fd0[0], fd0[1], fd0[2]]
+        self.filt = [fd0[0], fd0[1], fd0[2]]
+        self.estimate = fd0
+
+    def _constants(self, dt: float) -> tuple[float, float, float, float]:
+        if dt != self._dt:
+            a = self.a_s
+            e = math.exp(a * dt)
+            phi = (e - 1.0) / a
+            self._consts = (e, phi, -e / phi, math.exp(-self.wc * dt))
+            self._dt = dt
+        return self._consts
+
+    def _step(self, ctx: StepContext) -> Vec3:
+        dt = ctx.dt
+        if dt <= 0.0:
+            return self.estimate
+        e, phi, k_ad, lp = self._constants(dt)
+        m = self.mass_kg
+        v, u = ctx.meas.velocity_ned, ctx.u_observed
+        out = [0.0, 0.0, 0.0]
+        for i in range(3):
+            g = m * GRAVITY if i == 2 else 0.0
+            # predictor over the last step, exact with σ̂, u and v held (v at the previous sample)
+            vp = self.v_prev[i]
+            vh = vp + e * (self.v_hat[i] - vp) + phi * (u[i] + g + self.sigma[i]) / m
+            if vh != vh:
+                vh = v[i]
+            self.v_hat[i] = vh
+            err = vh - v[i]
+            s = m * k_ad * err                                   # piecewise-constant adaptation law
+            self.sigma[i] = s
+            f = lp * self.filt[i] + (1.0 - lp) * s               # C(s), exact for σ̂ held
+            self.filt[i] = f
+            self.v_prev[i] = v[i]
+            out[i] = f
+        return out[0], out[1], out[2]
+
+    def key_gains(self) -> dict[str, float]:
+        return {"filter_hz": self.filter_hz, "predictor_hz": self.predictor_hz}
