@@ -4,9 +4,12 @@ compares against, after Hovakimyan & Cao's L1 adaptive control with piecewise-co
 Per axis, on the velocity dynamics m v̇ = u + m G + σ (σ: the lumped force disturbance):
 
     state predictor   m dv̂/dt = u_felt + m G + σ̂ + m a_s (v̂ − v),    a_s < 0          (Hurwitz)
-    adaptation        σ̂(kT) = −m Φ(T)⁻¹ e^{a_s T} ṽ(kT),   Φ(T) = (e^{a_s T} − 1)/a_s,  ṽ = v̂ − v
-                      (piecewise constant: the fastest law the sampling T allows; it cancels the
-                      prediction error within one step)
+    adaptation        piecewise constant, the fastest law the sampling T allows: with the exact error
+                      dynamics ṽ(kT) = e^{a_s T} ṽ((k−1)T) + Φ(T) (σ̂((k−1)T) − σ)/m,  ṽ = v̂ − v,
+                      Φ(T) = (e^{a_s T} − 1)/a_s, σ̂(kT) is the σ that explains the last step:
+                      σ̂(kT) = σ̂((k−1)T) − m Φ⁻¹ (ṽ(kT) − e^{a_s T} ṽ((k−1)T))
+                      (the textbook σ̂ = −m Φ⁻¹ e^{a_s T} ṽ(kT) settles at e^{a_s T} σ: at 50 Hz
+                      with a fast predictor that bias is ~50 %; this form is unbiased)
     control           u_d = −C(s) σ̂,   C(s) = ω_c / (s + ω_c)                (the low-pass filter)
 
 so the estimate returned (F̂_d) is the filtered σ̂. The predictor is propagated exactly over each
@@ -37,6 +40,7 @@ class L1AdaptiveEstimator(DisturbanceEstimator):
         self.a_s = -2.0 * math.pi * predictor_hz
         self.v_hat = [0.0, 0.0, 0.0]
         self.v_prev = [0.0, 0.0, 0.0]
+        self.err = [0.0, 0.0, 0.0]        # ṽ at the previous step
         self.sigma = [0.0, 0.0, 0.0]      # σ̂ (unfiltered), N
         self.filt = [0.0, 0.0, 0.0]       # C(s) σ̂, N
         self._dt = -1.0
@@ -46,6 +50,7 @@ class L1AdaptiveEstimator(DisturbanceEstimator):
         v = ctx.meas.velocity_ned
         self.v_hat = [v[0], v[1], v[2]]
         self.v_prev = [v[0], v[1], v[2]]
+        self.err = [0.0, 0.0, 0.0]
         self.sigma = [fd0[0], fd0[1], fd0[2]]
         self.filt = [fd0[0], fd0[1], fd0[2]]
         self.estimate = fd0
@@ -76,8 +81,11 @@ class L1AdaptiveEstimator(DisturbanceEstimator):
                 vh = v[i]
             self.v_hat[i] = vh
             err = vh - v[i]
-            s = m * k_ad * err                                   # piecewise-constant adaptation law
+            s = self.sigma[i] - m * (err - e * self.err[i]) / phi    # piecewise-constant adaptation law
+            if s != s:
+                s = self.sigma[i]
             self.sigma[i] = s
+            self.err[i] = err
             f = lp * self.filt[i] + (1.0 - lp) * s               # C(s), exact for σ̂ held
             self.filt[i] = f
             self.v_prev[i] = v[i]
