@@ -18,12 +18,13 @@ is the PI on A(s)/(m s²) with only the hold's T/2 left.
 Rule (stated, not fitted to any trial's score):
 The rule is checked on both actuation channels the law flies: the tilt (x, y) and the collective
 (z: the ESC lag alone).
-1. tr95 = the smallest value of the grid 1.0, 1.1, … 4.0 s (PI by seed 003's pole placement, ξ = 0.9)
-   whose loop has phase margin ≥ ``phase_margin_deg`` (45°) with the model matched and ≥
-   ``mismatch_margin_deg`` (30°) in every mismatch case: true uplink delay at both ends of
-   ``delay_range_s`` (configured for d), true mass × 0.8 and × 1.2, ESC τ × 0.5 and × 1.5 —
-   the robustness cases issue 10 asks for — with the DO at its lowest grid frequency;
-2. then f = the largest value of the grid 0.5, 0.6, … 5.0 Hz that keeps both conditions.
+* admissible: (tr95, f) on the grid tr95 = 1.0, 1.25, … 4.0 s (PI by seed 003's pole placement,
+  ξ = 0.9, plus the actuator pole) × f = 0.5, 0.75, … 5.0 Hz whose loop has phase margin ≥
+  ``phase_margin_deg`` (45°) with the model matched and ≥ ``mismatch_margin_deg`` (30°) in every
+  mismatch case: true uplink delay at both ends of ``delay_range_s`` (configured for d), true mass
+  × 0.8 and × 1.2, ESC τ × 0.5 and × 1.5 — the robustness cases issue 10 asks for;
+* chosen: the admissible pair with the smallest peak of the nominal disturbance response
+  max_ω |y/F_d(jω)| (m/N; a force at the body, as the wind's), the loop-shaping objective.
 Phase margin = the smallest 180° + arg L(jω) over every gain crossover (|L| = 1) on 0.05–60 rad/s.
 """
 
@@ -39,9 +40,9 @@ import numpy as np
 from gcs.control.base import GRAVITY
 from gcs.control.gains import pi_gains
 
-W = np.logspace(math.log10(0.05), math.log10(60.0), 3000)   # rad/s
-TR95_GRID = tuple(round(1.0 + 0.1 * k, 1) for k in range(31))
-F_GRID = tuple(round(0.5 + 0.1 * k, 1) for k in range(46))
+W = np.logspace(math.log10(0.05), math.log10(60.0), 800)   # rad/s
+TR95_GRID = tuple(round(1.0 + 0.25 * k, 2) for k in range(13))   # 1.0 … 4.0 s
+F_GRID = tuple(round(0.5 + 0.25 * k, 2) for k in range(19))      # 0.5 … 5.0 Hz
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class PredDoDesign:
     worst_pm_deg: float
     worst_case: str
     delay_s: float
+    disturbance_peak_m_per_N: float = math.nan
 
 
 def tilt_response(params, w: np.ndarray = W, axis: int = 2) -> np.ndarray:
@@ -95,20 +97,43 @@ def lag_pi_gains(m: float, tr95: float, xi: float, tau_a: float) -> LagPiGains:
                       tau_a_s=tau_a, tr95_s=tr95)
 
 
-def return_ratio(w, A_model, A_true, m_model, m_true, d_model, d_true, dt, tr95, xi, f_obs, tau_a=0.0) -> np.ndarray:
+def controller_terms(w, A_model, m, d, tr95, xi, f_obs, tau_a):
+    """(C_y, C_u): the station's law u = C_y y + C_u u_sent as transfer functions on ``w`` (module
+    docstring): the PI with felt-force feedback on the predicted state, the delay-aware DO."""
     s = 1j * w
-    g = lag_pi_gains(m_model, tr95, xi, tau_a)
+    g = lag_pi_gains(m, tr95, xi, tau_a)
     L_do = 2.0 * math.pi * f_obs
     Q = L_do / (s + L_do)
-    P = np.exp(-s * (d_true + dt / 2.0)) * A_true / (m_true * s * s)
-    ed = np.exp(-s * d_model)
-    d, m = d_model, m_model
-    F = Q * (m * s * s * P - ed * A_model)
-    p_pred = P + d * s * P + A_model * (1.0 - ed * (1.0 + s * d)) / (m * s * s) + F * d * d / (2.0 * m)
-    v_pred = s * P + A_model * (1.0 - ed) / (m * s) + F * d / m
-    f_pred = A_model   # the model's felt force at the command's arrival (commands sent so far)
-    u = -(g.kp + g.ki / s) * p_pred - g.kv * v_pred - g.kf * (f_pred + F) - F
-    return -u
+    ed = np.exp(-s * d)
+    pi_p = g.kp + g.ki / s
+    # from the measured position y
+    F = Q * m * s * s
+    c_y = -pi_p * (1.0 + d * s + F * d * d / (2.0 * m)) - g.kv * (s + F * d / m) - (g.kf + 1.0) * F
+    # from the commands sent u (through the model: the prediction, the DO's input, the felt force)
+    F = -Q * ed * A_model
+    p_u = A_model * (1.0 - ed * (1.0 + s * d)) / (m * s * s) + F * d * d / (2.0 * m)
+    v_u = A_model * (1.0 - ed) / (m * s) + F * d / m
+    c_u = -pi_p * p_u - g.kv * v_u - g.kf * (A_model + F) - F
+    return c_y, c_u
+
+
+def true_plant(w, A_true, m_true, d_true, dt):
+    s = 1j * w
+    return np.exp(-s * (d_true + dt / 2.0)) * A_true / (m_true * s * s)
+
+
+def return_ratio(w, A_model, A_true, m_model, m_true, d_model, d_true, dt, tr95, xi, f_obs, tau_a=0.0) -> np.ndarray:
+    c_y, c_u = controller_terms(w, A_model, m_model, d_model, tr95, xi, f_obs, tau_a)
+    return -(c_y * true_plant(w, A_true, m_true, d_true, dt) + c_u)
+
+
+def disturbance_peak_m_per_N(w, A, m, d, dt, tr95, xi, f_obs, tau_a) -> float:
+    """max over ω of |y / F_d|: the position response to a force disturbance at the body (m/N)."""
+    c_y, c_u = controller_terms(w, A, m, d, tr95, xi, f_obs, tau_a)
+    P = true_plant(w, A, m, d, dt)
+    s = 1j * w
+    resp = (1.0 / (m * s * s)) / (1.0 - P * c_y / (1.0 - c_u))
+    return float(np.max(np.abs(resp)))
 
 
 def phase_margin_deg(L: np.ndarray) -> float:
@@ -123,6 +148,7 @@ def phase_margin_deg(L: np.ndarray) -> float:
     return float(min(pms))
 
 
+@lru_cache(maxsize=16)
 def _cases(params, m, d, delay_range):
     def with_esc(scale):
         tau = params.esc_tau_up_s * scale
@@ -145,7 +171,7 @@ def evaluate(params, m, d, delay_range, tr95, f_obs, xi=0.9, dt=0.02, tau_a=None
     if tau_a is None:
         tau_a = actuator_time_constant(params)
     nominal, worst, which = 180.0, 180.0, ""
-    for A, cases in _cases(params, m, d, delay_range):   # both channels: the same law flies x, y and z
+    for A, cases in _cases(params, m, d, tuple(delay_range)):   # both channels: the same law flies x, y and z
         nominal = min(nominal, phase_margin_deg(return_ratio(W, A, A, m, m, d, d, dt, tr95, xi, f_obs, tau_a)))
         for label, At, mt, dtrue in cases:
             pm = phase_margin_deg(return_ratio(W, A, At, m, mt, d, dtrue, dt, tr95, xi, f_obs, tau_a))
@@ -165,24 +191,21 @@ def design_pred_do(params, mass_kg: float, delay_s: float, *, phase_margin_deg: 
 
 @lru_cache(maxsize=16)
 def _design(params, m, d, pm_nom, pm_mis, delay_range, xi, dt) -> PredDoDesign:
-    def ok(tr, f):
-        nom, worst, which = evaluate(params, m, d, delay_range, tr, f, xi, dt)
-        return nom >= pm_nom and worst >= pm_mis, nom, worst, which
-
-    tr95 = None
+    tau_a = actuator_time_constant(params)
+    A = tilt_response(params)
+    best = None
     for tr in TR95_GRID:
-        if ok(tr, F_GRID[0])[0]:
-            tr95 = tr
-            break
-    if tr95 is None:
-        raise ValueError("no tr95 in the grid meets the phase-margin rule on this vehicle")
-    best = (F_GRID[0],) + ok(tr95, F_GRID[0])[1:]
-    for f in F_GRID:
-        good, nom, worst, which = ok(tr95, f)
-        if good:
-            best = (f, nom, worst, which)
-    f, nom, worst, which = best
-    return PredDoDesign(tr95, f, nom, worst, which, d)
+        for f in F_GRID:
+            nom, worst, which = evaluate(params, m, d, delay_range, tr, f, xi, dt, tau_a)
+            if nom < pm_nom or worst < pm_mis:
+                continue
+            peak = disturbance_peak_m_per_N(W, A, m, d, dt, tr, xi, f, tau_a)
+            if best is None or peak < best[0]:
+                best = (peak, tr, f, nom, worst, which)
+    if best is None:
+        raise ValueError("no (tr95, f) on the grid meets the phase-margin rule on this vehicle")
+    peak, tr, f, nom, worst, which = best
+    return PredDoDesign(tr, f, nom, worst, which, d, peak)
 
 
 def hover_weight(m: float) -> float:
