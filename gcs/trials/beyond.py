@@ -178,15 +178,42 @@ def design_note() -> str:
             f"{d.worst_pm_deg:.1f}° in its worst robustness case ({d.worst_case}).")
 
 
-def beyond_section(out_root: Path, seeds: int = 3, jobs: int = 2) -> str:
-    """Run hover_wind (nominal + every mismatch case) and the held-out wind; return the Markdown section."""
+def reproduce_hook(root: Path, seeds: int, jobs: int | None, doc_dir: Path, reuse: bool = False) -> str:
+    """For gcs.trials.reproduce: the section's Markdown (``root/beyond/beyond.md`` when reusing runs),
+    its plot copied beside the document."""
+    import shutil
+
+    out = Path(root) / "beyond"
+    if reuse:
+        md = out / "beyond.md"
+        if not md.exists():
+            return ""
+        text = md.read_text()
+    else:
+        text = beyond_section(out, seeds, jobs or 2)
+        (out / "beyond.md").write_text(text + "\n")
+    png = out / PLOT_NAME
+    if png.exists():
+        Path(doc_dir).mkdir(parents=True, exist_ok=True)
+        shutil.copy(png, Path(doc_dir) / PLOT_NAME)
+    return text
+
+
+PLOT_NAME = "beyond_delay_mismatch.png"
+
+
+def beyond_section(out_root: Path, seeds: int = 3, jobs: int = 2, rows=None, held=None) -> str:
+    """Run hover_wind (nominal + every mismatch case) and the held-out wind; return the Markdown section.
+    ``rows``/``held``: reuse earlier runs (the lists of run_grid) instead of running."""
     out_root = Path(out_root)
     t0 = time.perf_counter()
-    rows = run_grid("hover_wind", BEYOND_CONTROLLERS, seeds, CASES, jobs)
-    held = run_grid(HELD_OUT_TRIAL, BEYOND_CONTROLLERS, seeds, (("nominal", {}),), jobs)
+    if rows is None:
+        rows = run_grid("hover_wind", BEYOND_CONTROLLERS, seeds, CASES, jobs)
+    if held is None:
+        held = run_grid(HELD_OUT_TRIAL, BEYOND_CONTROLLERS, seeds, (("nominal", {}),), jobs)
     (out_root / "beyond.json").parent.mkdir(parents=True, exist_ok=True)
     (out_root / "beyond.json").write_text(json.dumps({"hover_wind": rows, HELD_OUT_TRIAL: held}, indent=1))
-    plot = delay_plot(rows, BEYOND_CONTROLLERS, out_root / "beyond_delay_mismatch.png")
+    plot = delay_plot(rows, BEYOND_CONTROLLERS, out_root / PLOT_NAME)
     wall = time.perf_counter() - t0
     parts = [
         "## Beyond the paper",

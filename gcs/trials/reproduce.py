@@ -630,8 +630,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     command = "python -m gcs.trials.reproduce" + (f" --seeds {args.seeds}" if not args.from_runs else
                                                   f" --from-runs {args.from_runs}")
+    from gcs.trials.beyond import reproduce_hook  # "Beyond the paper" (issue 10): its own module
+    beyond = reproduce_hook(root, seeds, args.jobs, Path(args.doc).parent, reuse=bool(args.from_runs))
     doc = build_document(dirs, seeds=seeds, command=command,
                          wall_s=None if args.from_runs else time.monotonic() - t0, notes=NOTES)
+    doc = doc + ("\n" + beyond if beyond else "")
     Path(args.doc).parent.mkdir(parents=True, exist_ok=True)
     Path(args.doc).write_text(doc, encoding="utf-8")
     print(f"reproduce: wrote {args.doc} (trial outputs in {root})")
