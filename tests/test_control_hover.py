@@ -26,6 +26,8 @@ BOUNDS = {
     "pi": (0.15, 0.005), "pi_tr2": (0.10, 0.005), "pi_do": (0.10, 0.005), "pi_eso": (0.12, 0.005),
     "adrc": (0.12, 0.005), "mrac": (0.30, 0.10), "imrac": (0.15, 0.01), "pi_adaptive": (0.15, 0.01),
     "px4_cascade": (0.80, 0.05), "pi_ndo": (0.10, 0.005), "pi_ftsdo": (0.10, 0.005),
+    # beyond the paper (issue 10); the INDI's P-D outer loop (tr95 = 3 s reference model) is softer
+    "pi_pred_do": (0.10, 0.005), "l1_ac": (0.10, 0.005), "indi": (0.15, 0.005), "best_pred": (0.08, 0.005),
 }
 
 
