@@ -94,7 +94,8 @@ class _PaperVariants(Sequence):
             kind = doc.get("estimator", {}).get("kind", "none") if isinstance(doc.get("estimator"), dict) else "none"
             plugins.discover()
             plugin = plugins.ESTIMATORS.get(kind)
-            if plugin is not None and plugin.input_model:
+            # a predictor needs its delay model, so it has no "as printed" variant
+            if plugin is not None and plugin.input_model and "prediction" not in doc:
                 out.append(name + PAPER_SUFFIX)
         return tuple(out)
 
@@ -309,12 +310,12 @@ def _import_plugin_module(est: Section, config_file: Path) -> None:
 
 def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any], act: _Actuation) -> PositionController:
     plugins.discover()
+    if root.has("test"):
+        root.raw("test")   # the test suite's expectations, not a build parameter
     beyond = _build_beyond(name, m, root, dt, act)   # BEYOND THE PAPER block (end of this file)
     if beyond is not None:
         return beyond
     description = root.string("description", "")
-    if root.has("test"):
-        root.raw("test")   # the test suite's expectations, not a build parameter
     fb = root.section("feedback")
     est = root.section("estimator", required=False)
     _import_plugin_module(est, Path(root.file))
