@@ -496,6 +496,24 @@ class OffboardSession:
         self._enter(TELEMETRY_LOST, now, "TELEMETRY LOST: controller frozen, repeating last setpoint", SEV_CRITICAL)
         return False
 
+    def telemetry_fault(self, now: float, reason: str) -> None:
+        """The station rejected a telemetry sample no vehicle can produce (gcs.plausibility).
+
+        Flying on it is not an option: in the air the GCS stops streaming and hands the vehicle to
+        PX4's Hold (its own estimator flies it); on the ground an arming sequence is abandoned
+        (disarm). The failure is recorded, so a scripted flight reports it."""
+        self.failure = f"telemetry fault: {reason}"
+        if self.state in CONTROL_STATES + (TELEMETRY_LOST, ENTERING_OFFBOARD):
+            if self.state == TELEMETRY_LOST:
+                self.hooks.freeze_controller(False)
+            self.output = "none"
+            self._enter(HOLD, now, f"telemetry fault ({reason}): GCS stopped streaming, commanding Hold",
+                        SEV_CRITICAL)
+            self._pending = self._request_mode("HOLD")
+            self.reference = None
+        elif self.state in (PREFLIGHT, STREAMING, ARMING, ARMED):
+            self._fail(now, self.failure)
+
     def _tick_takeoff(self, now: float) -> None:
         self.output = "control"
         if not self._check_telemetry(now) or not self._check_offboard_kept(now):

@@ -146,6 +146,7 @@ class GroundStation:
         self.events: deque[snap.Event] = deque(maxlen=event_history)
         self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
         self.link.message_hooks.append(self._on_message)
+        self._install_plausibility()
         self._lock = threading.RLock()
         self._requests: deque[tuple[str, tuple]] = deque()
         self.last_output = None            # the controller's last ControlOutput
@@ -242,6 +243,41 @@ class GroundStation:
         self.controller = new
         self.controller_name = name
         self._gcs_event(5, f"controller switched to {name}")
+
+    # ---- telemetry plausibility (gcs.plausibility) ---------------------------------------------
+    def _install_plausibility(self) -> None:
+        """Every LOCAL_POSITION_NED passes :class:`gcs.plausibility.TelemetryPlausibility` before it
+        enters the vehicle state; an implausible one is dropped and raises a telemetry fault."""
+        from gcs.plausibility import TelemetryPlausibility
+
+        self.plausibility = TelemetryPlausibility()
+        self.telemetry_faults = 0
+        self._fault_pending: str | None = None
+        self._fault_event_at = -math.inf
+        state = self.link.state
+        store = state.set_local_position
+        check = self.plausibility.check
+        isfinite = math.isfinite
+
+        def set_local_position(now, time_boot_ms, x, y, z, vx, vy, vz):
+            if isfinite(x + y + z + vx + vy + vz):   # non-finite: the state rejects (and counts) it
+                reason = check(now, time_boot_ms, (x, y, z), (vx, vy, vz))
+                if reason is not None:
+                    state.rejected += 1
+                    self.telemetry_faults += 1
+                    if self._fault_pending is None:
+                        self._fault_pending = reason
+                    return False
+            return store(now, time_boot_ms, x, y, z, vx, vy, vz)
+
+        state.set_local_position = set_local_position
+
+    def _handle_telemetry_fault(self, now: float) -> None:
+        reason, self._fault_pending = self._fault_pending, None
+        if now - self._fault_event_at >= 1.0:   # loud, but one event a second under a stream of them
+            self._fault_event_at = now
+            self._gcs_event(2, f"TELEMETRY FAULT: {reason} (sample rejected; {self.telemetry_faults} so far)")
+        self.session.telemetry_fault(now, reason)
 
     # ---- events ------------------------------------------------------------------------------
     def _gcs_event(self, severity: int, text: str) -> None:
@@ -434,6 +470,8 @@ class GroundStation:
             self.link.service(now)
             if self._stream_requests and self.link.state.has("heartbeat"):
                 self._request_streams()
+            if self._fault_pending is not None:
+                self._handle_telemetry_fault(now)
             self.session.update(now)
             self._pose_age_s = None
             fresh = self._take_pose(now)
