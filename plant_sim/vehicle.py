@@ -29,7 +29,7 @@ from plant_sim.aero import aero_wrench
 from plant_sim.autopilot.attitude_control import attitude_rate_setpoint
 from plant_sim.autopilot.attitude_eso import eso_gains, eso_torque_estimate, eso_update
 from plant_sim.autopilot.mixer import MIX_PITCH, MIX_ROLL, MIX_YAW, mix_quad_x
-from plant_sim.autopilot.rate_control import rate_pid
+from plant_sim.autopilot.rate_control import limit_rate_setpoint, rate_pid
 from plant_sim.battery import electrical_power, open_circuit_voltage, terminal_voltage
 from plant_sim.dynamics import ground_contact, quat_to_rot, rotation_step, translation_step
 from plant_sim.ekf import Ekf2ErrorModel
@@ -103,11 +103,12 @@ def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, po
                 sp_p, sp_q, sp_r = attitude_rate_setpoint(
                     x[6], x[7], x[8], x[9], targets[T_Q], targets[T_Q + 1], targets[T_Q + 2], targets[T_Q + 3],
                     targets[T_YAWFF], G[G_ATT_P], P[P_YAW_W], G[G_RATE_MAX])
-                sp_p += targets[T_RATES]
-                sp_q += targets[T_RATES + 1]
-                sp_r += targets[T_RATES + 2]
+                # a body-rate feed-forward joins before PX4's MC_*RATE_MAX limit, not after it
+                sp_p, sp_q, sp_r = limit_rate_setpoint(sp_p + targets[T_RATES], sp_q + targets[T_RATES + 1],
+                                                       sp_r + targets[T_RATES + 2], G[G_RATE_MAX])
             else:
-                sp_p, sp_q, sp_r = targets[T_RATES], targets[T_RATES + 1], targets[T_RATES + 2]
+                sp_p, sp_q, sp_r = limit_rate_setpoint(targets[T_RATES], targets[T_RATES + 1],
+                                                       targets[T_RATES + 2], G[G_RATE_MAX])
             rate_pid(x[10], x[11], x[12], sp_p, sp_q, sp_r, acc, integ, satp, satn, landed, h,
                      G[G_KP], G[G_KI], G[G_KD], G[G_KFF], G[G_INT_LIM], tau_n)
             ctrl[C_YAWF] += P[P_A_YAWTQ] * (tau_n[2] - ctrl[C_YAWF])  # MC_YAW_TQ_CUTOFF low-pass

@@ -13,6 +13,32 @@ import math
 from numba import njit
 
 _I_FACTOR_RATE = math.radians(400.0)  # rad/s, PX4's integrator attenuation scale
+#: PX4's parameter range for MC_*RATE_MAX (mc_att_control_params: max 1800 deg/s); a rate limit set
+#: above it (PARAM_SET of an absurd value) is capped here
+RATE_MAX_CEILING = math.radians(1800.0)
+
+
+@njit(cache=True)
+def limit_rate_setpoint(sp_p, sp_q, sp_r, rate_max):
+    """Clamp a body-rate setpoint (FRD, rad/s) per axis to ±min(rate_max, RATE_MAX_CEILING).
+
+    PX4 limits the attitude controller's output, yaw feed-forward included, at MC_*RATE_MAX
+    (mc_att_control AttitudeControl::update). Offboard rate setpoints (SET_ATTITUDE_TARGET with the
+    attitude ignored) reach PX4's rate PID unclamped (MulticopterRateControl takes
+    vehicle_rates_setpoint as is); the sim clamps them at the same MC_*RATE_MAX, so that no setpoint,
+    however large (1e30), asks for more than the vehicle's stated envelope. Torque beyond what the
+    rotors give is cut by the mixer's saturation in any case. NaN axes become 0.
+    """
+    return (_clamp_axis(sp_p, rate_max[0]), _clamp_axis(sp_q, rate_max[1]), _clamp_axis(sp_r, rate_max[2]))
+
+
+@njit(cache=True, inline="always")
+def _clamp_axis(v, lim):
+    if not lim <= RATE_MAX_CEILING:
+        lim = RATE_MAX_CEILING
+    if v != v:
+        return 0.0
+    return lim if v > lim else (-lim if v < -lim else v)
 
 
 @njit(cache=True)
