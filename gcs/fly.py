@@ -95,6 +95,31 @@ def fail(message: str, code: int = 1) -> int:
     return code
 
 
+def _argument_problem(args) -> str | None:
+    """The first argument no flight can use (NaN, inf, negative, out of range, an unwritable output
+    file), as "--flag: reason"; None when all are fine. Checked before any socket or process."""
+    from plant_sim.serve import output_file_problem
+
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        return f"--timeout must be a finite number of seconds > 0 (got {args.timeout})"
+    for flag in ("sysid", "compid"):   # MAVLink ids 1..254; 255/0 are broadcast/reserved, MAVSDK ignores them
+        value = getattr(args, flag)
+        if not 1 <= value <= 254:
+            return f"--{flag} must be 1..254 (got {value})"
+    for flag in ("sim_api_port", "sim_gcs_remote", "sim_control_port", "sim_gcs_port"):
+        value = getattr(args, flag, None)
+        zero_ok = flag in ("sim_gcs_port", "sim_control_port")
+        if value is not None and not ((zero_ok and value == 0) or 1 <= value <= 65535):
+            return f"--{flag.replace('_', '-')} must be a UDP port 1..65535{' or 0' if zero_ok else ''} (got {value})"
+    for flag in ("tlog", "summary_json", "truth_log"):
+        path = getattr(args, flag, None)
+        if path:
+            problem = output_file_problem(path)
+            if problem:
+                return f"--{flag.replace('_', '-')} {path}: {problem}"
+    return None
+
+
 def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     default_ports = connect_port == SITL_API_REMOTE
     def given(value, default):  # None = not given; 0 is a value (--sim-gcs-port 0 = QGC link off)
@@ -156,6 +181,9 @@ def run(args: argparse.Namespace) -> int:
         return fail(f"--settle-s must be >= 0 (got {args.settle_s})", 2)
     if args.truth_log and not args.sim:
         return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
+    problem = _argument_problem(args)
+    if problem:
+        return fail(problem, 2)
     params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
@@ -209,8 +237,8 @@ def run(args: argparse.Namespace) -> int:
             restore()
             if not station.closed:
                 runner.shutdown()
-    except RuntimeError as exc:
-        return fail(str(exc), 1)
+    except RuntimeError as exc:   # a child sim that refused its --sim-arg exits 2: bad input here too
+        return fail(str(exc), 2 if getattr(exc, "returncode", None) == 2 else 1)
     finally:
         if not station.closed:
             station.close()

@@ -14,6 +14,30 @@ import threading
 from collections.abc import Sequence
 
 READY_MARK = "plant-sim: ready"  # the line `plant-sim serve` prints once its sockets are open
+#: environment variable naming the pid the child sim watches: when that parent dies the sim stops
+#: (and says so), so a SIGKILLed `gcs fly --sim` never leaves an armed vehicle holding its ports
+PARENT_PID_ENV = "PLANT_SIM_PARENT_PID"
+_PR_SET_PDEATHSIG = 1
+
+
+class SimProcessError(RuntimeError):
+    """The child sim did not become ready; ``returncode`` is its exit code if it exited (2 = it
+    refused its arguments)."""
+
+    def __init__(self, message: str, returncode: int | None) -> None:
+        super().__init__(message)
+        self.returncode = returncode
+
+
+def _parent_death_signal() -> None:  # runs in the child between fork and exec (Linux)
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except Exception:  # not Linux: the child's parent watchdog (PARENT_PID_ENV) still works
+        pass
 
 
 def free_udp_ports(count: int) -> list[int]:
@@ -65,8 +89,13 @@ class SimProcess:
     def start(self, ready_timeout_s: float = 60.0) -> "SimProcess":
         """Start the child and wait for its ready line; RuntimeError if it dies or hangs."""
         env = dict(os.environ, PYTHONUNBUFFERED="1")
+        env[PARENT_PID_ENV] = str(os.getpid())
+        # the kernel's parent-death signal fires when the *thread* that started the child ends, so
+        # only from the main thread; the child's own watchdog of its parent pid covers the rest
+        preexec = _parent_death_signal if (sys.platform.startswith("linux")
+                                           and threading.current_thread() is threading.main_thread()) else None
         self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     bufsize=1, cwd=self.cwd, env=env)
+                                     bufsize=1, cwd=self.cwd, env=env, preexec_fn=preexec)
         ready = threading.Event()
 
         def drain() -> None:
@@ -82,10 +111,16 @@ class SimProcess:
 
         threading.Thread(target=drain, name="plant-sim-output", daemon=True).start()
         if not ready.wait(ready_timeout_s) or self.ready_line is None:
+            code = None
+            try:
+                code = self.proc.wait(1.0) if self.proc.poll() is None else self.proc.returncode
+            except subprocess.TimeoutExpired:
+                pass
             self.stop()
             tail = "\n".join(self.output[-10:])
-            raise RuntimeError(f"plant-sim serve did not become ready within {ready_timeout_s:g} s: "
-                               f"{' '.join(self.argv)}\n{tail}")
+            what = f"exited with code {code}" if code is not None else \
+                f"did not become ready within {ready_timeout_s:g} s"
+            raise SimProcessError(f"plant-sim serve {what}: {' '.join(self.argv)}\n{tail}", code)
         return self
 
     @property

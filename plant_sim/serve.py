@@ -49,6 +49,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-hz", type=float, default=1000.0, help="physics rate, Hz (default %(default)s)")
 
 
+def output_file_problem(path) -> str | None:
+    """Why ``path`` cannot be written as an output file (None: it can). Tries it for real (a
+    read-only mount refuses even root), leaving no file behind if there was none."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    if str(path) == "" or p.is_dir():
+        return "is a folder, not a file" if str(path) else "is empty"
+    parent = p.parent
+    if not parent.exists():
+        return f"folder {parent} does not exist"
+    if not parent.is_dir():
+        return f"{parent} is not a folder"
+    existed = p.exists()
+    try:
+        with open(p, "ab"):
+            pass
+        if not existed:
+            os.unlink(p)
+    except OSError as exc:
+        return f"cannot be written ({exc.strerror or exc})"
+    return None
+
+
 def _check_args(args: argparse.Namespace) -> None:
     def bad(flag: str, reason: str) -> None:
         raise ConfigError("command line", flag, reason)
@@ -72,6 +97,18 @@ def _check_args(args: argparse.Namespace) -> None:
         bad("--rate-hz", f"must be within 50..20000 Hz (got {args.rate_hz})")
     if not 1 <= args.sysid <= 250:
         bad("--sysid", f"must be 1..250 (got {args.sysid})")
+    if not 0 <= args.seed < 2 ** 63:
+        bad("--seed", f"must be a non-negative integer (got {args.seed})")
+    try:
+        import socket
+
+        socket.getaddrinfo(args.remote_host, None, socket.AF_INET, socket.SOCK_DGRAM)
+    except (OSError, UnicodeError) as exc:
+        bad("--remote-host", f"not an IPv4 host ({exc})")
+    if args.truth_log:
+        problem = output_file_problem(args.truth_log)
+        if problem:
+            bad("--truth-log", f"{args.truth_log}: {problem}")
 
 
 def build_runtime(args: argparse.Namespace):
@@ -143,9 +180,42 @@ class WallSimClock:
 class _Stop:
     def __init__(self) -> None:
         self.requested = False
+        self.parent_died: int | None = None   # the pid of the parent that died, if that was the reason
 
     def __call__(self, signum, frame) -> None:  # signal handler
         self.requested = True
+
+
+def watch_parent(stop: _Stop, period_s: float = 0.25):
+    """Stop the sim when the process that started it dies (``PLANT_SIM_PARENT_PID``, set by
+    :class:`plant_sim.process.SimProcess`): a daemon thread polling the parent pid. Returns the
+    thread, or None when no parent is named. The kernel's PR_SET_PDEATHSIG (SIGTERM) usually comes
+    first; this catches the cases it cannot (a child started from a worker thread, other OSes)."""
+    import os
+    import threading
+
+    from plant_sim.process import PARENT_PID_ENV
+
+    try:
+        parent = int(os.environ.get(PARENT_PID_ENV, ""))
+    except ValueError:
+        return None
+
+    def orphaned() -> bool:
+        return os.getppid() != parent
+
+    def loop() -> None:
+        while not stop.requested:
+            if orphaned():
+                stop.parent_died = parent
+                stop.requested = True
+                return
+            time.sleep(period_s)
+
+    stop.orphaned = orphaned
+    t = threading.Thread(target=loop, name="plant-sim-parent-watch", daemon=True)
+    t.start()
+    return t
 
 
 def serve_forever(runtime, transports, control, duration_s: float | None, stop: _Stop,
@@ -191,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     stop = _Stop()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    watch_parent(stop)
     gc.collect()
     gc.freeze()  # start-up objects never need collecting: shorter GC pauses in the real-time loop
     links = " ".join(f"{name}=udp:{t.inner.bound[1]}->{t.inner.remote[0]}:{t.inner.remote[1]}"
@@ -210,5 +281,16 @@ def run(args: argparse.Namespace) -> int:
             control.close()
         if truth_log is not None:
             truth_log.close()
-    print(f"plant-sim: stopped at t={result['sim_s']:.3f} s; counters {runtime.stats()}", flush=True)
-    return 0
+    orphaned = getattr(stop, "orphaned", None)
+    if stop.parent_died is None and orphaned is not None and orphaned():   # SIGTERM from PR_SET_PDEATHSIG
+        import os
+
+        stop.parent_died = int(os.environ.get("PLANT_SIM_PARENT_PID", "0"))
+    try:   # the parent's end of a pipe may be gone with the parent
+        if stop.parent_died is not None:
+            print(f"plant-sim: parent process {stop.parent_died} died; stopping the vehicle and releasing "
+                  f"its ports", flush=True)
+        print(f"plant-sim: stopped at t={result['sim_s']:.3f} s; counters {runtime.stats()}", flush=True)
+    except OSError:
+        pass
+    return 1 if stop.parent_died is not None else 0

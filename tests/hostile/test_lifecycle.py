@@ -1,0 +1,123 @@
+"""Findings: SIGKILL of `gcs fly --sim` left the child sim running, armed and holding its ports for
+ever; SIGINT during a multi-seed trial lost the finished runs.
+
+Each attack is a real process on loopback: the parent is SIGKILLed (no cleanup of its own can run),
+and the child sim must notice, say so and release its ports within a few seconds.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from plant_sim.process import free_udp_ports
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
+
+
+def _pids_with(marker: str) -> list[int]:
+    """Pids of live processes whose command line contains ``marker``."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (d / "stat").read_text().split(")")[-1].split()[0]
+        except OSError:
+            continue
+        if marker in cmd and state != "Z":
+            out.append(int(d.name))
+    return out
+
+
+def _port_free(port: int) -> bool:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))
+        return True
+    except OSError:
+        return False
+    finally:
+        s.close()
+
+
+def _wait(predicate, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+def test_child_sim_stops_when_its_parent_dies_and_says_so(tmp_path):
+    api, remote = free_udp_ports(2)
+    log = tmp_path / "sim.out"
+    parent = textwrap.dedent(f"""
+        import subprocess, sys, time, os
+        from plant_sim.process import SimProcess, serve_argv, PARENT_PID_ENV, _parent_death_signal
+        argv = serve_argv("--api-port", "{api}", "--api-remote", "{remote}", "--gcs-port", "0")
+        env = dict(os.environ, **{{PARENT_PID_ENV: str(os.getpid())}})
+        # as SimProcess starts it, but the output into a file that outlives the parent
+        p = subprocess.Popen(argv, stdout=open({str(log)!r}, "w"), stderr=subprocess.STDOUT, env=env,
+                             preexec_fn=_parent_death_signal)
+        print(p.pid, flush=True)
+        time.sleep(600)
+    """)
+    proc = subprocess.Popen([sys.executable, "-c", parent], stdout=subprocess.PIPE, text=True, env=ENV,
+                            cwd=ROOT)
+    try:
+        child = int(proc.stdout.readline())
+        assert _wait(lambda: "plant-sim: ready" in log.read_text(), 60.0), log.read_text()
+        assert not _port_free(api)
+        proc.kill()                       # SIGKILL: the parent cannot clean up
+        proc.wait(5)
+        assert _wait(lambda: not _pids_with(f"--api-port {api}"), 5.0), f"child {child} still running"
+        assert _port_free(api)
+        text = log.read_text()
+        assert f"parent process {proc.pid} died" in text, text
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in _pids_with(f"--api-port {api}"):
+            os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.e2e
+def test_sigkill_of_gcs_fly_sim_ends_the_child_sim(tmp_path):
+    connect, api = free_udp_ports(2)
+    cmd = [sys.executable, "-m", "gcs.cli", "fly", "--sim", "--headless", "--connect", f"udpin:127.0.0.1:{connect}",
+           "--sim-api-port", str(api), "--sim-gcs-port", "0", "--hover-s", "60", "--timeout", "30"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=ENV, cwd=ROOT)
+    try:
+        lines = []
+        end = time.monotonic() + 90
+        while time.monotonic() < end:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if "hovering at" in line:
+                break
+        assert any("hovering at" in ln for ln in lines), "".join(lines)
+        sims = _pids_with(f"--api-port {api}")
+        assert sims, "no child sim found"
+        proc.kill()                       # SIGKILL of the ground station, the vehicle in the air
+        proc.wait(5)
+        assert _wait(lambda: not _pids_with(f"--api-port {api}"), 5.0), f"child sim {sims} still running"
+        assert _wait(lambda: _port_free(api), 2.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for pid in _pids_with(f"--api-port {api}"):
+            os.kill(pid, signal.SIGKILL)
