@@ -3,6 +3,9 @@
 One task = one (entry, seed) run in a worker process (``ProcessPoolExecutor``); results come back with
 their time series so the parent writes the tables and plots. A text progress bar goes to stderr.
 A run that raises is reported as a runtime failure (the campaign still writes what finished).
+An interrupt (SIGINT, or SIGTERM through :func:`gcs.trials.cli.execute`) stops the campaign: runs not
+started are cancelled, running workers are ended (their real-time sims with them, see
+``plant_sim.process``), and :class:`CampaignInterrupted` carries the runs that had finished.
 """
 
 from __future__ import annotations
@@ -27,6 +30,24 @@ class RunTask:
     seed: int
     realtime: bool = False
     tlog_dir: str | None = None
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """The campaign was interrupted; ``results`` (entry/seed order) and ``failures`` are what had
+    finished, ``total`` the number of runs asked for. A KeyboardInterrupt, so callers that do not
+    handle it behave as before."""
+
+    def __init__(self, results: list, failures: list[str], total: int) -> None:
+        super().__init__(f"campaign interrupted after {len(results)} of {total} run(s)")
+        self.results = results
+        self.failures = failures
+        self.total = total
+
+
+def _ignore_sigint() -> None:   # worker initializer: the parent alone decides what an interrupt means
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class RunFailed(RuntimeError):
@@ -114,23 +135,37 @@ def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, 
     bar = ProgressBar(len(tasks), progress)
     results: dict[int, RunResult] = {}
     failures: list[str] = []
-    if n_jobs <= 1 or len(tasks) == 1:
-        for i, task in enumerate(tasks):
-            try:
-                results[i] = run_one(cfg, task)
-            except Exception as exc:  # noqa: BLE001 - reported, the campaign goes on
-                failures.append(f"{task.entry.label} seed {task.seed}: {type(exc).__name__}: {exc}")
-            bar.step(f"{task.entry.label} seed {task.seed}")
-    else:
-        warm_up(cfg)  # compiled kernels and imports are inherited by the forked workers
-        with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-            futures = {pool.submit(_worker, cfg, task): i for i, task in enumerate(tasks)}
-            for fut in as_completed(futures):
-                i = futures[fut]
-                task = tasks[i]
+    try:
+        if n_jobs <= 1 or len(tasks) == 1:
+            for i, task in enumerate(tasks):
                 try:
-                    results[i] = fut.result()
-                except Exception as exc:  # noqa: BLE001
+                    results[i] = run_one(cfg, task)
+                except Exception as exc:  # noqa: BLE001 - reported, the campaign goes on
                     failures.append(f"{task.entry.label} seed {task.seed}: {type(exc).__name__}: {exc}")
                 bar.step(f"{task.entry.label} seed {task.seed}")
+        else:
+            warm_up(cfg)  # compiled kernels and imports are inherited by the forked workers
+            pool = ProcessPoolExecutor(max_workers=n_jobs, initializer=_ignore_sigint)
+            try:
+                futures = {pool.submit(_worker, cfg, task): i for i, task in enumerate(tasks)}
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    task = tasks[i]
+                    try:
+                        results[i] = fut.result()
+                    except Exception as exc:  # noqa: BLE001
+                        failures.append(f"{task.entry.label} seed {task.seed}: {type(exc).__name__}: {exc}")
+                    bar.step(f"{task.entry.label} seed {task.seed}")
+            except BaseException:
+                # interrupted: nothing new starts, the running workers end now (SIGTERM)
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    try:
+                        proc.terminate()
+                    except Exception:  # noqa: BLE001
+                        pass
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+            pool.shutdown(wait=True)
+    except KeyboardInterrupt:
+        raise CampaignInterrupted([results[i] for i in sorted(results)], failures, len(tasks)) from None
     return [results[i] for i in sorted(results)], failures

@@ -89,21 +89,70 @@ def check_controllers(cfg: TrialConfig) -> None:
 def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs: int | None,
             plots: bool, quiet: bool, stream=None) -> int:
     """Run the campaign and write every output; returns the exit code."""
-    from gcs.trials.campaign import run_campaign, seeds_for
-    from gcs.trials.report import aggregate, table_rows, text_table, write_outputs
+    import signal
+    import threading
+
+    from gcs.trials.campaign import CampaignInterrupted, run_campaign, seeds_for
 
     stream = stream if stream is not None else sys.stdout
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    results, failures = run_campaign(cfg, seeds_for(cfg, seeds), realtime=realtime, tlog_dir=out_dir / "tlogs",
-                                     jobs=jobs, progress=None if quiet else sys.stderr)
-    wall = time.monotonic() - t0
+    interrupted: CampaignInterrupted | None = None
+    signum = signal.SIGINT
+    restore = None
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous_int = signal.getsignal(signal.SIGINT) if main_thread else None
+    if main_thread:
+        def on_sigterm(sig, frame):  # noqa: ARG001 - SIGTERM ends a campaign as Ctrl+C does
+            nonlocal signum
+            signum = signal.SIGTERM
+            raise KeyboardInterrupt
+
+        restore = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        results, failures = run_campaign(cfg, seeds_for(cfg, seeds), realtime=realtime,
+                                         tlog_dir=out_dir / "tlogs", jobs=jobs,
+                                         progress=None if quiet else sys.stderr)
+    except CampaignInterrupted as exc:
+        interrupted = exc
+        results, failures = exc.results, exc.failures
+        # writing what finished must not be cut short by a second Ctrl+C
+        if main_thread:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        print(f"gcs trial: interrupted ({signal.Signals(signum).name}) after {len(results)} of "
+              f"{exc.total} run(s); writing the finished runs to {out_dir} (results.json marked partial)",
+              file=sys.stderr, flush=True)
+    try:
+        code = _write_results(cfg, out_dir, results, failures, seeds=seeds, realtime=realtime, plots=plots,
+                              stream=stream, wall=time.monotonic() - t0, interrupted=interrupted)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous_int)
+            signal.signal(signal.SIGTERM, restore if restore is not None else signal.SIG_DFL)
+    if interrupted is not None:
+        print(f"gcs trial: partial results written: {len(results)} of {interrupted.total} run(s) in {out_dir}"
+              if results else "gcs trial: interrupted before any run finished; nothing written",
+              file=sys.stderr, flush=True)
+        return 128 + int(signum)
+    return code
+
+
+def _write_results(cfg, out_dir: Path, results, failures, *, seeds: int, realtime: bool, plots: bool, stream,
+                   wall: float, interrupted=None) -> int:
+    from gcs.trials.report import aggregate, table_rows, text_table, write_outputs
+
+    mode = "real time over UDP" if realtime else "fast lock-step"
     if results:
-        mode = "real time over UDP" if realtime else "fast lock-step"
         note = (f"{cfg.description}\n\nMode: {mode}; seeds: {seeds}; metrics window "
                 f"{cfg.metrics.window_s[0]:g}–{cfg.metrics.window_s[1]:g} s; calibration drag_gain = "
                 f"{cfg.drag_gain:g}. Values are mean±std over seeds when seeds > 1.")
+        if interrupted is not None:
+            note += (f"\n\n**Partial**: the campaign was interrupted; {len(results)} of {interrupted.total} "
+                     f"run(s) finished and are reported here.")
         write_outputs(out_dir, cfg.name, results, header_note=note, config=cfg)
+        if interrupted is not None:
+            _mark_partial(out_dir / "results.json", len(results), interrupted.total)
         if plots:
             from gcs.trials.plots import write_plots
             write_plots(out_dir, results, cfg.metrics.window_s, cfg.name, config=cfg)
@@ -116,6 +165,19 @@ def execute(cfg: TrialConfig, out_dir: Path, *, seeds: int, realtime: bool, jobs
     if failures or not results:
         return 1
     return 0
+
+
+def _mark_partial(path: Path, finished: int, total: int) -> None:
+    """results.json of an interrupted campaign: ``"partial": true`` and how many runs finished."""
+    import json
+
+    from gcs.trials.report import write_json_atomic
+
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    doc["partial"] = True
+    doc["runs_finished"] = finished
+    doc["runs_planned"] = total
+    write_json_atomic(path, doc)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -121,3 +121,39 @@ def test_sigkill_of_gcs_fly_sim_ends_the_child_sim(tmp_path):
             proc.kill()
         for pid in _pids_with(f"--api-port {api}"):
             os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_sigint_during_a_campaign_writes_the_finished_runs_marked_partial(tmp_path, jobs):
+    import json
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "gcs.cli", "trial", "hover_wind", "--controllers", "pi", "--seeds", "12",
+           "--duration", "3", "--out", str(out), "--no-plots", "--jobs", jobs]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+    try:
+        seen = []
+        end = time.monotonic() + 120
+        while time.monotonic() < end:       # the progress bar: one line per finished run
+            line = proc.stderr.readline()
+            if not line:
+                break
+            seen.append(line)
+            if sum(ln.startswith("[") for ln in seen) >= 2:
+                break
+        assert sum(ln.startswith("[") for ln in seen) >= 2, "".join(seen)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    stderr = "".join(seen) + stderr
+    assert proc.returncode == 130, stderr
+    assert "interrupted (SIGINT)" in stderr and "partial results written" in stderr, stderr
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["partial"] is True
+    assert 2 <= len(doc["runs"]) == doc["runs_finished"] < 12 == doc["runs_planned"]
+    assert (out / "table.md").exists() and "Partial" in (out / "table.md").read_text()
+    assert (out / "table.csv").exists()
+    assert "Traceback" not in stderr
