@@ -394,6 +394,8 @@ def headless_flight(station, runner, args) -> int:
         summary["pose_wait_ms"] = {"p50": w50, "p99": w99}
         summary["pose_to_setpoint_ms"] = runner.latency_quantiles_ms()
         summary["steps"] = {"pose": station.pose_steps, "watchdog": station.watchdog_steps}
+        link_quality = station.link_quality()   # loss, TIMESYNC delay/jitter, late setpoints, flood drops
+        summary["link_quality"] = link_quality
         if args.summary_json:
             Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")
         figures = summary.get("true") or summary.get("measured")
@@ -401,6 +403,13 @@ def headless_flight(station, runner, args) -> int:
             which = "true" if summary.get("true") and "rms_cm" in summary["true"] else "measured"
             print(f"gcs fly: hover ({which}) RMS x/y/z " + "/".join(f"{v:.2f}" for v in figures["rms_cm"])
                   + " cm, MaxAE " + "/".join(f"{v:.2f}" for v in figures["max_cm"]) + " cm", flush=True)
+        lqf = link_quality["figures"]
+        print("gcs fly: link loss {:.1f} %, delay {}, jitter {}, late setpoints {:.0f} ({:.1f} %), flood dropped {:.0f}"
+              .format(lqf["loss_pct"], f"{lqf['delay_ms']:.1f} ms" if "delay_ms" in lqf else "—",
+                      f"{lqf['jitter_ms']:.1f} ms" if "jitter_ms" in lqf else "—", lqf["late_setpoints"],
+                      lqf["late_pct"], lqf["flood_dropped"]), flush=True)
+        for w in link_quality["warnings"]:
+            print(f"gcs fly: WARNING: {w}", file=sys.stderr, flush=True)
         print(("gcs fly: " if code else "") + message, file=sys.stderr if code else sys.stdout, flush=True)
         return code
 

@@ -143,6 +143,14 @@ class GroundStation:
             tlog = TlogWriter(self.tlog_path, time_source=clock if simulated else None, time_base=base,
                               batch=simulated)
         self.link = GcsLink(transport, clock, sysid=sysid, compid=compid, tlog=tlog)
+        from gcs.flood import FloodGuard   # bounded per-step work under a flood (coalesce, drop, count)
+
+        self.flood_guard = FloodGuard(transport, clock, target_system=self.link.target_system)
+        self.link.transport = self.flood_guard
+        from gcs.linkquality import LinkQuality
+
+        self.link_quality_monitor = LinkQuality(self.dt)
+        self._link_warned: set[str] = set()
         self.events: deque[snap.Event] = deque(maxlen=event_history)
         self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
         self.link.message_hooks.append(self._on_message)
@@ -284,7 +292,12 @@ class GroundStation:
         self.events.append(snap.Event(self.clock(), severity, "gcs", text))
 
     def _on_message(self, msg, now: float) -> None:
-        if msg.get_type() == "STATUSTEXT":
+        mtype = msg.get_type()
+        if mtype == "TIMESYNC":
+            if msg.tc1 != 0:   # the answer to our probe: ts1 is our send time (ns)
+                self.link_quality_monitor.on_timesync_rtt((int(now * 1e9) - msg.ts1) * 1e-9)
+            return
+        if mtype == "STATUSTEXT":
             st = self.link.state.statustexts
             if st:
                 self.events.append(snap.Event(now, st[-1].severity, "vehicle", st[-1].text))
@@ -480,6 +493,9 @@ class GroundStation:
             else:
                 self.watchdog_steps += 1
             record = self._control_step(now, fresh)
+            self.link_quality_monitor.on_step(now, record.output == "control", fresh, record.pose_age_s)
+            if self.ticks % 50 == 0:
+                self._warn_link(now)
             self.sent_at = self.clock()   # the setpoint has left (the runner's latency measurement)
             if self.simctl is not None:
                 self._poll_sim_side_channel(now)
@@ -574,6 +590,32 @@ class GroundStation:
         command, params = self._stream_requests.popleft()
         self._stream_request_handle = self.link.command(command, *params, retries=1)
 
+    # ---- link quality (gcs.linkquality) -------------------------------------------------------
+    def link_quality(self) -> dict:
+        """Loss %, TIMESYNC delay/jitter, late setpoints, flood drops, plausibility rejections, and the
+        warnings over their thresholds: ``{"figures": {...}, "warnings": [...]}``."""
+        fig = self.link_quality_monitor.figures(self.link.stats, self.flood_guard.counters)
+        fig["telemetry_rejected"] = float(self.plausibility.counters.rejected_total)
+        warnings = self.link_quality_monitor.warnings(fig)
+        if fig["telemetry_rejected"]:
+            warnings.append(f"{fig['telemetry_rejected']:.0f} implausible telemetry sample(s) rejected")
+        return {"figures": fig, "warnings": warnings}
+
+    def link_quality_extra(self) -> dict:
+        """The link-quality figures for results.json ``extra`` (``link_*`` keys, ``link_warnings``)."""
+        lq = self.link_quality()
+        out: dict = {f"link_{k}": v for k, v in lq["figures"].items()}
+        out["link_warnings"] = list(lq["warnings"])
+        return out
+
+    def _warn_link(self, now: float) -> None:
+        """Each link-quality warning once as an event when it first appears (loud, not repeated)."""
+        for w in self.link_quality()["warnings"]:
+            kind = " ".join(word for word in w.split()[:3] if not any(ch.isdigit() for ch in word))
+            if kind not in self._link_warned:
+                self._link_warned.add(kind)
+                self._gcs_event(4, f"LINK QUALITY: {w}")
+
     # ---- views -------------------------------------------------------------------------------
     def snapshot(self) -> snap.StationSnapshot:
         """A consistent read-only picture for the dashboard (safe to call from another thread)."""
@@ -648,6 +690,9 @@ class GroundStation:
         wait99 = self.pose_wait_ms()[1]
         if wait99 is not None:
             extra["pose_wait_p99_ms"] = wait99
+        lq = self.link_quality()
+        extra.update({f"link_{k}": v for k, v in lq["figures"].items()})
+        extra["link_warnings"] = float(len(lq["warnings"]))
         return snap.StationSnapshot(
             t=now, session_state=self.session.state, link=link, vehicle=vehicle, motion=motion,
             controller=controller, events=tuple(list(self.events)[-30:]),

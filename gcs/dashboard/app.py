@@ -316,7 +316,7 @@ class DashboardApp(App[int]):
         self._show("motion-panel", fmt.motion_text(snap.motion))
 
     def _render_slow(self, snap: StationSnapshot) -> None:
-        self._show("link-panel", fmt.link_text(snap.link))
+        self._show("link-panel", fmt.link_text(snap.link, extra=snap.extra))
         self._widget("link-panel").set_class(snap.link.link_lost, "lost")
         self._show("vehicle-panel", fmt.vehicle_text(snap))
         self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on))

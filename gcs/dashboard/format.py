@@ -73,8 +73,10 @@ def heartbeat_style(age_s: float | None) -> str:
     return "green"
 
 
-def link_text(link: LinkSummary, max_rates: int = 6) -> Text:
-    """The Link panel: state (loud LINK LOST), heartbeat age, loss %, delay, rates."""
+def link_text(link: LinkSummary, max_rates: int = 6, extra: dict | None = None) -> Text:
+    """The Link panel: state (loud LINK LOST), heartbeat age, loss %, delay, rates; with the
+    snapshot's ``extra`` also TIMESYNC jitter, late setpoints and flood drops (gcs.linkquality),
+    yellow/red over the warning thresholds."""
     t = Text()
     if link.link_lost:
         t.append(" LINK LOST ", style="bold white on red blink")
@@ -96,6 +98,24 @@ def link_text(link: LinkSummary, max_rates: int = 6) -> Text:
     t.append("—" if link.delay_ms is None else f"{link.delay_ms:5.1f} ms")
     t.append("\nsetpoints tx  ")
     t.append(f"{link.tx_rate_hz:5.1f} Hz")
+    if extra and "link_late_pct" in extra:
+        from gcs.linkquality import LinkThresholds
+
+        th = LinkThresholds()
+        jitter = extra.get("link_jitter_ms")
+        t.append("\njitter        ")
+        t.append("—" if jitter is None else f"{jitter:5.1f} ms",
+                 style="" if jitter is None else ("red" if jitter > 2 * th.jitter_ms
+                                                  else "yellow" if jitter > th.jitter_ms else "green"))
+        late = extra["link_late_pct"]
+        t.append("\nlate setpts   ")
+        t.append(f"{late:5.1f} %", style="red" if late > 2 * th.late_pct else "yellow" if late > th.late_pct
+                 else "green")
+        dropped = extra.get("link_flood_dropped", 0.0)
+        if dropped:
+            t.append("\nflood dropped ")
+            t.append(f"{dropped:5.0f}", style="bold red" if extra.get("link_flood_dropped_per_s", 0.0)
+                     > th.flood_dropped_per_s else "yellow")
     rates = ordered_rates(link.rx_rates_hz)[:max_rates]
     for name, hz in rates:
         t.append(f"\n {short_message_name(name):<13}{hz:5.1f} Hz", style="dim" if hz <= 0 else "")

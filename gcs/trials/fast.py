@@ -429,7 +429,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                                            "final_session_state": station.session.state,
                                            "sim_total_s": float(vehicle.t),
                                            "pose_steps": lock.pose_steps, "watchdog_steps": lock.watchdog_steps,
-                                           "pose_age_p50_ms": age50, "pose_age_p99_ms": age99})
+                                           "pose_age_p50_ms": age50, "pose_age_p99_ms": age99,
+                                           **station.link_quality_extra()})
 
 
 LAND_TIMEOUT_S = 20.0

@@ -192,7 +192,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                      extra={"mode": "realtime", "attitude_eso": attitude_eso_for(cfg, entry), "landing": landing,
                             "station_ticks": len(steps),
                             "final_session_state": steps[-1].session_state if steps else None,
-                            "truth_samples": len(samples)})
+                            "truth_samples": len(samples), **station.link_quality_extra()})
 
 
 def _debug_dump(result: RunResult) -> str:  # pragma: no cover - handy when comparing modes by hand
