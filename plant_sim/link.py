@@ -105,7 +105,8 @@ class ImpairedQueue:
             arrival = self.arrival_model(arrival)
         arrival = max(arrival, self._last_arrival)  # FIFO: no reordering
         self._last_arrival = arrival
-        self._queue.append((arrival, bytes(data)))
+        # bytes (and plant_sim.udp.Datagram, which keeps its sender) are immutable: no copy needed
+        self._queue.append((arrival, data if isinstance(data, bytes) else bytes(data)))
 
     def pop_due(self) -> list[bytes]:
         """All datagrams whose arrival time is <= now, in order."""

@@ -377,6 +377,7 @@ class MavlinkEndpoint:
                 link.send_errors += 1
                 continue
             for data in datagrams:
+                link.peer_addr = getattr(data, "addr", None)   # plant_sim.udp.Datagram: its sender
                 for frame in link.parser.parse(data):
                     handled += 1
                     self._dispatch(link, frame)
@@ -538,6 +539,7 @@ class MavlinkEndpoint:
         elif rates is None:
             c["rejected_setpoints"] += 1  # neither attitude nor rates: nothing to fly
             return
+        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, getattr(link, "peer_addr", None)))
         self.commander.offboard_attitude_setpoint(OffboardAttitude(q, rates, yaw_rate_ff, thrust))
 
     def _on_set_position_target_local_ned(self, link: Link, frame: Frame) -> None:
@@ -581,6 +583,7 @@ class MavlinkEndpoint:
                 tuple(0.0 if v != v else v for v in acc), heading)))
             if yaw == yaw:
                 yaw += heading
+        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, getattr(link, "peer_addr", None)))
         self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
 
     def _on_ping(self, link: Link, frame: Frame) -> None:

@@ -24,6 +24,10 @@ GCS_REMOTE_PORT = 14550
 _MAX_DATAGRAM = 65535
 
 
+class Datagram(bytes):
+    """A received datagram that remembers its sender (``addr``), through any delay queue."""
+
+
 class UdpTransport:
     """Bind ``bind_host:bind_port``; send to ``remote_host:remote_port`` (+ the last foreign peer)."""
 
@@ -78,7 +82,9 @@ class UdpTransport:
             self.counters["datagrams_in"] += 1
             if addr != self.remote and addr[1] != self.remote[1]:
                 self.peer = (addr[0], addr[1])
-            out.append(data)
+            d = Datagram(data)
+            d.addr = addr          # who sent it (the commander's setpoint-source check)
+            out.append(d)
         return out
 
     def close(self) -> None:

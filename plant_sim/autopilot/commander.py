@@ -145,6 +145,11 @@ class Commander:
         self.landed = True
         self._events: list[tuple[int, str]] = []
         self._last_offboard_t = -math.inf   # when the latest offboard setpoint (any kind) arrived
+        # who sends offboard setpoints: source -> last time heard (see note_setpoint_source)
+        self._setpoint_sources: dict[tuple, float] = {}
+        self._next_multi_source_warning = -math.inf
+        self.multi_source_warnings = 0
+        self._multi_source_count_warned = 0   # a new source warns at once, not after the period
         self.offboard_attitude: OffboardAttitude | None = None
         self.offboard_position: OffboardPosition | None = None
         self._offboard_kind = ""  # "attitude" | "position" — the latest accepted setpoint type
@@ -420,6 +425,39 @@ class Commander:
         return self.request_mode(FlightMode.LAND)
 
     # ------------------------------------------------------------------ offboard input
+    #: a source silent this long no longer counts as sending; warnings repeat at most this often
+    SETPOINT_SOURCE_TIMEOUT_S = 2.0
+    MULTI_SOURCE_WARNING_PERIOD_S = 5.0
+
+    def note_setpoint_source(self, source: tuple) -> None:
+        """The sender of the offboard setpoint about to be handed over: ``(link, sysid, compid,
+        address or None)``. Setpoints from more than one source within
+        :attr:`SETPOINT_SOURCE_TIMEOUT_S` are two controllers fighting over one vehicle (three
+        ground stations flew one vehicle unnoticed): a STATUSTEXT warning, repeated every
+        :attr:`MULTI_SOURCE_WARNING_PERIOD_S` while it lasts. The setpoints are still obeyed as PX4
+        does (it has no notion of an owner); the warning is what the pilot gets."""
+        now = self.now
+        sources = self._setpoint_sources
+        sources[source] = now
+        if len(sources) < 2:
+            return
+        horizon = now - self.SETPOINT_SOURCE_TIMEOUT_S
+        for key in [k for k, t in sources.items() if t < horizon]:
+            del sources[key]
+        n = len(sources)
+        if n >= 2 and (now >= self._next_multi_source_warning or n > self._multi_source_count_warned):
+            self._next_multi_source_warning = now + self.MULTI_SOURCE_WARNING_PERIOD_S
+            self._multi_source_count_warned = n
+            self.multi_source_warnings += 1
+            ids = sorted({f"{k[1]}/{k[2]}" for k in sources})
+            self._event(SEV_WARNING, f"Offboard setpoints from {n} sources: {','.join(ids)}")
+
+    @property
+    def setpoint_sources(self) -> list[tuple]:
+        """The sources heard within :attr:`SETPOINT_SOURCE_TIMEOUT_S` (for tests and counters)."""
+        horizon = self.now - self.SETPOINT_SOURCE_TIMEOUT_S
+        return [k for k, t in self._setpoint_sources.items() if t >= horizon]
+
     def offboard_attitude_setpoint(self, sp: OffboardAttitude) -> None:
         """A validated attitude/rate setpoint (proof of life); applied now if in OFFBOARD."""
         self._last_offboard_t = self.now
