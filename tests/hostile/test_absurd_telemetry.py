@@ -107,3 +107,52 @@ def test_plausibility_limits_accept_real_flight_and_reject_each_cause():
     assert c.check(t + 0.02, ms + 20, (1e6, 0.0, 0.0), tuple(v)) is not None
     assert c.check(t + 0.02, ms - 100, tuple(p), tuple(v)) is not None                   # clock backwards
     assert set(c.counters.rejected) == {"jump", "speed", "accel", "position", "time_backwards"}
+
+
+@pytest.mark.e2e
+def test_separate_broken_vehicle_process_never_goes_unreported(tmp_path):
+    """A separate process posing as the vehicle (sysid 1/compid 1) sends absurd LOCAL_POSITION_NED
+    to the station's port while `gcs fly --sim --headless` hovers: either the station rejects it and
+    reports the flight failed (exit 1, telemetry fault), or (with the station's address lock of
+    issue 13 item 2) it never reaches the state and the true hover stays within 0.3 m."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    from plant_sim.process import free_udp_ports
+
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=str(root), PYTHONUNBUFFERED="1")
+    connect, api = free_udp_ports(2)
+    summary = tmp_path / "s.json"
+    cmd = [sys.executable, "-m", "gcs.cli", "fly", "--sim", "--headless", "--connect", f"udpin:127.0.0.1:{connect}",
+           "--sim-api-port", str(api), "--sim-gcs-port", "0", "--hover-s", "8", "--timeout", "40",
+           "--summary-json", str(summary)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, cwd=root)
+    attacker = None
+    lines = []
+    try:
+        for line in proc.stdout:
+            lines.append(line)
+            if "hovering at" in line:
+                attacker = subprocess.Popen([sys.executable, "-m", "tests.hostile.attackers", "broken-vehicle",
+                                             str(connect), "3"], env=env, cwd=root, stdout=subprocess.DEVNULL)
+                break
+        rest, _ = proc.communicate(timeout=120)
+    finally:
+        for p in (proc, attacker):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(5)
+    out = "".join(lines) + rest
+    assert attacker is not None, out
+    doc = json.loads(summary.read_text())
+    if proc.returncode == 0:
+        true = doc.get("true") or doc["measured"]
+        assert max(true["max_cm"]) < 30.0, out
+    else:
+        assert proc.returncode == 1, out
+        assert "telemetry fault" in (doc.get("failure") or "") + out, out
