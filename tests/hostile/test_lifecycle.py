@@ -157,3 +157,50 @@ def test_sigint_during_a_campaign_writes_the_finished_runs_marked_partial(tmp_pa
     assert (out / "table.md").exists() and "Partial" in (out / "table.md").read_text()
     assert (out / "table.csv").exists()
     assert "Traceback" not in stderr
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().split(")")[-1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.e2e
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_realtime_trial_cleans_up_on_sigterm_and_on_its_death(tmp_path, sig):
+    cmd = [sys.executable, "-m", "gcs.cli", "trial", "hover_wind", "--controllers", "pi", "--realtime",
+           "--duration", "30", "--out", str(tmp_path / "out"), "--no-plots", "--jobs", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+    sims: list[int] = []
+    try:
+        assert _wait(lambda: bool(_children(proc.pid)), 60.0), "no child sim started"
+        sims = _children(proc.pid)
+        time.sleep(3.0)                      # flying
+        proc.send_signal(sig)
+        proc.wait(30)
+        assert _wait(lambda: not any(_alive(p) for p in sims), 5.0), f"child sim {sims} still running"
+        if sig == signal.SIGTERM:
+            err = proc.stderr.read()
+            assert proc.returncode == 143, err
+            assert "interrupted (SIGTERM)" in err and "Traceback" not in err, err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in sims:
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
