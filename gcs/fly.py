@@ -100,6 +100,31 @@ def fail(message: str, code: int = 1) -> int:
     return code
 
 
+def _argument_problem(args) -> str | None:
+    """The first argument no flight can use (NaN, inf, negative, out of range, an unwritable output
+    file), as "--flag: reason"; None when all are fine. Checked before any socket or process."""
+    from plant_sim.serve import output_file_problem
+
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        return f"--timeout must be a finite number of seconds > 0 (got {args.timeout})"
+    for flag in ("sysid", "compid"):   # MAVLink ids 1..254; 255/0 are broadcast/reserved, MAVSDK ignores them
+        value = getattr(args, flag)
+        if not 1 <= value <= 254:
+            return f"--{flag} must be 1..254 (got {value})"
+    for flag in ("sim_api_port", "sim_gcs_remote", "sim_control_port", "sim_gcs_port"):
+        value = getattr(args, flag, None)
+        zero_ok = flag in ("sim_gcs_port", "sim_control_port")
+        if value is not None and not ((zero_ok and value == 0) or 1 <= value <= 65535):
+            return f"--{flag.replace('_', '-')} must be a UDP port 1..65535{' or 0' if zero_ok else ''} (got {value})"
+    for flag in ("tlog", "summary_json", "truth_log"):
+        path = getattr(args, flag, None)
+        if path:
+            problem = output_file_problem(path)
+            if problem:
+                return f"--{flag.replace('_', '-')} {path}: {problem}"
+    return None
+
+
 def _sim_argv(args, connect_port: int) -> tuple[list[str], int | None]:
     default_ports = connect_port == SITL_API_REMOTE
     def given(value, default):  # None = not given; 0 is a value (--sim-gcs-port 0 = QGC link off)
@@ -169,6 +194,9 @@ def run(args: argparse.Namespace) -> int:
         return fail(mocap_cli.check(args), 2)
     if args.truth_log and not args.sim:
         return fail("--truth-log needs --sim (it is the bundled sim's ground truth)", 2)
+    problem = _argument_problem(args)
+    if problem:
+        return fail(problem, 2)
     from gcs.link.signing import use_key_file
 
     use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2; GcsLink signs
@@ -227,8 +255,8 @@ def run(args: argparse.Namespace) -> int:
             restore()
             if not station.closed:
                 runner.shutdown()
-    except RuntimeError as exc:
-        return fail(str(exc), 1)
+    except RuntimeError as exc:   # a child sim that refused its --sim-arg exits 2: bad input here too
+        return fail(str(exc), 2 if getattr(exc, "returncode", None) == 2 else 1)
     finally:
         if not station.closed:
             station.close()
@@ -392,6 +420,8 @@ def headless_flight(station, runner, args) -> int:
             from gcs.mocap import cli as mocap_cli
 
             summary["mocap"] = mocap_cli.summary(station)
+        link_quality = station.link_quality()   # loss, TIMESYNC delay/jitter, late setpoints, flood drops
+        summary["link_quality"] = link_quality
         if args.summary_json:
             Path(args.summary_json).write_text(json.dumps(summary, indent=1) + "\n")
         figures = summary.get("true") or summary.get("measured")
@@ -399,6 +429,13 @@ def headless_flight(station, runner, args) -> int:
             which = "true" if summary.get("true") and "rms_cm" in summary["true"] else "measured"
             print(f"gcs fly: hover ({which}) RMS x/y/z " + "/".join(f"{v:.2f}" for v in figures["rms_cm"])
                   + " cm, MaxAE " + "/".join(f"{v:.2f}" for v in figures["max_cm"]) + " cm", flush=True)
+        lqf = link_quality["figures"]
+        print("gcs fly: link loss {:.1f} %, delay {}, jitter {}, late setpoints {:.0f} ({:.1f} %), flood dropped {:.0f}"
+              .format(lqf["loss_pct"], f"{lqf['delay_ms']:.1f} ms" if "delay_ms" in lqf else "—",
+                      f"{lqf['jitter_ms']:.1f} ms" if "jitter_ms" in lqf else "—", lqf["late_setpoints"],
+                      lqf["late_pct"], lqf["flood_dropped"]), flush=True)
+        for w in link_quality["warnings"]:
+            print(f"gcs fly: WARNING: {w}", file=sys.stderr, flush=True)
         print(("gcs fly: " if code else "") + message, file=sys.stderr if code else sys.stdout, flush=True)
         return code
 
