@@ -10,9 +10,11 @@ The flight (the same one tests/test_dashboard_bumpless.py flies and checks):
 - ``l`` lands; wait for landed and disarmed.
 
 Printed, from the truth log (the sim's true state at 50 Hz, mapped onto the station clock with the
-station's vehicle-clock offset): still-air RMS x/y/z (cm) against the hover setpoint; per
-controller switch the max tilt (deg) and max |position − hover point| (cm) over its dwell; the max
-tilt while landing and the end state. Last line:
+station's vehicle-clock offset): still-air RMS x/y/z (cm) against the hover setpoint, its mean
+offset and spread, and the station's (vehicle-estimated) position minus the truth; per controller
+switch the max tilt (deg) and max |position − hover point| (cm) over its dwell, with the TIMESYNC
+round trip and the new controller's input delay at the switch (the observers model that delay);
+the max tilt while landing and the end state. Last line:
 ``dashboard_cycle_max_tilt_deg: … max_pos_err_cm: … still_air_rms_cm: … landing_max_tilt_deg: …``.
 
     python bench/dashboard_still_air.py [--hover-s 8] [--dwell-s 3] [--controller pi_eso]
@@ -55,6 +57,7 @@ class DashboardFlight:
     pos: np.ndarray | None = None
     tilt_deg: np.ndarray | None = None
     load: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    station_pos: list = field(default_factory=list)   # the station's position over the still air
     delays: list[tuple] = field(default_factory=list)   # (controller, TIMESYNC rtt s, its input delay s)
 
     def window(self, t0: float, t1: float) -> np.ndarray:
@@ -159,7 +162,11 @@ async def fly_dashboard(tmp: Path, *, controller: str = "pi_eso", hover_s: float
             await _pause_until(pilot, t_hover + settle_s)
             fl.hover_point = np.asarray(runner.snapshot().motion.setpoint_position_ned, dtype=float)
             t0 = time.monotonic()
-            await _pause_until(pilot, t0 + hover_s)
+            while time.monotonic() < t0 + hover_s:   # the station's view, to compare with the truth
+                p = runner.snapshot().motion.position_ned
+                if p is not None:
+                    fl.station_pos.append(p)
+                await pilot.pause(0.05)
             fl.still_air = (t0, time.monotonic())
             log(f"hover point {np.round(fl.hover_point, 3).tolist()} m; still air {hover_s:g} s; "
                 f"cycling {len(fl.controllers)} controllers from {controller}")
@@ -219,13 +226,18 @@ def report(fl: DashboardFlight, print_=print) -> dict:
     mean, std = fl.still_air_mean_std_cm()
     print_(f"  = mean offset x/y/z {mean[0]:.2f}/{mean[1]:.2f}/{mean[2]:.2f} cm, std {std[0]:.3f}/{std[1]:.3f}/"
            f"{std[2]:.3f} cm; max tilt {fl.max_tilt_deg(*fl.still_air):.2f} deg")
+    if fl.station_pos:
+        m = fl.window(*fl.still_air)
+        bias = (np.mean(np.asarray(fl.station_pos, dtype=float), axis=0) - fl.pos[m].mean(axis=0)) * 100.0
+        print_(f"  the station's (vehicle-estimated) position minus the truth, mean x/y/z "
+               f"{bias[0]:.2f}/{bias[1]:.2f}/{bias[2]:.2f} cm")
     delays = {name: (rtt, d) for name, rtt, d in fl.delays}
     for s in sw:
         rtt, d = delays.get(s["controller"], (None, None))
-        print_(f"     (TIMESYNC rtt {rtt * 1e3 if rtt is not None else math.nan:.1f} ms, input delay "
-               f"{d * 1e3 if d is not None else math.nan:.1f} ms at the switch)")
         print_(f"  -> {s['controller']:<12} {s['t1'] - s['t0']:.1f} s: max tilt {s['max_tilt_deg']:6.2f} deg, "
-               f"max |pos - hover| {s['max_pos_err_cm']:6.2f} cm")
+               f"max |pos - hover| {s['max_pos_err_cm']:6.2f} cm (TIMESYNC rtt "
+               f"{rtt * 1e3 if rtt is not None else math.nan:.1f} ms, its input delay "
+               f"{d * 1e3 if d is not None else math.nan:.1f} ms)")
     cyc_tilt = max((s["max_tilt_deg"] for s in sw), default=math.nan)
     cyc_pos = max((s["max_pos_err_cm"] for s in sw), default=math.nan)
     print_(f"landing: max tilt {land_tilt:.2f} deg; landed {fl.landed}, disarmed {fl.disarmed}")
