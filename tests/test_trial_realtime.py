@@ -50,12 +50,12 @@ def test_fast_and_realtime_agree_on_maxae_y(tmp_path, capsys):
 
 PAPER_CONTROLLERS = ["pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive"]
 AGREE = 0.15
-#: Not resolved (issue 9 item 8): ADRC's still-air RMS y in fast mode is bimodal across the host-timing
-#: draws alone (same sim seed; 0.25-0.90 cm over host seeds 1-6) while real time gave 0.29-0.36 cm in
-#: four runs: a marginally stable slow mode (its RMS grows over the window) that sub-millisecond timing
-#: tips either way. Its MaxAE_y is held to 15 % like every other row; a still-air RMS y outside 15 %
-#: makes this test xfail naming the pair, never pass silently.
-BIMODAL_STILL_AIR = {"adrc"}
+#: Controllers whose still-air RMS y is known to differ (xfail naming the pair instead of failing).
+#: Empty: ADRC's fast-mode bimodality across host-timing draws (0.25-0.90 cm, found on branch h5 at
+#: 760a093 / fae1d08) is gone on the rig of main since 692065a (h5 merged onto h1's current-time EKF2
+#: estimate, the autotuned attitude loop, the observers' input model): 0.217 cm for host seeds 1-8,
+#: and also with the paper's ESO (adrc_paper), so every row is held to 15 % again.
+BIMODAL_STILL_AIR: set[str] = set()
 
 
 @pytest.mark.e2e
