@@ -255,6 +255,7 @@ def main() -> int:
     ap.add_argument("--controller", default="pi_eso")
     ap.add_argument("--cycle", default=None, help="diagnosis: comma-separated controllers to switch to "
                     "(default: every controller the dashboard offers, back to the first)")
+    ap.add_argument("--save", default=None, metavar="NPZ", help="keep the truth series (station clock) and marks")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="dash-still-") as tmp:
         fl = asyncio.run(fly_dashboard(Path(tmp), controller=args.controller, hover_s=args.hover_s,
@@ -264,6 +265,10 @@ def main() -> int:
     print(f"load average at start {fl.load[0]:.2f} {fl.load[1]:.2f} {fl.load[2]:.2f}, at end "
           f"{load_end[0]:.2f} {load_end[1]:.2f} {load_end[2]:.2f} on {os.cpu_count()} cores")
     report(fl)
+    if args.save:
+        np.savez(args.save, t=fl.t, pos=fl.pos, tilt_deg=fl.tilt_deg, hover_point=fl.hover_point,
+                 still_air=np.asarray(fl.still_air), land=np.asarray(fl.land),
+                 switch_t=np.asarray([t for _, t in fl.switches]), switch_names=np.asarray([n for n, _ in fl.switches]))
     return 0
 
 
