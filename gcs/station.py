@@ -216,10 +216,11 @@ class GroundStation:
         # exists by the first control step; the model reads None until then), commands stamped with
         # the station clock, the actuator response from the vehicle file. Measured: the TIMESYNC
         # round trip, not its half: a measurement is stamped on arrival (station clock), so a
-        # command shows in it after uplink + downlink, whatever the split (the sim's link is 40/0 ms)
+        # command shows in it after uplink + downlink, whatever the split (the sim's link is 40/0 ms);
+        # the least of the recent round trips: on a loaded host a probe waits, the path does not
         delay = self._uplink_delay_s
         if delay is None:
-            delay = lambda: self.link.stats.rtt_s  # noqa: E731
+            delay = lambda: self.link.stats.rtt_min_s  # noqa: E731
         return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz,
                                               hover_thrust_fn=self.thrust_model.hover_norm,
                                               vehicle_params=self.vehicle_params, uplink_delay=delay,

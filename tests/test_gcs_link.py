@@ -264,6 +264,23 @@ def test_timesync_delay_estimate_and_reply_to_vehicle_requests(rig):
     assert answers and answers[-1].tc1 == int(clock.t * 1e9)
 
 
+def test_the_path_delay_is_the_least_recent_round_trip(rig):
+    """A loaded host holds some TIMESYNC replies up (here 40 ms, then 120 ms and 55 ms): the smoothed
+    round trip follows them, the path delay the observers use is the least of the recent ones."""
+    link, peer, clock = rig
+    clock.t = 10.0
+    for rtt in (0.040, 0.120, 0.055):
+        link.service()
+        settle(link, peer, clock, 0.0)
+        probe = [m for m in peer.received if m.get_type() == "TIMESYNC"][-1]
+        clock.t += rtt
+        peer.send(peer.mav.timesync_encode(1, probe.ts1))
+        settle(link, peer, clock, 0.0)
+        clock.t += 1.0
+    assert link.stats.rtt_min_s == pytest.approx(0.040, abs=1e-6)
+    assert link.stats.rtt_s > 0.05
+
+
 def test_receive_rates_over_one_second_windows(rig):
     link, peer, clock = rig
     link.service()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -59,6 +60,9 @@ class LinkStats:
     lost: int = 0                 # frames missing according to sequence numbers
     delay_s: float | None = None  # one-way estimate (half the TIMESYNC round trip), smoothed
     rtt_s: float | None = None
+    # the least round trip of the last RTT_WINDOW probes: the path's own delay (a probe can be held up by
+    # scheduling or queueing on a loaded host, never sped up), what the observers' input model uses
+    rtt_min_s: float | None = None
     rx_rates_hz: dict[str, float] = field(default_factory=dict)
     setpoints_out: int = 0
     tx_setpoint_rate_hz: float = 0.0
@@ -89,6 +93,8 @@ class GcsLink:
     MAVSDK ignores); the vehicle is ``target_system``/``target_component`` (PX4: 1/1).
     ``tlog`` (a :class:`TlogWriter` or None) receives every frame in both directions.
     """
+
+    RTT_WINDOW = 10   # TIMESYNC probes (1 Hz) the path-delay minimum is taken over
 
     def __init__(self, transport, clock: Clock, sysid: int = 245, compid: int = 190,
                  tlog: TlogWriter | None = None, *, target_system: int = 1, target_component: int = 1,
@@ -127,6 +133,7 @@ class GcsLink:
         self._last_seq: dict[tuple[int, int], int] = {}
         self._next_heartbeat = -math.inf
         self._next_timesync = -math.inf
+        self._rtt_window: deque[float] = deque(maxlen=self.RTT_WINDOW)
         self._rate_counts: dict[str, int] = {}
         self._rate_window_start: float | None = None
         self._window_frames = 0
@@ -285,6 +292,8 @@ class GcsLink:
         if 0.0 <= rtt < 10.0:
             self.stats.rtt_s = rtt if self.stats.rtt_s is None else 0.8 * self.stats.rtt_s + 0.2 * rtt
             self.stats.delay_s = self.stats.rtt_s / 2.0
+            self._rtt_window.append(rtt)
+            self.stats.rtt_min_s = min(self._rtt_window)
 
     # ---- send ------------------------------------------------------------------------------
     def send(self, msg) -> bytes:
