@@ -772,9 +772,6 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
-
 
 # ---- seeds 002 / 004: paper mode (ideal wrench plant) and the rig rows -----------------------------
 # Kept in these functions; build_document / run_all call them through one hook each.
@@ -896,3 +893,7 @@ def run_seed002_004(out_root: Path, seeds: int = 1, jobs: int | None = None) -> 
         if (out / "results.json").exists():
             dirs[name] = out
     return dirs
+
+
+if __name__ == "__main__":
+    sys.exit(main())
