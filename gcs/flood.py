@@ -65,22 +65,33 @@ class FloodGuard:
         return False
 
     def recv(self) -> list:
-        chunks = self.inner.recv()
-        n = len(chunks)
+        return [chunk for chunk, _ in self._filter([(c, None) for c in self.inner.recv()])]
+
+    def recv_from(self) -> list:
+        """As :meth:`recv`, with each datagram's sender (the link's trust check needs it)."""
+        recv_from = getattr(self.inner, "recv_from", None)
+        if recv_from is None:
+            return self._filter([(c, None) for c in self.inner.recv()])
+        return self._filter(recv_from())
+
+    def _filter(self, arrivals: list) -> list:
+        """The ``(datagram, sender)`` pairs to keep, oldest first (see the class docstring)."""
+        n = len(arrivals)
         c = self.counters
         c["datagrams"] += n
         if n > c["max_batch"]:
             c["max_batch"] = n
         if n == 0:
-            return chunks
+            return arrivals
         now = self.clock()
         target = self.target_system
         keep: list = []
         latest: dict[int, int] = {}      # msgid (31/32) -> index in keep of the latest one
-        for chunk in chunks:
+        for item in arrivals:
+            chunk = item[0]
             if not isinstance(chunk, (bytes, bytearray)) or len(chunk) < 12 or chunk[0] != 0xFD \
                     or len(chunk) != 12 + chunk[1] + (13 if chunk[2] & 1 else 0):
-                keep.append(chunk)          # not one plain MAVLink 2 frame: the parser decides
+                keep.append(item)           # not one plain MAVLink 2 frame: the parser decides
                 continue
             sysid = chunk[5]
             msgid = chunk[7] | (chunk[8] << 8) | (chunk[9] << 16)
@@ -91,10 +102,10 @@ class FloodGuard:
                     c["coalesced"] += 1
                     c["dropped_vehicle"] += 1   # not lost on the link: the loss figure subtracts these
                 latest[msgid] = len(keep)
-                keep.append(chunk)
+                keep.append(item)
                 continue
             if msgid in ALWAYS_PASS:
-                keep.append(chunk)
+                keep.append(item)
                 continue
             if sysid != target and not self._take("foreign", now, self.foreign_rate_hz, self.foreign_rate_hz):
                 c["dropped_foreign"] += 1
@@ -105,7 +116,7 @@ class FloodGuard:
                 if sysid == target:
                     c["dropped_vehicle"] += 1
                 continue
-            keep.append(chunk)
+            keep.append(item)
         out = [k for k in keep if k is not None]
         c["passed"] += len(out)
         return out

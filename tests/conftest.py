@@ -26,3 +26,18 @@ if not _registered:
 def udp_ports():
     """A factory: ``udp_ports(4)`` gives four free UDP ports."""
     return free_udp_ports
+
+
+@pytest.fixture(autouse=True)
+def _no_signing_key_leaks_between_tests():
+    """`--signing-key` run in-process (gcs_main) adopts the key for the process and its children via
+    $GCS_SIGNING_KEY_FILE; a test must not hand its key to the next one's unsigned links."""
+    import os
+
+    from gcs.link.signing import ENV_KEY_FILE
+
+    saved = os.environ.pop(ENV_KEY_FILE, None)
+    yield
+    os.environ.pop(ENV_KEY_FILE, None)
+    if saved is not None:
+        os.environ[ENV_KEY_FILE] = saved

@@ -101,7 +101,9 @@ def test_unknown_controller_exits_2_with_the_known_names(udp_ports):
     proc = gcs("fly", "--headless", "--controller", "nope", "--connect", f"udpin:127.0.0.1:{udp_ports(1)[0]}")
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 2
-    assert "unknown controller 'nope' (known: pi, pi_do, pi_eso, adrc" in out and "px4_onboard" in out
+    assert "unknown controller 'nope' (known: " in out   # the names come from the registry, sorted
+    known = out.split("(known: ", 1)[1].split(")", 1)[0].split(", ")
+    assert {"pi", "pi_do", "pi_eso", "adrc", "mrac", "imrac", "pi_adaptive", "px4_cascade", "px4_onboard"} <= set(known)
 
 
 def test_bad_controller_config_exits_2_naming_file_and_key(tmp_path, udp_ports):
