@@ -56,12 +56,11 @@ PAPER_SUFFIX = "_paper"
 DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
 
 
-class _ControllerNames(Sequence):
-    """The controller names: the stems of every ``controllers/*.toml`` on the config search path
-    (bundled presets plus user folders), read at each use so ``--config-dir`` counts."""
+class _NamesReadAtUse(Sequence):
+    """A read-only sequence of names recomputed (by ``_names``) at every use: config folders can change."""
 
     def _names(self) -> tuple[str, ...]:
-        return tuple(known_presets("controllers"))
+        raise NotImplementedError
 
     def __getitem__(self, i):
         return self._names()[i]
@@ -79,7 +78,15 @@ class _ControllerNames(Sequence):
         return repr(self._names())
 
 
-class _PaperVariants(Sequence):
+class _ControllerNames(_NamesReadAtUse):
+    """The controller names: the stems of every ``controllers/*.toml`` on the config search path
+    (bundled presets plus user folders), read at each use so ``--config-dir`` counts."""
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(known_presets("controllers"))
+
+
+class _PaperVariants(_NamesReadAtUse):
     """``NAME_paper`` for every controller whose estimator observes the applied force."""
 
     def _names(self) -> tuple[str, ...]:
@@ -98,21 +105,6 @@ class _PaperVariants(Sequence):
             if plugin is not None and plugin.input_model and "prediction" not in doc:
                 out.append(name + PAPER_SUFFIX)
         return tuple(out)
-
-    def __getitem__(self, i):
-        return self._names()[i]
-
-    def __len__(self) -> int:
-        return len(self._names())
-
-    def __contains__(self, name) -> bool:
-        return name in self._names()
-
-    def __iter__(self):
-        return iter(self._names())
-
-    def __repr__(self) -> str:
-        return repr(self._names())
 
 
 CONTROLLER_NAMES: Sequence[str] = _ControllerNames()
