@@ -234,8 +234,24 @@ class OffboardSession:
         self._segment = None
 
     # ---- requests (from the pilot, the script or the dashboard) ----------------------------
+    def _ground_request_allowed(self, what: str, now: float) -> bool:
+        """A ground request (arm, take-off) that arrives while DISARMING: if the vehicle already
+        reports itself disarmed (a heartbeat decoded between two ticks), the disarm is complete and
+        the session settles to LANDED first; while the vehicle is still armed it is refused with an
+        event, never dropped silently."""
+        if self.state != DISARMING:
+            return True
+        if not self.vehicle.armed and self.vehicle.has("heartbeat"):
+            self.output = "none"
+            self._enter(LANDED, now, "disarmed")
+            return True
+        self._event(SEV_WARNING, f"{what} refused: the vehicle is still disarming")
+        return False
+
     def arm(self) -> None:
         """Arm on the ground (preflight and a setpoint stream first); stays ARMED streaming idle."""
+        if not self._ground_request_allowed("arming", self.link.clock()):
+            return
         if self.state in (IDLE, LANDED, FAILED, DISARMED) or (self.state == KILLED and not self.vehicle.armed):
             self._goal = "arm"
             self.failure = None
@@ -250,6 +266,8 @@ class OffboardSession:
                 self._event(SEV_ERROR, f"take-off altitude {alt_m} m refused (0.2..50 m)")
                 return
             self.target_alt_m = float(alt_m)
+        if not self._ground_request_allowed("take-off", now):
+            return
         self._goal = "fly"
         self._landing_requested = False
         if self.state in (IDLE, LANDED, FAILED, DISARMED) or (self.state == KILLED and not self.vehicle.armed):

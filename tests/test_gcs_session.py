@@ -359,3 +359,36 @@ def test_landing_descent_starts_smoothly_and_reaches_the_land_speed():
     zs = [d.sample(k * 0.02)[0][2] for k in range(300)]
     assert all(b >= a for a, b in zip(zs, zs[1:])) and zs[-1] == pytest.approx(0.3)
     assert max(b - a for a, b in zip(zs, zs[1:])) <= 0.4 * 0.02 + 1e-9
+
+
+def test_take_off_right_after_the_disarm_is_decoded_between_two_ticks_flies_again():
+    """The real-time runner decodes telemetry between ticks (``poll_input``), so the pilot can see
+    "disarmed" while the session is still in DISARMING; a take-off pressed then must fly, not vanish."""
+    rig = Rig()
+    rig.hover(1.0)
+    rig.station.land()
+    assert rig.run_until(lambda: rig.session.state == "DISARMING", 20.0), rig.states
+    end = rig.t + 5.0
+    while rig.station.link.state.armed and rig.t < end:   # decode only: no session tick
+        rig.t += 0.002
+        rig.runtime.run_until(rig.t)
+        rig.station.poll_input()
+    assert not rig.station.link.state.armed and rig.session.state == "DISARMING"
+    rig.station.takeoff(1.0)
+    rig.step(0.02)
+    assert rig.session.state in ("PREFLIGHT", "STREAMING"), rig.states
+    texts = [e.text for e in rig.station.events]
+    assert "take-off to 1.00 m requested" in texts
+    assert rig.run_until(lambda: rig.session.state == "HOVER", 20.0), rig.states
+
+
+def test_arming_while_the_vehicle_is_still_disarming_is_refused_with_an_event():
+    rig = Rig()
+    rig.hover(1.0)
+    rig.station.land()
+    assert rig.run_until(lambda: rig.session.state == "DISARMING", 20.0), rig.states
+    assert rig.station.link.state.armed
+    rig.session.arm()
+    assert rig.session.state == "DISARMING"
+    assert any("arming refused: the vehicle is still disarming" in e.text for e in rig.station.events)
+    assert rig.run_until(lambda: rig.session.state == "LANDED", 10.0), rig.states

@@ -44,10 +44,16 @@ class CampaignInterrupted(KeyboardInterrupt):
         self.total = total
 
 
-def _ignore_sigint() -> None:   # worker initializer: the parent alone decides what an interrupt means
+def _worker_signals() -> None:
+    """Worker initializer: the parent alone decides what an interrupt means.
+
+    Ctrl+C reaches the whole process group, so a worker ignores SIGINT; SIGTERM (the parent ending a
+    running worker) takes its default action, so the parent's own SIGTERM handler, inherited through
+    fork, does not raise KeyboardInterrupt in the worker and print its traceback."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 class RunFailed(RuntimeError):
@@ -145,7 +151,7 @@ def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, 
                 bar.step(f"{task.entry.label} seed {task.seed}")
         else:
             warm_up(cfg)  # compiled kernels and imports are inherited by the forked workers
-            pool = ProcessPoolExecutor(max_workers=n_jobs, initializer=_ignore_sigint)
+            pool = ProcessPoolExecutor(max_workers=n_jobs, initializer=_worker_signals)
             try:
                 futures = {pool.submit(_worker, cfg, task): i for i, task in enumerate(tasks)}
                 for fut in as_completed(futures):
