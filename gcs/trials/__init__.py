@@ -4,7 +4,10 @@ Public API (everything SI / NED unless a name says otherwise):
 
 - ``config.load_trial(name_or_path) -> TrialConfig`` — a ``configs/trials/*.toml`` file, checked
   through ``plant_sim.configfile.Section`` (ConfigError naming file, key, reason); ``base = "..."``
-  inherits another trial. ``TrialConfig.select(names)``, ``.with_duration(s)``, ``vehicle_params(cfg)``.
+  inherits another trial. Resolved once into frozen types (``schema.py``): ``cfg.vehicle`` (a
+  ``TrialVehicle``: ``.params`` the simulated vehicle, ``.nominal`` the station's, ``.document()``),
+  ``cfg.wind`` (``WindConfig.build(seed)``), ``cfg.link``, ``cfg.entries``; ``TrialConfig.select(names)``,
+  ``.with_duration(s)``, ``.with_vehicle(name)``, ``.with_drag_gain(g)``, ``.with_wind(table)``.
 - ``fast.run_fast(cfg, entry, seed, tlog_path=None) -> RunResult`` — sim + GroundStation lock-step
   in one process on simulated time, same MAVLink bytes through a MemoryPipe with the delay model.
 - ``realtime.run_realtime(cfg, entry, seed, tlog_path=None) -> RunResult`` — ``plant-sim serve``

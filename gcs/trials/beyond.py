@@ -4,7 +4,8 @@ robustness to a rig that differs from the station's model, and a held-out wind.
 Mismatch runs: the station keeps its model (the trial's 40 ms uplink, the vehicle preset's mass and
 ESC τ) while the simulated vehicle flies another one: the true uplink delay of the pipe, the true mass
 or the true ESC lag. ``run_mismatch`` does one run that way (fast lock-step), by giving
-``gcs.trials.fast`` a different link / vehicle for the sim side only, for the duration of the run.
+the simulated vehicle other parameters than the station's (``TrialVehicle.params`` vs ``nominal``)
+and ``gcs.trials.fast`` a different link for the sim side only, for the duration of the run.
 
     python -m gcs.trials.beyond --seeds 3 [--out DIR]      # runs everything, prints the section
 """
@@ -39,32 +40,38 @@ CASES: tuple[tuple[str, dict[str, float]], ...] = (
 
 
 @contextlib.contextmanager
-def sim_side(uplink_delay_s: float | None = None, mass_scale: float | None = None, esc_tau_s: float | None = None):
-    """While active, fast runs fly a vehicle/link that differs from what the station is told."""
+def sim_side(uplink_delay_s: float | None = None):
+    """While active, the fast runs' pipe delays the uplink by ``uplink_delay_s`` (s) while the station
+    is still told the trial's delay."""
     from gcs.trials import fast
 
-    orig_link, orig_vehicle = fast.link_impairments, fast.vehicle_params
+    orig_link = fast.link_impairments
 
     def link(cfg, seed):
         if uplink_delay_s is not None:
             cfg = dataclasses.replace(cfg, link=dataclasses.replace(cfg.link, uplink_delay_s=uplink_delay_s))
         return orig_link(cfg, seed)
 
-    def vehicle(cfg):
-        p = orig_vehicle(cfg)
-        changes: dict[str, Any] = {}
-        if mass_scale is not None:
-            changes["mass_kg"] = p.mass_kg * mass_scale
-        if esc_tau_s is not None:
-            changes["esc_tau_up_s"] = esc_tau_s
-            changes["esc_tau_down_s"] = esc_tau_s * p.esc_tau_down_s / p.esc_tau_up_s
-        return dataclasses.replace(p, **changes) if changes else p
-
-    fast.link_impairments, fast.vehicle_params = link, vehicle
+    fast.link_impairments = link
     try:
         yield
     finally:
-        fast.link_impairments, fast.vehicle_params = orig_link, orig_vehicle
+        fast.link_impairments = orig_link
+
+
+def sim_vehicle_variant(cfg, mass_scale: float | None = None, esc_tau_s: float | None = None):
+    """``cfg`` whose simulated vehicle has the mass × ``mass_scale`` and the ESC up-lag ``esc_tau_s`` (s;
+    the down-lag keeps its ratio), while the station keeps the preset (``cfg.vehicle.nominal``)."""
+    p = cfg.vehicle.params
+    changes: dict[str, Any] = {}
+    if mass_scale is not None:
+        changes["mass_kg"] = p.mass_kg * mass_scale
+    if esc_tau_s is not None:
+        changes["esc_tau_up_s"] = esc_tau_s
+        changes["esc_tau_down_s"] = esc_tau_s * p.esc_tau_down_s / p.esc_tau_up_s
+    if not changes:
+        return cfg
+    return dataclasses.replace(cfg, vehicle=cfg.vehicle.with_sim_params(dataclasses.replace(p, **changes)))
 
 
 def run_mismatch(trial: str, controller: str, seed: int, case: dict[str, float]) -> dict[str, Any]:
@@ -73,7 +80,8 @@ def run_mismatch(trial: str, controller: str, seed: int, case: dict[str, float])
     from gcs.trials.fast import run_fast
 
     cfg = load_trial(trial).select([controller])
-    with sim_side(**case):
+    cfg = sim_vehicle_variant(cfg, case.get("mass_scale"), case.get("esc_tau_s"))
+    with sim_side(case.get("uplink_delay_s")):
         res = run_fast(cfg, cfg.entries[0], seed)
     m = res.metrics
     return {"controller": controller, "seed": seed, "crashed": bool(res.crashed), "case": dict(case),

@@ -12,7 +12,6 @@ trials produce is then a prediction.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 
 from gcs.trials.config import TrialConfig, load_trial
@@ -23,7 +22,7 @@ PAPER_PI_MAXAE_Y_CM = 15.63
 
 def maxae_y(cfg: TrialConfig, gain: float, seeds: list[int]) -> float:
     """Mean MaxAE_y (cm) of `pi` over ``seeds`` with ``drag_gain = gain``."""
-    c = dataclasses.replace(cfg, drag_gain=gain).select(["pi"])
+    c = cfg.with_drag_gain(gain).select(["pi"])
     values = [run_fast(c, c.entries[0], s).metrics.max_cm[1] for s in seeds]
     return sum(values) / len(values)
 

@@ -113,10 +113,9 @@ def warm_up(cfg: TrialConfig) -> None:
     try:
         import gcs.station  # noqa: F401
         import gcs.trials.fast  # noqa: F401
-        from gcs.trials.config import vehicle_params
         from plant_sim.vehicle import SimVehicle
 
-        SimVehicle(vehicle_params(cfg)).advance(0.002)
+        SimVehicle(cfg.vehicle.params).advance(0.002)
     except Exception:  # noqa: BLE001 - only an optimisation; the workers report real problems
         pass
 

@@ -116,8 +116,13 @@ def _config_get(config: Any, key: str, default: Any = None) -> Any:
 
 def trial_fan_intervals(config: Any) -> list[tuple[float, float]]:
     """Fan intervals of a TrialConfig or of its plain-data form (results.json ``config``)."""
+    from gcs.trials.schema import WindConfig
+
     duration = _config_get(config, "duration_s", math.inf)
-    return fan_intervals(_config_get(config, "wind"), float(duration) if duration is not None else math.inf)
+    wind = _config_get(config, "wind")
+    if isinstance(wind, WindConfig):   # a TrialConfig's typed table
+        wind = wind.table
+    return fan_intervals(wind, float(duration) if duration is not None else math.inf)
 
 
 # --- writing -------------------------------------------------------------------------------------

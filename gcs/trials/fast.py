@@ -28,8 +28,7 @@ from __future__ import annotations
 import math
 import time
 
-from gcs.trials.config import (ControllerEntry, DisturbanceConfig, ReferenceConfig, TrialConfig,
-                               nominal_vehicle_params, vehicle_params)
+from gcs.trials.config import ControllerEntry, DisturbanceConfig, ReferenceConfig, TrialConfig
 from gcs.trials.metrics import CrashLimits, score
 from gcs.trials.recorder import Recorder
 from gcs.trials.report import RunResult
@@ -89,11 +88,8 @@ def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport, st
     """The in-process simulated PX4 vehicle on ``transport`` (its API link): (runtime, vehicle)."""
     from plant_sim.runtime import SimRuntime
     from plant_sim.vehicle import SimVehicle
-    from plant_sim.wind import load_wind
 
-    params = vehicle_params(cfg)
-    wind = load_wind(cfg.wind_section(), seed) if cfg.wind else None
-    vehicle = SimVehicle(params, wind=wind, seed=seed, attitude_eso=attitude_eso_for(cfg, entry))
+    vehicle = SimVehicle(cfg.vehicle.params, wind=cfg.wind.build(seed), seed=seed, attitude_eso=attitude_eso_for(cfg, entry))
     start = cfg.reference.start_ned
     vehicle.reset(position_ned=(start[0], start[1], 0.0), yaw=cfg.reference.yaw_rad)
     apply_disturbance(vehicle, cfg.disturbance, 0.0)
@@ -353,7 +349,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     up, down = link_impairments(cfg, seed)
     gcs_end, vehicle_end = MemoryPipe.pair(clock, up, down)
     runtime, vehicle = build_sim(cfg, entry, seed, vehicle_end, stream_phase_s=stream_phase_s)
-    station = GroundStation(gcs_end, clock, entry.name, nominal_vehicle_params(cfg),
+    station = GroundStation(gcs_end, clock, entry.name, cfg.vehicle.nominal,
                             tlog_path=tlog_path, tlog_time_base=TIME_BASE_SIMULATED if tlog_path else None,
                             session_config=session_config_for(cfg),
                             controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
@@ -421,7 +417,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
         if close:
             close()
     record = rec.record()
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+    metrics, crash = score(record, cfg.metrics.window_s, cfg.vehicle.nominal.mass_kg, limits,
                            cfg.metrics.quiet_window_s)
     crash = crash or not_ready
     wall = time.perf_counter() - wall0

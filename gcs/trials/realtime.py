@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml, nominal_vehicle_params, vehicle_document
+from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml
 from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitude_eso_for, crash_limits,
                              follow_path, session_config_for)
 from gcs.trials.metrics import TrialRecord, score
@@ -51,7 +51,7 @@ def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict
            "--api-port", str(api_port), "--api-remote", str(api_remote), "--gcs-port", "0",
            "--truth-log", str(files["truth"]),
            "--duration", f"{cfg.duration_s + 5.0 + (LAND_TIMEOUT_S if cfg.land_at_end else 0.0):g}")
-    if cfg.wind:
+    if not cfg.wind.still_air:
         cmd += ["--wind", str(files["wind"])]
     if attitude_eso_for(cfg, entry):
         cmd.append("--attitude-eso")
@@ -127,10 +127,9 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
     with tempfile.TemporaryDirectory(prefix="gcs-trial-rt-") as tmp:
         tmpdir = Path(tmp)
         files = {"vehicle": tmpdir / "vehicle.toml", "wind": tmpdir / "wind.toml", "truth": tmpdir / "truth.jsonl"}
-        doc, _ = vehicle_document(cfg)
-        files["vehicle"].write_text(dumps_toml(doc), encoding="utf-8")
-        if cfg.wind:
-            files["wind"].write_text(dumps_toml({"wind": cfg.wind}), encoding="utf-8")
+        files["vehicle"].write_text(dumps_toml(cfg.vehicle.document()), encoding="utf-8")
+        if not cfg.wind.still_air:
+            files["wind"].write_text(dumps_toml({"wind": cfg.wind.document()}), encoding="utf-8")
         api_port, api_remote = ports or tuple(free_udp_ports(2))
         sim = SimProcess(sim_command(cfg, entry, seed, files, api_port, api_remote), cwd=str(REPO_ROOT))
         steps: list = []
@@ -158,7 +157,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                     state["installed"] = True
 
             transport = MavutilTransport(f"udpin:127.0.0.1:{api_remote}")
-            station = GroundStation(transport, clock, entry.name, nominal_vehicle_params(cfg), tlog_path=tlog_path,
+            station = GroundStation(transport, clock, entry.name, cfg.vehicle.nominal, tlog_path=tlog_path,
                                     session_config=session_config_for(cfg),
                                     controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
                                     on_step=on_step,
@@ -186,7 +185,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
         raise RuntimeError("the sim's truth log is empty")
     record = record_from_truth(samples, cfg, steps)
     limits = crash_limits(cfg)
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+    metrics, crash = score(record, cfg.metrics.window_s, cfg.vehicle.nominal.mass_kg, limits,
                            cfg.metrics.quiet_window_s)
     crash = crash or state.get("not_ready")
     wall = time.perf_counter() - wall0

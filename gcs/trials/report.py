@@ -130,13 +130,8 @@ def config_document(config: Any) -> dict[str, Any] | None:
         return None
     if isinstance(config, dict):
         return _plain(config)
-    doc = _plain(config)
-    try:
-        from gcs.trials.config import vehicle_document
-        vehicle, path = vehicle_document(config)
-        doc["vehicle_resolved"] = {"file": str(path), "document": _plain(vehicle)}
-    except Exception as exc:  # noqa: BLE001 - provenance only; the runs already flew this vehicle
-        doc["vehicle_resolved"] = {"error": f"{type(exc).__name__}: {exc}"}
+    doc = _plain(config.document())
+    doc["vehicle_resolved"] = {"file": str(config.vehicle.file), "document": _plain(config.vehicle.document())}
     return doc
 
 

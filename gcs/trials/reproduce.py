@@ -480,7 +480,8 @@ def peak_phase(t_peak: float | None, fans: tuple[float, float]) -> str:
 
 def fan_times(cfg) -> tuple[float, float] | None:
     """(t_on, t_off) of the trial's fan schedule, s, if it has one."""
-    parts = cfg.wind.get("parts", [cfg.wind]) if cfg.wind else []
+    wind = cfg.wind.table
+    parts = wind.get("parts", [wind]) if wind else []
     for p in parts:
         if p.get("kind") == "schedule" and p.get("t_on_s") is not None and p.get("t_off_s") is not None:
             return float(p["t_on_s"]), float(p["t_off_s"])
@@ -572,7 +573,7 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                  (SENSITIVITY_PX4_GAINS, "PX4 default attitude gains"))
                 if key in run_dirs]
     if "hover_wind" in run_dirs and variants:
-        canonical_ramp = next((p.get("ramp_tau_s") for p in hover_cfg.wind.get("parts", [])
+        canonical_ramp = next((p.get("ramp_tau_s") for p in hover_cfg.wind.table.get("parts", [])
                                if p.get("kind") == "schedule"), None)
         parts += ["### Sensitivity: what the ratios depend on (not calibrated, not the canonical result)", "",
                   "Single changes to `hover_wind`, drag gain unchanged (so PI itself moves off 15.63 cm):"
@@ -623,14 +624,13 @@ SENSITIVITY_PX4_GAINS = "hover_wind_px4gains"
 
 def fan_ramp_variant(cfg, ramp_tau_s: float):
     """hover_wind with another fan ramp time constant (everything else, the drag gain too, unchanged)."""
-    import copy
     import dataclasses
 
-    wind = copy.deepcopy(cfg.wind)
+    wind = cfg.wind.document()
     for part in wind.get("parts", []):
         if part.get("kind") == "schedule":
             part["ramp_tau_s"] = ramp_tau_s
-    return dataclasses.replace(cfg, wind=wind, name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(_paper_labels(cfg))
+    return dataclasses.replace(cfg.with_wind(wind), name=f"{cfg.name} (fan ramp {ramp_tau_s:g} s)").select(_paper_labels(cfg))
 
 
 def no_delay_variant(cfg):
@@ -645,7 +645,7 @@ def rig_variant(cfg, vehicle: str, label: str):
     """hover_wind flown on another vehicle preset (e.g. PX4's default attitude gains), drag gain unchanged."""
     import dataclasses
 
-    return dataclasses.replace(cfg, vehicle=vehicle, name=f"{cfg.name} ({label})").select(_paper_labels(cfg))
+    return dataclasses.replace(cfg.with_vehicle(vehicle), name=f"{cfg.name} ({label})").select(_paper_labels(cfg))
 
 
 def _paper_labels(cfg) -> list[str]:

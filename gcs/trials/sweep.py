@@ -175,9 +175,9 @@ def load_sweep(path: str | Path) -> SweepConfig:
 
 
 def _trial_document(trial_file: Path) -> dict[str, Any]:
-    from gcs.trials.config import _load_with_base
+    from gcs.trials.loader import trial_document
 
-    return copy.deepcopy(_load_with_base(trial_file)._data)
+    return trial_document(trial_file)
 
 
 def grid(cfg: SweepConfig) -> list[Point]:
