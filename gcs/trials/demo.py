@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
 
 def paper_comparison(results_json: Path) -> str:
     """Wind-axis MaxAE_y and the ratio to PI, ours beside seed 003's Tables I-IV."""
-    from gcs.trials.reproduce import HOVER_ROWS, by_label, load_runs, metric_stats
+    from gcs.trials.reproduction.paper import HOVER_ROWS
+    from gcs.trials.reproduction.results import by_label, load_runs, metric_stats
 
     groups = by_label(load_runs(results_json))
     base = metric_stats(groups.get("pi", []), "max_cm", 1)[0] if "pi" in groups else None
