@@ -17,115 +17,30 @@ The session decides *what* the station streams each tick (:attr:`OffboardSession
 (arm, mode changes, disarm) through the link's non-blocking command sender. Controller
 freeze/reset are asked of the station through :class:`ControlHooks`.
 Frames/units: NED, metres, seconds (station clock); altitude = −z.
+
+This module is the state machine; its vocabulary (states, :class:`SessionConfig`,
+:class:`ReferencePoint`, :class:`ControlHooks`) is :mod:`gcs.offboard_types`, the paths it flies
+:mod:`gcs.trajectory`, the readiness checks and the EKF origin :mod:`gcs.preflight`. Their names stay
+importable from here.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol
 
 from gcs.link.commands import (FORCE_DISARM_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE,
                                CommandHandle, CommandResult)
 from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, PX4_MODE_REQUEST
-from plant_sim.records import fast_frozen_init
+from gcs.offboard_types import (AIRBORNE_STATES, ARMED, ARMING, CONTROL_STATES, DISARMED, DISARMING,
+                                ENTERING_OFFBOARD, FAILED, HOLD, HOVER, IDLE, KILLED, LANDED, LANDING, PREFLIGHT,
+                                PX4_LANDING, SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_NOTICE, SEV_WARNING, STREAMING,
+                                TAKEOFF, TELEMETRY_LOST, ControlHooks, ReferencePoint, SessionConfig, Vec3)
+from gcs.preflight import GlobalOrigin, preflight_problems
+from gcs.trajectory import ConstantSpeedDescent, MinimumJerkSegment
 
-Vec3 = tuple[float, float, float]
-
-# severities (MAV_SEVERITY)
-SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
-MAV_SYS_STATUS_SENSOR_GPS = 32
-
-IDLE, PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD = (
-    "IDLE", "PREFLIGHT", "STREAMING", "ARMING", "ARMED", "ENTERING_OFFBOARD")
-TAKEOFF, HOVER, LANDING, PX4_LANDING, DISARMING, LANDED = (
-    "TAKEOFF", "HOVER", "LANDING", "PX4_LANDING", "DISARMING", "LANDED")
-HOLD, TELEMETRY_LOST, KILLED, DISARMED, FAILED = "HOLD", "TELEMETRY_LOST", "KILLED", "DISARMED", "FAILED"
-
-CONTROL_STATES = (TAKEOFF, HOVER, LANDING)          # the GCS position loop flies the vehicle
-AIRBORNE_STATES = CONTROL_STATES + (TELEMETRY_LOST, PX4_LANDING, HOLD)
 _WATCH_DISARM_STATES = frozenset(AIRBORNE_STATES + (ARMED, DISARMING))  # a disarm here is a surprise
 _TICK_METHOD: dict[str, str] = {}   # state → name of its OffboardSession._tick_* handler
-
-
-@dataclass(frozen=True)
-class SessionConfig:
-    """Tunables of the session (SI units, NED)."""
-
-    stream_s: float = 1.2                 # setpoints streamed before arming / OFFBOARD (PX4 wants ≥ 1 s)
-    preflight_timeout_s: float = 10.0
-    max_telemetry_age_s: float = 0.5      # preflight: position/attitude fresher than this
-    min_battery_v: float = 0.0            # preflight: 0 disables the voltage check
-    min_battery_fraction: float = 0.15    # preflight: if the vehicle reports remaining charge
-    arm_attempts: int = 3
-    offboard_attempts: int = 15           # DO_SET_MODE OFFBOARD retries on TEMPORARILY_REJECTED
-    retry_interval_s: float = 0.3
-    mode_confirm_timeout_s: float = 3.0   # heartbeat must show the mode within this time
-    idle_thrust: float = 0.05             # normalized thrust streamed on the ground
-    takeoff_speed_mps: float = 0.6        # peak speed of the minimum-jerk climb
-    min_takeoff_s: float = 2.5
-    hover_tolerance_m: float = 0.15       # TAKEOFF → HOVER when the reference ended and error < this
-    settle_timeout_s: float = 8.0         # ... or this long after the reference ended (with a warning)
-    land_speed_mps: float = 0.4
-    land_mode: str = "gcs"                # "gcs" descent or "px4" (AUTO.LAND)
-    touchdown_alt_m: float = 0.06
-    touchdown_speed_mps: float = 0.15
-    touchdown_confirm_s: float = 0.4
-    telemetry_timeout_s: float = 0.3      # position older than this → TELEMETRY_LOST (freeze)
-    hold_after_loss_s: float = 1.0        # ... and after this long, command Hold and stop streaming
-    low_alt_m: float = 0.3                # shutdown below this height lands instead of holding
-    hover_point_ned: Vec3 | None = None   # default: x, y where the take-off starts
-    # EKF origin (lat°, lon°, m AMSL) given to a vehicle without GPS (SYS_STATUS lacks the GPS sensor)
-    # by SET_GPS_GLOBAL_ORIGIN, so its global position, home, Hold and RTL exist (PX4 EKF2 with external
-    # vision, the paper's mocap rig); None: never set. Default: PX4 SITL's home.
-    global_origin: tuple[float, float, float] | None = (47.397742, 8.545594, 488.0)
-
-
-@fast_frozen_init  # built every control tick (see plant_sim.records)
-@dataclass(frozen=True)
-class ReferencePoint:
-    """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""
-
-    position_ned: Vec3
-    velocity_ned: Vec3 = (0.0, 0.0, 0.0)
-    accel_ned: Vec3 = (0.0, 0.0, 0.0)
-    yaw: float = 0.0
-
-
-class MinimumJerkSegment:
-    """Rest-to-rest minimum-jerk path p(t) = p0 + (p1 − p0)·(10τ³ − 15τ⁴ + 6τ⁵), τ = (t − t0)/T."""
-
-    def __init__(self, p0: Vec3, p1: Vec3, t0: float, duration_s: float) -> None:
-        self.p0 = p0
-        self.p1 = p1
-        self.t0 = t0
-        self.duration_s = max(duration_s, 1e-3)
-
-    @classmethod
-    def with_peak_speed(cls, p0: Vec3, p1: Vec3, t0: float, peak_speed: float, min_s: float = 0.0
-                        ) -> "MinimumJerkSegment":
-        distance = math.dist(p0, p1)
-        return cls(p0, p1, t0, max(min_s, 1.875 * distance / max(peak_speed, 1e-3)))  # peak v = 1.875 D / T
-
-    @property
-    def t_end(self) -> float:
-        return self.t0 + self.duration_s
-
-    def sample(self, t: float) -> tuple[Vec3, Vec3, Vec3]:
-        T = self.duration_s
-        tau = min(max((t - self.t0) / T, 0.0), 1.0)
-        s = tau ** 3 * (10 - 15 * tau + 6 * tau * tau)
-        ds = 30 * tau * tau * (1 - tau) ** 2 / T
-        dds = 60 * tau * (1 - 3 * tau + 2 * tau * tau) / (T * T)
-        d = tuple(b - a for a, b in zip(self.p0, self.p1))
-        return (tuple(a + s * di for a, di in zip(self.p0, d)),  # type: ignore[return-value]
-                tuple(ds * di for di in d), tuple(dds * di for di in d))
-
-
-class ControlHooks(Protocol):
-    def freeze_controller(self, frozen: bool) -> None: ...
-    def reset_controller(self, keep_output: bool) -> None: ...
 
 
 class OffboardSession:
@@ -147,7 +62,7 @@ class OffboardSession:
         self.ground_z: float | None = None
         self.flight_started_at: float | None = None
         self._goal = "none"          # "arm" or "fly": how far the ground sequence goes
-        self._segment: MinimumJerkSegment | None = None
+        self._segment = None          # the path sampled for the reference (gcs.trajectory or follow())
         self._pending: CommandHandle | None = None
         self._attempts = 0
         self._retry_at = 0.0
@@ -158,8 +73,7 @@ class OffboardSession:
         self._mode_seen = False
         self._landing_requested = False
         self._yaw = 0.0
-        self._origin_done = self.config.global_origin is None
-        self._origin_next_t = -math.inf
+        self._origin = GlobalOrigin(self.config.global_origin)
 
     # ---- helpers ---------------------------------------------------------------------------
     @property
@@ -210,22 +124,8 @@ class OffboardSession:
         return self.vehicle.age("position", now) <= self.config.telemetry_timeout_s
 
     def preflight_problems(self, now: float) -> list[str]:
-        """Reasons the vehicle is not ready for an offboard flight (empty = ready)."""
-        c, v = self.config, self.vehicle
-        problems = []
-        if v.age("heartbeat", now) > 3.0:
-            problems.append("no vehicle heartbeat")
-        if v.age("position", now) > c.max_telemetry_age_s:
-            problems.append("no fresh LOCAL_POSITION_NED")
-        elif v.position_ned is None or not all(math.isfinite(x) and abs(x) < 1e4 for x in v.position_ned):
-            problems.append("position invalid")
-        if v.age("attitude", now) > c.max_telemetry_age_s:
-            problems.append("no fresh attitude")
-        if v.battery_v is not None and c.min_battery_v > 0 and v.battery_v < c.min_battery_v:
-            problems.append(f"battery {v.battery_v:.2f} V below {c.min_battery_v:.2f} V")
-        if v.battery_remaining is not None and v.battery_remaining < c.min_battery_fraction:
-            problems.append(f"battery {100 * v.battery_remaining:.0f}% below {100 * c.min_battery_fraction:.0f}%")
-        return problems
+        """Reasons the vehicle is not ready for an offboard flight (empty = ready): see gcs.preflight."""
+        return preflight_problems(self.vehicle, self.config, now)
 
     def _new_flight(self) -> None:
         self.ground_z = None
@@ -355,7 +255,7 @@ class OffboardSession:
         ground = self.ground_z if self.ground_z is not None else 0.0
         below = (p[0], p[1], ground + 0.3)  # aim 0.3 m below ground so contact happens at speed ≈ land speed
         distance = below[2] - p[2]
-        self._segment = _ConstantSpeedDescent(p, below, now, self.config.land_speed_mps) if distance > 0 else None
+        self._segment = ConstantSpeedDescent(p, below, now, self.config.land_speed_mps) if distance > 0 else None
         self._touchdown_since = None
 
     def _reference_now(self, now: float) -> ReferencePoint:
@@ -381,29 +281,12 @@ class OffboardSession:
                 self.output = "none"
                 self._enter(LANDED, now, "landed and disarmed")
             return
-        if not self._origin_done and self.state != IDLE:
-            self._set_origin_if_needed(now)
+        if not self._origin.done and self.state != IDLE:
+            self._origin.step(now, self.link, self._event)
         handler = _TICK_METHOD.get(self.state)
         if handler is None:  # method names cached per state (the state machine ticks at 50 Hz)
             handler = _TICK_METHOD[self.state] = "_tick_" + self.state.lower()
         getattr(self, handler)(now)
-
-    def _set_origin_if_needed(self, now: float) -> None:
-        """A vehicle without GPS gets the EKF origin (SET_GPS_GLOBAL_ORIGIN, once a second until its
-        HOME_POSITION shows it took it); a vehicle with GPS needs nothing."""
-        v = self.vehicle
-        if not v.has("sys_status") or now < self._origin_next_t:
-            return
-        if v.sensors_present & MAV_SYS_STATUS_SENSOR_GPS or v.has("home"):
-            self._origin_done = True
-            return
-        lat, lon, alt = self.config.global_origin  # type: ignore[misc]
-        mav = self.link.mav
-        self.link.send(mav.set_gps_global_origin_encode(self.link.target_system, int(round(lat * 1e7)),
-                                                        int(round(lon * 1e7)), int(round(alt * 1000)), 0))
-        if self._origin_next_t == -math.inf:
-            self._event(SEV_INFO, f"vehicle has no GPS: EKF origin set to {lat:.6f}, {lon:.6f}, {alt:.1f} m")
-        self._origin_next_t = now + 1.0
 
     def _tick_idle(self, now: float) -> None:
         self.output = "none"
@@ -666,36 +549,5 @@ class OffboardSession:
         return "hold"
 
 
-class _ConstantSpeedDescent:
-    """Straight descent at ``speed`` m/s with a smooth (minimum-jerk) start; NED, clock seconds."""
-
-    def __init__(self, p0: Vec3, p1: Vec3, t0: float, speed: float, ramp_s: float = 1.0) -> None:
-        self.p0 = p0
-        self.p1 = p1
-        self.t0 = t0
-        self.speed = speed
-        self.ramp_s = ramp_s
-        self.distance = math.dist(p0, p1)
-        self.direction = tuple((b - a) / self.distance for a, b in zip(p0, p1)) if self.distance > 0 else (0, 0, 0)
-        ramp_distance = 0.5 * speed * ramp_s  # distance covered while the speed ramps up (smoothstep area)
-        self.t_end = t0 + ramp_s + max(self.distance - ramp_distance, 0.0) / max(speed, 1e-3)
-
-    def sample(self, t: float) -> tuple[Vec3, Vec3, Vec3]:
-        dt = max(t - self.t0, 0.0)
-        if dt < self.ramp_s:  # speed follows a smoothstep 3τ² − 2τ³ from 0 to v
-            tau = dt / self.ramp_s
-            s = self.speed * self.ramp_s * (tau ** 3 - 0.5 * tau ** 4)
-            v = self.speed * (3 * tau * tau - 2 * tau ** 3)
-            a = self.speed * (6 * tau - 6 * tau * tau) / self.ramp_s
-        else:
-            s = 0.5 * self.speed * self.ramp_s + self.speed * (dt - self.ramp_s)
-            v, a = self.speed, 0.0
-        if s >= self.distance:
-            s, v, a = self.distance, 0.0, 0.0
-        d = self.direction
-        return (tuple(p + s * di for p, di in zip(self.p0, d)), tuple(v * di for di in d),  # type: ignore[return-value]
-                tuple(a * di for di in d))
-
-
 __all__ = ["OffboardSession", "SessionConfig", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
-           "CONTROL_STATES", "AIRBORNE_STATES"]
+           "CONTROL_STATES", "AIRBORNE_STATES", "ConstantSpeedDescent", "preflight_problems"]

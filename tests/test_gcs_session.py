@@ -351,9 +351,9 @@ def test_minimum_jerk_segment_is_rest_to_rest_with_the_stated_peak_speed():
 
 
 def test_landing_descent_starts_smoothly_and_reaches_the_land_speed():
-    from gcs.offboard import _ConstantSpeedDescent
+    from gcs.trajectory import ConstantSpeedDescent
 
-    d = _ConstantSpeedDescent((0.0, 0.0, -1.0), (0.0, 0.0, 0.3), t0=0.0, speed=0.4, ramp_s=1.0)
+    d = ConstantSpeedDescent((0.0, 0.0, -1.0), (0.0, 0.0, 0.3), t0=0.0, speed=0.4, ramp_s=1.0)
     assert d.sample(0.0)[1][2] == 0.0 and d.sample(0.5)[1][2] == pytest.approx(0.2)
     assert d.sample(2.0)[1][2] == pytest.approx(0.4) and d.sample(2.0)[2][2] == 0.0
     zs = [d.sample(k * 0.02)[0][2] for k in range(300)]

@@ -48,16 +48,8 @@ class TrialPath:
 
 
 def follow_path(session, path: TrialPath) -> None:
-    """Make the session's hold reference follow ``path`` (step or spiral trials).
-
-    Uses the session's public ``follow()`` when it has one; otherwise it replaces the hold segment the
-    session samples in HOVER (``_segment``), which has the same ``sample(t) -> (p, v, a)`` shape.
-    """
-    follow = getattr(session, "follow", None)
-    if callable(follow):
-        follow(path)
-    else:
-        session._segment = path
+    """Make the session's hold reference follow ``path`` (step or spiral trials): ``session.follow``."""
+    session.follow(path)
 
 
 def link_impairments(cfg: TrialConfig, seed: int):
