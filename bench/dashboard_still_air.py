@@ -132,8 +132,8 @@ async def fly_dashboard(tmp: Path, *, controller: str = "pi_eso", hover_s: float
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
     from plant_sim.params import load_vehicle
-    from plant_sim.process import SimProcess, free_udp_ports, serve_argv
-    from plant_sim.truthlog import read_truth_log
+    from quadcommon.process import SimProcess, free_udp_ports, serve_argv
+    from quadcommon.truthlog import read_truth_log
 
     fl = DashboardFlight(load=os.getloadavg())
     truth_path = tmp / "truth.jsonl"

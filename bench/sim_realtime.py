@@ -29,7 +29,7 @@ os.environ["MAVLINK20"] = "1"
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from plant_sim.process import free_udp_ports as free_ports  # noqa: E402
+from quadcommon.process import free_udp_ports as free_ports  # noqa: E402
 
 from plant_sim.mavlink_endpoint import FrameParser  # noqa: E402
 from plant_sim.telemetry import MSG_LOCAL_POSITION_NED, MessageEncoder as FrameEncoder, mavlink  # noqa: E402

@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant_sim.configfile import resolve_config
-from plant_sim.process import SimProcess, free_udp_ports, serve_argv
+from quadcommon.configfile import resolve_config
+from quadcommon.process import SimProcess, free_udp_ports, serve_argv
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
 SITL_API_PORT, SITL_API_REMOTE, SITL_GCS_PORT, SITL_GCS_REMOTE = 14580, 14540, 18570, 14550
@@ -103,7 +103,7 @@ def fail(message: str, code: int = 1) -> int:
 def _argument_problem(args) -> str | None:
     """The first argument no flight can use (NaN, inf, negative, out of range, an unwritable output
     file), as "--flag: reason"; None when all are fine. Checked before any socket or process."""
-    from plant_sim.serve import output_file_problem
+    from quadcommon.clitools import output_file_problem
 
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         return f"--timeout must be a finite number of seconds > 0 (got {args.timeout})"
@@ -330,7 +330,7 @@ def true_hover_errors(truth_path, t0_station: float, t1_station: float, offset_s
 
     ``offset_s`` maps the vehicle's clock onto the station's (station = vehicle + offset, the
     station's receive − sample minimum); ``reference(t_station)`` gives the reference position."""
-    from plant_sim.truthlog import read_truth_log
+    from quadcommon.truthlog import read_truth_log
 
     _, samples = read_truth_log(truth_path)
     rows = [r for r in samples if "t" in r and r.get("position_ned") and None not in r["position_ned"]]

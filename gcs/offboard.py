@@ -29,7 +29,7 @@ from typing import Protocol
 from gcs.link.commands import (FORCE_DISARM_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE,
                                CommandHandle, CommandResult)
 from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, PX4_MODE_REQUEST
-from plant_sim.records import fast_frozen_init
+from quadcommon.records import fast_frozen_init
 
 Vec3 = tuple[float, float, float]
 
@@ -82,7 +82,7 @@ class SessionConfig:
     global_origin: tuple[float, float, float] | None = (47.397742, 8.545594, 488.0)
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class ReferencePoint:
     """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""

@@ -3,14 +3,13 @@
 Everything is SI inside :class:`VehicleParams` (kg, m, s, N, N·m, V, A, rad); the TOML files may use
 degrees where the key says so (``*_deg_s``), converted here at the edge. Frames: body FRD.
 
-Reading goes through :class:`plant_sim.configfile.Section`, so a bad file gives
+Reading goes through :class:`quadcommon.configfile.Section`, so a bad file gives
 ``ConfigError(file, key, reason)`` (unknown key, missing key, negative mass, non-positive-definite
 inertia, ...), which the command-line tools turn into exit code 2.
 """
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -18,39 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
-from plant_sim.thrust_curve import ThrustCurve
+from px4lib.params import AutopilotGains, autopilot_gains_from_section
+from px4lib.thrust_curve import ThrustCurve
+from quadcommon.configfile import ConfigError, Section, resolve_config
+from quadcommon.vehiclefile import load_vehicle_file, vehicle_document
 
 G_MPS2 = 9.80665  # standard gravity, m/s²
-
-
-@dataclass(frozen=True)
-class AutopilotGains:
-    """PX4-like onboard attitude + rate controller settings (PX4 parameter names in comments; the
-    defaults are PX4's current ones except THR_MDL_FAC).
-
-    Rates in rad/s, gains dimensionless in PX4's normalized-torque units (torque ∈ [−1, 1]).
-    """
-
-    att_p: tuple[float, float, float] = (4.0, 4.0, 2.8)          # MC_ROLL_P, MC_PITCH_P, MC_YAW_P
-    yaw_weight: float = 0.4                                      # MC_YAW_WEIGHT
-    rate_max_rad_s: tuple[float, float, float] = (math.radians(220.0), math.radians(220.0),
-                                                 math.radians(200.0))  # MC_*RATE_MAX
-    rate_p: tuple[float, float, float] = (0.15, 0.15, 0.2)       # MC_ROLLRATE_P, MC_PITCHRATE_P, MC_YAWRATE_P
-    rate_i: tuple[float, float, float] = (0.2, 0.2, 0.1)         # MC_*RATE_I
-    rate_d: tuple[float, float, float] = (0.003, 0.003, 0.0)     # MC_*RATE_D (on measured angular accel.)
-    rate_ff: tuple[float, float, float] = (0.0, 0.0, 0.0)        # MC_*RATE_FF
-    rate_k: tuple[float, float, float] = (1.0, 1.0, 1.0)         # MC_*RATE_K (multiplies P, I, D)
-    rate_int_lim: tuple[float, float, float] = (0.3, 0.3, 0.3)   # MC_RR_INT_LIM, MC_PR_INT_LIM, MC_YR_INT_LIM
-    yaw_torque_cutoff_hz: float = 2.0                            # MC_YAW_TQ_CUTOFF
-    dgyro_cutoff_hz: float = 20.0                                # IMU_DGYRO_CUTOFF (D-term derivative filter; PX4 current default)
-    thr_mdl_fac: float = 1.0                                     # THR_MDL_FAC the autopilot assumes (PX4: 0.0; 1.0 = the presets' quadratic motors)
-    eso_bandwidth_hz: float = 4.0                                # attitude ESO poles (all at 2π·f), seed 003 Table V
-    eso_torque_limit_Nm: float = 1.0                             # clamp on the ESO's compensation torque
-    attitude_observer: str = "none"                              # onboard torque observer (autopilot/attitude_eso.py
-                                                                 # ATTITUDE_OBSERVERS: eso, ndo, reso, ftndo, fxtndo, ftsdo)
-    attitude_controller: str = "px4"                             # onboard attitude law: "px4" | "tsmc_gndob" | "dsc" (plant_sim.autopilot.custom_attitude)
-    attitude_controller_hz: float = 250.0                        # rate of a custom attitude law (Python, between kernel calls)
 
 
 @dataclass(frozen=True)
@@ -191,35 +163,6 @@ def _inertia(sec: Section) -> tuple[tuple[float, float, float], ...]:
     return tuple(tuple(float(v) for v in row) for row in J)
 
 
-def _gains(sec: Section) -> AutopilotGains:
-    d = AutopilotGains()
-    rate_max_deg = tuple(math.degrees(v) for v in d.rate_max_rad_s)
-    g = AutopilotGains(
-        att_p=_vec3(sec, "att_p", list(d.att_p), nonneg=True),
-        yaw_weight=sec.number("yaw_weight", d.yaw_weight, min=0.0, max=1.0),
-        rate_max_rad_s=tuple(math.radians(v) for v in _vec3(sec, "rate_max_deg_s", list(rate_max_deg),
-                                                               positive=True)),
-        rate_p=_vec3(sec, "rate_p", list(d.rate_p), nonneg=True),
-        rate_i=_vec3(sec, "rate_i", list(d.rate_i), nonneg=True),
-        rate_d=_vec3(sec, "rate_d", list(d.rate_d), nonneg=True),
-        rate_ff=_vec3(sec, "rate_ff", list(d.rate_ff), nonneg=True),
-        rate_k=_vec3(sec, "rate_k", list(d.rate_k), positive=True),
-        rate_int_lim=_vec3(sec, "rate_int_lim", list(d.rate_int_lim), nonneg=True),
-        yaw_torque_cutoff_hz=sec.positive("yaw_torque_cutoff_hz", d.yaw_torque_cutoff_hz),
-        dgyro_cutoff_hz=sec.positive("dgyro_cutoff_hz", d.dgyro_cutoff_hz),
-        thr_mdl_fac=sec.number("thr_mdl_fac", d.thr_mdl_fac, min=0.0, max=1.0),
-        eso_bandwidth_hz=sec.positive("eso_bandwidth_hz", d.eso_bandwidth_hz),
-        eso_torque_limit_Nm=sec.positive("eso_torque_limit_Nm", d.eso_torque_limit_Nm),
-        attitude_observer=sec.string("attitude_observer", d.attitude_observer,
-                                     choices=("none", "eso", "ndo", "reso", "ftndo", "fxtndo", "ftsdo")),
-        attitude_controller=sec.string("attitude_controller", d.attitude_controller,
-                                       choices=("px4", "tsmc_gndob", "dsc")),
-        attitude_controller_hz=sec.number("attitude_controller_hz", d.attitude_controller_hz, min=50.0, max=2000.0),
-    )
-    sec.done()
-    return g
-
-
 def _mocap(sec: Section) -> MocapParams:
     d = MocapParams()
     for old_key in ("velocity_noise_mps", "velocity_delay_s"):   # the old estimate model: read, ignored
@@ -291,7 +234,7 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     avionics = bat.number("avionics_power_W", min=0.0)
     bat.done()
 
-    gains = _gains(root.section("autopilot", required=False))
+    gains = autopilot_gains_from_section(root.section("autopilot", required=False))
     mocap = _mocap(root.section("mocap", required=False))
     gps = root.boolean("gps", True)  # false: the indoor rig, mocap only (no GPS receiver)
     root.raw("description", "")
@@ -311,45 +254,6 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     )
 
 
-def _merge_tables(base: dict, over: dict) -> dict:
-    """``over`` on top of ``base``: tables merge key by key, anything else (lists too) replaces."""
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge_tables(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
-
-
-def _load_vehicle_file(path: Path, depth: int = 0) -> Section:
-    """Parse a vehicle file; ``base = "other_vehicle"`` inherits that file's tables (this file wins).
-
-    A variant (e.g. ``mk_quad_px4default``) then states only what differs from its base.
-    """
-    root = load_toml(path)
-    if not root.has("base"):
-        return root
-    base_name = root.raw("base")
-    if not isinstance(base_name, str) or not base_name:
-        raise root.error("base", f"must be a vehicle name or file (got {base_name!r})")
-    if depth > 4:
-        raise root.error("base", "vehicle inheritance is nested too deep (a cycle?)")
-    base_ref = Path(path).parent / base_name if base_name.endswith(".toml") else base_name
-    base_path = resolve_config(base_ref, "vehicles")
-    if Path(base_path).resolve() == Path(path).resolve():
-        raise root.error("base", "a vehicle cannot be its own base")
-    base = _load_vehicle_file(Path(base_path), depth + 1)
-    own = {k: v for k, v in root._data.items() if k != "base"}
-    return Section(_merge_tables(base._data, own), Path(path), "")
-
-
-def vehicle_document(name_or_path: str | Path) -> tuple[dict, Path]:
-    """The vehicle file as a plain dict with its ``base`` inheritance resolved, and its path."""
-    path = Path(resolve_config(name_or_path, "vehicles"))
-    return copy.deepcopy(_load_vehicle_file(path)._data), path
-
-
 def load_vehicle(name_or_path: str | Path) -> VehicleParams:
     """Load a vehicle preset by name (``mk_quad``, ``mk_quad_px4default``, ``ma2022``, ``quad2kg``) or from
     a TOML file path. A file may inherit another with ``base = "NAME"`` (its tables merge key by key).
@@ -357,7 +261,7 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParams:
     Raises :class:`ConfigError` naming the file, the key and the reason for any problem.
     """
     path = resolve_config(name_or_path, "vehicles")
-    root = _load_vehicle_file(Path(path))
+    root = load_vehicle_file(Path(path))
     return vehicle_from_section(root, Path(path).stem)
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import pytest
 
-from plant_sim.process import SimProcess, free_udp_ports, serve_argv
+from quadcommon.process import SimProcess, free_udp_ports, serve_argv
 from plant_sim.simctl import SimControlClient
 
 

@@ -7,7 +7,7 @@ A CCW rotor's reaction torque on the body is clockwise seen from above, i.e. +z 
 The ESC/motor is a first-order lag on the motor command u ∈ [0, 1] (rotor speed ∝ u·V for an
 open-loop ESC), discretized exactly for a command held over the step:
   u⁺ = u + (u_cmd − u)·(1 − e^(−h/τ)),  τ = τ_up when u_cmd > u else τ_down   (seed 003: τ = 0.1 s)
-Thrust follows the paper's P_V model (seed 003 Assumption 1, plant_sim.thrust_curve.ThrustCurve):
+Thrust follows the paper's P_V model (seed 003 Assumption 1, px4lib.thrust_curve.ThrustCurve):
   T = T_max (V/V_ref)² (f u² + (1 − f) u).
 """
 
@@ -15,18 +15,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-# rotor positions as multiples of arm/√2 (x forward, y right) and spin (+1 CCW, −1 CW)
-QUAD_X_LAYOUT = np.array([[1.0, 1.0], [-1.0, -1.0], [1.0, -1.0], [-1.0, 1.0]])
-QUAD_X_SPIN = np.array([1.0, 1.0, -1.0, -1.0])
-
-
-def rotor_positions_frd(arm_length_m: float) -> np.ndarray:
-    """(4, 3) rotor hub positions in the body FRD frame, m (hubs in the CoM plane)."""
-    xy = QUAD_X_LAYOUT * (arm_length_m / math.sqrt(2.0))
-    return np.column_stack([xy, np.zeros(4)])
+# rotor layout and spin (+1 CCW, −1 CW): PX4's quad-X, defined once in px4lib.airframe
+from px4lib.airframe import QUAD_X_LAYOUT, QUAD_X_SPIN, rotor_positions_frd  # noqa: F401
 
 
 def esc_alpha(h: float, tau_s: float) -> float:

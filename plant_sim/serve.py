@@ -24,7 +24,8 @@ import signal
 import sys
 import time
 
-from plant_sim.configfile import ConfigError
+from quadcommon.clitools import output_file_problem
+from quadcommon.configfile import ConfigError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -64,31 +65,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-hz", type=float, default=1000.0, help="physics rate, Hz (default %(default)s)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing: 64 hex chars (32-byte secret); sign all, refuse unsigned/bad/replayed")
-
-
-def output_file_problem(path) -> str | None:
-    """Why ``path`` cannot be written as an output file (None: it can). Tries it for real (a
-    read-only mount refuses even root), leaving no file behind if there was none."""
-    import os
-    from pathlib import Path
-
-    p = Path(path)
-    if str(path) == "" or p.is_dir():
-        return "is a folder, not a file" if str(path) else "is empty"
-    parent = p.parent
-    if not parent.exists():
-        return f"folder {parent} does not exist"
-    if not parent.is_dir():
-        return f"{parent} is not a folder"
-    existed = p.exists()
-    try:
-        with open(p, "ab"):
-            pass
-        if not existed:
-            os.unlink(p)
-    except OSError as exc:
-        return f"cannot be written ({exc.strerror or exc})"
-    return None
 
 
 def _check_args(args: argparse.Namespace) -> None:
@@ -231,13 +207,13 @@ class _Stop:
 
 def watch_parent(stop: _Stop, period_s: float = 0.25):
     """Stop the sim when the process that started it dies (``PLANT_SIM_PARENT_PID``, set by
-    :class:`plant_sim.process.SimProcess`): a daemon thread polling the parent pid. Returns the
+    :class:`quadcommon.process.SimProcess`): a daemon thread polling the parent pid. Returns the
     thread, or None when no parent is named. The kernel's PR_SET_PDEATHSIG (SIGTERM) usually comes
     first; this catches the cases it cannot (a child started from a worker thread, other OSes)."""
     import os
     import threading
 
-    from plant_sim.process import PARENT_PID_ENV
+    from quadcommon.process import PARENT_PID_ENV
 
     try:
         parent = int(os.environ.get(PARENT_PID_ENV, ""))

@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from plant_sim.records import fast_frozen_init
+from quadcommon.records import fast_frozen_init
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class TrueState:
     """The simulator's true state at time ``t`` (s)."""
@@ -29,7 +29,7 @@ class TrueState:
     motor_command: np.ndarray | None = None  # (4,) lagged motor commands 0..1 (after the ESC)
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class Truth:
     """Ground truth of the disturbances, for scoring observers.
@@ -49,7 +49,7 @@ class Truth:
     torque_dist_mean_frd_Nm: np.ndarray | None = None
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class MocapSample:
     """One motion-capture measurement: the pose captured at ``t`` (s), with noise.
@@ -63,7 +63,7 @@ class MocapSample:
     t_available: float = float("nan")
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class Estimate:
     """The onboard (EKF2-like) estimate sent as telemetry (LOCAL_POSITION_NED).

@@ -8,7 +8,8 @@ line is one sample::
      "armed": true, "mode": "OFFBOARD", "landed": false, "battery_voltage_V": 15.9}
 
 Units SI, frames NED (world) / FRD (body), ``t`` in simulated seconds (= seconds since the sim
-started, in real time). :func:`read_truth_log` reads a file back (tolerating a torn last line).
+started, in real time). The format's name and the reader are shared with the tools that judge a
+flight (``gcs fly --sim``, real-time trials): :mod:`quadcommon.truthlog`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import json
 import math
 from pathlib import Path
 from typing import IO, Any
+
+from quadcommon.truthlog import TRUTH_FORMAT, TRUTH_VERSION
 
 
 def _vec(a) -> list[float]:
@@ -52,7 +55,7 @@ class TruthLog:
     def __init__(self, path: str | Path, meta: dict[str, Any] | None = None) -> None:
         self.path = Path(path)
         self._fh: IO[str] = self.path.open("w", encoding="utf-8")
-        header = {"format": "plant-sim-truth", "version": 1, "units": "SI", "frames": "NED world, FRD body"}
+        header = {"format": TRUTH_FORMAT, "version": TRUTH_VERSION, "units": "SI", "frames": "NED world, FRD body"}
         header.update(meta or {})
         self._write(header)
         self.records = 0
@@ -70,20 +73,3 @@ class TruthLog:
     def close(self) -> None:
         if not self._fh.closed:
             self._fh.close()
-
-
-def read_truth_log(path: str | Path) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """(header, samples) of a truth log; a torn final line (writer killed mid-line) is skipped."""
-    header: dict[str, Any] = {}
-    samples: list[dict[str, Any]] = []
-    with Path(path).open(encoding="utf-8") as fh:
-        for i, line in enumerate(fh):
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if i == 0 and obj.get("format") == "plant-sim-truth":
-                header = obj
-            else:
-                samples.append(obj)
-    return header, samples

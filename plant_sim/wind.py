@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+from quadcommon.configfile import ConfigError, Section, load_toml, resolve_config
 
 
 def bilinear_biquad(num_s: Sequence[float], den_s: Sequence[float], h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from gcs.control.actuation import ROLL, ActuationDynamics, LagActuation
 from gcs.control.base import GRAVITY, Measurement, Reference
 from gcs.control.estimators.base import InputModel, UplinkDelay
 from gcs.control.registry import CONTROLLER_NAMES, PAPER_VARIANTS, make_controller
-from plant_sim.configfile import ConfigError
+from quadcommon.configfile import ConfigError
 from plant_sim.params import load_vehicle
 
 MASS = 1.5

@@ -15,7 +15,7 @@ from gcs.control.estimators.base import InputModel, UplinkDelay
 from gcs.control.estimators.indi import IncrementalForceEstimator
 from gcs.control.estimators.l1 import L1AdaptiveEstimator
 from gcs.control.feedback import PiFeedback
-from gcs.control.gains import pd_gains, pi_gains
+from flightlaws.gains import pd_gains, pi_gains
 from gcs.control.plant import DelayedLagPlant
 from gcs.control.predictor import PredictingInputModel
 

@@ -1,4 +1,4 @@
-"""The paper's tuning rules (seed 003 section V) computed in gcs.control.gains."""
+"""The paper's tuning rules (seed 003 section V) computed in flightlaws.gains."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 from gcs.control.base import Measurement, Reference
 from gcs.control.feedback import PiFeedback
-from gcs.control.gains import (
+from flightlaws.gains import (
     adrc_gains,
     do_gain,
     eso_gains,

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from gcs.control.base import Measurement, Reference
-from gcs.control.estimators.gndob_axes import GeneralizedNdob, sig
+from flightlaws.gndob_axes import GeneralizedNdob, sig
 from gcs.control.feedback.ppdsc import PrescribedBound
-from gcs.control.feedback.tsmc import TanSlidingSurface
+from flightlaws.tan_sliding import TanSlidingSurface
 from gcs.control.registry import CONTROLLER_NAMES, make_controller
 from gcs.trials.ideal_plant import (IdealWrenchPlant, attitude_from_force, load_ideal_trial, make_attitude,
                                     quat_to_rot, run_ideal)

@@ -10,7 +10,7 @@ import pytest
 from gcs.control.base import GRAVITY
 from gcs.control.setpoint import ForceLimits, SetpointBuilder, body_thrust_axis
 from gcs.control.thrust_model import CurveThrustModel, HoverThrustModel, make_thrust_model
-from plant_sim.thrust_curve import ThrustCurve
+from px4lib.thrust_curve import ThrustCurve
 
 MASS = 1.5
 CURVE = ThrustCurve(max_thrust_N=7.0, v_ref_V=16.8, quadratic_factor=1.0)

@@ -115,7 +115,7 @@ def test_runner_steps_on_each_pose_arrival_and_on_the_watchdog_without_one():
     from pymavlink.dialects.v20 import common as mavlink
 
     from gcs.link.transport import MavutilTransport
-    from plant_sim.process import free_udp_ports
+    from quadcommon.process import free_udp_ports
 
     port, = free_udp_ports(1)
     station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle("mk_quad"))

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from plant_sim.configfile import ConfigError
-from plant_sim.process import free_udp_ports
+from quadcommon.configfile import ConfigError
+from quadcommon.process import free_udp_ports
 
 REPO = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONUNBUFFERED": "1"}

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from plant_sim.records import fast_frozen_init
+from quadcommon.records import fast_frozen_init
 
 GRAVITY = 9.80665  # m/s², the paper's g in G = [0 0 g]ᵀ (NED)
 
@@ -41,7 +41,7 @@ def hover_force(mass_kg: float) -> Vec3:
     return (0.0, 0.0, -mass_kg * GRAVITY)
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class Measurement:
     """What the station knows about the vehicle at time ``t`` (s, station clock).
@@ -57,7 +57,7 @@ class Measurement:
     battery_v: float = math.nan
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class Reference:
     """Where the vehicle should be: position (m), velocity (m/s) and acceleration (m/s²) feed-forward
@@ -69,7 +69,7 @@ class Reference:
     yaw: float = 0.0
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class ControlOutput:
     """One control step's result, forces in N in the world NED frame.

@@ -1,7 +1,7 @@
 """Controllers by name: ``make_controller(name, mass_kg, config=None, overrides=None, dt=0.02)``.
 
 A controller is a config file ``configs/controllers/<name>.toml`` (found through
-plant_sim.configfile.resolve_config: ``--config-dir`` folders and ``$QUAD_GCS_CONFIG_PATH`` first,
+quadcommon.configfile.resolve_config: ``--config-dir`` folders and ``$QUAD_GCS_CONFIG_PATH`` first,
 then the bundled presets) that names one feedback law and one estimator and their *rule parameters*
 (seed 003 section V: tr95_s, xi, observer_hz, gamma, nu, ...); the gains are computed from them.
 The laws and estimators are plug-ins (gcs.control.plugins): each registers its ``law`` / ``kind``
@@ -9,7 +9,7 @@ with a ``from_config(section, ctx)`` in its own module; this module only compose
 come from the config files and the pieces from the plug-in registry. ``config`` may be another TOML
 file with the same layout; ``overrides`` changes keys before reading, as a nested dict
 (``{"feedback": {"tr95_s": 2.0}}``) or dotted keys (``{"feedback.tr95_s": 2.0}``). Every problem is
-a plant_sim.configfile.ConfigError naming the file, the key and the reason (exit code 2 in the CLIs).
+a quadcommon.configfile.ConfigError naming the file, the key and the reason (exit code 2 in the CLIs).
 
 Config layout::
 
@@ -49,8 +49,8 @@ from gcs.control.setpoint import ForceLimits
 from gcs.control.estimators.base import NoEstimator
 from gcs.control.estimators.do import DisturbanceObserver
 from gcs.control.feedback.pi import PiFeedback
-from gcs.control.gains import pd_gains, pi_gains
-from plant_sim.configfile import ConfigError, Section, known_presets, resolve_config
+from flightlaws.gains import pd_gains, pi_gains
+from quadcommon.configfile import ConfigError, Section, known_presets, resolve_config
 
 PAPER_SUFFIX = "_paper"
 DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none

@@ -16,8 +16,8 @@ import math
 from dataclasses import dataclass
 
 from gcs.control.base import GRAVITY, Vec3
-from plant_sim.autopilot.mc_pos_control import bodyz_to_quaternion
-from plant_sim.records import fast_frozen_init
+from px4lib.mc_pos_control import bodyz_to_quaternion
+from quadcommon.records import fast_frozen_init
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class ForceLimits:
         return (ux, uy, -up), cut
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class AttitudeSetpoint:
     """What goes into SET_ATTITUDE_TARGET: q (w,x,y,z) body FRD → NED, thrust 0..1, plus diagnostics."""

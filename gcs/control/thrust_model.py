@@ -11,7 +11,7 @@ When f_a equals the motors' factor this is linear in F: t = F / (n · T_max · (
 
 Without a known curve, :class:`HoverThrustModel` assumes (like PX4) that normalized thrust is
 proportional to force and learns the hover value Th with PX4's hover thrust EKF
-(plant_sim.autopilot.hover_thrust_estimator) from the measured vertical acceleration:
+(px4lib.hover_thrust_estimator) from the measured vertical acceleration:
 t = F / (m g) · Th.
 """
 
@@ -20,8 +20,8 @@ from __future__ import annotations
 import math
 
 from gcs.control.base import GRAVITY, Vec3
-from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
-from plant_sim.thrust_curve import ThrustCurve
+from px4lib.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
+from px4lib.thrust_curve import ThrustCurve
 
 
 class CurveThrustModel:

@@ -1,6 +1,6 @@
 """The ground station's signing key for this run (``gcs fly|trial --signing-key FILE``).
 
-:func:`use_key_file` checks the file (64 hex characters; :class:`plant_sim.configfile.ConfigError`
+:func:`use_key_file` checks the file (64 hex characters; :class:`quadcommon.configfile.ConfigError`
 naming the file and the reason → exit 2) and records its path in the environment variable
 :data:`ENV_KEY_FILE`, so trial worker processes and the bundled sim's command line see the same key;
 :class:`gcs.link.connection.GcsLink` signs with :func:`session_key` unless given a key.
@@ -18,7 +18,7 @@ _cache: dict[str, bytes] = {}
 
 def use_key_file(path: str | None) -> bytes | None:
     """Check and adopt ``path`` as this process's (and its children's) signing key; None: unsigned."""
-    from plant_sim.configfile import ConfigError
+    from quadcommon.configfile import ConfigError
 
     if path is None:
         os.environ.pop(ENV_KEY_FILE, None)

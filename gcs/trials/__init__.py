@@ -3,7 +3,7 @@
 Public API (everything SI / NED unless a name says otherwise):
 
 - ``config.load_trial(name_or_path) -> TrialConfig`` — a ``configs/trials/*.toml`` file, checked
-  through ``plant_sim.configfile.Section`` (ConfigError naming file, key, reason); ``base = "..."``
+  through ``quadcommon.configfile.Section`` (ConfigError naming file, key, reason); ``base = "..."``
   inherits another trial. ``TrialConfig.select(names)``, ``.with_duration(s)``, ``vehicle_params(cfg)``.
 - ``fast.run_fast(cfg, entry, seed, tlog_path=None) -> RunResult`` — sim + GroundStation lock-step
   in one process on simulated time, same MAVLink bytes through a MemoryPipe with the delay model.

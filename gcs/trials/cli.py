@@ -16,7 +16,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from plant_sim.configfile import ConfigError
+from quadcommon.configfile import ConfigError
 from gcs.trials.config import TrialConfig, load_trial
 
 

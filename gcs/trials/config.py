@@ -1,6 +1,6 @@
 """Trial files: one TOML file describes a whole scripted experiment.
 
-Read through :class:`plant_sim.configfile.Section`, so a bad file raises
+Read through :class:`quadcommon.configfile.Section`, so a bad file raises
 ``ConfigError(file, key, reason)`` and the CLI exits with code 2. Layout (all keys shown in
 ``configs/trials/hover_wind.toml``, the canonical one)::
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+from quadcommon.configfile import ConfigError, Section, load_toml, resolve_config
 
 REFERENCE_KINDS = ("hover", "step", "spiral")
 

@@ -39,7 +39,7 @@ import numpy as np
 from gcs.control.base import GRAVITY, Measurement, Reference
 from gcs.control.registry import make_controller
 from plant_sim.autopilot.tsmc_attitude import quat_mul
-from plant_sim.configfile import ConfigError, resolve_config
+from quadcommon.configfile import ConfigError, resolve_config
 
 
 # ---------------------------------------------------------------- the plant
@@ -224,8 +224,8 @@ def make_attitude(trial: IdealTrial, controller: str):
     law = spec.pop("law", "pd")
     J = trial.inertia
     if law == "tsmc":
-        from gcs.control.estimators.gndob_axes import GeneralizedNdob
-        from gcs.control.feedback.tsmc import TanSlidingSurface
+        from flightlaws.gndob_axes import GeneralizedNdob
+        from flightlaws.tan_sliding import TanSlidingSurface
         from plant_sim.autopilot.tsmc_attitude import TsmcAttitudeController
         a3, a4 = spec.get("alpha3", 20.0), spec.get("alpha4", 1.0)
         surf = TanSlidingSurface(a3, a4, spec.get("p2", 11), spec.get("q2", 13), spec.get("beta3", a3),

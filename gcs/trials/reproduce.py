@@ -25,7 +25,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from plant_sim.configfile import REPO_ROOT, ConfigError
+from quadcommon.configfile import REPO_ROOT, ConfigError
 
 DOC_PATH = REPO_ROOT / "docs" / "REPRODUCTION.md"
 #: A row agrees when |our MaxAE_y / PI − the paper's| is at most this (issue 9's acceptance rule).

@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from plant_sim.configfile import ConfigError, load_toml, resolve_config
+from quadcommon.configfile import ConfigError, load_toml, resolve_config
 
 SPECIAL_AXES = ("controller", "seed")
 #: metrics plotted against each axis: (results.json metric, axis index or None, column name, unit)

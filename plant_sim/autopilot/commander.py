@@ -40,8 +40,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
-from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
-from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams, thrust_to_attitude
+from px4lib.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
+from px4lib.mc_pos_control import PositionControl, PositionControlParams, thrust_to_attitude
 from plant_sim.autopilot.navigator import (
     CMD_DO_CHANGE_SPEED, CMD_LAND, CMD_LOITER_UNLIM, CMD_RETURN_TO_LAUNCH, CMD_TAKEOFF,
     FRAME_GLOBAL, FRAME_GLOBAL_INT, NAV_COMMANDS, SITL_HOME, GlobalOrigin, Leg, Mission, land_speed,

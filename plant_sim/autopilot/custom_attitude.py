@@ -50,8 +50,8 @@ def make_custom_attitude(params) -> CustomAttitude | None:
     J = tuple(float(params.inertia[i][i]) for i in range(3))
     period = 1.0 / g.attitude_controller_hz
     if kind == "tsmc_gndob":
-        from gcs.control.estimators.gndob_axes import GeneralizedNdob
-        from gcs.control.feedback.tsmc import TanSlidingSurface
+        from flightlaws.gndob_axes import GeneralizedNdob
+        from flightlaws.tan_sliding import TanSlidingSurface
         from plant_sim.autopilot.tsmc_attitude import TsmcAttitudeController
 
         rate = 20.0   # reaching rate of s2 (1/s): beta3 = rate * 2 k_t2^2 / pi, as in the paper trial

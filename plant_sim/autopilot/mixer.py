@@ -14,15 +14,10 @@ Saturation flags report, per axis, that the torque actually allocated is less (s
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-A_RP = 1.0 / math.sqrt(2.0)
-MIX_ROLL = np.array([-A_RP, A_RP, A_RP, -A_RP])
-MIX_PITCH = np.array([A_RP, -A_RP, A_RP, -A_RP])
-MIX_YAW = np.array([1.0, 1.0, -1.0, -1.0])
+from px4lib.airframe import A_RP, MIX_PITCH, MIX_ROLL, MIX_YAW  # noqa: F401 - the quad-X rows, defined once
 ONES = np.ones(4)
 
 

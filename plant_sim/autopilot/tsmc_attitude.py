@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.estimators.gndob_axes import GeneralizedNdob
-from gcs.control.feedback.tsmc import TanSlidingSurface
+from flightlaws.gndob_axes import GeneralizedNdob
+from flightlaws.tan_sliding import TanSlidingSurface
 
 
 def quat_conj(q):

@@ -19,7 +19,7 @@ import pytest
 
 from gcs.station import GroundStation
 from plant_sim.link import LinkImpairment, MemoryPipe
-from plant_sim.process import free_udp_ports
+from quadcommon.process import free_udp_ports
 from plant_sim.runtime import SimRuntime
 from plant_sim.vehicle import SimVehicle
 from tests.test_gcs_session import PARAMS, RATE

@@ -87,7 +87,7 @@ import numpy as np
 
 from gcs.control.base import GRAVITY, Vec3
 from gcs.control.estimators.base import DisturbanceEstimator, StepContext
-from gcs.control.gains import discretize, lyapunov_p
+from flightlaws.gains import discretize, lyapunov_p
 
 REGRESSOR_TERMS = ("linear", "quadratic", "constant", "thrust")
 

@@ -22,7 +22,7 @@ constant force (F̂ → F/(1 + ν)) leaves MRAC an offset ν F/((1 + ν) k_p), I
 from __future__ import annotations
 
 from gcs.control.feedback.pi import PiFeedback
-from gcs.control.gains import PdGains, PiGains
+from flightlaws.gains import PdGains, PiGains
 
 
 class MracFeedback(PiFeedback):
@@ -49,7 +49,7 @@ from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa
 @register_feedback("pd")
 def pd_from_config(fb, ctx: BuildContext):
     """``[feedback] law = "pd"``: MRAC's constant part (eq. 17 without integrator)."""
-    from gcs.control.gains import pd_gains
+    from flightlaws.gains import pd_gains
 
     return MracFeedback(ctx.mass_kg, pd_gains(ctx.mass_kg, fb.positive("tr95_s", 3.0),
                                               damping(fb, "xi", 0.9, strict=False)))

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.control.base import GRAVITY, Measurement, Reference, Vec3
-from gcs.control.gains import PdGains, PiGains, pd_closed_loop, pi_closed_loop
+from flightlaws.gains import PdGains, PiGains, pd_closed_loop, pi_closed_loop
 
 
 class PiFeedback:
@@ -120,7 +120,7 @@ def pi_from_config(fb, ctx: BuildContext):
     """``[feedback] law = "pi"``: eq. 7 with the section V-A rule (tr95_s, xi); with the adaptive
     estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model)."""
     from gcs.control.feedback.mrac import IMracFeedback
-    from gcs.control.gains import pi_gains
+    from flightlaws.gains import pi_gains
 
     m = ctx.mass_kg
     gains = pi_gains(m, fb.positive("tr95_s", 3.0), damping(fb, "xi", 0.9, strict=True),

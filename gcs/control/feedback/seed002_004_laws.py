@@ -20,8 +20,9 @@ def _input_model(ctx: BuildContext):
 
 @register_feedback("tsmc", own_estimator=True)
 def tsmc_gndob_from_config(fb, ctx: BuildContext):
-    from gcs.control.estimators.gndob_axes import GeneralizedNdob
-    from gcs.control.feedback.tsmc import TanSlidingSurface, TsmcGndobController
+    from flightlaws.gndob_axes import GeneralizedNdob
+    from flightlaws.tan_sliding import TanSlidingSurface
+    from gcs.control.feedback.tsmc import TsmcGndobController
 
     est, m = ctx.estimator, ctx.mass_kg
     a1, a2 = fb.positive("alpha1", 1.2), fb.positive("alpha2", 0.2)

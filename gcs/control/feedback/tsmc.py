@@ -17,48 +17,10 @@ so that ṡ = F(s) − M sign(s) + (estimation error), V = Σ k_t²/π tan(x) an
 
 from __future__ import annotations
 
-import math
-
 from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
-from gcs.control.estimators.gndob_axes import GeneralizedNdob, sig
+from flightlaws.gndob_axes import GeneralizedNdob
+from flightlaws.tan_sliding import TanSlidingSurface
 from gcs.control.setpoint import ForceLimits
-
-
-class TanSlidingSurface:
-    """The per-axis terminal sliding surface and its reaching law (eqs. 50–53 or 54–56)."""
-
-    def __init__(self, alpha1: float, alpha2: float, p: int, q: int, beta1: float, beta2: float,
-                 eta: float, k_t: float, switching_gain: float, singular_floor: float = 1e-3) -> None:
-        if not (0 < p < q and p % 2 == 1 and q % 2 == 1):
-            raise ValueError(f"p, q must be odd positive integers with p < q (got {p}, {q})")
-        if not (0.0 < eta < 1.0):
-            raise ValueError(f"eta must be in (0, 1) (got {eta!r})")
-        self.alpha1, self.alpha2 = float(alpha1), float(alpha2)
-        self.p, self.q = int(p), int(q)
-        self.beta1, self.beta2, self.eta = float(beta1), float(beta2), float(eta)
-        self.k_t = float(k_t)
-        self.M = float(switching_gain)
-        self.floor = float(singular_floor)
-
-    def surface(self, e: float, de: float) -> float:
-        return de + self.alpha1 * e + self.alpha2 * sig(e, self.p / self.q)          # eq. 50 / 54
-
-    def compensator(self, s: float) -> float:
-        """F(s) of eq. 53 / 56 (0 at s = 0, its limit)."""
-        if s == 0.0:
-            return 0.0
-        x = min(math.pi * s * s / (2.0 * self.k_t * self.k_t), 0.5 * math.pi - 1e-6)
-        sx, cx = math.sin(x), math.cos(x)
-        return -self.beta1 * sx * cx / s - self.beta2 * cx * cx * math.tan(x) ** self.eta / s
-
-    def accel(self, e: float, de: float) -> tuple[float, float]:
-        """(ë* of eq. 52 / 55 without the model terms, s)."""
-        s = self.surface(e, de)
-        a = self.alpha1 * de
-        ae = max(abs(e), self.floor)
-        a += self.alpha2 * (self.p / self.q) * ae ** ((self.p - self.q) / self.q) * de
-        sgn = 0.0 if s == 0.0 else math.copysign(1.0, s)
-        return -a + self.compensator(s) - self.M * sgn, s
 
 
 class TsmcGndobController(PositionController):

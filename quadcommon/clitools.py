@@ -15,11 +15,12 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import os
 import subprocess
 import sys
 from pathlib import Path
 
-from plant_sim.configfile import CONFIG_PATH_ENV, REPO_ROOT, ConfigError, add_config_dirs
+from quadcommon.configfile import CONFIG_PATH_ENV, REPO_ROOT, ConfigError, add_config_dirs
 
 DIST_NAME = "quad-gcs"
 """The distribution (pyproject ``[project] name``) both console scripts belong to."""
@@ -34,14 +35,14 @@ def package_version() -> str:
     ``__version__``, which tests/test_packaging.py keeps equal to pyproject.toml's."""
     from importlib.metadata import PackageNotFoundError, distribution
 
-    from plant_sim import __version__
+    from quadcommon import __version__
 
     try:
         dist = distribution(DIST_NAME)
     except PackageNotFoundError:
         return __version__
     try:
-        installed = Path(str(dist.locate_file("plant_sim/__init__.py")))
+        installed = Path(str(dist.locate_file("quadcommon/__init__.py")))
         if installed.is_file() and installed.samefile(Path(__file__).with_name("__init__.py")):
             return dist.version
     except (OSError, TypeError, ValueError):
@@ -68,6 +69,28 @@ def source_commit() -> str | None:
     if out.returncode != 0 or len(commit) < 40 or not all(c in "0123456789abcdef" for c in commit):
         return None
     return commit
+
+
+def output_file_problem(path) -> str | None:
+    """Why ``path`` cannot be written as an output file (None: it can). Tries it for real (a
+    read-only mount refuses even root), leaving no file behind if there was none."""
+    p = Path(path)
+    if str(path) == "" or p.is_dir():
+        return "is a folder, not a file" if str(path) else "is empty"
+    parent = p.parent
+    if not parent.exists():
+        return f"folder {parent} does not exist"
+    if not parent.is_dir():
+        return f"{parent} is not a folder"
+    existed = p.exists()
+    try:
+        with open(p, "ab"):
+            pass
+        if not existed:
+            os.unlink(p)
+    except OSError as exc:
+        return f"cannot be written ({exc.strerror or exc})"
+    return None
 
 
 def _subcommand(argv: list[str], names) -> str | None:

@@ -20,8 +20,9 @@ from typing import Any
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 #: Where the installed package carries its copy of ``configs/`` (wheel / non-editable install: the
-#: build maps the repository's top-level ``configs/`` to the package data ``plant_sim/_configs``; see
-#: pyproject.toml). A source checkout or an editable install has no such folder and reads the
+#: build maps the repository's top-level ``configs/`` to the package data ``quadcommon/_configs``; see
+#: pyproject.toml). The presets belong to this shared package, not to the simulator: the ground
+#: station reads the vehicle and controller files without plant_sim. A source checkout or an editable install has no such folder and reads the
 #: repository's ``configs/`` directly, so that folder stays the one source of truth.
 PACKAGED_CONFIG_DIR = Path(__file__).resolve().parent / "_configs"
 

@@ -1,0 +1,13 @@
+"""PX4's algorithms and parameters, one implementation for the station and the simulated autopilot.
+
+A leaf package: it imports the standard library, numpy and :mod:`quadcommon` (config sections),
+never ``gcs`` or ``plant_sim``.
+
+- :mod:`px4lib.mc_pos_control` — PX4's PositionControl (the sim's onboard position loop and the
+  station's ``px4_cascade``), ``bodyz_to_quaternion``.
+- :mod:`px4lib.hover_thrust_estimator` — PX4's 1-state hover-thrust EKF (the sim's commander and the
+  station's learned thrust model).
+- :mod:`px4lib.thrust_curve` — the per-rotor actuator model P_V (seed 003 Assumption 1, THR_MDL_FAC).
+- :mod:`px4lib.params` — ``AutopilotGains``: the MC_* parameters (PX4 defaults) a vehicle file sets.
+- :mod:`px4lib.airframe` — PX4's quad-X layout, spin and mixer rows.
+"""
