@@ -66,7 +66,7 @@ def measure(args: argparse.Namespace) -> dict:
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     api_port, api_remote, gcs_port, gcs_remote, control_port = free_udp_ports(5)
     sim = subprocess.Popen(
@@ -75,7 +75,7 @@ def measure(args: argparse.Namespace) -> dict:
          "--gcs-remote", str(gcs_remote), "--control-port", str(control_port)],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{api_remote}"), time.monotonic,
-                            args.controller, load_vehicle("mk_quad"),
+                            args.controller, load_vehicle_model("mk_quad"),
                             simctl=SimSideChannel(control_port))
     runner = RealtimeRunner(station).start()
     results: dict = {"seconds": args.seconds, "controller": args.controller,

@@ -131,7 +131,7 @@ async def fly_dashboard(tmp: Path, *, controller: str = "pi_eso", hover_s: float
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
     from quadcommon.process import SimProcess, free_udp_ports, serve_argv
     from quadcommon.truthlog import read_truth_log
 
@@ -144,7 +144,7 @@ async def fly_dashboard(tmp: Path, *, controller: str = "pi_eso", hover_s: float
     transport = MavutilTransport(f"udpin:127.0.0.1:{api_remote}")
     station = runner = sim = None
     try:
-        station = GroundStation(transport, time.monotonic, controller, load_vehicle("mk_quad"),
+        station = GroundStation(transport, time.monotonic, controller, load_vehicle_model("mk_quad"),
                                 tlog_path=tmp / "dash.tlog")
         sim = SimProcess(argv).start(ready_timeout_s=30.0)
         station.simctl = SimSideChannel(control_port)

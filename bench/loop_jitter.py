@@ -36,7 +36,7 @@ def main() -> int:
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     api, connect, gcs_port, gcs_remote = free_ports(4)
     sim = subprocess.Popen([sys.executable, "-m", "plant_sim.cli", "serve", "--api-port", str(api),
@@ -49,7 +49,7 @@ def main() -> int:
             print("plant-sim serve did not start:", line, sim.stdout.read(), file=sys.stderr)
             return 1
         station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{connect}"), time.monotonic, args.controller,
-                                load_vehicle("mk_quad"))
+                                load_vehicle_model("mk_quad"))
         starts: list[float] = []
         cpu: list[float] = []
         inner_tick = station.tick

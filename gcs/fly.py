@@ -166,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
     from gcs.link.transport import MavutilTransport, check_url
     from gcs.offboard import SessionConfig
     from gcs.realtime import RealtimeRunner, install_signal_handlers
+    from gcs.control.vehicle_model import load_vehicle_model
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
 
     # ---- bad input first (exit 2), before anything starts --------------------------------------
     if args.controller not in CONTROLLER_NAMES:
@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     from gcs.link.signing import use_key_file
 
     use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2; GcsLink signs
-    params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
+    vehicle = load_vehicle_model(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper (--sim: the sim checks the rest)
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
     session_config = SessionConfig(land_mode=args.land_mode)
@@ -210,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
     # the controller config is checked (ConfigError → exit 2) before any socket or process exists
     from gcs.control.registry import make_controller
 
-    make_controller(args.controller, params.mass_kg, config=args.controller_config)
+    make_controller(args.controller, vehicle.mass_kg, config=args.controller_config)
     try:
         transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
     except (OSError, ValueError) as exc:
@@ -218,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
     sim: SimProcess | None = None
     mocap = None
     try:
-        station = GroundStation(transport, time.monotonic, args.controller, params, tlog_path=args.tlog,
+        station = GroundStation(transport, time.monotonic, args.controller, vehicle, tlog_path=args.tlog,
                                 session_config=session_config, controller_config=args.controller_config,
                                 sysid=args.sysid, compid=args.compid)
     except Exception:

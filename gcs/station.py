@@ -36,6 +36,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs import snapshot as snap
 from gcs.control.base import Measurement, Reference
+from gcs.control.vehicle_model import VehicleModel
 from gcs.link.commands import MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL
 from gcs.link.connection import GcsLink
 from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
@@ -97,17 +98,18 @@ class GroundStation:
     """Link + offboard session + position controller, stepped by :meth:`tick` at ``rate_hz``.
 
     Parameters: ``transport`` (bytes in/out), ``clock`` (seconds), ``controller_name`` (a name of
-    ``gcs.control.registry.CONTROLLER_NAMES``), ``vehicle_params`` (``plant_sim.params.VehicleParams``:
-    mass and thrust curve — the model the GCS knows, seed 003 Assumptions 1 & 2). Keyword options:
+    ``gcs.control.registry.CONTROLLER_NAMES``), ``vehicle`` (``gcs.control.vehicle_model.VehicleModel``:
+    mass, thrust curve, autopilot gains — the model the GCS knows, seed 003 Assumptions 1 & 2; kept as
+    :attr:`vehicle_model`). Keyword options:
     ``tlog_path`` (+ ``tlog_time_base`` "unix_wall_us" or "simulated_us"), ``session_config``,
     ``controller_config`` (TOML path) / ``controller_overrides``, ``sysid``/``compid``,
     ``on_step`` (called with a :class:`StepRecord` every tick), ``simctl`` (the sim's side-channel
     client, optional), ``uplink_delay_s`` (the known station → vehicle delay, s, e.g. a trial's link;
     None: measured, the TIMESYNC round trip = uplink + downlink, see ``_make_controller``) for the
-    observers' input model, which also takes the actuator response from ``vehicle_params``.
+    observers' input model, which also takes the actuator response from ``vehicle``.
     """
 
-    def __init__(self, transport, clock: Callable[[], float], controller_name: str, vehicle_params, *,
+    def __init__(self, transport, clock: Callable[[], float], controller_name: str, vehicle: VehicleModel, *,
                  tlog_path: str | Path | None = None, tlog_time_base: str | None = None,
                  session_config: SessionConfig | None = None, controller_config: str | Path | None = None,
                  controller_overrides: dict | None = None, sysid: int = 245, compid: int = 190,
@@ -117,7 +119,7 @@ class GroundStation:
         from gcs.control import registry
 
         self.clock = clock
-        self.vehicle_params = vehicle_params
+        self.vehicle_model = vehicle
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.on_step = on_step
@@ -127,9 +129,9 @@ class GroundStation:
 
         self._registry = registry
         # the model the GCS knows (Assumptions 1 & 2): mass + thrust curve P_V with battery voltage
-        self.thrust_model = make_thrust_model(vehicle_params.mass_kg, vehicle_params)
+        self.thrust_model = make_thrust_model(vehicle.mass_kg, vehicle)
         self._learns_hover_thrust = not isinstance(self.thrust_model, CurveThrustModel)
-        self.setpoint_builder = SetpointBuilder(vehicle_params.mass_kg, self.thrust_model,
+        self.setpoint_builder = SetpointBuilder(vehicle.mass_kg, self.thrust_model,
                                                 max_tilt_deg=max_tilt_deg)
         self._controller_config = controller_config
         self._controller_overrides = controller_overrides
@@ -221,9 +223,9 @@ class GroundStation:
         delay = self._uplink_delay_s
         if delay is None:
             delay = lambda: self.link.stats.rtt_min_s  # noqa: E731
-        return self._registry.make_controller(name, self.vehicle_params.mass_kg, dt=1.0 / self.rate_hz,
+        return self._registry.make_controller(name, self.vehicle_model.mass_kg, dt=1.0 / self.rate_hz,
                                               hover_thrust_fn=self.thrust_model.hover_norm,
-                                              vehicle_params=self.vehicle_params, uplink_delay=delay,
+                                              vehicle=self.vehicle_model, uplink_delay=delay,
                                               clock=self.clock, **kwargs)
 
     @property

@@ -15,6 +15,7 @@ from gcs.control.base import GRAVITY, Measurement, Reference
 from gcs.control.estimators.base import InputModel, UplinkDelay
 from gcs.control.registry import CONTROLLER_NAMES, PAPER_VARIANTS, make_controller
 from quadcommon.configfile import ConfigError
+from gcs.control.vehicle_model import load_vehicle_model
 from plant_sim.params import load_vehicle
 
 MASS = 1.5
@@ -74,7 +75,7 @@ def test_no_flicker_half_a_millisecond_of_tick_jitter_moves_the_force_proportion
     def make():
         if which == "lag":
             return lag_model(0.06, 0.1)
-        return InputModel("delay_lag", ActuationDynamics(load_vehicle("mk_quad")), UplinkDelay(0.06))
+        return InputModel("delay_lag", ActuationDynamics(load_vehicle_model("mk_quad")), UplinkDelay(0.06))
 
     nominal = _run_ticks(make(), 0.0, 0)
     for seed in range(3):
@@ -113,7 +114,7 @@ def test_model_output_is_continuous_when_the_measured_delay_jumps():
     # the same commands through a model whose measured delay jumps 40 → 120 ms at 1.2 s and one
     # that keeps 40 ms: the difference grows smoothly (≤ 0.01 N per tick for 0.8 N swings)
     value = {"d": 0.04}
-    vehicle = load_vehicle("mk_quad")
+    vehicle = load_vehicle_model("mk_quad")
     jumping = InputModel("delay_lag", ActuationDynamics(vehicle), UplinkDelay(lambda: value["d"]))
     steady = InputModel("delay_lag", ActuationDynamics(vehicle), UplinkDelay(0.04))
     for m in (jumping, steady):
@@ -151,8 +152,9 @@ def test_tilt_model_matches_the_simulated_attitude_loop(gains, axis):
     from plant_sim.vehicle import SimVehicle
 
     params = load_vehicle("mk_quad")
+    station_model = load_vehicle_model("mk_quad")   # the same file as the station knows it
     if gains == "fast":
-        params = _fast_gains(params)
+        params, station_model = _fast_gains(params), _fast_gains(station_model)
     v = SimVehicle(params, seed=0, battery_drain=False)
     v.reset(position_ned=(0.0, 0.0, -5.0), hovering=True)
     v.advance(0.5)
@@ -165,7 +167,7 @@ def test_tilt_model_matches_the_simulated_attitude_loop(gains, axis):
     else:
         q = (math.cos(phi / 2), 0.0, math.sin(phi / 2), 0.0)       # nose up: thrust tilts to −x
     thrust = t_hover / math.cos(phi)
-    model = InputModel("delay_lag", ActuationDynamics(params), UplinkDelay(0.0))
+    model = InputModel("delay_lag", ActuationDynamics(station_model), UplinkDelay(0.0))
     t0 = v.t
     T0 = t_hover * total_max
     model.reset((0.0, 0.0, -T0), t0, 0.0, volts)
@@ -191,9 +193,9 @@ def test_tilt_model_matches_the_simulated_attitude_loop(gains, axis):
 
 
 def test_model_follows_the_vehicle_files_gains():
-    p = load_vehicle("mk_quad")
+    p = load_vehicle_model("mk_quad")
     tuned, fast = ActuationDynamics(p), ActuationDynamics(_fast_gains(p))
-    px4 = ActuationDynamics(load_vehicle("mk_quad_px4default"))
+    px4 = ActuationDynamics(load_vehicle_model("mk_quad_px4default"))
     # t63 of a 5° roll step measured on the nonlinear sim: 102 ms with mk_quad's autotuned gains
     # (plant_sim.autopilot.autotune), 222 ms with PX4's defaults, 94 ms with ROLL_P 15 / rate P 0.4 (issue 9)
     assert tuned.step_response_t63(ROLL) == pytest.approx(0.102, abs=0.01)
@@ -206,9 +208,9 @@ def _measure(t, p=(0.0, 0.0, -1.0)):
 
 
 def test_registry_builds_both_variants_and_passes_the_delay_and_clock():
-    params = load_vehicle("mk_quad")
+    params = load_vehicle_model("mk_quad")
     clock = {"t": 0.0}
-    c = make_controller("pi_do", MASS, vehicle_params=params, uplink_delay=0.04, clock=lambda: clock["t"])
+    c = make_controller("pi_do", MASS, vehicle=params, uplink_delay=0.04, clock=lambda: clock["t"])
     assert c.input_model.kind == "delay_lag" and c.input_model.delay_s == pytest.approx(0.04)
     assert c.key_gains()["input_delay_s"] == pytest.approx(0.04)
     assert c.clock is not None
@@ -232,9 +234,9 @@ def test_registry_builds_both_variants_and_passes_the_delay_and_clock():
 def test_controller_stamps_commands_with_the_station_clock_and_evaluates_at_the_measurement_time():
     # a measurement 25 ms older than the tick: the model is evaluated at meas.t, the command is
     # stamped at the clock's time, so the age enters through the data, not a constant
-    params = load_vehicle("mk_quad")
+    params = load_vehicle_model("mk_quad")
     now = {"t": 0.0}
-    c = make_controller("pi_do", MASS, vehicle_params=params, uplink_delay=0.04, clock=lambda: now["t"])
+    c = make_controller("pi_do", MASS, vehicle=params, uplink_delay=0.04, clock=lambda: now["t"])
     ref = Reference((0.0, 0.0, -1.0))
     c.reset(_measure(0.0))
     for k in range(1, 6):
@@ -256,6 +258,7 @@ def test_station_gives_the_observers_the_trials_delay_or_the_measured_one():
     from plant_sim.vehicle import SimVehicle
 
     params = load_vehicle("mk_quad")
+    model = load_vehicle_model("mk_quad")   # the same file as the station knows it
     for given, expected in ((None, 0.040), (0.03, 0.030)):
         now = {"t": 0.0}
         clock = lambda: now["t"]  # noqa: E731
@@ -263,7 +266,7 @@ def test_station_gives_the_observers_the_trials_delay_or_the_measured_one():
         vehicle = SimVehicle(params, seed=1)
         vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
         runtime = SimRuntime.build(vehicle, {"api": vehicle_end})
-        station = GroundStation(gcs_end, clock, "pi_do", params, uplink_delay_s=given)
+        station = GroundStation(gcs_end, clock, "pi_do", model, uplink_delay_s=given)
         station.takeoff(1.0)
         for _ in range(int(12.0 * 50)):
             now["t"] += 0.02
@@ -271,6 +274,6 @@ def test_station_gives_the_observers_the_trials_delay_or_the_measured_one():
             station.tick()
         assert station.session.state == "HOVER"
         im = station.controller.input_model
-        assert im.kind == "delay_lag" and im.actuation.params is params
+        assert im.kind == "delay_lag" and im.actuation.params is model
         assert im.delay_s == pytest.approx(expected, abs=0.002)
         assert abs(float(vehicle.state.position_ned[2]) + 1.0) < 0.05

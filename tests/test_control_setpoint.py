@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from gcs.control.base import GRAVITY
 from gcs.control.setpoint import ForceLimits, SetpointBuilder, body_thrust_axis
 from gcs.control.thrust_model import CurveThrustModel, HoverThrustModel, make_thrust_model
+from gcs.control.vehicle_model import load_vehicle_model
 from px4lib.thrust_curve import ThrustCurve
 
 MASS = 1.5
@@ -106,12 +108,8 @@ def test_hover_thrust_model_learns_in_flight():
 
 
 def test_make_thrust_model_picks_the_curve_when_known():
-    class Params:
-        mass_kg = MASS
-        thrust_curve = CURVE
-        rotor_count = 4
-
-    assert isinstance(make_thrust_model(MASS, Params()), CurveThrustModel)
+    vehicle = dataclasses.replace(load_vehicle_model("mk_quad"), mass_kg=MASS, thrust_curve=CURVE)
+    assert isinstance(make_thrust_model(MASS, vehicle), CurveThrustModel)
     assert isinstance(make_thrust_model(MASS, None), HoverThrustModel)
 
 

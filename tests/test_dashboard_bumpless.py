@@ -67,7 +67,7 @@ def test_lock_step_cycle_through_every_offered_controller_is_bumpless(tmp_path):
     from gcs.dashboard.app import next_controller
     from gcs.station import GroundStation
     from gcs.trials import fast
-    from gcs.trials.config import load_trial, nominal_vehicle_params
+    from gcs.trials.config import load_trial, nominal_vehicle_model
     from plant_sim.link import MemoryPipe
     from tests.trial_files import still_air_gust_trial
 
@@ -81,7 +81,7 @@ def test_lock_step_cycle_through_every_offered_controller_is_bumpless(tmp_path):
     up, down = fast.link_impairments(cfg, 1)
     gcs_end, vehicle_end = MemoryPipe.pair(clock, up, down)
     runtime, vehicle = fast.build_sim(cfg, entry, 1, vehicle_end)
-    station = GroundStation(gcs_end, clock, "pi_eso", nominal_vehicle_params(cfg),
+    station = GroundStation(gcs_end, clock, "pi_eso", nominal_vehicle_model(cfg),
                             session_config=fast.session_config_for(cfg), rate_hz=50.0,
                             uplink_delay_s=cfg.link.uplink_delay_s)
     station.vehicle_clock_offset_s = 0.0

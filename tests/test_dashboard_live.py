@@ -44,7 +44,7 @@ def live_station(udp_ports, tmp_path):
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     api_port, api_remote, gcs_port, gcs_remote, control_port = udp_ports(5)
     argv = [sys.executable, "-m", "plant_sim.cli", "serve", "--vehicle", "mk_quad",
@@ -58,7 +58,7 @@ def live_station(udp_ports, tmp_path):
     try:
         from gcs.link.sidechannel import SimSideChannel
         simctl = SimSideChannel(control_port, period_s=0.2)
-        station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle("mk_quad"),
+        station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle_model("mk_quad"),
                                 tlog_path=tmp_path / "dash.tlog", simctl=simctl)
         runner = RealtimeRunner(station).start()
         yield runner, station, proc, control_port

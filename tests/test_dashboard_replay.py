@@ -157,10 +157,10 @@ def test_side_channel_and_station_know_when_the_sim_has_no_fans():
 
     from gcs.station import GroundStation
     from plant_sim.link import MemoryPipe
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     gcs_end, _ = MemoryPipe.pair(lambda: 0.0)
-    station = GroundStation(gcs_end, lambda: 0.0, "pi", load_vehicle("mk_quad"))
+    station = GroundStation(gcs_end, lambda: 0.0, "pi", load_vehicle_model("mk_quad"))
     assert station.fans_state() is None
     station.simctl = type("Ctl", (), {"has_fans": False, "fans_on": None})()
     assert station.fans_state() == "none"

@@ -46,10 +46,10 @@ def test_mocap_dropout_is_a_fault_and_the_station_holds(sim_vehicle):
     from gcs.mocap.natnet import NatNetSource
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     transport = MavutilTransport(sim_vehicle.pymavlink_url)
-    station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle("mk_quad"))
+    station = GroundStation(transport, time.monotonic, "pi_eso", load_vehicle_model("mk_quad"))
     source = NatNetSource(sim_vehicle.natnet_url, time.monotonic)
     station.attach_mocap(source)
     runner = RealtimeRunner(station).start()

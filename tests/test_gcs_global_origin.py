@@ -10,6 +10,7 @@ from gcs.link.frames import scan
 from gcs.offboard import SessionConfig
 from gcs.station import GroundStation
 from plant_sim.link import LinkImpairment, MemoryPipe
+from gcs.control.vehicle_model import load_vehicle_model
 from plant_sim.params import load_vehicle
 from plant_sim.runtime import SimRuntime
 from plant_sim.vehicle import SimVehicle
@@ -42,7 +43,7 @@ def _fly_then_hold(gps: bool, config: SessionConfig | None = None):
     vehicle = SimVehicle(params, seed=1)
     runtime = SimRuntime.build(vehicle, {"api": vehicle_end})
     transport = _Recording(gcs_end)
-    station = GroundStation(transport, clock, "px4_cascade", params, session_config=config)
+    station = GroundStation(transport, clock, "px4_cascade", load_vehicle_model("mk_quad"), session_config=config)
 
     def step(seconds: float) -> None:
         for _ in range(int(round(seconds * 50))):

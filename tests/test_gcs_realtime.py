@@ -10,7 +10,7 @@ import time
 from gcs.realtime import RealtimeRunner, install_signal_handlers
 from gcs.station import GroundStation
 from plant_sim.link import LinkImpairment, MemoryPipe
-from plant_sim.params import load_vehicle
+from gcs.control.vehicle_model import load_vehicle_model
 
 
 class FlakyTransport:
@@ -35,7 +35,7 @@ class FlakyTransport:
 
 def make_station(fail: int = 0):
     gcs_end, vehicle_end = MemoryPipe.pair(time.monotonic, LinkImpairment(), LinkImpairment())
-    station = GroundStation(FlakyTransport(gcs_end, fail), time.monotonic, "pi", load_vehicle("mk_quad"))
+    station = GroundStation(FlakyTransport(gcs_end, fail), time.monotonic, "pi", load_vehicle_model("mk_quad"))
     return station, vehicle_end
 
 
@@ -118,7 +118,7 @@ def test_runner_steps_on_each_pose_arrival_and_on_the_watchdog_without_one():
     from quadcommon.process import free_udp_ports
 
     port, = free_udp_ports(1)
-    station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle("mk_quad"))
+    station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle_model("mk_quad"))
     runner = RealtimeRunner(station)
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

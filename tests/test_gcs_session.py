@@ -12,6 +12,7 @@ import math
 
 import pytest
 
+from gcs.control.vehicle_model import load_vehicle_model
 from gcs.link.frames import MSG_SET_ATTITUDE_TARGET, scan
 from gcs.offboard import SessionConfig
 from gcs.station import GroundStation
@@ -21,6 +22,7 @@ from plant_sim.runtime import SimRuntime
 from plant_sim.vehicle import SimVehicle
 
 PARAMS = load_vehicle("mk_quad")
+MODEL = load_vehicle_model("mk_quad")   # the same file as the ground station knows it
 RATE = 50.0
 
 
@@ -59,7 +61,7 @@ class Rig:
         self.vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
         self.runtime = SimRuntime.build(self.vehicle, {"api": vehicle_end})
         self.transport = GatedTransport(gcs_end)
-        self.station = GroundStation(self.transport, clock, controller, PARAMS, session_config=session_config)
+        self.station = GroundStation(self.transport, clock, controller, MODEL, session_config=session_config)
         self.states: list[str] = []
         self.records = []
 

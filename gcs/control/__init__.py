@@ -19,7 +19,7 @@ Map (all forces in N, world NED; see each module's docstring for its equations):
 * ``plugins``     FeedbackLaw / Estimator (Protocols), register_feedback / register_estimator
                   (each piece registers its ``law`` / ``kind`` with a from_config in its own module).
 * ``registry``    CONTROLLER_NAMES (the controllers/*.toml on the config search path), make_controller(name, mass_kg, config=None, overrides=None, dt=0.02,
-                  *, vehicle_params=None, uplink_delay=None, clock=None), PAPER_VARIANTS.
+                  *, vehicle=None, uplink_delay=None, clock=None), PAPER_VARIANTS.
 * ``plant``       a tiny delayed/lagged point-mass plant for tests and benches.
 
 Typical use (what gcs.station does every 50 Hz tick)::
@@ -27,10 +27,12 @@ Typical use (what gcs.station does every 50 Hz tick)::
     from gcs.control.registry import make_controller
     from gcs.control.setpoint import SetpointBuilder
     from gcs.control.thrust_model import make_thrust_model
+    from gcs.control.vehicle_model import load_vehicle_model
 
-    tm = make_thrust_model(params.mass_kg, params)               # P_V of the vehicle
-    builder = SetpointBuilder(params.mass_kg, tm, max_tilt_deg=45)
-    ctl = make_controller("pi_eso", params.mass_kg, hover_thrust_fn=tm.hover_norm)
+    vehicle = load_vehicle_model("mk_quad")                      # what the station knows of it
+    tm = make_thrust_model(vehicle.mass_kg, vehicle)             # P_V of the vehicle
+    builder = SetpointBuilder(vehicle.mass_kg, tm, max_tilt_deg=45)
+    ctl = make_controller("pi_eso", vehicle.mass_kg, hover_thrust_fn=tm.hover_norm, vehicle=vehicle)
     ctl.reset(meas)                                              # bumpless start (hover)
     out = ctl.update(meas, ref, 0.02)                            # out.force_ned = u_T
     sp = builder.build(out.force_ned, ref.yaw, meas.battery_v)   # sp.q_wxyz, sp.thrust_norm

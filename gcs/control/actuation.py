@@ -19,8 +19,8 @@ The felt force is F = T · n with n the modelled thrust direction (n_z = −√(
 Each system is kept in modal coordinates (A = V Λ V⁻¹, computed once per gain set), so a segment
 of any length h with constant input is advanced exactly:  z ← z_ss + e^{Λh} (z − z_ss),  and its
 output integral is exact too. Nothing is counted in ticks: the result is a continuous function of
-the timestamps. All gains come from ``plant_sim.params.VehicleParams`` (the vehicle file), so the
-model follows whatever tuning the vehicle holds.
+the timestamps. All gains come from the station's ``gcs.control.vehicle_model.VehicleModel`` (the
+vehicle file), so the model follows whatever tuning the vehicle holds.
 """
 
 from __future__ import annotations
@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.control.base import GRAVITY
+from gcs.control.vehicle_model import VehicleModel
+from px4lib.airframe import MIX_PITCH, MIX_ROLL, rotor_positions_frd
 
 ROLL, PITCH = 0, 1
 
@@ -179,7 +181,7 @@ def _instant() -> _Instant:
 class ActuationDynamics:
     """The vehicle's actuation path from its parameters: ESC lag (collective) and the two tilt loops.
 
-    ``vehicle_params`` is a ``plant_sim.params.VehicleParams`` (the file the station flies with).
+    ``vehicle`` is the station's :class:`VehicleModel` (the file the station flies with).
     ``systems(voltage_V)`` returns (collective, heading-x, heading-y) ModalSystems for the battery
     voltage (the torque authority scales with (V/V_ref)²), on a 1 % grid of that scale with hysteresis.
     ``polar``: the felt force is T · n (collective times thrust direction), not per-axis.
@@ -187,24 +189,21 @@ class ActuationDynamics:
 
     polar = True
 
-    def __init__(self, vehicle_params) -> None:
-        from plant_sim.autopilot.mixer import MIX_PITCH, MIX_ROLL
-        from plant_sim.rotors import rotor_positions_frd
-
-        p = vehicle_params
+    def __init__(self, vehicle: VehicleModel) -> None:
+        p = vehicle
         g = p.gains
         self.params = p
         self.esc_tau_s = float(p.esc_tau_up_s)
         self.dgyro_cutoff_hz = float(g.dgyro_cutoff_hz)
         pos = rotor_positions_frd(p.arm_length_m)
-        J = p.inertia_matrix
+        J = p.inertia_diag_kgm2
         scale_roll = float(np.sum(MIX_ROLL * -pos[:, 1])) * p.max_thrust_N
         scale_pitch = float(np.sum(MIX_PITCH * pos[:, 0])) * p.max_thrust_N
 
         def axis(i: int, scale: float) -> AxisGains:
             k = g.rate_k[i]
             return AxisGains(g.att_p[i], k * g.rate_p[i], k * g.rate_i[i], k * g.rate_d[i], g.rate_ff[i],
-                             float(J[i, i]), scale)
+                             float(J[i]), scale)
 
         self.roll = axis(0, scale_roll)
         self.pitch = axis(1, scale_pitch)
@@ -213,7 +212,7 @@ class ActuationDynamics:
         self._f_real = float(p.thrust_quadratic_factor)
         self._f_ap = float(g.thr_mdl_fac)
         self._weight = float(p.mass_kg) * GRAVITY
-        self._tmax_total = float(p.max_thrust_N) * int(getattr(p, "rotor_count", 4))
+        self._tmax_total = float(p.max_thrust_N) * int(p.rotor_count)
         self._collective = first_order(self.esc_tau_s)
         self._cache: dict[int, tuple[ModalSystem, ModalSystem, ModalSystem]] = {}
         self._key: int | None = None

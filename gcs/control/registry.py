@@ -22,7 +22,8 @@ Config layout::
     [test]       what the test suite expects of it (e.g. step_force_max_m); ignored when building
 
 The observers' input model (``input_model = "delay_lag"``) holds no hand-set constant: the actuator
-response comes from ``vehicle_params`` (the vehicle file: ESC τ, attitude/rate gains, inertia; see
+response comes from ``vehicle`` (the station's VehicleModel of the vehicle file: ESC τ, attitude/rate
+gains, inertia; see
 gcs.control.actuation) and the delay from ``uplink_delay`` (the trial's link, or the link's
 measured TIMESYNC round trip in ``gcs fly``, see gcs.station). ``NAME_paper`` (PAPER_VARIANTS) is NAME with
 ``input_model = "paper"``: seed 003's observers as written (the commanded force felt at once).
@@ -49,6 +50,7 @@ from gcs.control.setpoint import ForceLimits
 from gcs.control.estimators.base import NoEstimator
 from gcs.control.estimators.do import DisturbanceObserver
 from gcs.control.feedback.pi import PiFeedback
+from gcs.control.vehicle_model import VehicleModel, load_vehicle_model
 from flightlaws.gains import pd_gains, pi_gains
 from quadcommon.configfile import ConfigError, Section, known_presets, resolve_config
 
@@ -142,15 +144,15 @@ def controller_document(name: str) -> dict[str, Any]:
 
 def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
                     overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
-                    hover_thrust_fn=None, vehicle_params=None, uplink_delay=None,
+                    hover_thrust_fn=None, vehicle: VehicleModel | None = None, uplink_delay=None,
                     clock=None, **extra: Any) -> PositionController:
     """Build a controller. ``name`` must be in CONTROLLER_NAMES (or PAPER_VARIANTS) unless ``config``
     is given (a TOML file, or the name of a preset, used under the label ``name``).
 
     ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
     period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
-    The observers' delay_lag input model uses ``vehicle_params`` (plant_sim.params.VehicleParams;
-    None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
+    The observers' delay_lag input model uses ``vehicle`` (the station's
+    gcs.control.vehicle_model.VehicleModel; None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
     current estimate or None; None: 0) and ``clock`` (the station clock stamping each command's
     send time; None: the measurement's time). Other keyword arguments reach the builders as
     ``BuildContext.extra``.
@@ -171,7 +173,7 @@ def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
         raise ConfigError(path, "dt", f"must be > 0 (got {dt!r})")
     root = _load(path, overrides)
     extra = dict(extra, hover_thrust_fn=hover_thrust_fn)
-    return _build(name, float(mass_kg), root, dt, extra, _Actuation(vehicle_params, uplink_delay, clock))
+    return _build(name, float(mass_kg), root, dt, extra, _Actuation(vehicle, uplink_delay, clock))
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -189,8 +191,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
 class _Actuation:
     """What the delay_lag input model needs, resolved only when a controller uses it."""
 
-    def __init__(self, vehicle_params, uplink_delay, clock) -> None:
-        self.vehicle_params = vehicle_params
+    def __init__(self, vehicle: VehicleModel | None, uplink_delay, clock) -> None:
+        self.vehicle = vehicle
         self.uplink_delay = uplink_delay
         self.clock = clock
 
@@ -202,10 +204,9 @@ class _Actuation:
         delay = self.uplink_delay if self.uplink_delay is not None else 0.0
         return cls("delay_lag", ActuationDynamics(self.resolved_params()), UplinkDelay(delay))
 
-    def resolved_params(self):
-        from plant_sim.params import load_vehicle
-
-        return self.vehicle_params if self.vehicle_params is not None else load_vehicle(DEFAULT_VEHICLE)
+    def resolved_params(self) -> VehicleModel:
+        """The station's vehicle model (the DEFAULT_VEHICLE preset when the caller gave none)."""
+        return self.vehicle if self.vehicle is not None else load_vehicle_model(DEFAULT_VEHICLE)
 
     def nominal_delay(self) -> float:
         """The uplink delay now (s): the number, or the source's current value (None → 0)."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 from gcs.control.base import GRAVITY, Vec3
+from gcs.control.vehicle_model import VehicleModel
 from px4lib.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
 from px4lib.thrust_curve import ThrustCurve
 
@@ -35,11 +36,9 @@ class CurveThrustModel:
         self.fac = curve.quadratic_factor if autopilot_thr_mdl_fac is None else autopilot_thr_mdl_fac
 
     @classmethod
-    def from_vehicle(cls, params) -> "CurveThrustModel":
-        """From a plant_sim VehicleParams-like object (mass_kg, thrust_curve, rotor_count, gains.thr_mdl_fac)."""
-        gains = getattr(params, "gains", None)
-        fac = getattr(gains, "thr_mdl_fac", None) if gains is not None else None
-        return cls(params.mass_kg, params.thrust_curve, getattr(params, "rotor_count", 4), fac)
+    def from_vehicle(cls, vehicle: VehicleModel) -> "CurveThrustModel":
+        """From the station's vehicle model (mass, per-rotor curve, rotor count, the autopilot's THR_MDL_FAC)."""
+        return cls(vehicle.mass_kg, vehicle.thrust_curve, vehicle.rotor_count, vehicle.gains.thr_mdl_fac)
 
     def _voltage(self, voltage_V: float) -> float:
         return voltage_V if (voltage_V == voltage_V and voltage_V > 0.0) else self.curve.v_ref_V
@@ -122,8 +121,9 @@ class HoverThrustModel:
 ThrustModel = CurveThrustModel | HoverThrustModel
 
 
-def make_thrust_model(mass_kg: float, vehicle_params=None, hover_thrust_init: float = 0.5) -> ThrustModel:
-    """The curve model when the vehicle's parameters are known, else the learned hover-thrust model."""
-    if vehicle_params is not None and getattr(vehicle_params, "thrust_curve", None) is not None:
-        return CurveThrustModel.from_vehicle(vehicle_params)
+def make_thrust_model(mass_kg: float, vehicle: VehicleModel | None = None,
+                      hover_thrust_init: float = 0.5) -> ThrustModel:
+    """The curve model when the vehicle is known, else the learned hover-thrust model (mass in kg)."""
+    if vehicle is not None:
+        return CurveThrustModel.from_vehicle(vehicle)
     return HoverThrustModel(mass_kg, hover_thrust_init)

@@ -11,7 +11,31 @@ simulated vehicle, to show the wind it applies and to switch its fans.
 from __future__ import annotations
 
 import json
+import select
 import socket
+import time
+
+
+def query(port: int, cmd: str, host: str = "127.0.0.1", timeout_s: float = 0.5) -> dict:
+    """One blocking request/reply on the side channel, on its own socket (for an end-of-flight summary,
+    never from ``tick()``). Returns the sim's reply; TimeoutError when none arrives within ``timeout_s``
+    (s), RuntimeError when the sim answers ``ok: false``."""
+    request_id = 1
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.sendto(json.dumps({"cmd": cmd, "id": request_id}).encode(), (host, int(port)))
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0.0:
+            if not select.select([sock], [], [], left)[0]:
+                break
+            try:
+                reply = json.loads(sock.recv(65507).decode("utf-8"))
+            except (ValueError, UnicodeDecodeError):
+                continue
+            if isinstance(reply, dict) and reply.get("id") == request_id:
+                if not reply.get("ok"):
+                    raise RuntimeError(str(reply.get("error", "request failed")))
+                return reply
+    raise TimeoutError(f"sim control port {port}: no answer to {cmd!r} within {timeout_s:g} s")
 
 
 def _vec3(value, default):

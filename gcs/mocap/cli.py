@@ -66,10 +66,9 @@ def summary(station) -> dict | None:
     addr = getattr(station.simctl, "addr", None)
     if addr is not None:
         try:
-            from plant_sim.simctl import SimControlClient
+            from gcs.link.sidechannel import query
 
-            with SimControlClient(addr[1], timeout_s=0.5) as client:
-                out["vehicle_external_vision"] = client.status().get("external_vision")
+            out["vehicle_external_vision"] = query(addr[1], "status", timeout_s=0.5).get("external_vision")
         except Exception as exc:  # the sim may be gone; the summary is still written
             out["vehicle_external_vision"] = {"error": str(exc)}
     return out

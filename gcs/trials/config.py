@@ -478,11 +478,12 @@ def vehicle_params(cfg: TrialConfig):
     return vehicle_from_section(Section(doc, path, ""), path.stem)
 
 
-def nominal_vehicle_params(cfg: TrialConfig):
-    """The vehicle as the ground station knows it (mass, thrust curve): the preset, unmodified."""
-    from plant_sim.params import load_vehicle
+def nominal_vehicle_model(cfg: TrialConfig):
+    """The vehicle as the ground station knows it (gcs.control.vehicle_model.VehicleModel: mass, thrust
+    curve, autopilot gains): the preset, unmodified (no drag gain or mocap overrides)."""
+    from gcs.control.vehicle_model import load_vehicle_model
 
-    return load_vehicle(cfg.vehicle)
+    return load_vehicle_model(cfg.vehicle)
 
 
 def _toml_value(v: Any) -> str:

@@ -29,7 +29,7 @@ import math
 import time
 
 from gcs.trials.config import (ControllerEntry, DisturbanceConfig, ReferenceConfig, TrialConfig,
-                               nominal_vehicle_params, vehicle_params)
+                               nominal_vehicle_model, vehicle_params)
 from gcs.trials.metrics import CrashLimits, score
 from gcs.trials.recorder import Recorder
 from gcs.trials.report import RunResult
@@ -353,7 +353,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     up, down = link_impairments(cfg, seed)
     gcs_end, vehicle_end = MemoryPipe.pair(clock, up, down)
     runtime, vehicle = build_sim(cfg, entry, seed, vehicle_end, stream_phase_s=stream_phase_s)
-    station = GroundStation(gcs_end, clock, entry.name, nominal_vehicle_params(cfg),
+    station = GroundStation(gcs_end, clock, entry.name, nominal_vehicle_model(cfg),
                             tlog_path=tlog_path, tlog_time_base=TIME_BASE_SIMULATED if tlog_path else None,
                             session_config=session_config_for(cfg),
                             controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
@@ -421,7 +421,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
         if close:
             close()
     record = rec.record()
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_model(cfg).mass_kg, limits,
                            cfg.metrics.quiet_window_s)
     crash = crash or not_ready
     wall = time.perf_counter() - wall0

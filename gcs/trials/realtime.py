@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml, nominal_vehicle_params, vehicle_document
+from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml, nominal_vehicle_model, vehicle_document
 from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitude_eso_for, crash_limits,
                              follow_path, session_config_for)
 from gcs.trials.metrics import TrialRecord, score
@@ -158,7 +158,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
                     state["installed"] = True
 
             transport = MavutilTransport(f"udpin:127.0.0.1:{api_remote}")
-            station = GroundStation(transport, clock, entry.name, nominal_vehicle_params(cfg), tlog_path=tlog_path,
+            station = GroundStation(transport, clock, entry.name, nominal_vehicle_model(cfg), tlog_path=tlog_path,
                                     session_config=session_config_for(cfg),
                                     controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
                                     on_step=on_step,
@@ -186,7 +186,7 @@ def run_realtime(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path:
         raise RuntimeError("the sim's truth log is empty")
     record = record_from_truth(samples, cfg, steps)
     limits = crash_limits(cfg)
-    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_params(cfg).mass_kg, limits,
+    metrics, crash = score(record, cfg.metrics.window_s, nominal_vehicle_model(cfg).mass_kg, limits,
                            cfg.metrics.quiet_window_s)
     crash = crash or state.get("not_ready")
     wall = time.perf_counter() - wall0

@@ -22,7 +22,7 @@ from plant_sim.link import LinkImpairment, MemoryPipe
 from quadcommon.process import free_udp_ports
 from plant_sim.runtime import SimRuntime
 from plant_sim.vehicle import SimVehicle
-from tests.test_gcs_session import PARAMS, RATE
+from tests.test_gcs_session import MODEL, PARAMS, RATE
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")
@@ -35,7 +35,7 @@ def _hover_over(uplink: LinkImpairment, downlink: LinkImpairment, seconds: float
     vehicle = SimVehicle(PARAMS, seed=1)
     vehicle.reset(position_ned=(0.0, 0.0, 0.0), yaw=0.0)
     runtime = SimRuntime.build(vehicle, {"api": vehicle_end})
-    station = GroundStation(gcs_end, clock, "pi", PARAMS)
+    station = GroundStation(gcs_end, clock, "pi", MODEL)
     station.takeoff(1.0)
     for _ in range(int(seconds * RATE)):
         t[0] += 1.0 / RATE

@@ -14,9 +14,9 @@ import pytest
 
 from gcs.control.setpoint import SetpointBuilder
 from gcs.control.thrust_model import make_thrust_model
-from plant_sim.params import load_vehicle
+from gcs.control.vehicle_model import load_vehicle_model
 
-PARAMS = load_vehicle("mk_quad")
+PARAMS = load_vehicle_model("mk_quad")
 
 
 def _tilt(q) -> float:

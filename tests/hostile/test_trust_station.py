@@ -115,10 +115,10 @@ def test_station_sends_only_to_its_vehicle_and_refuses_a_spoofer(station):
 def test_a_second_heartbeat_source_makes_the_station_hold(udp_ports):
     """GroundStation: the fault is an event and the session goes to Hold (a recorded hold request)."""
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     port, = udp_ports(1)
-    st = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle("mk_quad"))
+    st = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{port}"), time.monotonic, "pi", load_vehicle_model("mk_quad"))
     holds = []
     st.session.hold = lambda: holds.append(True)   # the session's own Hold is tested elsewhere
     st.link.on_trust_fault[:] = [lambda text: st.session.hold()]

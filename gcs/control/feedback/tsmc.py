@@ -17,9 +17,9 @@ so that ṡ = F(s) − M sign(s) + (estimation error), V = Σ k_t²/π tan(x) an
 
 from __future__ import annotations
 
-from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
 from flightlaws.gndob_axes import GeneralizedNdob
 from flightlaws.tan_sliding import TanSlidingSurface
+from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
 from gcs.control.setpoint import ForceLimits
 
 
