@@ -163,6 +163,15 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
                             " print(c.CONFIG_DIR)"], capture_output=True, text=True, cwd=work, env=env)
     gcs_file, config_dir = where.stdout.split()
     assert gcs_file.startswith(str(site)) and config_dir == str(site / "quadcommon" / "_configs")
+    # the installed station stands alone: it reads the packaged vehicle preset and never loads plant_sim
+    alone = subprocess.run([str(vpy), "-c", "import sys, gcs.station, gcs.fly, gcs.dashboard.app;"
+                            " from gcs.control.vehicle_model import load_vehicle_model;"
+                            " print(load_vehicle_model('mk_quad').source_file);"
+                            " print(sorted(m for m in sys.modules if m.split('.')[0] == 'plant_sim'))"],
+                           capture_output=True, text=True, cwd=work, env=env)
+    assert alone.returncode == 0, alone.stderr[-2000:]
+    vehicle_file, loaded = alone.stdout.split("\n")[:2]
+    assert vehicle_file == str(site / "quadcommon" / "_configs" / "vehicles" / "mk_quad.toml") and loaded == "[]"
     for prog in ("gcs", "plant-sim"):
         v = run(prog, "--version")
         assert v.returncode == 0 and v.stdout.strip() == f"{prog} {gcs.__version__} (quad-gcs)", v.stderr
