@@ -18,7 +18,7 @@ reports ``valid = False`` and returns a level hover-thrust vector (the caller de
 Frames and units: world NED (z down), SI units, thrust normalized 0..1 (1 = all rotors at full
 command), thrust *vector* in NED (hover: ``(0, 0, −Th)``). Plain Python floats only — this runs inside
 the fast simulation loop and in the ground station's ``px4_cascade`` controller (one algorithm, one
-implementation). No other plant_sim imports.
+implementation). Standard library only.
 """
 
 from __future__ import annotations
