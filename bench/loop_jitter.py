@@ -24,7 +24,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from plant_sim.process import free_udp_ports as free_ports  # noqa: E402
+from quadcommon.process import free_udp_ports as free_ports  # noqa: E402
 
 
 def main() -> int:
@@ -36,7 +36,7 @@ def main() -> int:
     from gcs.link.transport import MavutilTransport
     from gcs.realtime import RealtimeRunner
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
+    from gcs.control.vehicle_model import load_vehicle_model
 
     api, connect, gcs_port, gcs_remote = free_ports(4)
     sim = subprocess.Popen([sys.executable, "-m", "plant_sim.cli", "serve", "--api-port", str(api),
@@ -49,7 +49,7 @@ def main() -> int:
             print("plant-sim serve did not start:", line, sim.stdout.read(), file=sys.stderr)
             return 1
         station = GroundStation(MavutilTransport(f"udpin:127.0.0.1:{connect}"), time.monotonic, args.controller,
-                                load_vehicle("mk_quad"))
+                                load_vehicle_model("mk_quad"))
         starts: list[float] = []
         cpu: list[float] = []
         inner_tick = station.tick

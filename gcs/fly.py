@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from plant_sim.configfile import resolve_config
-from plant_sim.process import SimProcess, free_udp_ports, serve_argv
+from quadcommon.configfile import resolve_config
+from quadcommon.process import SimProcess, free_udp_ports, serve_argv
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14540"
 SITL_API_PORT, SITL_API_REMOTE, SITL_GCS_PORT, SITL_GCS_REMOTE = 14580, 14540, 18570, 14550
@@ -103,7 +103,7 @@ def fail(message: str, code: int = 1) -> int:
 def _argument_problem(args) -> str | None:
     """The first argument no flight can use (NaN, inf, negative, out of range, an unwritable output
     file), as "--flag: reason"; None when all are fine. Checked before any socket or process."""
-    from plant_sim.serve import output_file_problem
+    from quadcommon.clitools import output_file_problem
 
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         return f"--timeout must be a finite number of seconds > 0 (got {args.timeout})"
@@ -166,8 +166,8 @@ def run(args: argparse.Namespace) -> int:
     from gcs.link.transport import MavutilTransport, check_url
     from gcs.offboard import SessionConfig
     from gcs.realtime import RealtimeRunner, install_signal_handlers
+    from gcs.control.vehicle_model import load_vehicle_model
     from gcs.station import GroundStation
-    from plant_sim.params import load_vehicle
 
     # ---- bad input first (exit 2), before anything starts --------------------------------------
     if args.controller not in CONTROLLER_NAMES:
@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
     from gcs.link.signing import use_key_file
 
     use_key_file(getattr(args, "signing_key", None))  # ConfigError (file, reason) → exit 2; GcsLink signs
-    params = load_vehicle(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper
+    vehicle = load_vehicle_model(args.vehicle)  # ConfigError → exit 2 via the CLI wrapper (--sim: the sim checks the rest)
     if args.wind:
         args.wind = str(resolve_config(args.wind, "winds"))  # preset name or file; ConfigError → exit 2
     session_config = SessionConfig(land_mode=args.land_mode)
@@ -210,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
     # the controller config is checked (ConfigError → exit 2) before any socket or process exists
     from gcs.control.registry import make_controller
 
-    make_controller(args.controller, params.mass_kg, config=args.controller_config)
+    make_controller(args.controller, vehicle.mass_kg, config=args.controller_config)
     try:
         transport = MavutilTransport(args.connect, source_system=args.sysid, source_component=args.compid)
     except (OSError, ValueError) as exc:
@@ -218,7 +218,7 @@ def run(args: argparse.Namespace) -> int:
     sim: SimProcess | None = None
     mocap = None
     try:
-        station = GroundStation(transport, time.monotonic, args.controller, params, tlog_path=args.tlog,
+        station = GroundStation(transport, time.monotonic, args.controller, vehicle, tlog_path=args.tlog,
                                 session_config=session_config, controller_config=args.controller_config,
                                 sysid=args.sysid, compid=args.compid)
     except Exception:
@@ -330,7 +330,7 @@ def true_hover_errors(truth_path, t0_station: float, t1_station: float, offset_s
 
     ``offset_s`` maps the vehicle's clock onto the station's (station = vehicle + offset, the
     station's receive − sample minimum); ``reference(t_station)`` gives the reference position."""
-    from plant_sim.truthlog import read_truth_log
+    from quadcommon.truthlog import read_truth_log
 
     _, samples = read_truth_log(truth_path)
     rows = [r for r in samples if "t" in r and r.get("position_ned") and None not in r["position_ned"]]

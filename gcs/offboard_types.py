@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from plant_sim.records import fast_frozen_init
+from quadcommon.records import fast_frozen_init
 
 Vec3 = tuple[float, float, float]
 
@@ -59,7 +59,7 @@ class SessionConfig:
     global_origin: tuple[float, float, float] | None = (47.397742, 8.545594, 488.0)
 
 
-@fast_frozen_init  # built every control tick (see plant_sim.records)
+@fast_frozen_init  # built every control tick (see quadcommon.records)
 @dataclass(frozen=True)
 class ReferencePoint:
     """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""

@@ -14,7 +14,8 @@ import pytest
 
 from gcs.trials.config import load_trial
 from gcs.trials.report import config_document
-from plant_sim.configfile import REPO_ROOT
+from quadcommon.configfile import REPO_ROOT
+from gcs.control.vehicle_model import load_vehicle_model
 from plant_sim.params import load_vehicle
 
 TRIAL = """
@@ -48,7 +49,7 @@ def test_the_vehicle_is_resolved_at_load_time_sim_and_station_sides(tmp_path):
     preset = load_vehicle(tmp_path / "vehicle.toml")
     v = cfg.vehicle
     assert v.file == tmp_path / "vehicle.toml" and v.drag_gain == 1.5
-    assert v.nominal == preset                                       # the station's model: the file as is
+    assert v.nominal == load_vehicle_model(tmp_path / "vehicle.toml")   # the station's model: the file as is
     assert v.params.drag_linear_Ns_per_m[0] == pytest.approx(1.5 * preset.drag_linear_Ns_per_m[0])
     assert v.params.rotor_drag_coeff_Ns_per_m == pytest.approx(1.5 * preset.rotor_drag_coeff_Ns_per_m)
     assert v.params.mocap.latency_s == 0.004 and preset.mocap.latency_s != 0.004
@@ -71,7 +72,7 @@ def test_runs_and_results_need_no_vehicle_file_after_loading(tmp_path):
     resolved = config_document(cfg)["vehicle_resolved"]
     assert resolved["file"] == str(tmp_path / "vehicle.toml")
     assert resolved["document"]["aero"]["rotor_drag_coeff_Ns_per_m"] == pytest.approx(
-        1.5 * cfg.vehicle.nominal.rotor_drag_coeff_Ns_per_m)
+        1.5 * load_vehicle(cfg.vehicle.file).rotor_drag_coeff_Ns_per_m)
 
 
 def test_variants_resolve_what_they_change(tmp_path):
@@ -82,7 +83,7 @@ def test_variants_resolve_what_they_change(tmp_path):
     assert tripled.drag_gain == 3.0 and tripled.vehicle.nominal == cfg.vehicle.nominal
     assert tripled.vehicle.params.drag_linear_Ns_per_m[0] == pytest.approx(2.0 * cfg.vehicle.params.drag_linear_Ns_per_m[0])
     other = cfg.with_vehicle("quad2kg")
-    assert other.vehicle.nominal == load_vehicle("quad2kg")
+    assert other.vehicle.nominal == load_vehicle_model("quad2kg")
     assert other.vehicle.params.mocap.latency_s == 0.004 and other.drag_gain == 1.5
     still = cfg.with_wind({})
     assert still.wind.still_air and still.wind.build(1) is None and not cfg.wind.still_air

@@ -1,7 +1,7 @@
 """Controllers by name: ``make_controller(name, mass_kg, config=None, overrides=None, dt=0.02)``.
 
 A controller is a config file ``configs/controllers/<name>.toml`` (found through
-plant_sim.configfile.resolve_config: ``--config-dir`` folders and ``$QUAD_GCS_CONFIG_PATH`` first,
+quadcommon.configfile.resolve_config: ``--config-dir`` folders and ``$QUAD_GCS_CONFIG_PATH`` first,
 then the bundled presets) that names one feedback law and one estimator and their *rule parameters*
 (seed 003 section V: tr95_s, xi, observer_hz, gamma, nu, ...); the gains are computed from them.
 The laws and estimators are plug-ins (gcs.control.plugins): each registers its ``law`` / ``kind``
@@ -9,7 +9,7 @@ with a ``from_config(section, ctx)`` in its own module; this module only compose
 come from the config files and the pieces from the plug-in registry. ``config`` may be another TOML
 file with the same layout; ``overrides`` changes keys before reading, as a nested dict
 (``{"feedback": {"tr95_s": 2.0}}``) or dotted keys (``{"feedback.tr95_s": 2.0}``). Every problem is
-a plant_sim.configfile.ConfigError naming the file, the key and the reason (exit code 2 in the CLIs).
+a quadcommon.configfile.ConfigError naming the file, the key and the reason (exit code 2 in the CLIs).
 
 Config layout::
 
@@ -22,7 +22,8 @@ Config layout::
     [test]       what the test suite expects of it (e.g. step_force_max_m); ignored when building
 
 The observers' input model (``input_model = "delay_lag"``) holds no hand-set constant: the actuator
-response comes from ``vehicle_params`` (the vehicle file: ESC τ, attitude/rate gains, inertia; see
+response comes from ``vehicle`` (the station's VehicleModel of the vehicle file: ESC τ, attitude/rate
+gains, inertia; see
 gcs.control.actuation) and the delay from ``uplink_delay`` (the trial's link, or the link's
 measured TIMESYNC round trip in ``gcs fly``, see gcs.station). ``NAME_paper`` (PAPER_VARIANTS) is NAME with
 ``input_model = "paper"``: seed 003's observers as written (the commanded force felt at once).
@@ -49,8 +50,9 @@ from gcs.control.setpoint import ForceLimits
 from gcs.control.estimators.base import NoEstimator
 from gcs.control.estimators.do import DisturbanceObserver
 from gcs.control.feedback.pi import PiFeedback
-from gcs.control.gains import pd_gains, pi_gains
-from plant_sim.configfile import ConfigError, Section, known_presets, resolve_config
+from gcs.control.vehicle_model import VehicleModel, load_vehicle_model
+from flightlaws.gains import pd_gains, pi_gains
+from quadcommon.configfile import ConfigError, Section, known_presets, resolve_config
 
 PAPER_SUFFIX = "_paper"
 DEFAULT_VEHICLE = "mk_quad"   # the actuation model's vehicle when the caller gives none
@@ -142,15 +144,15 @@ def controller_document(name: str) -> dict[str, Any]:
 
 def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
                     overrides: dict[str, Any] | None = None, dt: float = 0.02, *,
-                    hover_thrust_fn=None, vehicle_params=None, uplink_delay=None,
+                    hover_thrust_fn=None, vehicle: VehicleModel | None = None, uplink_delay=None,
                     clock=None, **extra: Any) -> PositionController:
     """Build a controller. ``name`` must be in CONTROLLER_NAMES (or PAPER_VARIANTS) unless ``config``
     is given (a TOML file, or the name of a preset, used under the label ``name``).
 
     ``mass_kg`` is the mass the controller assumes (Assumption 2); ``dt`` the nominal control
     period (s); ``hover_thrust_fn(voltage) -> normalized hover thrust`` is used by px4_cascade.
-    The observers' delay_lag input model uses ``vehicle_params`` (plant_sim.params.VehicleParams;
-    None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
+    The observers' delay_lag input model uses ``vehicle`` (the station's
+    gcs.control.vehicle_model.VehicleModel; None: the DEFAULT_VEHICLE preset), ``uplink_delay`` (s: a number, or a callable returning the
     current estimate or None; None: 0) and ``clock`` (the station clock stamping each command's
     send time; None: the measurement's time). Other keyword arguments reach the builders as
     ``BuildContext.extra``.
@@ -171,7 +173,7 @@ def make_controller(name: str, mass_kg: float, config: str | Path | None = None,
         raise ConfigError(path, "dt", f"must be > 0 (got {dt!r})")
     root = _load(path, overrides)
     extra = dict(extra, hover_thrust_fn=hover_thrust_fn)
-    return _build(name, float(mass_kg), root, dt, extra, _Actuation(vehicle_params, uplink_delay, clock))
+    return _build(name, float(mass_kg), root, dt, extra, _Actuation(vehicle, uplink_delay, clock))
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
@@ -189,8 +191,8 @@ def _read_toml(path: Path) -> dict[str, Any]:
 class _Actuation:
     """What the delay_lag input model needs, resolved only when a controller uses it."""
 
-    def __init__(self, vehicle_params, uplink_delay, clock) -> None:
-        self.vehicle_params = vehicle_params
+    def __init__(self, vehicle: VehicleModel | None, uplink_delay, clock) -> None:
+        self.vehicle = vehicle
         self.uplink_delay = uplink_delay
         self.clock = clock
 
@@ -202,10 +204,9 @@ class _Actuation:
         delay = self.uplink_delay if self.uplink_delay is not None else 0.0
         return cls("delay_lag", ActuationDynamics(self.resolved_params()), UplinkDelay(delay))
 
-    def resolved_params(self):
-        from plant_sim.params import load_vehicle
-
-        return self.vehicle_params if self.vehicle_params is not None else load_vehicle(DEFAULT_VEHICLE)
+    def resolved_params(self) -> VehicleModel:
+        """The station's vehicle model (the DEFAULT_VEHICLE preset when the caller gave none)."""
+        return self.vehicle if self.vehicle is not None else load_vehicle_model(DEFAULT_VEHICLE)
 
     def nominal_delay(self) -> float:
         """The uplink delay now (s): the number, or the source's current value (None → 0)."""

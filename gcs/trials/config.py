@@ -1,6 +1,6 @@
 """Trial files: one TOML file describes a whole scripted experiment.
 
-Read through :class:`plant_sim.configfile.Section`, so a bad file raises
+Read through :class:`quadcommon.configfile.Section`, so a bad file raises
 ``ConfigError(file, key, reason)`` and the CLI exits with code 2. Layout (all keys shown in
 ``configs/trials/hover_wind.toml``, the canonical one)::
 
@@ -54,11 +54,12 @@ def vehicle_params(cfg: TrialConfig):
     return cfg.vehicle.params
 
 
-def nominal_vehicle_params(cfg: TrialConfig):
-    """The vehicle as the ground station knows it (the preset, unmodified): ``cfg.vehicle.nominal``."""
+def nominal_vehicle_model(cfg: TrialConfig):
+    """The vehicle as the ground station knows it (``gcs.control.vehicle_model.VehicleModel``: the
+    preset, unmodified): ``cfg.vehicle.nominal``."""
     return cfg.vehicle.nominal
 
 
 __all__ = ["DRAG_KEYS", "REFERENCE_KINDS", "ControllerEntry", "DisturbanceConfig", "LinkConfig", "MetricsConfig",
            "ReferenceConfig", "TrialConfig", "TrialVehicle", "WindConfig", "dumps_toml", "load_trial",
-           "nominal_vehicle_params", "vehicle_document", "vehicle_params"]
+           "nominal_vehicle_model", "vehicle_document", "vehicle_params"]

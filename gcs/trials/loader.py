@@ -16,7 +16,7 @@ from typing import Any
 from gcs.trials.schema import (ControllerEntry, DisturbanceConfig, LinkConfig, MetricsConfig, ReferenceConfig,
                                REFERENCE_KINDS, TrialConfig, WindConfig)
 from gcs.trials.trial_vehicle import TrialVehicle
-from plant_sim.configfile import ConfigError, Section, load_toml, resolve_config
+from quadcommon.configfile import ConfigError, Section, load_toml, resolve_config
 
 
 def _sines(sec: Section, key: str) -> tuple[tuple[int, float, float, float], ...]:

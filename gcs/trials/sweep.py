@@ -46,7 +46,7 @@ from gcs.trials.sweep_grid import (SPECIAL_AXES, Axis, Point, SweepConfig, grid,
                                    point_documents, trial_config)
 from gcs.trials.sweep_merge import PLOTTED, merge, plot_sweep
 from gcs.trials.sweep_tasks import done_ids, run_point, run_sweep, tasks_for
-from plant_sim.configfile import ConfigError
+from quadcommon.configfile import ConfigError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -8,8 +8,9 @@ everything the runners need from it:
   runner writes it to a file for ``plant-sim serve --vehicle FILE`` and results.json records it,
   so both modes fly the identical vehicle;
 - ``params``: the simulated vehicle's ``VehicleParams``, built from that document (fast runner);
-- ``nominal``: the vehicle as the ground station knows it (mass, thrust curve): the preset itself,
-  without the trial's changes.
+- ``nominal``: the vehicle as the ground station knows it
+  (:class:`gcs.control.vehicle_model.VehicleModel`: mass, thrust curve, autopilot gains), read from
+  the preset itself, without the trial's changes.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from plant_sim.configfile import Section
+from quadcommon.configfile import Section
 
 #: The [aero] keys the calibration gain multiplies (every air-relative drag term, so force and the
 #: centre-of-pressure torque scale together): the ONE calibrated constant of the project.
@@ -49,8 +50,9 @@ def apply_trial_changes(doc: dict[str, Any], drag_gain: float, mocap: dict[str, 
 class TrialVehicle:
     """The trial's ``[vehicle]``, its drag gain and mocap overrides, resolved from the vehicle file.
 
-    ``params`` (what the simulator flies) and ``nominal`` (what the station is told) are frozen
-    ``plant_sim.params.VehicleParams`` (SI); build one with :meth:`resolve`, which reads the file.
+    ``params`` (what the simulator flies) is a frozen ``plant_sim.params.VehicleParams`` and
+    ``nominal`` (what the station is told) a frozen ``gcs.control.vehicle_model.VehicleModel`` (SI);
+    build one with :meth:`resolve`, which reads the file.
     """
 
     name: str                           # preset name, or the vehicle file's absolute path
@@ -59,7 +61,7 @@ class TrialVehicle:
     mocap_overrides: dict[str, float]   # the trial's [mocap] keys (MocapParams names, SI)
     file: Path                          # the vehicle file that was read
     params: Any                         # plant_sim VehicleParams: the document below
-    nominal: Any                        # plant_sim VehicleParams: the preset, unmodified
+    nominal: Any                        # gcs VehicleModel: the preset, unmodified
     _document: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
 
     @classmethod
@@ -69,6 +71,7 @@ class TrialVehicle:
 
         Raises ConfigError naming the vehicle file, the key and the reason for a bad vehicle.
         """
+        from gcs.control.vehicle_model import vehicle_model_from_section
         from plant_sim.params import vehicle_document as _vehicle_file
         from plant_sim.params import vehicle_from_section
 
@@ -77,7 +80,7 @@ class TrialVehicle:
         path = Path(path)
         doc = apply_trial_changes(copy.deepcopy(raw), drag_gain, mocap)
         params = vehicle_from_section(Section(copy.deepcopy(doc), path, ""), path.stem)
-        nominal = vehicle_from_section(Section(raw, path, ""), path.stem)
+        nominal = vehicle_model_from_section(Section(raw, path, ""), path.stem)
         return cls(name=name, attitude_eso=attitude_eso, drag_gain=drag_gain, mocap_overrides=mocap,
                    file=path, params=params, nominal=nominal, _document=doc)
 
