@@ -156,3 +156,32 @@ def test_best_pred_design_meets_its_stated_margins():
     assert d.nominal_pm_deg >= 45.0 and d.worst_pm_deg >= 30.0
     assert 1.0 <= d.tr95_s <= 4.0 and 0.5 <= d.observer_hz <= 5.0
     assert math.isfinite(c.key_gains()["kf"])
+
+
+def test_beyond_controllers_are_plug_ins_composed_from_their_configs():
+    """l1 / indi are registered estimator kinds; [prediction] wraps any composed law; the phase-margin
+    rule's tr95 and f reach the PI and DO builders; misuse is a ConfigError naming the key."""
+    from gcs.control.plugins import estimator_kinds
+    from gcs.control.predictor import PredictedFeedback
+    from gcs.control.registry import make_controller
+    from plant_sim.configfile import ConfigError
+
+    assert {"l1", "indi"} <= set(estimator_kinds())
+    best = make_controller("best_pred", M, uplink_delay=0.04)
+    assert isinstance(best.feedback, PredictedFeedback)
+    assert best.key_gains()["tr95_s"] == pytest.approx(best.design.tr95_s)
+    assert best.estimator.observer_hz == pytest.approx(best.design.observer_hz)
+    assert best.feedback.kf > 0.0
+    assert make_controller("pi_pred_do", M, uplink_delay=0.04).feedback.kf == 0.0
+    assert not isinstance(make_controller("l1_ac", M).feedback, PredictedFeedback)
+    pd_pred = make_controller("indi", M, uplink_delay=0.04, overrides={"prediction.enabled": True})
+    assert isinstance(pd_pred.feedback, PredictedFeedback)
+    with pytest.raises(ConfigError, match="prediction"):
+        make_controller("pi_pred_do", M, overrides={"estimator.input_model": "paper"})
+    with pytest.raises(ConfigError, match="actuator_feedback"):
+        make_controller("indi", M, overrides={"prediction.actuator_feedback": True})
+    with pytest.raises(ConfigError, match="phase_margin_deg"):
+        make_controller("l1_ac", M, overrides={"prediction.phase_margin_deg": 45.0,
+                                               "prediction.delay_range_s": [0.02, 0.08]})
+    with pytest.raises(ConfigError, match="prediction"):
+        make_controller("px4_cascade", M, overrides={"prediction.enabled": True})

@@ -61,6 +61,14 @@ class BuildContext:
     estimator_kind: str = "none"    # [estimator] kind of the same config (feedback laws may depend on it)
     estimator: Any = None           # the [estimator] Section (e.g. ADRC reads observer_hz from it)
     extra: dict[str, Any] = field(default_factory=dict)   # hover_thrust_fn, ...
+    # the config's [prediction] table (gcs.control.predictor.PredictionSpec) or None
+    prediction: Any = None
+
+    @property
+    def design(self) -> Any:
+        """The design rule's result when [prediction] asks for one (gcs.control.delay_design.PredDoDesign:
+        tr95_s, observer_hz), else None: the PI and DO builders take those values from it, not the config."""
+        return getattr(self.prediction, "design", None)
 
     def observer_hz(self, sec=None, default: float = 1.1) -> float:
         """``observer_hz`` of ``sec`` (default: the estimator section), below the Nyquist frequency."""

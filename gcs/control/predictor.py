@@ -25,6 +25,8 @@ alone (gcs.control.delay_design).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any, Callable
 
 from gcs.control.base import GRAVITY, Measurement, Reference, Vec3
 from gcs.control.estimators.base import InputModel
@@ -155,3 +157,52 @@ class PredictedFeedback:
         if self.kf:
             out["kf"] = self.kf
         return out
+
+
+@dataclass(frozen=True)
+class PredictionSpec:
+    """A controller config's ``[prediction]`` table, resolved (gcs.control.registry composes it).
+
+    ``enabled``: the feedback law acts on the predicted state (``PredictedFeedback``; the input model
+    becomes a ``PredictingInputModel``). ``actuator_feedback``: the PI's poles are placed on the plant
+    with the actuator lag ``tau_a_s`` (s, the vehicle file's tilt model, gcs.control.delay_design) plus
+    felt-force feedback. ``design``: the phase-margin rule's tr95_s and DO observer_hz
+    (gcs.control.delay_design.PredDoDesign), or None when the config gives them itself."""
+
+    enabled: bool = True
+    actuator_feedback: bool = False
+    tau_a_s: float = math.nan
+    design: Any = None
+
+
+def prediction_from_config(pred, xi: float, mass_kg: float, dt: float, vehicle_params: Callable[[], Any],
+                           nominal_delay_s: Callable[[], float]) -> PredictionSpec:
+    """Read ``[prediction]`` (``pred``, a plant_sim.configfile.Section): enabled (true),
+    actuator_feedback (false), and, for the designed gains, phase_margin_deg (matched model, deg),
+    mismatch_margin_deg (every robustness case, deg) and delay_range_s ([min, max] true uplink delay, s).
+    ``xi`` is the feedback law's damping, ``vehicle_params()`` / ``nominal_delay_s()`` the actuation
+    model's vehicle and the uplink delay now (s), asked for only when a rule needs them."""
+    from gcs.control.delay_design import actuator_time_constant, design_pred_do
+
+    enabled = pred.boolean("enabled", True)
+    design = None
+    if pred.has("phase_margin_deg"):
+        # the gains from the stated rule on the linear delay + actuation model (gcs.control.delay_design)
+        design = design_pred_do(vehicle_params(), mass_kg, nominal_delay_s(),
+                                phase_margin_deg=pred.number("phase_margin_deg", 45.0, min=10.0, max=80.0),
+                                mismatch_margin_deg=pred.number("mismatch_margin_deg", 30.0, min=5.0, max=80.0),
+                                delay_range_s=tuple(pred.vector("delay_range_s", 2, check=lambda v: v >= 0.0)),
+                                xi=xi, dt=dt)
+    actuator_feedback = pred.boolean("actuator_feedback", False) if enabled else False
+    tau_a = actuator_time_constant(vehicle_params()) if actuator_feedback else math.nan
+    pred.done()
+    return PredictionSpec(enabled, actuator_feedback, tau_a, design)
+
+
+def predicted(feedback, estimator, input_model: PredictingInputModel, mass_kg: float, clock=None) -> PredictedFeedback:
+    """``feedback`` evaluated on the state predicted over ``input_model``'s delay, with ``estimator``'s
+    F̂_d in the prediction and the law's ``felt_force_gain`` (0 unless its poles were placed with the
+    actuator lag) as the felt-force feedback kf."""
+    predictor = StatePredictor(mass_kg, input_model, clock)
+    predictor.estimator = estimator
+    return PredictedFeedback(feedback, predictor, getattr(feedback, "felt_force_gain", 0.0))

@@ -18,6 +18,10 @@ Config layout::
     [estimator]  kind = one of plugins.estimator_kinds() (none, do, eso, ndo, ftsdo, adaptive, ...),
                  + its parameters; for the observers input_model = "delay_lag" (default) | "paper";
                  module = "pkg.mod" (optional) imports a plug-in that lives outside this package
+    [prediction] optional (composed controllers): the law acts on the state predicted over the uplink
+                 delay and the actuation model (gcs.control.predictor); enabled, actuator_feedback,
+                 phase_margin_deg / mismatch_margin_deg / delay_range_s (PI + DO gains from the rule of
+                 gcs.control.delay_design instead of tr95_s / observer_hz)
     [limits]     max_tilt_deg, min_thrust_g, max_thrust_g, thrust_xy_margin   (force-space output guards)
     [test]       what the test suite expects of it (e.g. step_force_max_m); ignored when building
 
@@ -33,7 +37,6 @@ from __future__ import annotations
 import copy
 import importlib
 import importlib.util
-import dataclasses
 import math
 import sys
 import tomllib
@@ -262,7 +265,9 @@ def _limits(root: Section, mass_kg: float) -> ForceLimits:
 _REMOVED_KEYS = ("input_delay_s", "input_lag_s", "input_lag_xy_s", "input_delay_xy_s")
 
 
-def _input_model(est: Section, kind: str, uses_input: bool, act: _Actuation) -> InputModel:
+def _input_model(est: Section, kind: str, uses_input: bool, act: _Actuation, cls=None) -> InputModel:
+    """The observer's input model; ``cls`` (a PredictingInputModel) when the state predictor needs the
+    commands' history: then delay_lag even for an estimator that does not observe the applied force."""
     for key in _REMOVED_KEYS:
         if est.has(key):
             raise est.error(key, "no longer a setting: the uplink delay comes from the link and the actuator "
@@ -270,8 +275,8 @@ def _input_model(est: Section, kind: str, uses_input: bool, act: _Actuation) -> 
     if not uses_input:
         if est.has("input_model"):
             raise est.error("input_model", f"only the observers use an input model (kind = {kind!r})")
-        return InputModel("paper")
-    return act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS))
+        return InputModel("paper") if cls is None else act.input_model("delay_lag", cls)
+    return act.input_model(est.string("input_model", "delay_lag", choices=INPUT_MODELS), cls or InputModel)
 
 
 def _import_plugin_module(est: Section, config_file: Path) -> None:
@@ -304,9 +309,6 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
     plugins.discover()
     if root.has("test"):
         root.raw("test")   # the test suite's expectations, not a build parameter
-    beyond = _build_beyond(name, m, root, dt, act)   # BEYOND THE PAPER block (end of this file)
-    if beyond is not None:
-        return beyond
     description = root.string("description", "")
     fb = root.section("feedback")
     est = root.section("estimator", required=False)
@@ -315,6 +317,9 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
     fplug = plugins.FEEDBACK_LAWS[law]
 
     if fplug.whole_controller:
+        if root.has("prediction"):
+            raise root.error("prediction", f"the {law!r} law builds a whole controller: it cannot act on a "
+                                           "predicted state")
         if est.has("kind") and est.string("kind") != "none":
             raise est.error("kind", f"the {law!r} law has its own integrator or observer; only kind = \"none\" "
                                     "is allowed")
@@ -332,97 +337,42 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
 
     kind = est.string("kind", "none", choices=sorted(plugins.ESTIMATORS))
     eplug = plugins.ESTIMATORS[kind]
-    ctx = plugins.BuildContext(m, dt, name, kind, est, extra)
+    spec = _prediction(root, fb, law, kind, m, dt, act)
+    ctx = plugins.BuildContext(m, dt, name, kind, est, extra, spec)
     estimator = eplug.from_config(est, ctx)
     feedback = fplug.from_config(fb, ctx)
     fb.done()
-    input_model = _input_model(est, kind, eplug.input_model, act)
+    predicting = spec is not None and spec.enabled
+    if predicting:
+        from gcs.control.predictor import PredictingInputModel, predicted
+
+        if spec.actuator_feedback and not getattr(feedback, "felt_force_gain", 0.0):
+            raise root.error("prediction", f"actuator_feedback places the PI's poles (law = \"pi\", got {law!r})")
+        input_model = _input_model(est, kind, eplug.input_model, act, PredictingInputModel)
+        if input_model.identity:
+            raise root.error("prediction", "prediction needs the estimator's input_model = \"delay_lag\"")
+        feedback = predicted(feedback, estimator, input_model, m, act.clock)
+    else:
+        input_model = _input_model(est, kind, eplug.input_model, act)
     est.done()
     limits = _limits(root, m)
     root.done()
-    return ComposedController(name, m, feedback, estimator, limits, input_model, description, clock=act.clock)
-
-
-def _xi(sec: Section, key: str, default: float, strict: bool) -> float:
-    xi = sec.number(key, default, min=0.0, max=1.0, min_exclusive=True)
-    if strict and xi >= 1.0:
-        raise sec.error(key, f"must be < 1 (the rule places a complex pole pair; got {xi:g})")
-    return xi
-
-
-# =============================================================================================
-# BEYOND THE PAPER (issue 10) — one block, to port as a plug-in: names, config kinds, builder.
-# Prediction over the known delays (gcs.control.predictor), L1 adaptive (estimators/l1.py),
-# INDI (estimators/indi.py), and the designed combination (gcs.control.delay_design).
-# A config is one of these when its [estimator] kind is "l1"/"indi" or it has a [prediction] table.
-# =============================================================================================
-BEYOND_ESTIMATORS = ("l1", "indi")   # (their names come from their config files, as every controller's)
-
-
-def _build_beyond(name: str, m: float, root: Section, dt: float, act: _Actuation) -> PositionController | None:
-    est = root.section("estimator", required=False)
-    kind = est.string("kind", "none") if est.has("kind") else "none"
-    if kind not in BEYOND_ESTIMATORS and not root.has("prediction"):
-        return None
-    from gcs.control.predictor import PredictedFeedback, PredictingInputModel, StatePredictor
-
-    description = root.string("description", "")
-    fb = root.section("feedback")
-    law = fb.string("law", choices=("pi", "pd"))
-    xi = _xi(fb, "xi", 0.9, strict=(law == "pi"))
-    pred = root.section("prediction", required=False)
-    predict = pred.boolean("enabled", True) if root.has("prediction") else False
-    design = None
-    if pred.has("phase_margin_deg"):
-        # the gains from the stated rule on the linear delay + actuation model (gcs.control.delay_design)
-        from gcs.control.delay_design import design_pred_do
-        design = design_pred_do(act.resolved_params(), m, act.nominal_delay(),
-                                phase_margin_deg=pred.number("phase_margin_deg", 45.0, min=10.0, max=80.0),
-                                mismatch_margin_deg=pred.number("mismatch_margin_deg", 30.0, min=5.0, max=80.0),
-                                delay_range_s=tuple(pred.vector("delay_range_s", 2, check=lambda v: v >= 0.0)),
-                                xi=xi, dt=dt)
-    actuator_feedback = pred.boolean("actuator_feedback", False) if predict else False
-    pred.done()
-    tr95 = design.tr95_s if design is not None else fb.positive("tr95_s", 3.0)
-    kf = 0.0
-    if law == "pi":
-        gains = pi_gains(m, tr95, xi, fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
-        if actuator_feedback:
-            # poles placed on the plant with the actuator's lag τ_a (from the vehicle file's model)
-            from gcs.control.delay_design import actuator_time_constant, lag_pi_gains
-            lg = lag_pi_gains(m, tr95, xi, actuator_time_constant(act.resolved_params()))
-            gains = dataclasses.replace(gains, kp=lg.kp, kv=lg.kv, ki=lg.ki, lam=lg.kp)
-            kf = lg.kf
-        feedback = PiFeedback(m, gains, fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY)
-    else:
-        feedback = PiFeedback(m, pd_gains(m, tr95, xi))   # P-D (no integrator): INDI's outer loop
-    fb.done()
-    if kind == "do":
-        f_obs = design.observer_hz if design is not None else est.positive("observer_hz", 1.1)
-        estimator = DisturbanceObserver(m, f_obs)
-    elif kind == "l1":
-        from gcs.control.estimators.l1 import L1AdaptiveEstimator
-        estimator = L1AdaptiveEstimator(m, est.positive("filter_hz"), est.positive("predictor_hz"))
-    elif kind == "indi":
-        from gcs.control.estimators.indi import IncrementalForceEstimator
-        estimator = IncrementalForceEstimator(m, est.positive("filter_hz"))
-    elif kind == "none":
-        estimator = NoEstimator(m)
-    else:
-        raise est.error("kind", f"with [prediction] the estimator must be none, do, l1 or indi (got {kind!r})")
-    model = est.string("input_model", "delay_lag", choices=INPUT_MODELS)
-    est.done()
-    if predict and model != "delay_lag":
-        raise root.error("prediction", "prediction needs the estimator's input_model = \"delay_lag\"")
-    input_model = act.input_model(model, PredictingInputModel if predict else InputModel)
-    limits = _limits(root, m)
-    root.done()
-    if predict:
-        predictor = StatePredictor(m, input_model, act.clock)
-        predictor.estimator = estimator
-        feedback = PredictedFeedback(feedback, predictor, kf)
     ctrl = ComposedController(name, m, feedback, estimator, limits, input_model, description, clock=act.clock)
-    if design is not None:
-        ctrl.design = design
+    if spec is not None and spec.design is not None:
+        ctrl.design = spec.design   # the rule's result, for reports (gcs.trials.beyond)
     return ctrl
-# ================================ end BEYOND THE PAPER ======================================
+
+
+def _prediction(root: Section, fb: Section, law: str, kind: str, m: float, dt: float, act: _Actuation):
+    """The ``[prediction]`` table (gcs.control.predictor.prediction_from_config), or None without one.
+    Its design rule places a PI + DO (gcs.control.delay_design), so it needs law = "pi", kind = "do"."""
+    if not root.has("prediction"):
+        return None
+    from gcs.control.predictor import prediction_from_config
+
+    pred = root.section("prediction")
+    if pred.has("phase_margin_deg") and (law != "pi" or kind != "do"):
+        raise pred.error("phase_margin_deg", f"the phase-margin rule designs PI + DO (law = \"pi\", kind = \"do\"; "
+                                             f"got {law!r}, {kind!r})")
+    xi = fb.number("xi", 0.9, min=0.0, max=1.0, min_exclusive=True)
+    return prediction_from_config(pred, xi, m, dt, act.resolved_params, act.nominal_delay)

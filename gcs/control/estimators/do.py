@@ -67,5 +67,6 @@ from gcs.control.plugins import register_estimator  # noqa: E402
 
 @register_estimator("do")
 def _do_from_config(est, ctx) -> DisturbanceObserver:
-    """``kind = "do"``: observer_hz (f of eq. 13, L = 2π f)."""
-    return DisturbanceObserver(ctx.mass_kg, ctx.observer_hz(est))
+    """``kind = "do"``: observer_hz (f of eq. 13, L = 2π f), or the [prediction] design rule's f."""
+    hz = ctx.design.observer_hz if ctx.design is not None else ctx.observer_hz(est)
+    return DisturbanceObserver(ctx.mass_kg, hz)

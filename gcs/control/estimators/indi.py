@@ -95,3 +95,12 @@ class IncrementalForceEstimator(DisturbanceEstimator):
 
     def key_gains(self) -> dict[str, float]:
         return {"filter_hz": self.filter_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("indi")
+def _indi_from_config(est, ctx) -> IncrementalForceEstimator:
+    """``kind = "indi"``: filter_hz (the Butterworth cutoff H(s), Hz), required."""
+    return IncrementalForceEstimator(ctx.mass_kg, est.positive("filter_hz"))

@@ -94,3 +94,12 @@ class L1AdaptiveEstimator(DisturbanceEstimator):
 
     def key_gains(self) -> dict[str, float]:
         return {"filter_hz": self.filter_hz, "predictor_hz": self.predictor_hz}
+
+
+from gcs.control.plugins import register_estimator  # noqa: E402
+
+
+@register_estimator("l1")
+def _l1_from_config(est, ctx) -> L1AdaptiveEstimator:
+    """``kind = "l1"``: filter_hz (C(s) bandwidth, Hz) and predictor_hz (|a_s| / 2π, Hz), both required."""
+    return L1AdaptiveEstimator(ctx.mass_kg, est.positive("filter_hz"), est.positive("predictor_hz"))

@@ -48,8 +48,11 @@ from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa
 
 @register_feedback("pd")
 def pd_from_config(fb, ctx: BuildContext):
-    """``[feedback] law = "pd"``: MRAC's constant part (eq. 17 without integrator)."""
+    """``[feedback] law = "pd"``: eq. 17 without integrator (MRAC's constant part with the adaptive
+    estimator; the plain P-D law otherwise, e.g. INDI's outer loop); tr95_s from ``ctx.design`` if any."""
     from gcs.control.gains import pd_gains
 
-    return MracFeedback(ctx.mass_kg, pd_gains(ctx.mass_kg, fb.positive("tr95_s", 3.0),
-                                              damping(fb, "xi", 0.9, strict=False)))
+    m = ctx.mass_kg
+    tr95 = ctx.design.tr95_s if ctx.design is not None else fb.positive("tr95_s", 3.0)
+    gains = pd_gains(m, tr95, damping(fb, "xi", 0.9, strict=False))
+    return MracFeedback(m, gains) if ctx.estimator_kind == "adaptive" else PiFeedback(m, gains)

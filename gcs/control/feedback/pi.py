@@ -37,6 +37,10 @@ class PiFeedback:
         self.lam = gains.lam
         self.integrator_limit_N = integrator_limit_N
         self.s = [0.0, 0.0, 0.0]  # ∫(r − p) dt per axis, m·s
+        # kf (dimensionless) of the felt-force feedback u −= kf (F_felt + m G + F̂_d) that
+        # gcs.control.predictor.PredictedFeedback applies; nonzero only when the poles were placed with
+        # the actuator lag ([prediction] actuator_feedback, gcs.control.delay_design.lag_pi_gains)
+        self.felt_force_gain = 0.0
 
     # -- the law ----------------------------------------------------------------------------
     def output(self, meas: Measurement, ref: Reference) -> Vec3:
@@ -118,12 +122,26 @@ from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa
 @register_feedback("pi")
 def pi_from_config(fb, ctx: BuildContext):
     """``[feedback] law = "pi"``: eq. 7 with the section V-A rule (tr95_s, xi); with the adaptive
-    estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model)."""
+    estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model).
+    With a ``[prediction]`` table: tr95_s from its design rule when it has one (``ctx.design``), and
+    with ``actuator_feedback`` the poles placed on the plant with the actuator lag τ_a (the three PI
+    poles plus −1/τ_a, gcs.control.delay_design.lag_pi_gains) and ``felt_force_gain`` = its kf."""
+    import dataclasses
+
     from gcs.control.feedback.mrac import IMracFeedback
     from gcs.control.gains import pi_gains
 
     m = ctx.mass_kg
-    gains = pi_gains(m, fb.positive("tr95_s", 3.0), damping(fb, "xi", 0.9, strict=True),
-                     fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+    xi = damping(fb, "xi", 0.9, strict=True)
+    tr95 = ctx.design.tr95_s if ctx.design is not None else fb.positive("tr95_s", 3.0)
+    gains = pi_gains(m, tr95, xi, fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
     ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
+    pred = ctx.prediction
+    if pred is not None and pred.actuator_feedback:
+        from gcs.control.delay_design import lag_pi_gains
+
+        lg = lag_pi_gains(m, tr95, xi, pred.tau_a_s)
+        law = PiFeedback(m, dataclasses.replace(gains, kp=lg.kp, kv=lg.kv, ki=lg.ki, lam=lg.kp), ilim)
+        law.felt_force_gain = lg.kf
+        return law
     return IMracFeedback(m, gains, ilim) if ctx.estimator_kind == "adaptive" else PiFeedback(m, gains, ilim)
