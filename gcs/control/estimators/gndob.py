@@ -1,4 +1,5 @@
-"""Generalized NDOB of seed 002 (eq. 22 traditional, eq. 24 finite-time), translational part.
+"""Generalized NDOB of seed 002 (eq. 22 traditional, eq. 24 finite-time), translational part, as a
+registered station estimator (``[estimator] kind = "gndob"``).
 
 On the momentum m₀ξ̇ (NED, u_T the applied force, G gravity):
 
@@ -8,14 +9,16 @@ On the momentum m₀ξ̇ (NED, u_T the applied force, G gravity):
 
 f̂ is the disturbance force (N). Seed 002's printed gains: λ₁ = 8, λ₂ = 2, ϱ₁ = 0.7, step 0.02 s.
 ``exponent = 1`` gives the traditional observer ("the same observer gain for both", case 2).
-4 explicit substeps per control step.
+The law and its discretization are gndob_axes.GeneralizedNdob's (the one implementation, also used by
+seed 002's TSMC on the station and onboard), here with M = m₀ on every axis, b = m₀ G and 4 substeps
+per control step; this class adds the estimator protocol (bumpless start, freeze and resume).
 """
 
 from __future__ import annotations
 
 from gcs.control.base import GRAVITY, Vec3
 from gcs.control.estimators.base import DisturbanceEstimator, StepContext
-from gcs.control.estimators.ftndo import sig
+from gcs.control.estimators.gndob_axes import GeneralizedNdob as GndobAxes
 from gcs.control.plugins import register_estimator
 
 
@@ -30,8 +33,8 @@ class GeneralizedNdob(DisturbanceEstimator):
             raise ValueError(f"exponent must be in (0.5, 1] (got {exponent})")
         self.l1, self.l2, self.rho = lambda1, lambda2, exponent
         self.substeps = substeps
-        self.z = [0.0, 0.0, 0.0]
-        self.w = [0.0, 0.0, 0.0]     # ∫ sig^(2ϱ−1)(m ξ̇ − z)
+        self.core = GndobAxes((mass_kg, mass_kg, mass_kg), lambda1, lambda2, exponent, substeps)
+        self._b = (0.0, 0.0, mass_kg * GRAVITY)   # the known rest of m₀ξ̈: gravity, N
 
     @classmethod
     def from_config(cls, est, ctx) -> "GeneralizedNdob":
@@ -40,33 +43,13 @@ class GeneralizedNdob(DisturbanceEstimator):
                    est.number("exponent", 0.7, min=0.5, max=1.0, min_exclusive=True))
 
     def _start(self, ctx: StepContext, fd0: Vec3) -> None:
-        v = ctx.meas.velocity_ned
-        m = self.mass_kg
-        self.z = [m * v[i] for i in range(3)]
-        self.w = [fd0[i] / self.l2 for i in range(3)]
-        self.estimate = fd0
+        self.core.reset(fd0)
+        self.estimate = self.core.update(ctx.meas.velocity_ned, ctx.u_observed, self._b, 0.0)   # z = m₀ ξ̇
 
     def _step(self, ctx: StepContext) -> Vec3:
-        dt = ctx.dt
-        if dt <= 0.0:
+        if ctx.dt <= 0.0:
             return self.estimate
-        m, h = self.mass_kg, dt / self.substeps
-        v, u = ctx.meas.velocity_ned, ctx.u_observed
-        out = []
-        for i in range(3):
-            p, ui = m * v[i], u[i] + (m * GRAVITY if i == 2 else 0.0)
-            if p != p or ui != ui:
-                out.append(self.estimate[i])
-                continue
-            z, w = self.z[i], self.w[i]
-            for _ in range(self.substeps):
-                e = p - z
-                f = self.l1 * sig(e, self.rho) + self.l2 * w
-                z += h * (ui + f)
-                w += h * sig(e, 2.0 * self.rho - 1.0)
-            self.z[i], self.w[i] = z, w
-            out.append(self.l1 * sig(p - z, self.rho) + self.l2 * w)
-        return out[0], out[1], out[2]
+        return self.core.update(ctx.meas.velocity_ned, ctx.u_observed, self._b, ctx.dt)
 
     def _resume(self, ctx: StepContext) -> None:
         self._start(ctx, self.estimate)
