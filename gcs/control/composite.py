@@ -24,28 +24,26 @@ from gcs.control.estimators.base import DisturbanceEstimator, InputModel, StepCo
 from gcs.control.setpoint import ForceLimits
 
 
-class ComposedController(PositionController):
-    """u_T = u_t + u_d with u_t from ``feedback`` and u_d = −F̂_d from ``estimator``."""
+class ForceOutputController(PositionController):
+    """What every station law with a world-frame force output u_T (N, NED) shares: the output limits
+    (``ForceLimits``), the input model (the force the vehicle felt, from the commands stamped with their
+    send times: ``clock()`` when given, else the measurement's time) and the bumpless reset target.
+
+    Subclasses (ComposedController; seeds 002/004's whole laws) call ``_felt(meas)`` for the applied
+    force over the last step, ``_limit(raw)`` for the guarded output and ``_sent(meas, ref, u)`` once it
+    is sent; ``reset`` restarts the input model at the target and calls ``_reset_law(meas, target)``."""
 
     kind = "attitude"
 
-    def __init__(self, name: str, mass_kg: float, feedback, estimator: DisturbanceEstimator,
-                 limits: ForceLimits | None = None, input_model: InputModel | None = None,
-                 description: str = "", clock=None) -> None:
+    def __init__(self, name: str, mass_kg: float, limits: ForceLimits | None = None,
+                 input_model: InputModel | None = None, description: str = "", clock=None) -> None:
         super().__init__(name, mass_kg)
-        self.feedback = feedback
-        self.estimator = estimator
         self.limits = limits or ForceLimits()
-        self.input_model = input_model or InputModel()
+        self.input_model = input_model or InputModel()   # None: "paper" (the command felt at once)
         self.description = description
         self.clock = clock   # the station clock: the commands' send times (None: the measurement's time)
-        if hasattr(estimator, "bind"):
-            estimator.bind(feedback)
         self._hover = hover_force(mass_kg)
         self._u_prev: Vec3 = self._hover
-        self._t_prev = math.nan
-        self._saturated_prev = False
-        self._target: Vec3 | None = self._hover  # bumpless start from hover unless reset says otherwise
         self.input_model.reset(self._hover)
         self.last_output: ControlOutput | None = None
 
@@ -53,18 +51,58 @@ class ComposedController(PositionController):
         """Update the output limits (e.g. the thrust range at the current battery voltage)."""
         self.limits = limits
 
+    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
+        """Restart at ``previous_output``'s force (hover without one), applied and felt now."""
+        target = self._hover
+        if previous_output is not None and is_finite3(previous_output.force_ned):
+            target = previous_output.force_ned
+        self.input_model.reset(target, meas.t, 0.0, meas.battery_v)
+        self._u_prev = target
+        self._reset_law(meas, target)
+
+    def _reset_law(self, meas: Measurement, target: Vec3) -> None:
+        """The law's own restart (observers, integrators) towards the output ``target`` (N)."""
+
+    def _felt(self, meas: Measurement) -> Vec3:
+        """The mean force (N, NED) the vehicle felt since the previous measurement (the input model)."""
+        return self.input_model.observe(meas.t, meas.battery_v)
+
+    def _limit(self, raw: Vec3) -> tuple[Vec3, Vec3, bool, bool]:
+        """(raw, limited, cut, valid): a non-finite ``raw`` becomes hover (valid = False), then the limits."""
+        valid = is_finite3(raw)
+        if not valid:
+            raw = self._hover
+        limited, cut = self.limits.apply(raw)
+        return raw, limited, cut, valid
+
+    def _sent(self, meas: Measurement, ref: Reference, u: Vec3) -> None:
+        """``u`` (N, NED) is the output now: the next step's applied force, stamped with its send time."""
+        self._u_prev = u
+        self.input_model.command(self.clock() if self.clock is not None else meas.t, u, ref.yaw)
+
+
+class ComposedController(ForceOutputController):
+    """u_T = u_t + u_d with u_t from ``feedback`` and u_d = −F̂_d from ``estimator``."""
+
+    def __init__(self, name: str, mass_kg: float, feedback, estimator: DisturbanceEstimator,
+                 limits: ForceLimits | None = None, input_model: InputModel | None = None,
+                 description: str = "", clock=None) -> None:
+        super().__init__(name, mass_kg, limits, input_model, description, clock)
+        self.feedback = feedback
+        self.estimator = estimator
+        if hasattr(estimator, "bind"):
+            estimator.bind(feedback)
+        self._t_prev = math.nan
+        self._saturated_prev = False
+        self._target: Vec3 | None = self._hover  # bumpless start from hover unless reset says otherwise
+
     def freeze(self, frozen: bool) -> None:
         super().freeze(frozen)
         self.estimator.freeze(frozen)
 
-    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
-        target = self._hover
-        if previous_output is not None and is_finite3(previous_output.force_ned):
-            target = previous_output.force_ned
+    def _reset_law(self, meas: Measurement, target: Vec3) -> None:
         self.feedback.reset()
         self.estimator.reset()
-        self.input_model.reset(target, meas.t, 0.0, meas.battery_v)
-        self._u_prev = target
         self._t_prev = meas.t
         self._saturated_prev = False
         self._target = target
@@ -76,25 +114,20 @@ class ComposedController(PositionController):
             dt = 0.0
         if not (is_finite3(ref.velocity_ned) and is_finite3(ref.accel_ned)):
             ref = _without_nan_feedforward(ref)  # NaN feed-forward means "not given" (as in PX4)
-        u_obs = self.input_model.observe(meas.t, meas.battery_v)
+        u_obs = self._felt(meas)
         ctx = StepContext(meas, ref, dt, self._u_prev, u_obs, self._saturated_prev, self.feedback)
         f_hat = self.estimator.update(ctx)
         u_t = self.feedback.output(meas, ref)
         if self._target is not None:
             f_hat, u_t = self._make_bumpless(ctx, f_hat, u_t)
         u_d = (-f_hat[0], -f_hat[1], -f_hat[2])                      # eq. 12 / 15 / 20
-        raw = (u_t[0] + u_d[0], u_t[1] + u_d[1], u_t[2] + u_d[2])    # eq. 6
-        valid = is_finite3(raw)
-        if not valid:
-            raw = self._hover
-        limited, cut = self.limits.apply(raw)
+        raw, limited, cut, valid = self._limit((u_t[0] + u_d[0], u_t[1] + u_d[1], u_t[2] + u_d[2]))  # eq. 6
         if not self.frozen:
             excess = (raw[0] - limited[0], raw[1] - limited[1], raw[2] - limited[2])
             self.feedback.advance(meas, ref, dt, excess)
-        self._u_prev = limited
         self._t_prev = meas.t
         self._saturated_prev = cut
-        self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
+        self._sent(meas, ref, limited)
         out = ControlOutput(limited, u_t, u_d, f_hat, ref.yaw, cut, valid)
         self.last_output = out
         return out

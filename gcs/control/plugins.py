@@ -85,7 +85,8 @@ class FeedbackPlugin:
     from_config: Callable[..., Any]   # (fb Section, BuildContext) -> FeedbackLaw, or a whole controller
     whole_controller: bool = False    # builds a complete PositionController (px4, onboard): no estimator
     # a whole controller with its own observer (seeds 002/004): reads [estimator] (ctx.estimator) and
-    # takes its limits and input model from ctx.extra["limits"]() / ctx.extra["input_model"](kind)
+    # takes its limits and input model ([estimator] input_model, read as for the composed observers)
+    # from ctx.extra["limits"]() / ctx.extra["input_model"]()
     own_estimator: bool = False
 
 

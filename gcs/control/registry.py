@@ -324,7 +324,8 @@ def _build(name: str, m: float, root: Section, dt: float, extra: dict[str, Any],
             raise est.error("kind", f"the {law!r} law has its own integrator or observer; only kind = \"none\" "
                                     "is allowed")
         if fplug.own_estimator:   # seeds 002/004: the law reads [estimator] and [limits] itself
-            extra = dict(extra, limits=lambda: _limits(root, m), input_model=act.input_model, clock=act.clock,
+            extra = dict(extra, limits=lambda: _limits(root, m), clock=act.clock,
+                         input_model=lambda: _input_model(est, law, True, act),   # as for the composed observers
                          description=description)
         ctx = plugins.BuildContext(m, dt, name, "none", est, extra)
         controller = fplug.from_config(fb, ctx)

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 
-from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
+from gcs.control.base import GRAVITY, ControlOutput, Measurement, Reference, Vec3, is_finite3
+from gcs.control.composite import ForceOutputController
 from gcs.control.estimators.neso import VelocityEso
 from gcs.control.setpoint import ForceLimits
 
@@ -42,18 +43,16 @@ class PrescribedBound:
         return -self.lo * rho < e < self.hi * rho
 
 
-class PpdscController(PositionController):
-    kind = "attitude"
+class PpdscController(ForceOutputController):
+    """Seed 004's translational loop (module docstring); its NESO sees the input model's felt force
+    (gcs.control.composite.ForceOutputController: limits, input model, bumpless reset)."""
 
     def __init__(self, name: str, mass_kg: float, k1, k2, bound: PrescribedBound, eso: VelocityEso,
                  tau_filter: float = 0.01, *, tilt_limit_deg: float | None = None, k_zeta1: float = 0.5,
                  kappa1: float = 5.0, delta1: float = 1e-3, limits: ForceLimits | None = None,
                  description: str = "", input_model=None, clock=None) -> None:
-        super().__init__(name, mass_kg)
-        self.input_model = input_model   # the ESO's applied force (see TsmcGndobController)
-        self.clock = clock
-        if input_model is not None:
-            input_model.reset(hover_force(mass_kg))
+        super().__init__(name, mass_kg, limits or ForceLimits(math.radians(80.0), 0.0, 10.0 * mass_kg * GRAVITY, 0.0),
+                         input_model, description, clock)
         self.k1 = tuple(float(k) for k in k1)
         self.k2 = tuple(float(k) for k in k2)
         self.bound = bound
@@ -61,12 +60,9 @@ class PpdscController(PositionController):
         self.tau_f = float(tau_filter)
         self.sin_max = math.sin(math.radians(tilt_limit_deg)) if tilt_limit_deg else None
         self.k_zeta1, self.kappa1, self.delta1 = float(k_zeta1), float(kappa1), float(delta1)
-        self.limits = limits or ForceLimits(math.radians(80.0), 0.0, 10.0 * mass_kg * GRAVITY, 0.0)
-        self.description = description
-        self._reset_state(hover_force(mass_kg))
+        self._reset_law(None, self._hover)
 
-    def _reset_state(self, u0: Vec3) -> None:
-        self._u_prev = u0
+    def _reset_law(self, meas: Measurement | None, target: Vec3) -> None:
         self._t0 = None
         self._rho0 = self.bound.rho0
         self.reanchors = 0
@@ -75,20 +71,9 @@ class PpdscController(PositionController):
         self.eso.reset()
         self.last_output = None
 
-    def set_limits(self, limits: ForceLimits) -> None:
-        self.limits = limits
-
     def freeze(self, frozen: bool) -> None:
         super().freeze(frozen)
         self.eso.freeze(frozen)
-
-    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
-        u0 = hover_force(self.mass_kg)
-        if previous_output is not None and is_finite3(previous_output.force_ned):
-            u0 = previous_output.force_ned
-        self._reset_state(u0)
-        if self.input_model is not None:
-            self.input_model.reset(u0, meas.t, 0.0, meas.battery_v)
 
     def restart_at(self, t0: float) -> None:
         """Restart the prescribed funnel at time t0 (e.g. when a step of the reference starts)."""
@@ -100,7 +85,7 @@ class PpdscController(PositionController):
         m = self.mass_kg
         if self._t0 is None:
             self._t0 = meas.t
-        u_felt = self.input_model.observe(meas.t, meas.battery_v) if self.input_model is not None else self._u_prev
+        u_felt = self._felt(meas)
         a_app = (u_felt[0] / m, u_felt[1] / m, u_felt[2] / m + GRAVITY)
         d_hat = self.eso.update(meas.velocity_ned, a_app, dt)
         rho, rho_dot = self.bound.rho(max(meas.t - self._t0, 0.0), self._rho0)
@@ -134,13 +119,8 @@ class PpdscController(PositionController):
             raw = self._constrain_tilt(acc, meas, dt)
         else:
             raw = u_t
-        valid = is_finite3(raw)
-        if not valid:
-            raw = hover_force(m)
-        limited, cut = self.limits.apply(raw)
-        self._u_prev = limited
-        if self.input_model is not None:
-            self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
+        _, limited, cut, valid = self._limit(raw)
+        self._sent(meas, ref, limited)
         fd = (m * d_hat[0], m * d_hat[1], m * d_hat[2])
         out = ControlOutput(limited, u_t, (-fd[0], -fd[1], -fd[2]), fd, ref.yaw, cut or self._tilt_cut, valid)
         self.last_output = out

@@ -10,12 +10,6 @@ run by gcs.trials.ideal_plant in paper mode.
 from __future__ import annotations
 
 from gcs.control.plugins import BuildContext, register_feedback
-from gcs.control.estimators.base import INPUT_MODELS
-
-
-def _input_model(ctx: BuildContext):
-    """The observers' input model, as for seed 003's observers ("paper": the command felt at once)."""
-    return ctx.extra["input_model"](ctx.estimator.string("input_model", "delay_lag", choices=INPUT_MODELS))
 
 
 @register_feedback("tsmc", own_estimator=True)
@@ -36,7 +30,7 @@ def tsmc_gndob_from_config(fb, ctx: BuildContext):
     except ValueError as exc:
         raise fb.error(None, str(exc)) from None
     return TsmcGndobController(ctx.name, m, surface, ndob, ctx.extra["limits"](), ctx.extra["description"],
-                               _input_model(ctx), ctx.extra["clock"])
+                               ctx.extra["input_model"](), ctx.extra["clock"])
 
 
 @register_feedback("ppdsc", own_estimator=True)
@@ -52,7 +46,7 @@ def ppdsc_from_config(fb, ctx: BuildContext):
     ctl_kw = dict(tau_filter=fb.positive("tau_filter_s", 0.01), tilt_limit_deg=tilt or None,
                   k_zeta1=fb.number("k_zeta1", 0.5, min=0.0), kappa1=fb.positive("kappa1", 5.0))
     eso = VelocityEso(ctx.estimator.positive("bandwidth", 5.0))
-    input_model = _input_model(ctx)
+    input_model = ctx.extra["input_model"]()   # [estimator] input_model, as for seed 003's observers
     return PpdscController(ctx.name, ctx.mass_kg, k1, k2, bound, eso, limits=ctx.extra["limits"](),
                            description=ctx.extra["description"], input_model=input_model,
                            clock=ctx.extra["clock"], **ctl_kw)

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import math
 
-from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, Vec3, hover_force, is_finite3
+from gcs.control.base import GRAVITY, ControlOutput, Measurement, Reference, Vec3, is_finite3
+from gcs.control.composite import ForceOutputController
 from gcs.control.estimators.gndob_axes import GeneralizedNdob, sig
 from gcs.control.setpoint import ForceLimits
 
@@ -61,54 +62,35 @@ class TanSlidingSurface:
         return -a + self.compensator(s) - self.M * sgn, s
 
 
-class TsmcGndobController(PositionController):
+class TsmcGndobController(ForceOutputController):
     """``tsmc_gndob`` on the station: u_T = m0 (ξ̈_d − g e3 + ë*) − f̂1 (eq. 52 in NED force form, R_d e3 T_d = −u_T).
 
-    The NDOB (eq. 24) observes the momentum m0 v with the applied force u_T (the previous output) and the
-    known gravity m0 g e3; eq. 24's −m0 ξ̈_d term is dropped because the observer runs on v, not on the
-    error velocity (the same estimate). Output guarded by ``ForceLimits`` like every station law.
+    The NDOB (eq. 24) observes the momentum m0 v with the applied force u_T (the input model's felt force:
+    "delay_lag" = the commands through the uplink delay and the actuator response; "paper"/None = the
+    previous output, felt at once) and the known gravity m0 g e3; eq. 24's −m0 ξ̈_d term is dropped
+    because the observer runs on v, not on the error velocity (the same estimate). Output guarded by
+    ``ForceLimits`` like every station law (gcs.control.composite.ForceOutputController).
     """
-
-    kind = "attitude"
 
     def __init__(self, name: str, mass_kg: float, surface: TanSlidingSurface, ndob: GeneralizedNdob,
                  limits: ForceLimits | None = None, description: str = "", input_model=None, clock=None) -> None:
-        super().__init__(name, mass_kg)
-        # what the NDOB takes as the applied force: gcs.control.estimators.base.InputModel ("delay_lag":
-        # the commands through the uplink delay and the actuator response; "paper"/None: felt at once)
-        self.input_model = input_model
-        self.clock = clock
-        if input_model is not None:
-            input_model.reset(hover_force(mass_kg))
+        super().__init__(name, mass_kg, limits, input_model, description, clock)
         self.surface = surface
         self.ndob = ndob
-        self.limits = limits or ForceLimits()
-        self.description = description
-        self._u_prev: Vec3 = hover_force(mass_kg)
-        self.last_output: ControlOutput | None = None
         self.last_s: Vec3 = (0.0, 0.0, 0.0)
-
-    def set_limits(self, limits: ForceLimits) -> None:
-        self.limits = limits
 
     def freeze(self, frozen: bool) -> None:
         super().freeze(frozen)
         self.ndob.freeze(frozen)
 
-    def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
-        u0 = hover_force(self.mass_kg)
-        if previous_output is not None and is_finite3(previous_output.force_ned):
-            u0 = previous_output.force_ned
+    def _reset_law(self, meas: Measurement, target: Vec3) -> None:
         self.ndob.reset()
-        self._u_prev = u0
-        if self.input_model is not None:
-            self.input_model.reset(u0, meas.t, 0.0, meas.battery_v)
 
     def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:
         if not (is_finite3(meas.position_ned) and is_finite3(meas.velocity_ned) and is_finite3(ref.position_ned)):
             return ControlOutput(self._u_prev, self._u_prev, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), ref.yaw, False, False)
         m = self.mass_kg
-        u_felt = self.input_model.observe(meas.t, meas.battery_v) if self.input_model is not None else self._u_prev
+        u_felt = self._felt(meas)
         f_hat = self.ndob.update(meas.velocity_ned, u_felt, (0.0, 0.0, m * GRAVITY), dt)
         u_t = [0.0, 0.0, 0.0]
         s_out = [0.0, 0.0, 0.0]
@@ -120,14 +102,8 @@ class TsmcGndobController(PositionController):
             de = meas.velocity_ned[i] - vel[i]
             a, s_out[i] = self.surface.accel(e, de)
             u_t[i] = m * (acc[i] - g[i] + a)
-        raw = (u_t[0] - f_hat[0], u_t[1] - f_hat[1], u_t[2] - f_hat[2])
-        valid = is_finite3(raw)
-        if not valid:
-            raw = hover_force(m)
-        limited, cut = self.limits.apply(raw)
-        self._u_prev = limited
-        if self.input_model is not None:
-            self.input_model.command(self.clock() if self.clock is not None else meas.t, limited, ref.yaw)
+        _, limited, cut, valid = self._limit((u_t[0] - f_hat[0], u_t[1] - f_hat[1], u_t[2] - f_hat[2]))
+        self._sent(meas, ref, limited)
         self.last_s = (s_out[0], s_out[1], s_out[2])
         out = ControlOutput(limited, (u_t[0], u_t[1], u_t[2]), (-f_hat[0], -f_hat[1], -f_hat[2]), f_hat,
                             ref.yaw, cut, valid)
