@@ -135,6 +135,8 @@ def pi_from_config(fb, ctx: BuildContext):
     xi = damping(fb, "xi", 0.9, strict=True)
     tr95 = ctx.design.tr95_s if ctx.design is not None else fb.positive("tr95_s", 3.0)
     gains = pi_gains(m, tr95, xi, fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+    if not fb.boolean("integrator", True):
+        return PiFeedback(m, _without_integrator(fb, gains, m))
     ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
     pred = ctx.prediction
     if pred is not None and pred.actuator_feedback:
@@ -145,3 +147,19 @@ def pi_from_config(fb, ctx: BuildContext):
         law.felt_force_gain = lg.kf
         return law
     return IMracFeedback(m, gains, ilim) if ctx.estimator_kind == "adaptive" else PiFeedback(m, gains, ilim)
+
+
+def _without_integrator(fb, gains, m: float):
+    """``integrator = false``: the rule's state feedback (kp, kv) with no integral state, for an estimator
+    that is the integral action itself (INDI's increment). λ = kp (unit DC gain without the integrator);
+    the reported omega0 / xi are those of the resulting 2nd-order loop m s² + kv s + kp."""
+    import math
+
+    from gcs.control.gains import PdGains
+
+    if gains.lam != gains.kp:
+        raise fb.error("setpoint_weight", "must be 1 without the integrator (the DC gain is λ / kp)")
+    if fb.has("integrator_limit_g"):
+        raise fb.error("integrator_limit_g", "no integrator (integrator = false)")
+    w = math.sqrt(gains.kp / m)
+    return PdGains(kp=gains.kp, kv=gains.kv, lam=gains.kp, omega0=w, xi=gains.kv / (2.0 * m * w), tr95_s=gains.tr95_s)
