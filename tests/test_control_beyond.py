@@ -185,3 +185,21 @@ def test_beyond_controllers_are_plug_ins_composed_from_their_configs():
                                                "prediction.delay_range_s": [0.02, 0.08]})
     with pytest.raises(ConfigError, match="prediction"):
         make_controller("px4_cascade", M, overrides={"prediction.enabled": True})
+
+
+def test_indi_outer_loop_is_the_pi_rules_state_feedback_without_integrator():
+    """INDI's ν uses the PI baseline's kp, kv (seed 003 section V-A rule, tr95 = 3 s): the increment,
+    not an integrator, is the integral action; a P-D with its own tr95 = 3 s would be 7x softer."""
+    from gcs.control.gains import pd_gains
+    from gcs.control.registry import make_controller
+    from plant_sim.configfile import ConfigError
+
+    indi, pi = make_controller("indi", M), make_controller("pi", M)
+    assert not indi.feedback.has_integrator
+    assert indi.feedback.kp == pytest.approx(pi.feedback.kp) and indi.feedback.kv == pytest.approx(pi.feedback.kv)
+    assert indi.feedback.lam == pytest.approx(indi.feedback.kp)        # unit DC gain without the integrator
+    assert indi.feedback.kp > 6.0 * pd_gains(M, 3.0, 0.9).kp
+    with pytest.raises(ConfigError, match="integrator_limit_g"):
+        make_controller("indi", M, overrides={"feedback.integrator_limit_g": 0.5})
+    with pytest.raises(ConfigError, match="setpoint_weight"):
+        make_controller("indi", M, overrides={"feedback.setpoint_weight": 0.5})
