@@ -675,6 +675,11 @@ class GroundStation:
         self._last_control_t = meas.t
         reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
                               accel_ned=ref.accel_ned, yaw=ref.yaw)
+        set_vehicle_limits = getattr(self.controller, "set_vehicle_limits", None)
+        if set_vehicle_limits is not None:
+            # the force-space limits the setpoint will apply (thrust range at this battery voltage): the
+            # controller's own output, its observers' input and its anti-windup then agree with what is sent
+            set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
         output = self.controller.update(meas, reference, dt)
         self.last_output = output
         q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)

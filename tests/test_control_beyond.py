@@ -203,3 +203,33 @@ def test_indi_outer_loop_is_the_pi_rules_state_feedback_without_integrator():
         make_controller("indi", M, overrides={"feedback.integrator_limit_g": 0.5})
     with pytest.raises(ConfigError, match="setpoint_weight"):
         make_controller("indi", M, overrides={"feedback.setpoint_weight": 0.5})
+
+
+def test_output_meets_the_vehicle_limits_and_the_observer_holds_while_cut():
+    """The station's limits (thrust ceiling at the battery voltage) bind the controller's own output, so
+    the input model records what is sent; while the output is cut F̂ is held, then resumes."""
+    from gcs.control.base import Measurement
+    from gcs.control.registry import make_controller
+    from gcs.control.setpoint import ForceLimits
+
+    c = make_controller("pi_do", M)
+    ceiling = 1.2 * M * GRAVITY
+    c.set_vehicle_limits(ForceLimits(math.radians(45.0), 0.0, ceiling, 0.3 * ceiling))
+    near, far = Reference((0.0, 0.0, -1.0)), Reference((3.0, 0.0, -1.0))
+    c.reset(Measurement(0.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0)))
+    outs = []
+    for k in range(1, 40):
+        meas = Measurement(k * DT, (0.0, 0.0, -1.0), (0.01 * max(k - 5, 0), 0.0, 0.0))  # a velocity the DO follows
+        out = c.update(meas, near if k <= 5 else far, DT)  # 3 m away from step 6 on: 55 N wanted
+        assert math.hypot(*out.force_ned) <= ceiling * (1.0 + 1e-9)
+        outs.append(out)
+    assert not any(o.saturated for o in outs[:5]) and all(o.saturated for o in outs[5:])
+    held = [o.disturbance_force_ned for o in outs[5:]]
+    assert all(h == held[0] for h in held)                 # F̂ of the first cut step, held
+    c.set_vehicle_limits(None)
+    assert c.limits.thrust_max_N == pytest.approx(1.8 * M * GRAVITY)   # the config's guard again
+    out = c.update(Measurement(40 * DT, (2.99, 0.0, -1.0), (0.0, 0.0, 0.0)), far, DT)
+    assert not out.saturated
+    for k in (41, 42):                                     # a bumpless re-sync, then observing again
+        out = c.update(Measurement(k * DT, (2.99, 0.0, -1.0), (0.0, 0.0, 0.0)), far, DT)
+    assert out.disturbance_force_ned != held[-1]

@@ -8,6 +8,8 @@ One step (``update``), all forces in N, NED:
 2. the estimator sees the force applied since the previous measurement, as the input model says
    the vehicle felt it (``paper``: the commanded force at once; ``delay_lag``: the timed commands
    through the uplink delay and the actuator response, gcs.control.actuation), and returns F̂_d;
+   while the previous output was cut at the limits it holds F̂_d (observer anti-windup: at the
+   thrust ceiling the vehicle does not feel the modelled force, and a shortfall is not a disturbance);
 3. the feedback law gives u_t; on the first step after ``reset`` the integrator (or, without one,
    the estimator) is moved so that u_T equals the previous output: bumpless;
 4. u_T = u_t − F̂_d, limited in tilt and thrust (``ForceLimits``), non-finite → hover;
@@ -39,6 +41,8 @@ class ForceOutputController(PositionController):
                  input_model: InputModel | None = None, description: str = "", clock=None) -> None:
         super().__init__(name, mass_kg)
         self.limits = limits or ForceLimits()
+        self._own_limits = self.limits          # the config's guards
+        self._vehicle_limits: ForceLimits | None = None
         self.input_model = input_model or InputModel()   # None: "paper" (the command felt at once)
         self.description = description
         self.clock = clock   # the station clock: the commands' send times (None: the measurement's time)
@@ -48,8 +52,21 @@ class ForceOutputController(PositionController):
         self.last_output: ControlOutput | None = None
 
     def set_limits(self, limits: ForceLimits) -> None:
-        """Update the output limits (e.g. the thrust range at the current battery voltage)."""
-        self.limits = limits
+        """Replace the config's output limits (still met together with any ``set_vehicle_limits``)."""
+        self._own_limits = limits
+        self.limits = limits if self._vehicle_limits is None else limits.tighter(self._vehicle_limits)
+
+    def set_vehicle_limits(self, limits: ForceLimits | None) -> None:
+        """What the setpoint path can make of a force now (the station's gcs.control.setpoint.SetpointBuilder
+        limits: tilt, and the thrust range at the present battery voltage through the thrust model). The
+        output is limited to the tighter of these and the config's, so that the force the input model
+        records, and the anti-windup acts on, is the force that is really sent (a command beyond the
+        vehicle's thrust would be cut after the controller, and an observer would take the missing
+        force for a disturbance)."""
+        if limits is self._vehicle_limits:
+            return
+        self._vehicle_limits = limits
+        self.limits = self._own_limits if limits is None else self._own_limits.tighter(limits)
 
     def reset(self, meas: Measurement, previous_output: ControlOutput | None = None) -> None:
         """Restart at ``previous_output``'s force (hover without one), applied and felt now."""
@@ -116,6 +133,11 @@ class ComposedController(ForceOutputController):
             ref = _without_nan_feedforward(ref)  # NaN feed-forward means "not given" (as in PX4)
         u_obs = self._felt(meas)
         ctx = StepContext(meas, ref, dt, self._u_prev, u_obs, self._saturated_prev, self.feedback)
+        if not self.frozen:
+            # observer anti-windup: while the output is cut at the limits (with set_vehicle_limits: the
+            # vehicle's thrust ceiling / tilt), the vehicle does not feel what the input model says (the
+            # mixer trades collective for attitude), so F̂ is held and resumed bumplessly
+            self.estimator.freeze(self._saturated_prev)
         f_hat = self.estimator.update(ctx)
         u_t = self.feedback.output(meas, ref)
         if self._target is not None:

@@ -58,6 +58,11 @@ class ForceLimits:
             ux, uy, cut = ux * scale, uy * scale, True
         return (ux, uy, -up), cut
 
+    def tighter(self, other: "ForceLimits") -> "ForceLimits":
+        """The limits that meet both: the smaller tilt, thrust ceiling and margin, the larger floor."""
+        return ForceLimits(min(self.max_tilt_rad, other.max_tilt_rad), max(self.thrust_min_N, other.thrust_min_N),
+                           min(self.thrust_max_N, other.thrust_max_N), min(self.xy_margin_N, other.xy_margin_N))
+
 
 @fast_frozen_init  # built every control tick (see plant_sim.records)
 @dataclass(frozen=True)
