@@ -156,3 +156,80 @@ def test_best_pred_design_meets_its_stated_margins():
     assert d.nominal_pm_deg >= 45.0 and d.worst_pm_deg >= 30.0
     assert 1.0 <= d.tr95_s <= 4.0 and 0.5 <= d.observer_hz <= 5.0
     assert math.isfinite(c.key_gains()["kf"])
+
+
+def test_beyond_controllers_are_plug_ins_composed_from_their_configs():
+    """l1 / indi are registered estimator kinds; [prediction] wraps any composed law; the phase-margin
+    rule's tr95 and f reach the PI and DO builders; misuse is a ConfigError naming the key."""
+    from gcs.control.plugins import estimator_kinds
+    from gcs.control.predictor import PredictedFeedback
+    from gcs.control.registry import make_controller
+    from quadcommon.configfile import ConfigError
+
+    assert {"l1", "indi"} <= set(estimator_kinds())
+    best = make_controller("best_pred", M, uplink_delay=0.04)
+    assert isinstance(best.feedback, PredictedFeedback)
+    assert best.key_gains()["tr95_s"] == pytest.approx(best.design.tr95_s)
+    assert best.estimator.observer_hz == pytest.approx(best.design.observer_hz)
+    assert best.feedback.kf > 0.0
+    assert make_controller("pi_pred_do", M, uplink_delay=0.04).feedback.kf == 0.0
+    assert not isinstance(make_controller("l1_ac", M).feedback, PredictedFeedback)
+    pd_pred = make_controller("indi", M, uplink_delay=0.04, overrides={"prediction.enabled": True})
+    assert isinstance(pd_pred.feedback, PredictedFeedback)
+    with pytest.raises(ConfigError, match="prediction"):
+        make_controller("pi_pred_do", M, overrides={"estimator.input_model": "paper"})
+    with pytest.raises(ConfigError, match="actuator_feedback"):
+        make_controller("indi", M, overrides={"prediction.actuator_feedback": True})
+    with pytest.raises(ConfigError, match="phase_margin_deg"):
+        make_controller("l1_ac", M, overrides={"prediction.phase_margin_deg": 45.0,
+                                               "prediction.delay_range_s": [0.02, 0.08]})
+    with pytest.raises(ConfigError, match="prediction"):
+        make_controller("px4_cascade", M, overrides={"prediction.enabled": True})
+
+
+def test_indi_outer_loop_is_the_pi_rules_state_feedback_without_integrator():
+    """INDI's ν uses the PI baseline's kp, kv (seed 003 section V-A rule, tr95 = 3 s): the increment,
+    not an integrator, is the integral action; a P-D with its own tr95 = 3 s would be 7x softer."""
+    from flightlaws.gains import pd_gains
+    from gcs.control.registry import make_controller
+    from quadcommon.configfile import ConfigError
+
+    indi, pi = make_controller("indi", M), make_controller("pi", M)
+    assert not indi.feedback.has_integrator
+    assert indi.feedback.kp == pytest.approx(pi.feedback.kp) and indi.feedback.kv == pytest.approx(pi.feedback.kv)
+    assert indi.feedback.lam == pytest.approx(indi.feedback.kp)        # unit DC gain without the integrator
+    assert indi.feedback.kp > 6.0 * pd_gains(M, 3.0, 0.9).kp
+    with pytest.raises(ConfigError, match="integrator_limit_g"):
+        make_controller("indi", M, overrides={"feedback.integrator_limit_g": 0.5})
+    with pytest.raises(ConfigError, match="setpoint_weight"):
+        make_controller("indi", M, overrides={"feedback.setpoint_weight": 0.5})
+
+
+def test_output_meets_the_vehicle_limits_and_the_observer_holds_while_cut():
+    """The station's limits (thrust ceiling at the battery voltage) bind the controller's own output, so
+    the input model records what is sent; while the output is cut F̂ is held, then resumes."""
+    from gcs.control.base import Measurement
+    from gcs.control.registry import make_controller
+    from gcs.control.setpoint import ForceLimits
+
+    c = make_controller("pi_do", M)
+    ceiling = 1.2 * M * GRAVITY
+    c.set_vehicle_limits(ForceLimits(math.radians(45.0), 0.0, ceiling, 0.3 * ceiling))
+    near, far = Reference((0.0, 0.0, -1.0)), Reference((3.0, 0.0, -1.0))
+    c.reset(Measurement(0.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0)))
+    outs = []
+    for k in range(1, 40):
+        meas = Measurement(k * DT, (0.0, 0.0, -1.0), (0.01 * max(k - 5, 0), 0.0, 0.0))  # a velocity the DO follows
+        out = c.update(meas, near if k <= 5 else far, DT)  # 3 m away from step 6 on: 55 N wanted
+        assert math.hypot(*out.force_ned) <= ceiling * (1.0 + 1e-9)
+        outs.append(out)
+    assert not any(o.saturated for o in outs[:5]) and all(o.saturated for o in outs[5:])
+    held = [o.disturbance_force_ned for o in outs[5:]]
+    assert all(h == held[0] for h in held)                 # F̂ of the first cut step, held
+    c.set_vehicle_limits(None)
+    assert c.limits.thrust_max_N == pytest.approx(1.8 * M * GRAVITY)   # the config's guard again
+    out = c.update(Measurement(40 * DT, (2.99, 0.0, -1.0), (0.0, 0.0, 0.0)), far, DT)
+    assert not out.saturated
+    for k in (41, 42):                                     # a bumpless re-sync, then observing again
+        out = c.update(Measurement(k * DT, (2.99, 0.0, -1.0), (0.0, 0.0, 0.0)), far, DT)
+    assert out.disturbance_force_ned != held[-1]

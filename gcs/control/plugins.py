@@ -61,6 +61,14 @@ class BuildContext:
     estimator_kind: str = "none"    # [estimator] kind of the same config (feedback laws may depend on it)
     estimator: Any = None           # the [estimator] Section (e.g. ADRC reads observer_hz from it)
     extra: dict[str, Any] = field(default_factory=dict)   # hover_thrust_fn, ...
+    # the config's [prediction] table (gcs.control.predictor.PredictionSpec) or None
+    prediction: Any = None
+
+    @property
+    def design(self) -> Any:
+        """The design rule's result when [prediction] asks for one (gcs.control.delay_design.PredDoDesign:
+        tr95_s, observer_hz), else None: the PI and DO builders take those values from it, not the config."""
+        return getattr(self.prediction, "design", None)
 
     def observer_hz(self, sec=None, default: float = 1.1) -> float:
         """``observer_hz`` of ``sec`` (default: the estimator section), below the Nyquist frequency."""
@@ -77,7 +85,8 @@ class FeedbackPlugin:
     from_config: Callable[..., Any]   # (fb Section, BuildContext) -> FeedbackLaw, or a whole controller
     whole_controller: bool = False    # builds a complete PositionController (px4, onboard): no estimator
     # a whole controller with its own observer (seeds 002/004): reads [estimator] (ctx.estimator) and
-    # takes its limits and input model from ctx.extra["limits"]() / ctx.extra["input_model"](kind)
+    # takes its limits and input model ([estimator] input_model, read as for the composed observers)
+    # from ctx.extra["limits"]() / ctx.extra["input_model"]()
     own_estimator: bool = False
 
 

@@ -37,6 +37,10 @@ class PiFeedback:
         self.lam = gains.lam
         self.integrator_limit_N = integrator_limit_N
         self.s = [0.0, 0.0, 0.0]  # ∫(r − p) dt per axis, m·s
+        # kf (dimensionless) of the felt-force feedback u −= kf (F_felt + m G + F̂_d) that
+        # gcs.control.predictor.PredictedFeedback applies; nonzero only when the poles were placed with
+        # the actuator lag ([prediction] actuator_feedback, gcs.control.delay_design.lag_pi_gains)
+        self.felt_force_gain = 0.0
 
     # -- the law ----------------------------------------------------------------------------
     def output(self, meas: Measurement, ref: Reference) -> Vec3:
@@ -118,12 +122,44 @@ from gcs.control.plugins import BuildContext, damping, register_feedback  # noqa
 @register_feedback("pi")
 def pi_from_config(fb, ctx: BuildContext):
     """``[feedback] law = "pi"``: eq. 7 with the section V-A rule (tr95_s, xi); with the adaptive
-    estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model)."""
+    estimator the same law in its I-MRAC form (the adaptive law needs the closed-loop model).
+    With a ``[prediction]`` table: tr95_s from its design rule when it has one (``ctx.design``), and
+    with ``actuator_feedback`` the poles placed on the plant with the actuator lag τ_a (the three PI
+    poles plus −1/τ_a, gcs.control.delay_design.lag_pi_gains) and ``felt_force_gain`` = its kf."""
+    import dataclasses
+
     from gcs.control.feedback.mrac import IMracFeedback
     from flightlaws.gains import pi_gains
 
     m = ctx.mass_kg
-    gains = pi_gains(m, fb.positive("tr95_s", 3.0), damping(fb, "xi", 0.9, strict=True),
-                     fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+    xi = damping(fb, "xi", 0.9, strict=True)
+    tr95 = ctx.design.tr95_s if ctx.design is not None else fb.positive("tr95_s", 3.0)
+    gains = pi_gains(m, tr95, xi, fb.number("setpoint_weight", 1.0, min=0.0, max=1.0))
+    if not fb.boolean("integrator", True):
+        return PiFeedback(m, _without_integrator(fb, gains, m))
     ilim = fb.number("integrator_limit_g", 0.5, min=0.0, max=5.0) * m * GRAVITY
+    pred = ctx.prediction
+    if pred is not None and pred.actuator_feedback:
+        from gcs.control.delay_design import lag_pi_gains
+
+        lg = lag_pi_gains(m, tr95, xi, pred.tau_a_s)
+        law = PiFeedback(m, dataclasses.replace(gains, kp=lg.kp, kv=lg.kv, ki=lg.ki, lam=lg.kp), ilim)
+        law.felt_force_gain = lg.kf
+        return law
     return IMracFeedback(m, gains, ilim) if ctx.estimator_kind == "adaptive" else PiFeedback(m, gains, ilim)
+
+
+def _without_integrator(fb, gains, m: float):
+    """``integrator = false``: the rule's state feedback (kp, kv) with no integral state, for an estimator
+    that is the integral action itself (INDI's increment). λ = kp (unit DC gain without the integrator);
+    the reported omega0 / xi are those of the resulting 2nd-order loop m s² + kv s + kp."""
+    import math
+
+    from flightlaws.gains import PdGains
+
+    if gains.lam != gains.kp:
+        raise fb.error("setpoint_weight", "must be 1 without the integrator (the DC gain is λ / kp)")
+    if fb.has("integrator_limit_g"):
+        raise fb.error("integrator_limit_g", "no integrator (integrator = false)")
+    w = math.sqrt(gains.kp / m)
+    return PdGains(kp=gains.kp, kv=gains.kv, lam=gains.kp, omega0=w, xi=gains.kv / (2.0 * m * w), tr95_s=gains.tr95_s)
