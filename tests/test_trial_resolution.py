@@ -66,13 +66,14 @@ def test_runs_and_results_need_no_vehicle_file_after_loading(tmp_path):
     from gcs.trials.fast import run_fast
 
     cfg = load_trial(_trial(tmp_path))
+    preset_rotor_drag = load_vehicle(tmp_path / "vehicle.toml").rotor_drag_coeff_Ns_per_m
     (tmp_path / "vehicle.toml").unlink()          # anything that reads it again fails now
     result = run_fast(cfg, cfg.entries[0], cfg.seed)
     assert result.sim_s == pytest.approx(3.0)
     resolved = config_document(cfg)["vehicle_resolved"]
     assert resolved["file"] == str(tmp_path / "vehicle.toml")
     assert resolved["document"]["aero"]["rotor_drag_coeff_Ns_per_m"] == pytest.approx(
-        1.5 * load_vehicle(cfg.vehicle.file).rotor_drag_coeff_Ns_per_m)
+        1.5 * preset_rotor_drag)
 
 
 def test_variants_resolve_what_they_change(tmp_path):
