@@ -41,3 +41,15 @@ def _no_signing_key_leaks_between_tests():
     os.environ.pop(ENV_KEY_FILE, None)
     if saved is not None:
         os.environ[ENV_KEY_FILE] = saved
+
+
+def pytest_collection_modifyitems(config, items):
+    """End-to-end and conformance tests first (a stable sort: their own order is kept).
+
+    They are the long ones (real-time flights, real clients, a wheel install); with the suite spread
+    over workers (``pytest -n 2``, the README's command), starting them first keeps one long test
+    from running alone at the end while the other worker is idle."""
+    def slow_first(item) -> int:
+        return 0 if (item.get_closest_marker("e2e") or item.get_closest_marker("conformance")) else 1
+
+    items.sort(key=slow_first)

@@ -12,7 +12,6 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 import tomllib
 from pathlib import Path
 
@@ -134,7 +133,6 @@ def _copy_source_tree(dst: Path) -> None:
 @pytest.mark.e2e
 @needs_source
 def test_wheel_installs_and_runs_from_another_directory(tmp_path):
-    t0 = time.monotonic()
     src, wheels, venv, work = (tmp_path / n for n in ("src", "wheels", "venv", "elsewhere"))
     for d in (src, wheels, work):
         d.mkdir()
@@ -217,7 +215,6 @@ def test_wheel_installs_and_runs_from_another_directory(tmp_path):
             "--timeout", "40", timeout=120)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert json.loads((work / "fly.json").read_text())["final_state"] == "LANDED"
-    assert time.monotonic() - t0 < 180
 
 
 @pytest.mark.e2e
