@@ -180,3 +180,29 @@ def test_onboard_tsmc_attitude_is_selectable_and_tracks():
             worst = max(worst, 2.0 * math.degrees(math.acos(min(1.0, c))))
     assert worst < 0.5
     assert load_vehicle("quad2kg_18in").gains.attitude_controller == "px4"
+
+
+def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
+    """A reference that outruns the 15° inclination limit (3 m/s from rest against a 6 N side force on a
+    2 kg point mass) leaves the funnel again and again. Each re-anchor restarts the DSC filter with
+    eq. 35's x2d(0) = x̄2(0); filtered across the jump of x̄2, ẋ2d spiked for one tick and the
+    saturated command pointed backwards (measured on the rig: 32 reversals on the seed 002 spiral)."""
+    m, dt = 2.0, 0.02
+    c = make_controller("ppaisc", m, dt=dt)
+    p, v = np.zeros(3), np.zeros(3)
+    c.reset(Measurement(0.0, tuple(p), tuple(v)))
+    prev, reversals = None, 0
+    for k in range(600):
+        t = k * dt
+        ref = Reference((3.0 * t, 0.0, 0.0), (3.0, 0.0, 0.0))
+        out = c.update(Measurement(t, tuple(p), tuple(v)), ref, dt)
+        f = np.array(out.force_ned)
+        h = f[:2]
+        if prev is not None and float(h @ prev) < 0.0:
+            reversals += 1
+        prev = h
+        a = np.array([0.0, 0.0, 9.80665]) + (f + np.array([0.0, 6.0, 0.0])) / m
+        v = v + a * dt
+        p = p + v * dt
+    assert c.reanchors >= 3            # the scenario does leave the funnel repeatedly
+    assert reversals == 0

@@ -114,6 +114,11 @@ class PpdscController(PositionController):
             self._rho0 = max(self.bound.rho0, 2.0 * emax / min(self.bound.lo, self.bound.hi))
             self.reanchors += 1
             rho, rho_dot = self.bound.rho(0.0, self._rho0)
+            # the funnel's t = 0 restarts the DSC filter too, with eq. 35's initial condition x2d(0) = x̄2(0):
+            # filtering across the re-anchor turned the jump of x̄2 (α drops from T(0.9) to T(0.5)) into a
+            # one-tick ẋ2d spike of (x̄2 − x2d)/τ that, saturated, reversed the whole command (measured on
+            # the seed 002 spiral: u_T,e from −6.6 N to +7.1 N for one tick at each re-anchor)
+            self.x2d = None
         vel = ref.velocity_ned if is_finite3(ref.velocity_ned) else (0.0, 0.0, 0.0)
         x2_bar = [0.0, 0.0, 0.0]
         for i in range(3):
