@@ -182,6 +182,27 @@ def test_onboard_tsmc_attitude_is_selectable_and_tracks():
     assert load_vehicle("quad2kg_18in").gains.attitude_controller == "px4"
 
 
+@pytest.mark.parametrize("vehicle, station", [("quad2kg_18in_tsmc", "tsmc_gndob"), ("quad2kg_18in_dsc", "ppdsc"),
+                                              ("quad2kg_18in_dsc", "ppaisc")])
+def test_onboard_attitude_half_takes_off_hovers_and_lands(vehicle, station):
+    """Each onboard attitude half selected by the vehicle file ([autopilot] attitude_controller) flies a
+    whole offboard flight in fast mode with its station half: take-off from the ground (PX4's loop
+    while landed, the custom law from lift-off), 20 s hover at 1 m in still air, landing and disarm."""
+    import dataclasses
+
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import run_fast
+
+    cfg = dataclasses.replace(load_trial("hover_wind"), vehicle=vehicle).select([station]).with_duration(20.0)
+    res = run_fast(cfg, cfg.entries[0], 1)
+    assert not res.crashed, res.crash_reason
+    t = res.record.t
+    late = (t > 15.0) & (t < 20.0)
+    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
+    assert np.nanmax(np.abs(err)) < 0.10
+    assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
+
+
 def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
     """A reference that outruns the 15° inclination limit (3 m/s from rest against a 6 N side force on a
     2 kg point mass) leaves the funnel again and again. Each re-anchor restarts the DSC filter with

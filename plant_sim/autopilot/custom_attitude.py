@@ -54,7 +54,15 @@ def make_custom_attitude(params) -> CustomAttitude | None:
         from gcs.control.feedback.tsmc import TanSlidingSurface
         from plant_sim.autopilot.tsmc_attitude import TsmcAttitudeController
 
-        rate = 20.0   # reaching rate of s2 (1/s): beta3 = rate * 2 k_t2^2 / pi, as in the paper trial
+        # reaching rate of s2 (1/s), beta3 = rate * 2 k_t2^2 / pi (beta3 is not printed). The paper trial's
+        # 20 1/s is for a rigid body that takes the torque at once; here the torque comes through the ESCs'
+        # first-order lag, so the rate is a quarter of their corner 1/tau (5 1/s for 50 ms), at most 20.
+        # Measured on quad2kg_18in (tau = 50 ms): at 20 1/s a 30 deg roll step overshoots 32 %, with the
+        # station's tsmc_gndob a 2.6 Hz oscillation grows from lift-off to a flip within 4 s (hover_wind:
+        # ground contact at 10 s), and on the seed 002 spiral the first 30 deg command saturates the
+        # rotors until the yaw gives way and the vehicle spins up (pi and tsmc_gndob fly away); at 5 1/s
+        # the step does not overshoot and both trials fly.
+        rate = min(20.0, 0.25 / max(float(params.esc_tau_up_s), 1e-3))
         surface = TanSlidingSurface(20.0, 1.0, 11, 13, rate * 2.0 * 30.0 ** 2 / math.pi, 1.0, 0.5, 30.0, 0.0)
         ndob = GeneralizedNdob(J, 10.0, 2.0, 0.7)
         return CustomAttitude(TsmcAttitudeController(J, surface, ndob), period)
