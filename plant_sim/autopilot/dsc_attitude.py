@@ -46,6 +46,10 @@ class DscAttitudeController:
         self.Phi_inv = np.linalg.inv(self.Phi)
         self.fmin, self.fmax = float(rotor_min_N), float(rotor_max_N)
         self.k_zeta2, self.kappa2, self.delta2 = float(k_zeta2), float(kappa2), float(delta2)
+        # the body torque acting now (N·m, FRD: the rotor thrusts after ESC lag and mixer saturation), set by
+        # the caller each step when it is measured; the ESO then takes it instead of the law's own last
+        # command (as the onboard TSMC's NDOB does: the ESC lag otherwise reads as a disturbance)
+        self.applied_torque = None
         self.reset()
 
     def reset(self) -> None:
@@ -67,6 +71,8 @@ class DscAttitudeController:
     def update(self, q, omega, q_d, thrust_N: float, dt: float):
         w = np.asarray(omega, float)
         J = self.J
+        if self.applied_torque is not None:
+            self._alpha_prev = (np.asarray(self.applied_torque, float) - np.cross(w, J * w)) / J
         self._eso(w, dt)
         qe = quat_mul(quat_conj(np.asarray(q_d, float)), np.asarray(q, float))
         if qe[0] < 0.0:
