@@ -42,6 +42,21 @@ class CustomAttitude:
         return np.where(np.isfinite(tau), tau, 0.0)
 
 
+ATTITUDE_CONTROLLERS = ("px4", "tsmc_gndob", "dsc")
+
+
+def with_attitude_controller(params, name: str | None):
+    """``params`` (plant_sim.params.VehicleParams) flying the onboard attitude law ``name`` (one of
+    ATTITUDE_CONTROLLERS) instead of its file's ``[autopilot] attitude_controller``; None: unchanged."""
+    if name is None or name == params.gains.attitude_controller:
+        return params
+    if name not in ATTITUDE_CONTROLLERS:
+        raise ValueError(f"unknown attitude_controller {name!r} (one of {', '.join(ATTITUDE_CONTROLLERS)})")
+    import dataclasses
+
+    return dataclasses.replace(params, gains=dataclasses.replace(params.gains, attitude_controller=name))
+
+
 def make_custom_attitude(params) -> CustomAttitude | None:
     g = params.gains
     kind = getattr(g, "attitude_controller", "px4")
@@ -72,10 +87,13 @@ def make_custom_attitude(params) -> CustomAttitude | None:
         law = DscAttitudeController(J, 20.0, 5.0, 0.01, 5.0, saturate=False)
 
         class _Dsc:
+            applied_torque = None   # set by CustomAttitude.torque (the measured torque), forwarded to the ESO
+
             def reset(self_inner) -> None:
                 law.reset()
 
             def update(self_inner, q, w, q_d, dt):
+                law.applied_torque = self_inner.applied_torque
                 tau, _, _ = law.update(q, w, q_d, 0.0, dt)
                 return tau
 
