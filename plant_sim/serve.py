@@ -1,6 +1,7 @@
 """`plant-sim serve`: the simulated PX4 quadrotor in real time on the PX4 SITL UDP ports.
 
     plant-sim serve [--vehicle NAME|FILE] [--wind FILE] [--realtime] [--attitude-eso] [--attitude-observer NAME]
+                    [--attitude-controller px4|tsmc_gndob|dsc]
                     [--uplink-delay-ms 40] [--downlink-delay-ms 0] [--jitter-ms 0] [--loss 0] [--seed 0]
                     [--api-port 14580 --api-remote 14540] [--gcs-port 18570 --gcs-remote 14550]
                     [--truth-log FILE] [--control-port N] [--duration S] [--rate-hz 1000]
@@ -36,6 +37,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    choices=("none", "eso", "ndo", "reso", "ftndo", "fxtndo", "ftsdo"),
                    help="onboard torque observer by name (eso = --attitude-eso; default: the vehicle file's "
                         "[autopilot] attitude_observer)")
+    p.add_argument("--attitude-controller", default=None, metavar="NAME", choices=("px4", "tsmc_gndob", "dsc"),
+                   help="onboard attitude law by name (px4: PX4's attitude + rate control; tsmc_gndob: seed 002's, "
+                        "dsc: seed 004's, as custom modules; default: the vehicle file's [autopilot] "
+                        "attitude_controller)")
     p.add_argument("--no-gps", action="store_true",
                    help="mocap only, no GPS (the paper's indoor rig): a global position exists only after "
                         "a ground station sends SET_GPS_GLOBAL_ORIGIN, as with PX4's EKF2 on external vision")
@@ -154,6 +159,10 @@ def build_runtime(args: argparse.Namespace):
     if getattr(args, "no_gps", False):
         params = dataclasses.replace(params, gps=False)
     wind = load_wind_file(args.wind, seed=args.seed) if args.wind else None
+    if getattr(args, "attitude_controller", None) is not None:
+        from plant_sim.autopilot.custom_attitude import with_attitude_controller
+
+        params = with_attitude_controller(params, args.attitude_controller)
     observer = getattr(args, "attitude_observer", None)
     if args.attitude_eso and observer not in (None, "eso"):
         raise ConfigError("--attitude-observer", None, f"{observer!r} contradicts --attitude-eso (the ESO)")

@@ -227,3 +227,31 @@ def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
         p = p + v * dt
     assert c.reanchors >= 3            # the scenario does leave the funnel repeatedly
     assert reversals == 0
+
+
+def test_the_onboard_attitude_law_is_a_trial_and_serve_option(tmp_path):
+    """[vehicle] / [[run]] attitude_controller in a trial file and plant-sim serve --attitude-controller
+    name the onboard attitude law over the vehicle file's [autopilot] attitude_controller."""
+    import argparse
+
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import attitude_controller_for
+    from plant_sim.autopilot.custom_attitude import with_attitude_controller
+    from plant_sim.params import load_vehicle
+    from plant_sim.serve import add_arguments
+
+    trial = tmp_path / "onboard.toml"
+    trial.write_text('name = "onboard"\nduration_s = 5.0\ncontrollers = ["pi"]\n[metrics]\nwindow_s = [1.0, 5.0]\n'
+                     '[vehicle]\nname = "quad2kg_18in"\nattitude_controller = "dsc"\n'
+                     '[[run]]\nlabel = "tsmc"\ncontroller = "tsmc_gndob"\nattitude_controller = "tsmc_gndob"\n')
+    cfg = load_trial(str(trial))
+    by_label = {e.label: attitude_controller_for(cfg, e) for e in cfg.entries}
+    assert by_label == {"pi": "dsc", "tsmc": "tsmc_gndob"}
+    base = load_vehicle("quad2kg_18in")
+    assert with_attitude_controller(base, None) is base
+    assert with_attitude_controller(base, "dsc").gains.attitude_controller == "dsc"
+    with pytest.raises(ValueError):
+        with_attitude_controller(base, "nope")
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    assert p.parse_args(["--attitude-controller", "tsmc_gndob"]).attitude_controller == "tsmc_gndob"

@@ -21,6 +21,11 @@ Read through :class:`plant_sim.configfile.Section`, so a bad file raises
     [controller.pi] tr95_s = 3.0                              # per-controller overrides (make_controller)
     [[run]] label = "pi+att_eso"; controller = "pi"; attitude_eso = true   # explicit variants (optional)
 
+[vehicle] and [[run]] take ``attitude_controller = "px4" | "tsmc_gndob" | "dsc"``: the onboard attitude law
+(plant_sim.autopilot.custom_attitude) over the vehicle file's ``[autopilot] attitude_controller``, e.g.
+``[[run]] label = "tsmc_gndob+onboard"; controller = "tsmc_gndob"; attitude_controller = "tsmc_gndob"``
+(the real-time runner passes it as ``plant-sim serve --attitude-controller``).
+
 Units: SI in the file except where the key name says otherwise (``_ms``, ``_deg``).
 """
 
@@ -143,6 +148,7 @@ class ControllerEntry:
     overrides: dict[str, Any] = field(default_factory=dict)
     attitude_eso: bool | None = None    # None: the trial's [vehicle].attitude_eso
     source: str = "controllers"         # where it was declared: "controllers", "run[i]" or "--controllers"
+    attitude_controller: str | None = None   # onboard attitude law; None: the trial's [vehicle].attitude_controller
 
 
 @dataclass(frozen=True)
@@ -165,6 +171,7 @@ class TrialConfig:
     takeoff_s: float                    # when the vehicle must be holding the start point
     land_at_end: bool = True            # after duration_s: land and disarm like a real flight (not scored)
     controller_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # [controller.<name>]
+    attitude_controller: str | None = None   # [vehicle] attitude_controller: the onboard attitude law (None: the file's)
 
     # --- helpers ---------------------------------------------------------------------------------
 
@@ -276,6 +283,9 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     if vehicle.endswith(".toml") and not Path(vehicle).is_absolute():
         vehicle = str((path.parent / vehicle).resolve())
     attitude_eso = veh.boolean("attitude_eso", False)
+    att_choices = ("px4", "tsmc_gndob", "dsc")   # plant_sim.autopilot.custom_attitude.ATTITUDE_CONTROLLERS
+    attitude_controller = veh.string("attitude_controller", None, choices=att_choices) \
+        if veh.has("attitude_controller") else None
     veh.done()
 
     wind_raw = root.raw("wind", {})
@@ -372,10 +382,12 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         if run.has("overrides"):
             over = _merge_overrides(over, _overrides(run.section("overrides")))
         eso = run.boolean("attitude_eso", None) if run.has("attitude_eso") else None
+        att = run.string("attitude_controller", None, choices=att_choices) if run.has("attitude_controller") else None
         run.done()
         if any(e.label == label for e in entries):
             raise run.error("label", f"duplicate run label {label!r}")
-        entries.append(ControllerEntry(label, cname, over, eso, source=f"run[{index}].controller"))
+        entries.append(ControllerEntry(label, cname, over, eso, source=f"run[{index}].controller",
+                                       attitude_controller=att))
     if not entries:
         raise root.error("controllers", "no controllers: give `controllers = [...]` or [[run]] tables")
     root.done()
@@ -385,6 +397,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
         vehicle=vehicle, attitude_eso=attitude_eso, wind=wind_raw, link=link, mocap=dict(mocap_raw),
         disturbance=disturbance, reference=reference, metrics=metrics, drag_gain=drag_gain,
         entries=tuple(entries), takeoff_s=takeoff_s, land_at_end=land_at_end, controller_overrides=overrides_by_name,
+        attitude_controller=attitude_controller,
     )
     _check_wind(cfg)
     vehicle_params(cfg)  # a bad vehicle preset/file fails now, naming its own file and key

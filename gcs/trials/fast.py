@@ -74,6 +74,11 @@ def attitude_eso_for(cfg: TrialConfig, entry: ControllerEntry) -> bool:
     return cfg.attitude_eso if entry.attitude_eso is None else bool(entry.attitude_eso)
 
 
+def attitude_controller_for(cfg: TrialConfig, entry: ControllerEntry) -> str | None:
+    """The onboard attitude law of a run (None: the vehicle file's [autopilot] attitude_controller)."""
+    return entry.attitude_controller if entry.attitude_controller is not None else cfg.attitude_controller
+
+
 def crash_limits(cfg: TrialConfig) -> CrashLimits:
     return CrashLimits(cfg.metrics.airborne_after_s, cfg.metrics.flyaway_m, cfg.metrics.crash_tilt_deg)
 
@@ -91,7 +96,9 @@ def build_sim(cfg: TrialConfig, entry: ControllerEntry, seed: int, transport, st
     from plant_sim.vehicle import SimVehicle
     from plant_sim.wind import load_wind
 
-    params = vehicle_params(cfg)
+    from plant_sim.autopilot.custom_attitude import with_attitude_controller
+
+    params = with_attitude_controller(vehicle_params(cfg), attitude_controller_for(cfg, entry))
     wind = load_wind(cfg.wind_section(), seed) if cfg.wind else None
     vehicle = SimVehicle(params, wind=wind, seed=seed, attitude_eso=attitude_eso_for(cfg, entry))
     start = cfg.reference.start_ned
@@ -429,6 +436,7 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     return RunResult(controller=entry.name, label=entry.label, seed=seed, crashed=crash is not None,
                      sim_s=float(sim_end), wall_s=wall, metrics=metrics, crash_reason=crash, tlog_path=tlog_path,
                      record=record, extra={"mode": "fast", "attitude_eso": eso, "landing": landing,
+                                           "attitude_controller": vehicle.params.gains.attitude_controller,
                                            "final_session_state": station.session.state,
                                            "sim_total_s": float(vehicle.t),
                                            "pose_steps": lock.pose_steps, "watchdog_steps": lock.watchdog_steps,

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from gcs.trials.config import ControllerEntry, TrialConfig, dumps_toml, nominal_vehicle_params, vehicle_document
-from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitude_eso_for, crash_limits,
-                             follow_path, session_config_for)
+from gcs.trials.fast import (LAND_TIMEOUT_S, STATION_RATE_HZ, TrialPath, attitude_controller_for, attitude_eso_for,
+                             crash_limits, follow_path, session_config_for)
 from gcs.trials.metrics import TrialRecord, score
 from gcs.trials.report import RunResult
 from plant_sim.configfile import REPO_ROOT, ConfigError
@@ -55,6 +55,9 @@ def sim_command(cfg: TrialConfig, entry: ControllerEntry, seed: int, files: dict
         cmd += ["--wind", str(files["wind"])]
     if attitude_eso_for(cfg, entry):
         cmd.append("--attitude-eso")
+    attitude_law = attitude_controller_for(cfg, entry)
+    if attitude_law is not None:
+        cmd += ["--attitude-controller", attitude_law]
     from gcs.link.signing import session_key_file
 
     if session_key_file():  # gcs trial --signing-key: the sim signs with the same key
