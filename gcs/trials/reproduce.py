@@ -784,7 +784,7 @@ SEED004_TABLE2 = {  # ISE, ITAE, MIA (deg), VTF, RMSEEFD, RMSEETD
     "ppaisc": (1.69476, 1.2330, 15.0335, 2.2569, 0.6319, 2.1411),
 }
 SEED002_004_PAPER_TRIALS = ("spiral_seed002_paper", "step_seed004_paper")
-SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in",)
+SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in", "hover_wind_onboard")
 SEED002_004_NEW = ("tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc")
 
 
@@ -858,8 +858,10 @@ def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
            if t in run_dirs and (run_dirs[t] / "results.json").exists()}
     if rig:
         parts += ["## Seeds 002 / 004 on the rig (fast mode)", "",
-                  "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller (the"
-                  " onboard halves are not yet selectable in the simulated autopilot). `spiral_quad2kg_18in` flies"
+                  "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller; the"
+                  " `+onboard` rows fly the laws' attitude halves onboard instead (`[[run]] attitude_controller`,"
+                  " `plant-sim serve --attitude-controller`; `hover_wind_onboard` is hover_wind on quad2kg_18in)."
+                  " `spiral_quad2kg_18in` flies"
                   " seed 002's spiral on `quad2kg_18in` (18\" props, c = 0.032 m: ≈ 0.8 N·m of yaw against the"
                   " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), ""]
     return parts
