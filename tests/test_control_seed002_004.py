@@ -180,3 +180,78 @@ def test_onboard_tsmc_attitude_is_selectable_and_tracks():
             worst = max(worst, 2.0 * math.degrees(math.acos(min(1.0, c))))
     assert worst < 0.5
     assert load_vehicle("quad2kg_18in").gains.attitude_controller == "px4"
+
+
+@pytest.mark.parametrize("vehicle, station", [("quad2kg_18in_tsmc", "tsmc_gndob"), ("quad2kg_18in_dsc", "ppdsc"),
+                                              ("quad2kg_18in_dsc", "ppaisc")])
+def test_onboard_attitude_half_takes_off_hovers_and_lands(vehicle, station):
+    """Each onboard attitude half selected by the vehicle file ([autopilot] attitude_controller) flies a
+    whole offboard flight in fast mode with its station half: take-off from the ground (PX4's loop
+    while landed, the custom law from lift-off), 20 s hover at 1 m in still air, landing and disarm."""
+    import dataclasses
+
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import run_fast
+
+    cfg = dataclasses.replace(load_trial("hover_wind"), vehicle=vehicle).select([station]).with_duration(20.0)
+    res = run_fast(cfg, cfg.entries[0], 1)
+    assert not res.crashed, res.crash_reason
+    t = res.record.t
+    late = (t > 15.0) & (t < 20.0)
+    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
+    assert np.nanmax(np.abs(err)) < 0.10
+    assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
+
+
+def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
+    """A reference that outruns the 15° inclination limit (3 m/s from rest against a 6 N side force on a
+    2 kg point mass) leaves the funnel again and again. Each re-anchor restarts the DSC filter with
+    eq. 35's x2d(0) = x̄2(0); filtered across the jump of x̄2, ẋ2d spiked for one tick and the
+    saturated command pointed backwards (measured on the rig: 32 reversals on the seed 002 spiral)."""
+    m, dt = 2.0, 0.02
+    c = make_controller("ppaisc", m, dt=dt)
+    p, v = np.zeros(3), np.zeros(3)
+    c.reset(Measurement(0.0, tuple(p), tuple(v)))
+    prev, reversals = None, 0
+    for k in range(600):
+        t = k * dt
+        ref = Reference((3.0 * t, 0.0, 0.0), (3.0, 0.0, 0.0))
+        out = c.update(Measurement(t, tuple(p), tuple(v)), ref, dt)
+        f = np.array(out.force_ned)
+        h = f[:2]
+        if prev is not None and float(h @ prev) < 0.0:
+            reversals += 1
+        prev = h
+        a = np.array([0.0, 0.0, 9.80665]) + (f + np.array([0.0, 6.0, 0.0])) / m
+        v = v + a * dt
+        p = p + v * dt
+    assert c.reanchors >= 3            # the scenario does leave the funnel repeatedly
+    assert reversals == 0
+
+
+def test_the_onboard_attitude_law_is_a_trial_and_serve_option(tmp_path):
+    """[vehicle] / [[run]] attitude_controller in a trial file and plant-sim serve --attitude-controller
+    name the onboard attitude law over the vehicle file's [autopilot] attitude_controller."""
+    import argparse
+
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import attitude_controller_for
+    from plant_sim.autopilot.custom_attitude import with_attitude_controller
+    from plant_sim.params import load_vehicle
+    from plant_sim.serve import add_arguments
+
+    trial = tmp_path / "onboard.toml"
+    trial.write_text('name = "onboard"\nduration_s = 5.0\ncontrollers = ["pi"]\n[metrics]\nwindow_s = [1.0, 5.0]\n'
+                     '[vehicle]\nname = "quad2kg_18in"\nattitude_controller = "dsc"\n'
+                     '[[run]]\nlabel = "tsmc"\ncontroller = "tsmc_gndob"\nattitude_controller = "tsmc_gndob"\n')
+    cfg = load_trial(str(trial))
+    by_label = {e.label: attitude_controller_for(cfg, e) for e in cfg.entries}
+    assert by_label == {"pi": "dsc", "tsmc": "tsmc_gndob"}
+    base = load_vehicle("quad2kg_18in")
+    assert with_attitude_controller(base, None) is base
+    assert with_attitude_controller(base, "dsc").gains.attitude_controller == "dsc"
+    with pytest.raises(ValueError):
+        with_attitude_controller(base, "nope")
+    p = argparse.ArgumentParser()
+    add_arguments(p)
+    assert p.parse_args(["--attitude-controller", "tsmc_gndob"]).attitude_controller == "tsmc_gndob"

@@ -21,6 +21,11 @@ Read through :class:`quadcommon.configfile.Section`, so a bad file raises
     [controller.pi] tr95_s = 3.0                              # per-controller overrides (make_controller)
     [[run]] label = "pi+att_eso"; controller = "pi"; attitude_eso = true   # explicit variants (optional)
 
+[vehicle] and [[run]] take ``attitude_controller = "px4" | "tsmc_gndob" | "dsc"``: the onboard attitude law
+(plant_sim.autopilot.custom_attitude) over the vehicle file's ``[autopilot] attitude_controller``, e.g.
+``[[run]] label = "tsmc_gndob+onboard"; controller = "tsmc_gndob"; attitude_controller = "tsmc_gndob"``
+(the real-time runner passes it as ``plant-sim serve --attitude-controller``).
+
 Units: SI in the file except where the key name says otherwise (``_ms``, ``_deg``).
 
 The concepts, one module each (this module gathers their public names):

@@ -83,7 +83,7 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     takeoff_s = root.number("takeoff_s", 12.0, min=0.0)
     land_at_end = root.boolean("land_at_end", True)
 
-    vehicle_name, attitude_eso = _vehicle_table(root.section("vehicle", required=False), path)
+    vehicle_name, attitude_eso, attitude_controller = _vehicle_table(root.section("vehicle", required=False), path)
     wind_raw = root.raw("wind", {})
     if not isinstance(wind_raw, dict):
         raise root.error("wind", f"must be a table, got {type(wind_raw).__name__}")
@@ -101,7 +101,8 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     wind = WindConfig(wind_raw, path)
     _check_wind(wind, seed)
     vehicle = TrialVehicle.resolve(vehicle_name, attitude_eso=attitude_eso, drag_gain=drag_gain,
-                                   mocap_overrides=mocap)   # a bad vehicle fails now, naming its own file and key
+                                   mocap_overrides=mocap, attitude_controller=attitude_controller)
+    # (a bad vehicle fails now, naming its own file and key)
     return TrialConfig(
         name=name, file=path, description=description, duration_s=duration, seed=seed,
         vehicle=vehicle, wind=wind, link=link, disturbance=disturbance, reference=reference, metrics=metrics,
@@ -109,14 +110,21 @@ def load_trial(name_or_path: str | Path) -> TrialConfig:
     )
 
 
-def _vehicle_table(veh: Section, path: Path) -> tuple[str, bool]:
-    """[vehicle]: (preset name or absolute file path, attitude_eso); a relative .toml is the trial's neighbour."""
+#: the onboard attitude laws a trial may name (plant_sim.autopilot.custom_attitude.ATTITUDE_CONTROLLERS)
+ATTITUDE_CONTROLLER_CHOICES = ("px4", "tsmc_gndob", "dsc")
+
+
+def _vehicle_table(veh: Section, path: Path) -> tuple[str, bool, str | None]:
+    """[vehicle]: (preset name or absolute file path, attitude_eso, attitude_controller or None); a
+    relative .toml is the trial's neighbour."""
     vehicle = veh.string("name", "mk_quad")
     if vehicle.endswith(".toml") and not Path(vehicle).is_absolute():
         vehicle = str((path.parent / vehicle).resolve())
     attitude_eso = veh.boolean("attitude_eso", False)
+    attitude_controller = veh.string("attitude_controller", None, choices=ATTITUDE_CONTROLLER_CHOICES) \
+        if veh.has("attitude_controller") else None
     veh.done()
-    return vehicle, attitude_eso
+    return vehicle, attitude_eso, attitude_controller
 
 
 def _link_table(lk: Section) -> LinkConfig:
@@ -223,10 +231,13 @@ def _controller_entries(root: Section, controller_names: list[str]
         if run.has("overrides"):
             over = _merge_overrides(over, _overrides(run.section("overrides")))
         eso = run.boolean("attitude_eso", None) if run.has("attitude_eso") else None
+        att = run.string("attitude_controller", None, choices=ATTITUDE_CONTROLLER_CHOICES) \
+            if run.has("attitude_controller") else None
         run.done()
         if any(e.label == label for e in entries):
             raise run.error("label", f"duplicate run label {label!r}")
-        entries.append(ControllerEntry(label, cname, over, eso, source=f"run[{index}].controller"))
+        entries.append(ControllerEntry(label, cname, over, eso, source=f"run[{index}].controller",
+                                       attitude_controller=att))
     if not entries:
         raise root.error("controllers", "no controllers: give `controllers = [...]` or [[run]] tables")
     return overrides_by_name, tuple(entries)

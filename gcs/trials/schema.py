@@ -132,6 +132,7 @@ class ControllerEntry:
     overrides: dict[str, Any] = field(default_factory=dict)
     attitude_eso: bool | None = None    # None: the trial's [vehicle].attitude_eso
     source: str = "controllers"         # where it was declared: "controllers", "run[i]" or "--controllers"
+    attitude_controller: str | None = None   # onboard attitude law; None: the trial's [vehicle].attitude_controller
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,12 @@ class TrialConfig:
         return self.vehicle.attitude_eso
 
     @property
+    def attitude_controller(self) -> str | None:
+        """[vehicle].attitude_controller: the onboard attitude law of the entries that do not set it
+        (None: the vehicle file's ``[autopilot] attitude_controller``)."""
+        return self.vehicle.attitude_controller
+
+    @property
     def drag_gain(self) -> float:
         """[calibration].drag_gain: the one calibrated constant (dimensionless)."""
         return self.vehicle.drag_gain
@@ -244,13 +251,15 @@ class TrialConfig:
         """A copy flying another vehicle preset (or file), drag gain and mocap overrides unchanged."""
         v = self.vehicle
         return dataclasses.replace(self, vehicle=TrialVehicle.resolve(
-            name, attitude_eso=v.attitude_eso, drag_gain=v.drag_gain, mocap_overrides=v.mocap_overrides))
+            name, attitude_eso=v.attitude_eso, drag_gain=v.drag_gain, mocap_overrides=v.mocap_overrides,
+            attitude_controller=v.attitude_controller))
 
     def with_drag_gain(self, drag_gain: float) -> "TrialConfig":
         """A copy with another calibration drag gain (the vehicle is resolved again with it)."""
         v = self.vehicle
         return dataclasses.replace(self, vehicle=TrialVehicle.resolve(
-            v.name, attitude_eso=v.attitude_eso, drag_gain=drag_gain, mocap_overrides=v.mocap_overrides))
+            v.name, attitude_eso=v.attitude_eso, drag_gain=drag_gain, mocap_overrides=v.mocap_overrides,
+            attitude_controller=v.attitude_controller))
 
     def with_wind(self, table: dict[str, Any]) -> "TrialConfig":
         """A copy with another [wind] table (not checked here: a bad one fails when a run builds it)."""

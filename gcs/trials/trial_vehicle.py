@@ -63,10 +63,12 @@ class TrialVehicle:
     params: Any                         # plant_sim VehicleParams: the document below
     nominal: Any                        # gcs VehicleModel: the preset, unmodified
     _document: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
+    attitude_controller: str | None = None   # [vehicle] attitude_controller (None: the vehicle file's)
 
     @classmethod
     def resolve(cls, name: str, *, attitude_eso: bool = False, drag_gain: float = 1.0,
-                mocap_overrides: dict[str, float] | None = None) -> "TrialVehicle":
+                mocap_overrides: dict[str, float] | None = None,
+                attitude_controller: str | None = None) -> "TrialVehicle":
         """Read the vehicle ``name`` (preset or path) once and apply the trial's changes.
 
         Raises ConfigError naming the vehicle file, the key and the reason for a bad vehicle.
@@ -82,7 +84,7 @@ class TrialVehicle:
         params = vehicle_from_section(Section(copy.deepcopy(doc), path, ""), path.stem)
         nominal = vehicle_model_from_section(Section(raw, path, ""), path.stem)
         return cls(name=name, attitude_eso=attitude_eso, drag_gain=drag_gain, mocap_overrides=mocap,
-                   file=path, params=params, nominal=nominal, _document=doc)
+                   file=path, params=params, nominal=nominal, _document=doc, attitude_controller=attitude_controller)
 
     def document(self) -> dict[str, Any]:
         """The vehicle TOML as a dict with the drag gain and mocap overrides applied (a fresh copy)."""

@@ -140,8 +140,10 @@ def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
            if t in run_dirs and (run_dirs[t] / "results.json").exists()}
     if rig:
         parts += ["## Seeds 002 / 004 on the rig (fast mode)", "",
-                  "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller (the"
-                  " onboard halves are not yet selectable in the simulated autopilot). `spiral_quad2kg_18in` flies"
+                  "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller; the"
+                  " `+onboard` rows fly the laws' attitude halves onboard instead (`[[run]] attitude_controller`,"
+                  " `plant-sim serve --attitude-controller`; `hover_wind_onboard` is hover_wind on quad2kg_18in)."
+                  " `spiral_quad2kg_18in` flies"
                   " seed 002's spiral on `quad2kg_18in` (18\" props, c = 0.032 m: ≈ 0.8 N·m of yaw against the"
                   " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), ""]
     return parts
