@@ -188,12 +188,11 @@ def test_onboard_attitude_half_takes_off_hovers_and_lands(vehicle, station):
     """Each onboard attitude half selected by the vehicle file ([autopilot] attitude_controller) flies a
     whole offboard flight in fast mode with its station half: take-off from the ground (PX4's loop
     while landed, the custom law from lift-off), 20 s hover at 1 m in still air, landing and disarm."""
-    import dataclasses
 
     from gcs.trials.config import load_trial
     from gcs.trials.fast import run_fast
 
-    cfg = dataclasses.replace(load_trial("hover_wind"), vehicle=vehicle).select([station]).with_duration(20.0)
+    cfg = load_trial("hover_wind").with_vehicle(vehicle).select([station]).with_duration(20.0)
     res = run_fast(cfg, cfg.entries[0], 1)
     assert not res.crashed, res.crash_reason
     t = res.record.t
