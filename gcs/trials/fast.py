@@ -25,6 +25,7 @@ for a seed, whatever the start phase of the station; p50 0.94 ms, p99 8.6 ms wit
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 
@@ -166,16 +167,27 @@ class HostTiming:
         self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
         self._q_list, self._net_list, self._proc_list = self._q.tolist(), self._net.tolist(), self._proc.tolist()
         self.scale = scale
+        # the first mixing round depends on (seed, stream) only: done once per stream here
+        self._stream_keys = {s: _splitmix64(self._seed ^ (s << 56)) for s in (self.STREAM_STEP, self.STREAM_INTAKE)}
 
     def _keyed(self, stream: int, at_s: float, index: int) -> float:
         """A uniform in [0, 1) from (seed, stream, event time to 0.1 µs, index)."""
-        key = _splitmix64(self._seed ^ (stream << 56))
-        key = _splitmix64(key ^ (int(round(at_s * 1e7)) & _MASK64))
+        base = self._stream_keys.get(stream)
+        if base is None:
+            base = _splitmix64(self._seed ^ (stream << 56))
+        key = _splitmix64(base ^ (int(round(at_s * 1e7)) & _MASK64))
         return (_splitmix64(key ^ index) >> 11) * (1.0 / (1 << 53))
 
-    def _interp(self, u: float, table: list[float]) -> float:
-        import bisect
+    def _keyed_pair(self, stream: int, at_s: float) -> tuple[float, float]:
+        """``(_keyed(stream, at_s, 0), _keyed(stream, at_s, 1))`` with the shared rounds done once."""
+        base = self._stream_keys.get(stream)
+        if base is None:
+            base = _splitmix64(self._seed ^ (stream << 56))
+        key = _splitmix64(base ^ (int(round(at_s * 1e7)) & _MASK64))
+        scale = 1.0 / (1 << 53)
+        return (_splitmix64(key) >> 11) * scale, (_splitmix64(key ^ 1) >> 11) * scale
 
+    def _interp(self, u: float, table: list[float]) -> float:
         q = self._q_list
         i = min(max(bisect.bisect_right(q, u) - 1, 0), len(q) - 2)
         w = (u - q[i]) / (q[i + 1] - q[i])
@@ -197,8 +209,8 @@ class HostTiming:
         if self.scale == 0.0:
             return 0.0
         if key_t is not None:
-            return (self._interp(self._keyed(self.STREAM_STEP, key_t, 0), self._net_list)
-                    + self._interp(self._keyed(self.STREAM_STEP, key_t, 1), self._proc_list))
+            u_net, u_proc = self._keyed_pair(self.STREAM_STEP, key_t)
+            return self._interp(u_net, self._net_list) + self._interp(u_proc, self._proc_list)
         u1, u2 = self._rng.random(2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
 
