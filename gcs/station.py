@@ -175,6 +175,11 @@ class GroundStation:
         self.pose_sync = True
         self._pose_used_stamp: float | None = None   # receive stamp of the pose the last step used
         self._vehicle_clock_offset_s = math.inf      # min(receive − sample time): vehicle → station clock
+        self._offset_n = 0                           # samples behind the offset estimate (since boot)
+        # the offset's window (min, start); set by the first sample (OFFSET_SAMPLES ≥ 1), the
+        # values here are never read (+inf: no window, nothing due)
+        self._offset_window_min = math.inf
+        self._offset_window_start = math.inf
         self.vehicle_clock_offset_s: float | None = None  # set when the offset is known exactly
         self._last_boot_ms: int | None = None
         self.pose_ages_s: deque[float] = deque(maxlen=3000)    # per control step: step − sample time
@@ -228,7 +233,7 @@ class GroundStation:
 
     @property
     def controller_kind(self) -> str:
-        return getattr(self.controller, "kind", "attitude")
+        return self.controller.kind   # every controller is a gcs.control.base.PositionController
 
     def measurement(self):
         """The controller's view of the vehicle now (gcs.control.base.Measurement), or None.
@@ -545,15 +550,15 @@ class GroundStation:
             return sample_t + self._vehicle_clock_offset_s
         d = stamp - sample_t
         off = self._vehicle_clock_offset_s
-        n = self._offset_n = getattr(self, "_offset_n", 0) + 1
+        n = self._offset_n = self._offset_n + 1
         if n <= self.OFFSET_SAMPLES or d < off - self.OFFSET_STEP_S:
             self._vehicle_clock_offset_s = min(off, d) if n <= self.OFFSET_SAMPLES else d
             self._offset_window_min = d
             self._offset_window_start = stamp
         else:
-            wmin = min(getattr(self, "_offset_window_min", d), d)
+            wmin = min(self._offset_window_min, d)
             self._offset_window_min = wmin
-            if stamp - getattr(self, "_offset_window_start", stamp) >= self.OFFSET_WINDOW_S:
+            if stamp - self._offset_window_start >= self.OFFSET_WINDOW_S:
                 if wmin > off + self.OFFSET_STEP_S:   # the vehicle's clock runs slow against ours
                     self._vehicle_clock_offset_s = wmin
                 self._offset_window_min = math.inf
@@ -654,8 +659,8 @@ class GroundStation:
             t=now, session_state=session.state, position_ned=st.position_ned, velocity_ned=st.velocity_ned,
             reference_ned=ref.position_ned if ref is not None else None,
             u_T=_vec(lo.force_ned) if lo is not None else None,
-            u_d=_vec(getattr(lo, "u_d", None)) if lo is not None else None,
-            disturbance_force_ned=_vec(getattr(lo, "disturbance_force_ned", None)) if lo is not None else None,
+            u_d=_vec(lo.u_d) if lo is not None else None,
+            disturbance_force_ned=_vec(lo.disturbance_force_ned) if lo is not None else None,
             setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out,
             trigger="pose" if fresh else "watchdog", pose_age_s=self._pose_age_s if fresh else None)
 

@@ -61,6 +61,9 @@ class SimRuntime:
         # a vehicle with its own current-time estimate (SimVehicle: EKF2 + output predictor) is read
         # at every service instant, so telemetry always carries the estimate of its send time
         self._estimate_every_instant = hasattr(vehicle, "estimate_values")
+        # the vehicle's capabilities, looked up once here (not on every service point)
+        self._vehicle_estimate_values: Callable[[], tuple] | None = getattr(vehicle, "estimate_values", None)
+        self._vehicle_mocap_due: Callable[[], float] | None = getattr(vehicle, "next_mocap_available", None)
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
         self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
                                        for link in endpoint.links)
@@ -161,7 +164,7 @@ class SimRuntime:
 
     def _estimate_values(self) -> tuple:
         """The vehicle's onboard estimate as plain floats (t, pos, vel, q, omega tuples, position_time)."""
-        values = getattr(self.vehicle, "estimate_values", None)
+        values = self._vehicle_estimate_values
         if values is not None:  # SimVehicle: floats straight from its state (no arrays per tick)
             return values()
         est = self.vehicle.estimate()
@@ -202,7 +205,7 @@ class SimRuntime:
         if not self._inputs_predictable and t + self.input_period_s < nxt:
             nxt = t + self.input_period_s
         if self._mocap_listeners:
-            mocap_due = getattr(self.vehicle, "next_mocap_available", None)
+            mocap_due = self._vehicle_mocap_due
             d = mocap_due() if mocap_due is not None else None
             if d is not None and t + 1e-9 < d < nxt:
                 nxt = d
