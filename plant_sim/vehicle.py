@@ -414,6 +414,7 @@ class SimVehicle:
         if self.wind is not None:
             self.wind.reset()
         self._wind_start = -1
+        self._wind_len = 0
         if hovering:
             t_eq, u_eq, v_eq, i_eq = self._equilibrium()
             self.flags[F_ARMED] = 1.0
@@ -710,24 +711,34 @@ class SimVehicle:
         out = self._out
         out[O_FSUM:O_WSUM + 3] = 0.0
         steps_done = 0
-        nring = self._ring.shape[0]
+        ring = self._ring
+        nring = ring.shape[0]
+        h = self.h
+        rate = self.rate_hz
+        mocap = self._mocap
+        wind_field = self.wind
+        chunk = self._chunk
+        # the kernel's state and parameter arrays, in its argument order (updated in place only)
+        x, u, ctrl, eso, bat = self.x, self.u, self.ctrl, self.eso, self.bat
+        targets, flags = self.targets, self.flags
+        P, G, J, Jinv = self._P, self._G, self._J, self._Jinv
+        pos, spin, drag_lin, drag_quad, cop = self._pos, self._spin, self._drag_lin, self._drag_quad, self._cop
         while n_total > 0:
-            n = min(n_total, self._chunk)
+            n = n_total if n_total < chunk else chunk
             step0 = self._step
-            wind = self._wind_samples(step0, n) if self.wind is not None else self._zero_wind(n)
-            advance_kernel(n, self.h, self.x, self.u, self.ctrl, self.eso, self.bat, self.targets, self.flags,
-                           self._P, self._G, self._J, self._Jinv, self._pos, self._spin, self._drag_lin,
-                           self._drag_quad, self._cop, wind, self._ext_samples(step0, n), self._ring,
-                           self._ring_pos, out)
-            self._step += n
-            self.t = self._step * self.h
-            for tc in self._mocap.capture_times(self.t):
+            wind = self._wind_samples(step0, n) if wind_field is not None else self._zero_wind(n)
+            ring_pos = self._ring_pos
+            advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin,
+                           drag_quad, cop, wind, self._ext_samples(step0, n), ring, ring_pos, out)
+            step = self._step = step0 + n
+            t = self.t = step * h
+            for tc in mocap.capture_times(t):
                 # the true pose at the nearest physics step: state after kernel step s − 1 (s = 0: the
                 # last state of the previous chunk, still in the ring)
-                s = max(int(round(tc * self.rate_hz)) - step0, 0)
-                row = self._ring[(self._ring_pos + s - 1) % nring].tolist()  # plain floats for capture()
-                self._mocap.capture(tc, row[0:3], row[6:10], row[3:6], (step0 + s) * self.h)
-            self._ring_pos = (self._ring_pos + n) % nring
+                s = max(int(round(tc * rate)) - step0, 0)
+                row = ring[(ring_pos + s - 1) % nring].tolist()  # plain floats for capture()
+                mocap.capture(tc, row[0:3], row[6:10], row[3:6], (step0 + s) * h)
+            self._ring_pos = (ring_pos + n) % nring
             self._history_steps += n
             steps_done += n
             n_total -= n
@@ -753,13 +764,14 @@ class SimVehicle:
         version = self.wind.version
         start = self._wind_start
         if (start < 0 or version != self._wind_version or step0 < start
-                or step0 + n > start + self._wind_cache.shape[0]):
+                or step0 + n > start + self._wind_len):
             m = max(n, int(round(self.WIND_BLOCK_S * self.rate_hz)))
             times = (step0 + np.arange(m)) * self.h
             w = np.ascontiguousarray(self.wind.sample(times), dtype=np.float64)
             if not np.all(np.isfinite(w)):  # a broken field must not poison the state
                 w = np.nan_to_num(w, nan=0.0, posinf=0.0, neginf=0.0)
             self._wind_cache = w
+            self._wind_len = w.shape[0]
             self._wind_start, self._wind_version = step0, version
             start = step0
         return self._wind_cache[step0 - start:step0 - start + n]

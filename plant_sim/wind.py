@@ -378,7 +378,10 @@ class WindSum(WindField):
 
     @property
     def version(self) -> int:
-        return sum(f.version for f in self.fields)
+        total = 0
+        for f in self.fields:   # read on every physics chunk: a plain loop, no generator
+            total += f.version
+        return total
 
     def __add__(self, other: WindField) -> "WindSum":
         return WindSum(self.fields + [other])
