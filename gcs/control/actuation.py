@@ -60,6 +60,8 @@ class ModalSystem:
         self._Vinv = Vinv
         self._ss = [complex(-bi / li) for bi, li in zip(b, lam)]    # z at rest per unit input
         self._c = [complex(x) for x in c]
+        # (index, pole, rest state per unit input, output weight) per mode: one tuple per mode for advance()
+        self._modes = tuple(zip(range(self.n), self.poles, self._ss, self._c))
         self.dc_gain = float(sum(ci * si for ci, si in zip(self._c, self._ss)).real)
 
     def rest(self, u: float) -> list[complex]:
@@ -72,11 +74,12 @@ class ModalSystem:
     def advance(self, z: list[complex], u: float, h: float) -> float:
         """Advance ``z`` in place by ``h`` s with input ``u`` held; returns ∫ y dt over the segment."""
         integral = 0.0
-        for i, lam in enumerate(self.poles):
-            zss = self._ss[i] * u
+        exp = cmath.exp
+        for i, lam, ss, c in self._modes:
+            zss = ss * u
             dz = z[i] - zss
-            e = cmath.exp(lam * h)
-            integral += (self._c[i] * (zss * h + dz * (e - 1.0) / lam)).real
+            e = exp(lam * h)
+            integral += (c * (zss * h + dz * (e - 1.0) / lam)).real
             z[i] = zss + dz * e
         return integral
 
@@ -217,6 +220,8 @@ class ActuationDynamics:
         self._collective = first_order(self.esc_tau_s)
         self._cache: dict[int, tuple[ModalSystem, ModalSystem, ModalSystem]] = {}
         self._key: int | None = None
+        self._memo_v: float | None = None    # voltage (V) of the last systems() call and its scale × 100
+        self._memo_scaled = 0.0
 
     def gain_scale(self, voltage_V: float) -> float:
         """(V/V_ref)² times the slope ratio of the real motor curve to the autopilot's THR_MDL_FAC
@@ -231,7 +236,12 @@ class ActuationDynamics:
         return vs * slope_real / slope_ap
 
     def systems(self, voltage_V: float = math.nan) -> tuple[int, tuple[ModalSystem, ModalSystem, ModalSystem]]:
-        scaled = self.gain_scale(voltage_V) * 100.0
+        memo_v = self._memo_v
+        if voltage_V == memo_v or (voltage_V != voltage_V and memo_v is not None and memo_v != memo_v):
+            scaled = self._memo_scaled   # the same voltage as the last call (telemetry at a few Hz)
+        else:
+            scaled = self._memo_scaled = self.gain_scale(voltage_V) * 100.0
+            self._memo_v = voltage_V
         key = self._key
         if key is None or abs(scaled - key) > 0.75:   # hysteresis: a sagging voltage must not flip it each tick
             key = self._key = int(round(scaled))
