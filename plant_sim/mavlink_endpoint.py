@@ -57,6 +57,7 @@ class Link:
         self.encoder = MessageEncoder(sysid, compid, signing=signing, link_id=link_id)
         self.schedule = StreamSchedule(dict(rates_hz), start_s)
         self.outbox: list[bytes] = []
+        self.peer_addr = None   # the sender of the datagram being handled (a UDP address) or None
         self.send_errors = 0
         self.bytes_out = 0
 
@@ -286,7 +287,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         elif rates is None:
             c["rejected_setpoints"] += 1  # neither attitude nor rates: nothing to fly
             return
-        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, getattr(link, "peer_addr", None)))
+        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, link.peer_addr))
         self.commander.offboard_attitude_setpoint(OffboardAttitude(q, rates, yaw_rate_ff, thrust))
 
     def _on_set_position_target_local_ned(self, link: Link, frame: Frame) -> None:
@@ -330,7 +331,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
                 tuple(0.0 if v != v else v for v in acc), heading)))
             if yaw == yaw:
                 yaw += heading
-        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, getattr(link, "peer_addr", None)))
+        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, link.peer_addr))
         self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
 
     def _on_setup_signing(self, link: Link, frame: Frame) -> None:
@@ -397,7 +398,12 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
 
     def next_due(self) -> float:
         """Earliest simulated time at which any stream is due."""
-        return min((link.schedule.next_due() for link in self.links), default=math.inf)
+        nxt = math.inf
+        for link in self.links:   # read several times per service point: a plain loop
+            due = link.schedule.next_due()
+            if due < nxt:
+                nxt = due
+        return nxt
 
     def emit_due(self) -> int:
         """Send every stream that is due now (plus pending STATUSTEXT); returns frames sent."""

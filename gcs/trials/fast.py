@@ -258,6 +258,25 @@ def carries_pose(data: bytes) -> bool:
 WATCHDOG_PERIODS = 1.5
 
 
+class _PoseCarriers:
+    """:func:`carries_pose` memoized on the datagram's bytes (a pure function of them): the lock-step
+    loop asks about the same datagrams in flight several times per station period."""
+
+    MAX_ENTRIES = 64
+
+    def __init__(self) -> None:
+        self._known: dict[bytes, bool] = {}
+
+    def __call__(self, data: bytes) -> bool:
+        known = self._known
+        hit = known.get(data)
+        if hit is None:
+            if len(known) >= self.MAX_ENTRIES:
+                known.clear()
+            hit = known[data] = carries_pose(data)
+        return hit
+
+
 class LockStep:
     """The measurement-synchronous station loop on simulated time (see the module docstring).
 
@@ -286,13 +305,14 @@ class LockStep:
         self.steps = 0
         self.pose_steps = 0
         self.watchdog_steps = 0
+        self._carries_pose = _PoseCarriers()
 
     def clock(self) -> float:
         t = self.step_t
         return self.vehicle.t if t is None else t
 
     def _next_station_step(self) -> float:
-        arrival = self.gcs_end.next_arrival(carries_pose)
+        arrival = self.gcs_end.next_arrival(self._carries_pose)
         if arrival is not None and arrival != self._pose_arrival:
             self._pose_arrival = arrival
             self._pose_step_t = arrival + self.host.draw(arrival)

@@ -1125,7 +1125,9 @@ class Commander:
 
 
 #: modes flown by the onboard position controller (and the navigator)
-_POSITION_MODES = frozenset({FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF, FlightMode.RTL, FlightMode.MISSION})
+# a tuple, not a set: membership is tested several times per service point, and a set would hash the
+# member through Enum.__hash__ (a Python-level call) each time; a tuple compares identities in C
+_POSITION_MODES = (FlightMode.HOLD, FlightMode.LAND, FlightMode.TAKEOFF, FlightMode.RTL, FlightMode.MISSION)
 
 
 def _level(yaw: float) -> tuple[float, float, float, float]:
