@@ -20,6 +20,7 @@ import hashlib
 import math
 from collections import deque
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -247,6 +248,22 @@ def _invalidate_stale_kernel_cache() -> None:
 
 
 _invalidate_stale_kernel_cache()
+
+
+class RecordSample(NamedTuple):
+    """One per-tick sample for a trial recorder (:meth:`SimVehicle.record_sample`): true position
+    (m, NED), velocity (m/s, NED), attitude q (w, x, y, z, body FRD → NED), rotor thrusts (N, PX4
+    order), landed, and at the last physics step the disturbance force (N, NED), torque (N·m, FRD)
+    and wind (m/s, NED)."""
+
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    q_wxyz: np.ndarray
+    rotor_thrust_N: np.ndarray
+    landed: bool
+    force_dist_ned_N: np.ndarray
+    torque_dist_frd_Nm: np.ndarray
+    wind_ned: np.ndarray
 
 
 def _finite(values, n: int) -> list[float] | None:
@@ -803,6 +820,15 @@ class SimVehicle:
             battery_voltage_V=b[B_V], battery_current_A=b[B_I],
             armed=f[F_ARMED] != 0.0, battery_remaining=self._state_of_charge(b[B_CHARGE]),
             motor_command=self.u.copy())
+
+    def record_sample(self) -> RecordSample:
+        """What a per-tick recorder reads, in one call: copies of the true state's and the last
+        physics step's disturbance values (the same values as :attr:`state` / :attr:`truth`,
+        without building those records or the means)."""
+        x = self.x.copy()
+        o = self._out.copy()
+        return RecordSample(x[0:3], x[3:6], x[6:10], o[O_T:O_T + 4], bool(self.flags[F_LANDED] != 0.0),
+                            o[O_F:O_F + 3], o[O_TAU:O_TAU + 3], o[O_W:O_W + 3])
 
     @property
     def truth(self) -> Truth:

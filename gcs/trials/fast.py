@@ -430,13 +430,12 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                 if station.session.state != HOVER:
                     not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
                                 f"(state {station.session.state})"
-            st = vehicle.state
-            tr = vehicle.truth
+            st = vehicle.record_sample()    # the true state + the last step's disturbance, copies
             ref_p = cfg.reference.at(t)[0]
             torque_est = vehicle.eso_torque_estimate_frd_Nm if eso else None
             rec.add(t, st.position_ned, ref_p, st.q_wxyz, st.rotor_thrust_N, st.landed,
-                    tr.force_dist_ned_N, step.disturbance_force_ned if step else None, tr.torque_dist_frd_Nm,
-                    torque_est, step.u_T if step else None, step.position_ned if step else None, tr.wind_ned,
+                    st.force_dist_ned_N, step.disturbance_force_ned if step else None, st.torque_dist_frd_Nm,
+                    torque_est, step.u_T if step else None, step.position_ned if step else None, st.wind_ned,
                     setpoint_q_wxyz=step.setpoint_q_wxyz if step else None,
                     setpoint_thrust=step.setpoint_thrust if step else None, velocity=st.velocity_ned)
             p = st.position_ned
