@@ -65,11 +65,33 @@ B_CHARGE, B_V, B_I = 0, 1, 2
 # kernel outputs
 O_F, O_TAU, O_FSUM, O_TAUSUM, O_WSUM, O_ACC, O_T, O_ESO_TAU, O_W = 0, 3, 6, 9, 12, 15, 18, 22, 25
 O_SIZE = 28
+# the kernel's arguments packed into three arrays (one dispatch type check each instead of sixteen):
+# the mutable state (1-D), the 1-D constants and the 2-D (·, 3) constants; the vehicle keeps views
+S_X, S_U, S_CTRL, S_ESO = 0, 13, 17, 17 + C_SIZE
+S_BAT = S_ESO + OBSERVER_STATE
+S_TGT = S_BAT + 3
+S_FLG = S_TGT + T_SIZE
+S_SIZE = S_FLG + 3
+K_P, K_SPIN, K_DLIN, K_DQUAD, K_COP = 0, P_SIZE, P_SIZE + 4, P_SIZE + 7, P_SIZE + 10
+K_SIZE = P_SIZE + 13
+M_G, M_J, M_JINV, M_POS = 0, 7, 10, 13      # rows of the (·, 3) block: gains, J, J⁻¹, rotor positions
+M_ROWS = 17
 
 
 @njit(cache=True)
-def advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin, drag_quad,
-                   cop, wind, ext, ring, ring_pos, out):
+def advance_kernel(n, h, S, K, M, wind, ext, ring, ring_pos, out):
+    """Advance the full vehicle model by n physics steps of h seconds: :func:`advance_steps` on the
+    packed arrays (S: state, K: 1-D constants, M: (·, 3) constants; layouts S_*, K_*, M_*)."""
+    advance_steps(n, h, S[S_X:S_X + 13], S[S_U:S_U + 4], S[S_CTRL:S_CTRL + C_SIZE],
+                  S[S_ESO:S_ESO + OBSERVER_STATE], S[S_BAT:S_BAT + 3], S[S_TGT:S_TGT + T_SIZE],
+                  S[S_FLG:S_FLG + 3], K[K_P:K_P + P_SIZE], M[M_G:M_G + 7], M[M_J:M_J + 3], M[M_JINV:M_JINV + 3],
+                  M[M_POS:M_POS + 4], K[K_SPIN:K_SPIN + 4], K[K_DLIN:K_DLIN + 3], K[K_DQUAD:K_DQUAD + 3],
+                  K[K_COP:K_COP + 3], wind, ext, ring, ring_pos, out)
+
+
+@njit(cache=True)
+def advance_steps(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin, drag_quad,
+                  cop, wind, ext, ring, ring_pos, out):
     """Advance the full vehicle model by n physics steps of h seconds (all arrays updated in place).
 
     wind: (n, 3) NED m/s at the start of each step; ring: (N, 13) history, row (ring_pos + k) % N
@@ -322,15 +344,24 @@ class SimVehicle:
     # ---------------------------------------------------------------- setup
     def _pack_constants(self) -> None:
         p, g = self.params, self.params.gains
-        self._pos = rotor_positions_frd(p.arm_length_m)
-        self._spin = QUAD_X_SPIN.copy()
-        self._J = p.inertia_matrix
-        self._Jinv = np.linalg.inv(self._J)
-        self._drag_lin = np.array(p.drag_linear_Ns_per_m, dtype=float)
-        self._drag_quad = np.array(p.drag_quadratic_Ns2_per_m2, dtype=float)
-        self._cop = np.array(p.cop_offset_m, dtype=float)
+        K = self._K = np.zeros(K_SIZE)
+        M = self._M = np.zeros((M_ROWS, 3))
+        M[M_POS:M_POS + 4] = rotor_positions_frd(p.arm_length_m)
+        self._pos = M[M_POS:M_POS + 4]
+        K[K_SPIN:K_SPIN + 4] = QUAD_X_SPIN
+        self._spin = K[K_SPIN:K_SPIN + 4]
+        M[M_J:M_J + 3] = p.inertia_matrix
+        self._J = M[M_J:M_J + 3]
+        M[M_JINV:M_JINV + 3] = np.linalg.inv(self._J)
+        self._Jinv = M[M_JINV:M_JINV + 3]
+        K[K_DLIN:K_DLIN + 3] = np.array(p.drag_linear_Ns_per_m, dtype=float)
+        self._drag_lin = K[K_DLIN:K_DLIN + 3]
+        K[K_DQUAD:K_DQUAD + 3] = np.array(p.drag_quadratic_Ns2_per_m2, dtype=float)
+        self._drag_quad = K[K_DQUAD:K_DQUAD + 3]
+        K[K_COP:K_COP + 3] = np.array(p.cop_offset_m, dtype=float)
+        self._cop = K[K_COP:K_COP + 3]
         l1, l2 = eso_gains(g.eso_bandwidth_hz)
-        P = np.zeros(P_SIZE)
+        P = K[K_P:K_P + P_SIZE]
         P[P_MASS] = p.mass_kg
         P[P_G] = G_MPS2
         P[P_TMAX] = p.max_thrust_N
@@ -365,7 +396,7 @@ class SimVehicle:
             P[P_SCALE_Y] = 1e-9
         self._P = P
         self._P_list = P.tolist()  # plain floats for Python-side formulas (physical constants only)
-        G = np.zeros((7, 3))
+        G = M[M_G:M_G + 7]
         G[G_ATT_P] = g.att_p
         G[G_RATE_MAX] = g.rate_max_rad_s
         G[G_KFF] = np.array(g.rate_ff)
@@ -394,19 +425,20 @@ class SimVehicle:
         self._step = 0
         self.t = 0.0   # simulated time, s (= _step · h; a plain attribute: every clock read in a trial is this)
         self._t_requested = 0.0
-        self.x = np.zeros(13)
+        S = self._S = np.zeros(S_SIZE)   # the kernel's state block; the attributes below are views of it
+        self.x = S[S_X:S_X + 13]
         self.x[0:3] = pos
         self.x[2] = min(self.x[2], 0.0)
         self.x[6] = math.cos(0.5 * yaw)
         self.x[9] = math.sin(0.5 * yaw)
-        self.u = np.zeros(4)
-        self.ctrl = np.zeros(C_SIZE)
-        self.eso = np.zeros(OBSERVER_STATE)
+        self.u = S[S_U:S_U + 4]
+        self.ctrl = S[S_CTRL:S_CTRL + C_SIZE]
+        self.eso = S[S_ESO:S_ESO + OBSERVER_STATE]
         self._restart_observer()
-        self.bat = np.zeros(3)
-        self.targets = np.zeros(T_SIZE)
+        self.bat = S[S_BAT:S_BAT + 3]
+        self.targets = S[S_TGT:S_TGT + T_SIZE]
         self.targets[T_Q:T_Q + 4] = self.x[6:10]
-        self.flags = np.zeros(3)
+        self.flags = S[S_FLG:S_FLG + 3]
         self.flags[F_ESO] = float(self._observer)
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
@@ -735,18 +767,13 @@ class SimVehicle:
         mocap = self._mocap
         wind_field = self.wind
         chunk = self._chunk
-        # the kernel's state and parameter arrays, in its argument order (updated in place only)
-        x, u, ctrl, eso, bat = self.x, self.u, self.ctrl, self.eso, self.bat
-        targets, flags = self.targets, self.flags
-        P, G, J, Jinv = self._P, self._G, self._J, self._Jinv
-        pos, spin, drag_lin, drag_quad, cop = self._pos, self._spin, self._drag_lin, self._drag_quad, self._cop
+        S, K, M = self._S, self._K, self._M   # the kernel's packed state and constants (updated in place)
         while n_total > 0:
             n = n_total if n_total < chunk else chunk
             step0 = self._step
             wind = self._wind_samples(step0, n) if wind_field is not None else self._zero_wind(n)
             ring_pos = self._ring_pos
-            advance_kernel(n, h, x, u, ctrl, eso, bat, targets, flags, P, G, J, Jinv, pos, spin, drag_lin,
-                           drag_quad, cop, wind, self._ext_samples(step0, n), ring, ring_pos, out)
+            advance_kernel(n, h, S, K, M, wind, self._ext_samples(step0, n), ring, ring_pos, out)
             step = self._step = step0 + n
             t = self.t = step * h
             for tc in mocap.capture_times(t):
