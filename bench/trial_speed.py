@@ -7,7 +7,7 @@ per-tick recording and the tlog. Not included: plots and tables.
 
     python bench/trial_speed.py [--controller pi_eso] [--profile]
 
-The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 100).
+The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 200, issue 15; median of 3 runs).
 ``--profile`` prints the top functions by cumulative and by own time (cProfile).
 """
 
