@@ -501,3 +501,23 @@ def test_rotor_flapping_moment_matches_formula_and_rolls_downwind():
     assert np.allclose(v.truth.torque_dist_frd_Nm, expected, rtol=1e-6)
     assert v.truth.torque_dist_frd_Nm[0] > 0.05
     assert params.with_drag_scale(2.0).rotor_flap_moment_coeff_Nm_per_mps == pytest.approx(2 * k)
+
+
+def test_record_sample_is_the_state_and_truth_it_stands_for():
+    """SimVehicle.record_sample (the trial recorder's one read per tick) carries exactly the values of
+    ``state`` and ``truth`` at the same instant, as copies that later physics does not touch."""
+    v = SimVehicle(MK, wind=ConstantWind((3.0, -1.0, 0.0)), seed=4)
+    v.reset((0.0, 0.0, -1.0), hovering=True)
+    v.set_attitude_target((0.999, 0.03, -0.02, 0.01), 0.6)
+    v.advance(0.137)
+    r, s, tr = v.record_sample(), v.state, v.truth
+    pairs = [(r.position_ned, s.position_ned), (r.velocity_ned, s.velocity_ned), (r.q_wxyz, s.q_wxyz),
+             (r.rotor_thrust_N, s.rotor_thrust_N), (r.force_dist_ned_N, tr.force_dist_ned_N),
+             (r.torque_dist_frd_Nm, tr.torque_dist_frd_Nm), (r.wind_ned, tr.wind_ned)]
+    for got, want in pairs:
+        assert np.array_equal(got, want)
+    assert r.landed is s.landed is False
+    before = [a.copy() for a, _ in pairs]
+    v.advance(0.05)
+    for kept, (a, _) in zip(before, pairs):
+        assert np.array_equal(kept, a)
