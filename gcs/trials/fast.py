@@ -25,6 +25,7 @@ for a seed, whatever the start phase of the station; p50 0.94 ms, p99 8.6 ms wit
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 
@@ -161,16 +162,27 @@ class HostTiming:
         self._proc = np.asarray(proc_ms, float) * 1e-3 * scale
         self._q_list, self._net_list, self._proc_list = self._q.tolist(), self._net.tolist(), self._proc.tolist()
         self.scale = scale
+        # the first mixing round depends on (seed, stream) only: done once per stream here
+        self._stream_keys = {s: _splitmix64(self._seed ^ (s << 56)) for s in (self.STREAM_STEP, self.STREAM_INTAKE)}
 
     def _keyed(self, stream: int, at_s: float, index: int) -> float:
         """A uniform in [0, 1) from (seed, stream, event time to 0.1 µs, index)."""
-        key = _splitmix64(self._seed ^ (stream << 56))
-        key = _splitmix64(key ^ (int(round(at_s * 1e7)) & _MASK64))
+        base = self._stream_keys.get(stream)
+        if base is None:
+            base = _splitmix64(self._seed ^ (stream << 56))
+        key = _splitmix64(base ^ (int(round(at_s * 1e7)) & _MASK64))
         return (_splitmix64(key ^ index) >> 11) * (1.0 / (1 << 53))
 
-    def _interp(self, u: float, table: list[float]) -> float:
-        import bisect
+    def _keyed_pair(self, stream: int, at_s: float) -> tuple[float, float]:
+        """``(_keyed(stream, at_s, 0), _keyed(stream, at_s, 1))`` with the shared rounds done once."""
+        base = self._stream_keys.get(stream)
+        if base is None:
+            base = _splitmix64(self._seed ^ (stream << 56))
+        key = _splitmix64(base ^ (int(round(at_s * 1e7)) & _MASK64))
+        scale = 1.0 / (1 << 53)
+        return (_splitmix64(key) >> 11) * scale, (_splitmix64(key ^ 1) >> 11) * scale
 
+    def _interp(self, u: float, table: list[float]) -> float:
         q = self._q_list
         i = min(max(bisect.bisect_right(q, u) - 1, 0), len(q) - 2)
         w = (u - q[i]) / (q[i + 1] - q[i])
@@ -192,8 +204,8 @@ class HostTiming:
         if self.scale == 0.0:
             return 0.0
         if key_t is not None:
-            return (self._interp(self._keyed(self.STREAM_STEP, key_t, 0), self._net_list)
-                    + self._interp(self._keyed(self.STREAM_STEP, key_t, 1), self._proc_list))
+            u_net, u_proc = self._keyed_pair(self.STREAM_STEP, key_t)
+            return self._interp(u_net, self._net_list) + self._interp(u_proc, self._proc_list)
         u1, u2 = self._rng.random(2)
         return float(np.interp(u1, self._q, self._net) + np.interp(u2, self._q, self._proc))
 
@@ -241,6 +253,25 @@ def carries_pose(data: bytes) -> bool:
 WATCHDOG_PERIODS = 1.5
 
 
+class _PoseCarriers:
+    """:func:`carries_pose` memoized on the datagram's bytes (a pure function of them): the lock-step
+    loop asks about the same datagrams in flight several times per station period."""
+
+    MAX_ENTRIES = 64
+
+    def __init__(self) -> None:
+        self._known: dict[bytes, bool] = {}
+
+    def __call__(self, data: bytes) -> bool:
+        known = self._known
+        hit = known.get(data)
+        if hit is None:
+            if len(known) >= self.MAX_ENTRIES:
+                known.clear()
+            hit = known[data] = carries_pose(data)
+        return hit
+
+
 class LockStep:
     """The measurement-synchronous station loop on simulated time (see the module docstring).
 
@@ -269,13 +300,14 @@ class LockStep:
         self.steps = 0
         self.pose_steps = 0
         self.watchdog_steps = 0
+        self._carries_pose = _PoseCarriers()
 
     def clock(self) -> float:
         t = self.step_t
         return self.vehicle.t if t is None else t
 
     def _next_station_step(self) -> float:
-        arrival = self.gcs_end.next_arrival(carries_pose)
+        arrival = self.gcs_end.next_arrival(self._carries_pose)
         if arrival is not None and arrival != self._pose_arrival:
             self._pose_arrival = arrival
             self._pose_step_t = arrival + self.host.draw(arrival)
@@ -393,13 +425,12 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                 if station.session.state != HOVER:
                     not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
                                 f"(state {station.session.state})"
-            st = vehicle.state
-            tr = vehicle.truth
+            st = vehicle.record_sample()    # the true state + the last step's disturbance, copies
             ref_p = cfg.reference.at(t)[0]
             torque_est = vehicle.eso_torque_estimate_frd_Nm if eso else None
             rec.add(t, st.position_ned, ref_p, st.q_wxyz, st.rotor_thrust_N, st.landed,
-                    tr.force_dist_ned_N, step.disturbance_force_ned if step else None, tr.torque_dist_frd_Nm,
-                    torque_est, step.u_T if step else None, step.position_ned if step else None, tr.wind_ned,
+                    st.force_dist_ned_N, step.disturbance_force_ned if step else None, st.torque_dist_frd_Nm,
+                    torque_est, step.u_T if step else None, step.position_ned if step else None, st.wind_ned,
                     setpoint_q_wxyz=step.setpoint_q_wxyz if step else None,
                     setpoint_thrust=step.setpoint_thrust if step else None, velocity=st.velocity_ned)
             p = st.position_ned
