@@ -321,12 +321,15 @@ class LockStep:
 
 def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str | None = None, *,
              stream_phase_s: float | None = None, host_timing: HostTiming | None = None,
-             station_start_s: float | None = None) -> RunResult:
+             station_start_s: float | None = None, station_hook=None) -> RunResult:
     """Fly one run in lock-step and score it; never raises for a crash (``crashed`` says so).
 
     ``stream_phase_s`` shifts the sim's telemetry grid (default: the mocap latency, as over UDP);
     ``station_start_s`` is the station's first step (its start phase; tests fly every phase);
-    ``host_timing`` replaces the measured default (:class:`HostTiming` seeded from ``seed``)."""
+    ``host_timing`` replaces the measured default (:class:`HostTiming` seeded from ``seed``).
+    ``station_hook(station, runtime, vehicle)``, when given, is called once after the station, the sim
+    runtime and the simulated vehicle are built and before take-off: for diagnostics only (e.g.
+    bench/disturbance_bound.py's oracle, which reads the simulator's truth, as no real station can)."""
     from gcs.link.tlog import TIME_BASE_SIMULATED
     from gcs.offboard import HOVER
     from gcs.station import GroundStation
@@ -347,6 +350,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                             controller_overrides=dict(entry.overrides) or None, rate_hz=STATION_RATE_HZ,
                             uplink_delay_s=cfg.link.uplink_delay_s)
     station.vehicle_clock_offset_s = 0.0   # one simulated clock: the position age is exact
+    if station_hook is not None:
+        station_hook(station, runtime, vehicle)
     path = TrialPath(cfg.reference) if cfg.reference.kind != "hover" else None
     state = {"installed": False}
 
