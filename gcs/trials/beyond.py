@@ -236,6 +236,18 @@ def beyond_section(out_root: Path, seeds: int = 3, jobs: int = 2, rows=None, hel
         "",
         hover_table(rows, BEYOND_CONTROLLERS),
         "",
+        "### How far below PI any causal station controller can go (the target of issue 10)",
+        "",
+        "Issue 10 asks for MaxAE_y ≤ 0.25 × PI and MAE_y ≤ 0.20 × PI. `bench/disturbance_bound.py` flies "
+        "hover_wind with PI's feedback plus the simulator's *true* aerodynamic force as u_d (a perfect, "
+        "zero-lag estimate, which no station has): MaxAE_y 0.24 × PI (per seed 0.28 / 0.21 / 0.23) and "
+        "MAE_y 0.30 × PI; an oracle only 50 ms late gives 0.31 / 0.38, and without any uplink delay MAE_y "
+        "is still 0.22. Only knowing the wind ahead (0.1 s of preview: 0.09 / 0.15) goes below both. So "
+        "the MAE_y target is out of reach of every causal estimator with these feedback laws, and the "
+        "MaxAE_y target needs a zero-lag estimate: the residual is set by the actuation path (≈ 0.15 s "
+        "of equivalent dead time) and the feedback's recovery, not by estimation. Method and the whole "
+        "table: [BEYOND_BOUND.md](BEYOND_BOUND.md).",
+        "",
         "### Robustness (station configured for 40 ms, mk_quad's mass and ESC τ; the sim flies the case)",
         "",
         "MaxAE_y in cm (ratio to `pi` in the same case); ✗n = n crashed runs.",
