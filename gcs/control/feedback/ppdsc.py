@@ -11,6 +11,20 @@ component φ̄1 of the thrust direction is limited to sin(15°) with the auxilia
 through K_ζ1, and the thrust magnitude is set so that the vertical loop is met at the limited tilt.
 The prescribed bounds (ρ0, ρ∞, l, δ) are not printed in seed 004: CHOICES in the config.
 Time t of ρ(t) counts from the first update after ``reset`` (or from ``restart_at``).
+
+What the paper's saturation handling can and cannot do (checked term by term against eqs. 34–41):
+- ζ1 enters φ̄1 only, outside g1⁻¹ (eq. 40, as the V̇2 after eq. 43 needs: ė2 = −K2 e2 + g1 Kζ1 ζ1 + g1 ε1 + …);
+  e2 = x2d − x2 is not compensated by ζ1 and x̄2 / x2d are not bounded anywhere (eqs. 34–35): the only
+  saturations in the design are eq. 4 (φ1) and eq. 5 (rotors).
+- eq. 41 is dissipative by construction: ζ1ᵀζ̇1 = −κ1|ζ1|² − |e2ᵀg1ε1| − ½|ε1|² + ζ1ᵀε1 ≤ −(κ1 − ½)|ζ1|²,
+  so for κ1 = 5 |ζ1| cannot grow once |ζ1| ≥ δ1 (as printed, ζ̇1 = 0 below δ1 keeps ζ1 at 0; here ε1 is
+  integrated below δ1, and |ζ1| stays below dt |ε1| ≈ 0.013 for |ε1| = 0.7 at 50 Hz): Kζ1 ζ1 moves φ̄1
+  by < 0.007 against M_η = sin 15° = 0.26. ζ1 also builds up along ε1 ∥ φ̄1, and eq. 4 keeps only the direction of
+  φ̄1, so it could not turn the limited command even if it grew. With the limit active the law is PPDSC
+  with its horizontal command clipped: nothing feeds the clipping back into the position loop.
+- On seed 002's spiral (quad2kg_18in) the zero-error feed-forward alone (ξ̈_d plus the true disturbance)
+  needs more than 15° for 12–21 % of the spiral, up to 17° (measured on the rig's logs): the limit is
+  active along the path, not only in a start transient as in seed 004's step.
 """
 
 from __future__ import annotations
