@@ -24,7 +24,12 @@ What the paper's saturation handling can and cannot do (checked term by term aga
   with its horizontal command clipped: nothing feeds the clipping back into the position loop.
 - On seed 002's spiral (quad2kg_18in) the zero-error feed-forward alone (ξ̈_d plus the true disturbance)
   needs more than 15° for 12–21 % of the spiral, up to 17° (measured on the rig's logs): the limit is
-  active along the path, not only in a start transient as in seed 004's step.
+  active along the path, not only in a start transient as in seed 004's step. After cancelling eq. 71 the
+  limit leaves 0.12–0.38 m/s² in the first 5 s against the 0.6 m/s² the circle needs; a preview-optimal
+  point mass keeps the worst error at 1.29 m from rest (bench/spiral_tilt_bound.py). PPAISC instead
+  catches up the start lag with the whole budget (4.7 m/s at t = 2 s on the rig, where turning needs
+  v²/R = 1.5 m/s²), leaves the circle tangentially and loops out 8–12 m, on the rig and on the ideal
+  wrench plant alike: the law's, not the vehicle's.
 """
 
 from __future__ import annotations
