@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ["MAVLINK20"] = "1"
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 

@@ -14,12 +14,10 @@ to compare: ``PYTHONPATH=OLD_CHECKOUT python bench/wire_speed.py --legacy``.
 from __future__ import annotations
 
 import argparse
-import os
 import struct
 import sys
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
 
 ROUNDS = 5
 N = 20000

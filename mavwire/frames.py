@@ -35,6 +35,14 @@ os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 framing for any pymavlink u
 from fastcrc.crc16 import mcrf4xx  # noqa: E402  (the C CRC pymavlink itself uses)
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+
+def import_mavutil():
+    """pymavlink's ``mavutil``, imported with MAVLink 2 framing (MAVLINK20 is set once, above)."""
+    from pymavlink import mavutil
+
+    return mavutil
+
+
 MAGIC_V2 = 0xFD
 MAGIC_V1 = 0xFE
 HEADER_LEN_V2 = 10           # magic .. msgid
@@ -318,4 +326,4 @@ class FrameEncoder:
 
 __all__ = ["Frame", "FrameScanner", "FrameEncoder", "scan", "crc16", "pack_header", "unpack_header", "CRC_EXTRA",
            "PAYLOAD_LEN", "MSG_NAME", "COUNTER_KEYS", "MALFORMED_KEYS", "SIGNING_REJECT_KEYS", "MAGIC_V2", "MAGIC_V1",
-           "SIGNATURE_LEN", "IFLAG_SIGNED", "mavlink"]
+           "SIGNATURE_LEN", "IFLAG_SIGNED", "mavlink", "import_mavutil"]

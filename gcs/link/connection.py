@@ -14,21 +14,19 @@ TIMESYNC round trip (ms).
 from __future__ import annotations
 
 import math
-import os
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.link import frames  # noqa: E402
-from mavwire import px4  # noqa: E402
-from mavwire.signing import SigningContext  # noqa: E402
-from gcs.link.signing import session_key  # noqa: E402
-from gcs.link.commands import CommandHandle, CommandSender  # noqa: E402
-from gcs.link.state import VehicleState  # noqa: E402
-from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter  # noqa: E402
+from gcs.link import frames
+from mavwire import px4
+from mavwire.signing import SigningContext
+from gcs.link.signing import session_key
+from gcs.link.commands import CommandHandle, CommandSender
+from gcs.link.state import VehicleState
+from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter
 
 Clock = Callable[[], float]
 

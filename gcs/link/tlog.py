@@ -106,8 +106,9 @@ class TlogWriter:
 
 def read_tlog(path: str | os.PathLike) -> list[tuple[float, object]]:
     """Read a .tlog back with pymavlink: ``[(timestamp_s, message), ...]`` (BAD_DATA skipped)."""
-    os.environ.setdefault("MAVLINK20", "1")
-    from pymavlink import mavutil
+    from mavwire.frames import import_mavutil
+
+    mavutil = import_mavutil()
 
     path = Path(path)
     if not path.is_file():  # mavlink_connection() on a missing path would try a serial port

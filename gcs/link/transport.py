@@ -12,10 +12,9 @@ and work as before. Only pymavlink's raw ``recv()``/``write()`` are used: parsin
 
 from __future__ import annotations
 
-import os
 import select
 
-os.environ.setdefault("MAVLINK20", "1")  # MAVLink 2 before pymavlink is imported
+from mavwire.frames import import_mavutil
 
 DEFAULT_URL = "udpin:0.0.0.0:14540"
 _KNOWN_PREFIXES = ("udpin:", "udpout:", "udp:", "udpbcast:", "tcp:", "tcpin:", "uds:", "unix:",
@@ -44,7 +43,7 @@ class MavutilTransport:
     def __init__(self, url: str = DEFAULT_URL, *, source_system: int = 245, source_component: int = 190,
                  max_reads_per_call: int = 1000) -> None:
         check_url(url)
-        from pymavlink import mavutil
+        mavutil = import_mavutil()
 
         self.url = url
         # one MAVLink frame never spans two UDP datagrams; TCP/serial are byte streams
