@@ -27,6 +27,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from quadcommon.geometry import GRAVITY  # noqa: E402
+
 
 def _attitude_from_force(fx: float, fy: float, fz: float, yaw: float):
     """q (w, x, y, z) whose body −z axis points along the force (NED, N) with heading yaw; and |f|.
@@ -84,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     v = SimVehicle(params, wind=load_wind_file("hover_wind"), seed=1, rate_hz=args.rate_hz, attitude_eso=args.eso)
     target = np.array([0.0, 0.0, -1.0])
     v.reset(target, hovering=True)
-    m, g = params.mass_kg, 9.80665
+    m, g = params.mass_kg, GRAVITY
     kp, kd = 6.0, 4.0  # 1/s², 1/s on position error (PD) — only to keep the vehicle near the point
     last = [float(c) for c in target]
     last_t = 0.0

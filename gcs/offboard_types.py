@@ -9,9 +9,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from quadcommon.geometry import Vec3
 from quadcommon.records import fast_frozen_init
-
-Vec3 = tuple[float, float, float]
 
 # severities (MAV_SEVERITY)
 SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-Vec3 = tuple[float, float, float]
+from quadcommon.geometry import Vec3
 
 
 @dataclass(frozen=True)

@@ -42,8 +42,7 @@ from gcs.link.connection import GcsLink
 from gcs.link.tlog import TIME_BASE_SIMULATED, TIME_BASE_WALL, TlogWriter
 from gcs.offboard import AIRBORNE_STATES, CONTROL_STATES, OffboardSession, ReferencePoint, SessionConfig
 
-Vec3 = tuple[float, float, float]
-G_MPS2 = 9.80665
+from quadcommon.geometry import Vec3
 
 
 @dataclass(slots=True)

@@ -27,7 +27,8 @@ from plant_sim.mavlink_mission import MissionProtocol
 from plant_sim.mavlink_params import ParamProtocol
 from plant_sim.mavlink_streams import _BUILDERS, TelemetryBuilders
 from plant_sim.telemetry import (API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate,
-                                 MessageEncoder, StreamSchedule, mavlink, yaw_of)
+                                 MessageEncoder, StreamSchedule, mavlink)
+from quadcommon.geometry import yaw_of
 
 m = mavlink
 Frame = DecodedFrame

@@ -20,9 +20,8 @@ import numpy as np
 from px4lib.params import AutopilotGains, autopilot_gains_from_section
 from px4lib.thrust_curve import ThrustCurve
 from quadcommon.configfile import ConfigError, Section, resolve_config
+from quadcommon.geometry import GRAVITY
 from quadcommon.vehiclefile import load_vehicle_file, vehicle_document
-
-G_MPS2 = 9.80665  # standard gravity, m/s²
 
 
 @dataclass(frozen=True)
@@ -114,7 +113,7 @@ class VehicleParams:
 
     @property
     def weight_N(self) -> float:
-        return self.mass_kg * G_MPS2
+        return self.mass_kg * GRAVITY
 
     @property
     def battery_full_V(self) -> float:
@@ -239,8 +238,8 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     gps = root.boolean("gps", True)  # false: the indoor rig, mocap only (no GPS receiver)
     root.raw("description", "")
     root.done()
-    if mass * G_MPS2 >= count * tmax * (cells * full / v_ref) ** 2:
-        raise root.error("body.mass_kg", f"vehicle cannot hover: weight {mass * G_MPS2:.2f} N exceeds "
+    if mass * GRAVITY >= count * tmax * (cells * full / v_ref) ** 2:
+        raise root.error("body.mass_kg", f"vehicle cannot hover: weight {mass * GRAVITY:.2f} N exceeds "
                          f"total thrust {count * tmax:.2f} N")
     return VehicleParams(
         name=name, mass_kg=mass, inertia=inertia, arm_length_m=arm, max_thrust_N=tmax, min_thrust_N=tmin,
@@ -265,5 +264,5 @@ def load_vehicle(name_or_path: str | Path) -> VehicleParams:
     return vehicle_from_section(root, Path(path).stem)
 
 
-__all__ = ["AutopilotGains", "ConfigError", "G_MPS2", "MocapParams", "VehicleParams", "load_vehicle",
+__all__ = ["AutopilotGains", "ConfigError", "MocapParams", "VehicleParams", "load_vehicle",
            "vehicle_document", "vehicle_from_section"]

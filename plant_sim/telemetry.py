@@ -308,24 +308,6 @@ class MocapEstimator:
         return est
 
 
-# --------------------------------------------------------------------------------------------
-# small math helpers
-def quaternion_to_euler(q: Sequence[float]) -> tuple[float, float, float]:
-    """(w,x,y,z) body→NED → (roll, pitch, yaw) in rad, ZYX convention (MAVLink ATTITUDE)."""
-    w, x, y, z = q
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    s = 2.0 * (w * y - z * x)
-    pitch = math.asin(max(-1.0, min(1.0, s)))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
-def yaw_of(q: Sequence[float]) -> float:
-    """Heading (rad) of a (w,x,y,z) body→NED quaternion."""
-    w, x, y, z = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 __all__ = ["MessageEncoder", "StreamSchedule", "MocapEstimator", "LocalEstimate", "pack_plan",
            "API_LINK_RATES_HZ", "GCS_LINK_RATES_HZ", "MINIMAL_RATES_HZ", "STREAMABLE",
-           "quaternion_to_euler", "yaw_of", "mavlink"]
+           "mavlink"]

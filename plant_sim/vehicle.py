@@ -36,7 +36,8 @@ from plant_sim.battery import electrical_power, open_circuit_voltage, terminal_v
 from plant_sim.dynamics import ground_contact, quat_to_rot, rotation_step, translation_step
 from plant_sim.ekf import Ekf2ErrorModel
 from plant_sim.mocap import Mocap
-from plant_sim.params import G_MPS2, MocapParams, VehicleParams
+from plant_sim.params import MocapParams, VehicleParams
+from quadcommon.geometry import GRAVITY
 from plant_sim.rotors import (QUAD_X_SPIN, command_from_normalized_thrust, esc_alpha, esc_step,
                               rotor_positions_frd, rotor_wrench, thrust_from_command, voltage_scale)
 from plant_sim.state import Estimate, MocapSample, TrueState, Truth
@@ -363,7 +364,7 @@ class SimVehicle:
         l1, l2 = eso_gains(g.eso_bandwidth_hz)
         P = K[K_P:K_P + P_SIZE]
         P[P_MASS] = p.mass_kg
-        P[P_G] = G_MPS2
+        P[P_G] = GRAVITY
         P[P_TMAX] = p.max_thrust_N
         P[P_TMIN_N] = p.min_thrust_N / p.max_thrust_N
         P[P_VREF] = p.v_ref_V

@@ -13,6 +13,8 @@ A leaf package: it imports only the standard library (never ``gcs``, ``plant_sim
 - :mod:`quadcommon.process` — starting ``plant-sim serve`` as a child process (ready line, parent
   watchdog) and finding free loopback UDP ports: the launch contract, not the simulator.
 - :mod:`quadcommon.truthlog` — the simulator's truth-log format and its reader.
+- :mod:`quadcommon.geometry` — standard gravity, ``Vec3``, quaternion → Euler angles and heading:
+  the frame conventions as code, defined once.
 """
 
 __version__ = "0.1.0"

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.control.base import Measurement, Reference
+from quadcommon.geometry import GRAVITY
 from gcs.control.feedback import PiFeedback
 from flightlaws.gains import (
     adrc_gains,
@@ -50,7 +51,7 @@ def _closed_loop_step_time(gains, tr95: float, dt: float = 0.002) -> float:
         meas = Measurement(t, (0.0, 0.0, p), (0.0, 0.0, v))
         u = fb.output(meas, ref)[2]
         fb.advance(meas, ref, dt, (0.0, 0.0, 0.0))
-        a = u / MASS + 9.80665
+        a = u / MASS + GRAVITY
         p += v * dt + 0.5 * a * dt * dt
         v += a * dt
         t += dt

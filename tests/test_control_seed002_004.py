@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.control.base import Measurement, Reference
+from quadcommon.geometry import GRAVITY
 from flightlaws.gndob_axes import GeneralizedNdob, sig
 from gcs.control.feedback.ppdsc import PrescribedBound
 from flightlaws.tan_sliding import TanSlidingSurface
@@ -29,7 +30,7 @@ def test_registered_and_hovers_on_a_point_mass(name):
     c.reset(Measurement(0.0, tuple(p), tuple(v)))
     for k in range(1500):
         out = c.update(Measurement(k * dt, tuple(p), tuple(v)), Reference((0.0, 0.0, -1.0)), dt)
-        a = np.array([0.0, 0.0, 9.80665]) + (np.array(out.force_ned) + np.array([0.5, 1.0, 0.0])) / m
+        a = np.array([0.0, 0.0, GRAVITY]) + (np.array(out.force_ned) + np.array([0.5, 1.0, 0.0])) / m
         v = v + a * dt
         p = p + v * dt
     assert np.linalg.norm(p - np.array([0.0, 0.0, -1.0])) < 0.02
@@ -221,7 +222,7 @@ def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
         if prev is not None and float(h @ prev) < 0.0:
             reversals += 1
         prev = h
-        a = np.array([0.0, 0.0, 9.80665]) + (f + np.array([0.0, 6.0, 0.0])) / m
+        a = np.array([0.0, 0.0, GRAVITY]) + (f + np.array([0.0, 6.0, 0.0])) / m
         v = v + a * dt
         p = p + v * dt
     assert c.reanchors >= 3            # the scenario does leave the funnel repeatedly

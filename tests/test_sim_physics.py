@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from plant_sim.dynamics import quat_to_rot, rotation_step
-from plant_sim.params import G_MPS2, load_vehicle
+from plant_sim.params import load_vehicle
+from quadcommon.geometry import GRAVITY
 from plant_sim.rotors import esc_alpha, esc_step
 from plant_sim.vehicle import SimVehicle
 from plant_sim.wind import ConstantWind
@@ -32,9 +33,9 @@ def test_free_fall_matches_g():
     assert not v.state.landed
     v.advance(2.0)
     s = v.state
-    assert s.velocity_ned[2] == pytest.approx(G_MPS2 * 2.0, rel=1e-9)
-    assert s.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * 4.0, rel=1e-9)
-    assert s.accel_ned[2] == pytest.approx(G_MPS2, rel=1e-12)
+    assert s.velocity_ned[2] == pytest.approx(GRAVITY * 2.0, rel=1e-9)
+    assert s.position_ned[2] == pytest.approx(-100.0 + 0.5 * GRAVITY * 4.0, rel=1e-9)
+    assert s.accel_ned[2] == pytest.approx(GRAVITY, rel=1e-12)
     assert np.allclose(s.position_ned[:2], 0.0) and np.allclose(s.omega_frd, 0.0)
 
 
@@ -286,8 +287,8 @@ def test_estimate_is_at_current_time():
     v.advance(1.0)
     e = v.estimate()
     assert e.t == pytest.approx(1.0) and e.position_time == pytest.approx(1.0)
-    assert e.velocity_ned[2] == pytest.approx(G_MPS2 * 1.0, abs=0.06)
-    assert e.position_ned[2] == pytest.approx(-100.0 + 0.5 * G_MPS2 * 1.0 ** 2, abs=0.03)
+    assert e.velocity_ned[2] == pytest.approx(GRAVITY * 1.0, abs=0.06)
+    assert e.position_ned[2] == pytest.approx(-100.0 + 0.5 * GRAVITY * 1.0 ** 2, abs=0.03)
     s = v.state
     err = np.concatenate([e.position_ned - s.position_ned, e.velocity_ned - s.velocity_ned])
     assert np.allclose(err, v.estimate_error)

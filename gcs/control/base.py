@@ -22,11 +22,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from quadcommon.geometry import GRAVITY, Vec3  # noqa: F401  (re-exported: the controllers' vocabulary)
 from quadcommon.records import fast_frozen_init
 
-GRAVITY = 9.80665  # m/s², the paper's g in G = [0 0 g]ᵀ (NED)
-
-Vec3 = tuple[float, float, float]
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 

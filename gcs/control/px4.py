@@ -17,6 +17,7 @@ from dataclasses import asdict
 
 from gcs.control.base import GRAVITY, ControlOutput, Measurement, PositionController, Reference, hover_force, is_finite3
 from px4lib.mc_pos_control import PositionControl, PositionControlParams
+from quadcommon.geometry import yaw_of
 
 
 class Px4CascadeController(PositionController):
@@ -124,6 +125,5 @@ class Px4OnboardController(PositionController):
 
 
 def _yaw_of(q: tuple[float, float, float, float]) -> float:
-    w, x, y, z = q
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw = yaw_of(q)
     return yaw if yaw == yaw else 0.0

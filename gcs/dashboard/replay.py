@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
+from quadcommon.geometry import quaternion_to_euler_deg
 from gcs.snapshot import (ControllerSummary, Event, LinkSummary, MotionSummary, StationSnapshot,
                           VehicleSummary)
 
@@ -193,8 +194,8 @@ def snapshots_from_tlog(path, rate_hz: float = 10.0) -> list[StationSnapshot]:
             battery_pct=None if state.battery_remaining is None else 100.0 * state.battery_remaining,
             flight_time_s=0.0 if flight_start is None else t - flight_start)
         motion = MotionSummary(position_ned=_tuple(state.position_ned), velocity_ned=_tuple(state.velocity_ned),
-                               attitude_rpy_deg=_rpy_deg(state.q_wxyz), setpoint_position_ned=sp_pos,
-                               setpoint_attitude_rpy_deg=_rpy_deg(sp_q), setpoint_thrust=sp_thrust)
+                               attitude_rpy_deg=quaternion_to_euler_deg(state.q_wxyz), setpoint_position_ned=sp_pos,
+                               setpoint_attitude_rpy_deg=quaternion_to_euler_deg(sp_q), setpoint_thrust=sp_thrust)
         snaps.append(StationSnapshot(
             t=t, session_state="REPLAY", link=link, vehicle=vehicle, motion=motion,
             controller=ControllerSummary(name="(recorded)", key_gains={}, force_ned_N=None,
@@ -237,16 +238,6 @@ def snapshots_from_tlog(path, rate_hz: float = 10.0) -> list[StationSnapshot]:
 
 def _tuple(v):
     return None if v is None else tuple(float(x) for x in v)
-
-
-def _rpy_deg(q):
-    if q is None:
-        return None
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return tuple(math.degrees(a) for a in (roll, pitch, yaw))
 
 
 class TlogPlayer:

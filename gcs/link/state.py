@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 # PX4 modes (custom_mode byte 2 main, byte 3 sub): defined once in mavwire.px4
 from mavwire.px4 import PX4_AUTO_SUB_MODES, PX4_MAIN_MODES, PX4_MODE_REQUEST, PX4_POSCTL_SUB_MODES  # noqa: E402,F401
+from quadcommon.geometry import quaternion_to_euler, yaw_of  # noqa: E402
 
 LANDED_STATES = {0: "UNDEFINED", 1: "ON_GROUND", 2: "IN_AIR", 3: "TAKEOFF", 4: "LANDING"}
 SYSTEM_STATUS = {0: "UNINIT", 1: "BOOT", 2: "CALIBRATING", 3: "STANDBY", 4: "ACTIVE", 5: "CRITICAL",
@@ -159,10 +160,7 @@ class VehicleState:
     def yaw(self) -> float:
         """Heading from the quaternion (rad, NED), 0 if unknown."""
         q = self.q_wxyz
-        if q is None:
-            return 0.0
-        w, x, y, z = q
-        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return 0.0 if q is None else yaw_of(q)
 
     # ---- updates -------------------------------------------------------------------------
     def update(self, msg: object, now: float) -> bool:
@@ -222,13 +220,7 @@ class VehicleState:
     @property
     def attitude_rpy(self) -> tuple[float, float, float] | None:
         """(roll, pitch, yaw) in rad from the latest quaternion (ZYX Euler angles)."""
-        if self.q_wxyz is None:
-            return None
-        w, x, y, z = self.q_wxyz
-        roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-        pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        return (roll, pitch, yaw)
+        return None if self.q_wxyz is None else quaternion_to_euler(self.q_wxyz)
 
     def _on_local_position(self, m, now: float) -> bool:
         return self.set_local_position(now, m.time_boot_ms, float(m.x), float(m.y), float(m.z),

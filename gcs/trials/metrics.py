@@ -35,8 +35,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadcommon.geometry import GRAVITY
+
 M_TO_CM = 100.0
-GRAVITY = 9.80665
 
 
 @dataclass

@@ -72,6 +72,7 @@ from scipy import signal
 from plant_sim.autopilot.attitude_control import attitude_rate_setpoint
 from plant_sim.autopilot.rate_control import rate_pid
 from quadcommon.configfile import ConfigError, resolve_config
+from quadcommon.geometry import quaternion_to_euler
 from plant_sim.params import AutopilotGains, VehicleParams, load_vehicle
 
 AXES = ("roll", "pitch", "yaw")
@@ -425,14 +426,7 @@ def step_response(params: VehicleParams, step_deg: float = 5.0, axis: int = 0, s
     for i in range(n):
         v.advance(1e-3)
         st = v.state
-        w, x, y, z = st.q_wxyz
-        if axis == 0:
-            a = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-        elif axis == 1:
-            a = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-        else:
-            a = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        ang[i] = math.degrees(a)
+        ang[i] = math.degrees(quaternion_to_euler(st.q_wxyz)[axis])
         umin = min(umin, float(st.motor_command.min()))
         umax = max(umax, float(st.motor_command.max()))
     r = ang / step_deg

@@ -47,10 +47,10 @@ from plant_sim.autopilot.navigator import (
     FRAME_GLOBAL, FRAME_GLOBAL_INT, NAV_COMMANDS, SITL_HOME, GlobalOrigin, Leg, Mission, land_speed,
     rtl_return_altitude)
 from plant_sim.autopilot.params_store import ParamStore
-from plant_sim.telemetry import LocalEstimate, yaw_of
+from plant_sim.telemetry import LocalEstimate
+from quadcommon.geometry import GRAVITY, yaw_of
 
 NAN = float("nan")
-GRAVITY = 9.80665
 
 # MAV_RESULT values (kept local so this module does not need pymavlink)
 RESULT_ACCEPTED = 0
