@@ -17,7 +17,9 @@ import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from mavwire import px4
+from mavwire.px4 import (ACC_IGNORE_BITS, ATT_ATTITUDE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_ROLL_RATE_IGNORE,  # type_mask bits
+                         ATT_THROTTLE_IGNORE, ATT_THRUST_BODY_SET, ATT_YAW_RATE_IGNORE, FORCE_SET, POS_IGNORE_BITS,
+                         VEL_IGNORE_BITS, YAW_IGNORE, YAW_RATE_IGNORE)
 from mavwire.signing import SigningContext
 from plant_sim.autopilot.commander import SEV_INFO, SEV_WARNING, Commander, OffboardAttitude, OffboardPosition
 from plant_sim.autopilot.navigator import GlobalOrigin
@@ -32,14 +34,6 @@ from quadcommon.geometry import yaw_of
 
 m = mavlink
 Frame = DecodedFrame
-
-# type_mask bits: defined once, in mavwire.px4
-ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = (
-    px4.ATT_ROLL_RATE_IGNORE, px4.ATT_PITCH_RATE_IGNORE, px4.ATT_YAW_RATE_IGNORE)
-ATT_THRUST_BODY_SET, ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = (
-    px4.ATT_THRUST_BODY_SET, px4.ATT_THROTTLE_IGNORE, px4.ATT_ATTITUDE_IGNORE)
-POS_IGNORE, VEL_IGNORE, ACC_IGNORE = px4.POS_IGNORE_BITS, px4.VEL_IGNORE_BITS, px4.ACC_IGNORE_BITS
-FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = px4.FORCE_SET, px4.YAW_IGNORE, px4.YAW_RATE_IGNORE
 
 isfinite = math.isfinite
 
@@ -308,9 +302,9 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         def pick(values, bits):
             return tuple(float(v) if not mask & bit else math.nan for v, bit in zip(values, bits))
 
-        pos = pick((msg.x, msg.y, msg.z), POS_IGNORE)
-        vel = pick((msg.vx, msg.vy, msg.vz), VEL_IGNORE)
-        acc = pick((msg.afx, msg.afy, msg.afz), ACC_IGNORE)
+        pos = pick((msg.x, msg.y, msg.z), POS_IGNORE_BITS)
+        vel = pick((msg.vx, msg.vy, msg.vz), VEL_IGNORE_BITS)
+        acc = pick((msg.afx, msg.afy, msg.afz), ACC_IGNORE_BITS)
         yaw = float(msg.yaw) if not mask & YAW_IGNORE else math.nan
         yaw_rate = float(msg.yaw_rate) if not mask & YAW_RATE_IGNORE else math.nan
         given = [v for v in pos + vel + acc + (yaw, yaw_rate) if v == v]

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link import frames
-from mavwire import px4
+from mavwire.px4 import ACC_IGNORE, ATT_BODY_RATES_IGNORE, VEL_IGNORE, YAW_RATE_IGNORE  # type_mask bits
 from mavwire.signing import SigningContext
 from gcs.link.signing import session_key
 from gcs.link.commands import CommandHandle, CommandSender
@@ -29,13 +29,6 @@ from gcs.link.state import VehicleState
 from gcs.link.tlog import TIME_BASE_SIMULATED, TlogWriter
 
 Clock = Callable[[], float]
-
-# type_mask bits (defined once, in mavwire.px4)
-ATTITUDE_TARGET_IGNORE_RATES = px4.ATT_BODY_RATES_IGNORE
-POS_IGNORE = px4.POS_IGNORE
-VEL_IGNORE = px4.VEL_IGNORE
-ACC_IGNORE = px4.ACC_IGNORE
-YAW_RATE_IGNORE = px4.YAW_RATE_IGNORE
 
 
 # HEARTBEAT, SYS_STATUS, ATTITUDE, COMMAND_ACK, EXTENDED_SYS_STATE, HOME_POSITION, BATTERY_STATUS,
@@ -328,7 +321,7 @@ class GcsLink:
                              body_rates_frd=None) -> None:
         """SET_ATTITUDE_TARGET: attitude q (body FRD → NED, w x y z) + normalized thrust 0..1."""
         if body_rates_frd is None:
-            mask = ATTITUDE_TARGET_IGNORE_RATES
+            mask = ATT_BODY_RATES_IGNORE
             r0 = r1 = r2 = 0.0
         else:
             mask = 0
