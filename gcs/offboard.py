@@ -80,6 +80,11 @@ class OffboardSession:
     def vehicle(self):
         return self.link.state
 
+    @property
+    def pending_command(self) -> CommandHandle | None:
+        """The command the session is waiting on (a mode switch, arm/disarm), or None."""
+        return self._pending
+
     def _event(self, severity: int, text: str) -> None:
         self.on_event(severity, text)
 

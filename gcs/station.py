@@ -533,6 +533,7 @@ class GroundStation:
     OFFSET_SAMPLES = 50
     OFFSET_STEP_S = 0.0005
     OFFSET_WINDOW_S = 10.0
+    measured_clock_offset_s = property(lambda self: self._vehicle_clock_offset_s, doc="vehicle→station clock, s (inf: no pose)")
 
     def _sample_time(self, stamp: float, boot_ms: int) -> float:
         """The pose's sample time (its ``time_boot_ms``) on the station clock.
@@ -837,7 +838,7 @@ class GroundStation:
             return False
         if action == "nothing":
             return True
-        h = self.session._pending
+        h = self.session.pending_command
         if action == "disarm":
             return not self.link.state.armed
         return h is None or h.done
@@ -862,7 +863,7 @@ class GroundStation:
         while not self.shutdown_complete and self.clock() - t0 < timeout_s:
             self.tick()
             sleep(self.dt)
-        h = self.session._pending
+        h = self.session.pending_command
         if h is not None and h.done:
             self._gcs_event(6 if h.accepted else 3, f"shutdown {action}: {h.result.value}")
         self.close()
