@@ -172,6 +172,10 @@ class Section:
     def keys(self) -> Iterable[str]:
         return self._data.keys()
 
+    def as_dict(self) -> dict[str, Any]:
+        """The table as the plain dict it was read from (not a copy; no key is marked as read)."""
+        return self._data
+
     def raw(self, key: str, default: Any = _MISSING) -> Any:
         self._used.add(key)
         if key not in self._data:

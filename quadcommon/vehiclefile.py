@@ -43,14 +43,14 @@ def load_vehicle_file(path: Path, depth: int = 0) -> Section:
     if Path(base_path).resolve() == Path(path).resolve():
         raise root.error("base", "a vehicle cannot be its own base")
     base = load_vehicle_file(Path(base_path), depth + 1)
-    own = {k: v for k, v in root._data.items() if k != "base"}
-    return Section(_merge_tables(base._data, own), Path(path), "")
+    own = {k: v for k, v in root.as_dict().items() if k != "base"}
+    return Section(_merge_tables(base.as_dict(), own), Path(path), "")
 
 
 def vehicle_document(name_or_path: str | Path) -> tuple[dict, Path]:
     """The vehicle file as a plain dict with its ``base`` inheritance resolved, and its path."""
     path = Path(resolve_config(name_or_path, "vehicles"))
-    return copy.deepcopy(load_vehicle_file(path)._data), path
+    return copy.deepcopy(load_vehicle_file(path).as_dict()), path
 
 
 __all__ = ["load_vehicle_file", "vehicle_document"]

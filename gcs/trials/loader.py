@@ -269,7 +269,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 def trial_document(path: Path) -> dict[str, Any]:
     """The trial file at ``path`` as a plain dict with its ``base`` inheritance merged in (a copy)."""
-    return copy.deepcopy(_load_with_base(Path(path))._data)
+    return copy.deepcopy(_load_with_base(Path(path)).as_dict())
 
 
 def _load_with_base(path: Path, depth: int = 0) -> Section:
@@ -288,6 +288,6 @@ def _load_with_base(path: Path, depth: int = 0) -> Section:
     if Path(base_path).resolve() == Path(path).resolve():
         raise root.error("base", "a trial cannot be its own base")
     base = _load_with_base(Path(base_path), depth + 1)
-    base_data = {k: v for k, v in base._data.items() if k not in ("run", "controllers", "base", "name", "description")}
-    own = {k: v for k, v in root._data.items() if k != "base"}
+    base_data = {k: v for k, v in base.as_dict().items() if k not in ("run", "controllers", "base", "name", "description")}
+    own = {k: v for k, v in root.as_dict().items() if k != "base"}
     return Section(_merge(base_data, own), Path(path), "")

@@ -75,8 +75,7 @@ def load_sweep(path: str | Path) -> SweepConfig:
     from gcs.trials.config import load_trial
 
     file = resolve_config(path, "sweeps")
-    doc = load_toml(file)
-    doc = getattr(doc, "_data", doc)
+    doc = load_toml(file).as_dict()
     known = {"name", "description", "trial", "controllers", "seeds", "duration_s", "axis"}
     for key in doc:
         if key not in known:
