@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -124,6 +124,10 @@ class ImpairedQueue:
         """Arrival time (clock seconds) of the next queued datagram, or None if empty."""
         return self._queue[0][0] if self._queue else None
 
+    def in_flight(self) -> Iterator[tuple[float, bytes]]:
+        """(arrival time, datagram) of everything still queued, in arrival order (read-only)."""
+        return iter(self._queue)
+
     def __len__(self) -> int:
         return len(self._queue)
 
@@ -172,7 +176,7 @@ class PipeEnd:
         lock-step runner uses it to wake its ground station on the arrival of a pose."""
         if self.closed:
             return None
-        for arrival, data in self._in._queue:
+        for arrival, data in self._in.in_flight():
             if predicate(data):
                 return arrival
         return None

@@ -122,7 +122,7 @@ class CommandProtocol:
                 return RESULT_DENIED
             if self._send_one(link, int(p[0])):
                 return RESULT_ACCEPTED
-            return RESULT_FAILED if int(p[0]) in _BUILDERS else RESULT_UNSUPPORTED  # known, no data yet
+            return RESULT_FAILED if int(p[0]) in BUILDERS else RESULT_UNSUPPORTED  # known, no data yet
         if command == m.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             self._send_one(link, MSG_AUTOPILOT_VERSION)
             return RESULT_ACCEPTED
@@ -147,4 +147,4 @@ class CommandProtocol:
 
 
 
-from plant_sim.mavlink_streams import _BUILDERS  # noqa: E402  (REQUEST_MESSAGE knows the builders)
+from plant_sim.mavlink_streams import BUILDERS  # noqa: E402  (REQUEST_MESSAGE knows the builders)

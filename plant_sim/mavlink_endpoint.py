@@ -27,7 +27,7 @@ from plant_sim.mavlink_commands import CMD_REPORT_COUNTERS, FORCE_MAGIC, Command
 from plant_sim.mavlink_decode import DecodedFrame, FrameParser
 from plant_sim.mavlink_mission import MissionProtocol
 from plant_sim.mavlink_params import ParamProtocol
-from plant_sim.mavlink_streams import _BUILDERS, TelemetryBuilders
+from plant_sim.mavlink_streams import BUILDERS, TelemetryBuilders
 from plant_sim.telemetry import (API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate,
                                  MessageEncoder, StreamSchedule, mavlink)
 from quadcommon.geometry import yaw_of
@@ -439,7 +439,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         self._statustext(severity, text)
 
     def _build(self, msgid: int) -> tuple | None:
-        builder = _BUILDERS.get(msgid)
+        builder = BUILDERS.get(msgid)
         return builder(self) if builder is not None else None
 
     # ------------------------------------------------------------------ counters

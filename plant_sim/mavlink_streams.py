@@ -213,7 +213,7 @@ class TelemetryBuilders:
         return (0, self.time_boot_ms())
 
 
-_BUILDERS = {
+BUILDERS = {
     MSG_HEARTBEAT: TelemetryBuilders._b_heartbeat,
     MSG_LOCAL_POSITION_NED: TelemetryBuilders._b_local_position,
     MSG_ATTITUDE_QUATERNION: TelemetryBuilders._b_attitude_quaternion,

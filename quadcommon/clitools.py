@@ -123,9 +123,11 @@ def run_cli(prog: str, description: str, subcommands: dict[str, tuple[str, str]]
         if chosen == name:  # import only the module that runs (keeps start-up fast)
             module = importlib.import_module(module_name)
             module.add_arguments(p)
-            if "--config-dir" not in p._option_string_actions:
+            try:
                 p.add_argument("--config-dir", action="append", default=[], metavar="DIR",
                                dest="_sub_config_dirs", help=CONFIG_DIR_HELP)
+            except argparse.ArgumentError:  # the subcommand defines its own --config-dir
+                pass
             p.set_defaults(_module=module)
     args = parser.parse_args(argv)  # argparse itself exits with 2 on bad arguments
     try:

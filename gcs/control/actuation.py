@@ -66,6 +66,13 @@ class ModalSystem:
         self._modes = tuple(zip(range(self.n), self.poles, self._ss, self._c))
         self.dc_gain = float(sum(ci * si for ci, si in zip(self._c, self._ss)).real)
 
+    def frequency_response(self, s: np.ndarray) -> np.ndarray:
+        """G(s) = Σ cᵢ bᵢ / (s − λᵢ) at the complex points ``s`` (bᵢ = −λᵢ · zᵢ at rest per unit input)."""
+        out = np.zeros_like(s)
+        for c, ss, lam in zip(self._c, self._ss, self.poles):
+            out = out + c * (-ss * lam) / (s - lam)
+        return out
+
     def rest(self, u: float) -> list[complex]:
         """Modal state at equilibrium with input ``u``."""
         return [s * u for s in self._ss]

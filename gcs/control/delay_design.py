@@ -62,11 +62,7 @@ def tilt_response(params, w: np.ndarray = W, axis: int = 2) -> np.ndarray:
     from gcs.control.actuation import ActuationDynamics
 
     sys = ActuationDynamics(params).systems()[1][axis]
-    s = 1j * w
-    out = np.zeros_like(s)
-    for c, ss, lam in zip(sys._c, sys._ss, sys.poles):
-        out = out + c * (-ss * lam) / (s - lam)
-    return out
+    return sys.frequency_response(1j * w)
 
 
 def actuator_time_constant(params) -> float:

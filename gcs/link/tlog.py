@@ -122,7 +122,7 @@ def read_tlog(path: str | os.PathLike) -> list[tuple[float, object]]:
                 break
             if msg.get_type() == "BAD_DATA":
                 continue
-            out.append((msg._timestamp, msg))
+            out.append((conn.timestamp, msg))  # mavutil sets it from the record for each message
     finally:
         conn.close()
     return out

@@ -10,6 +10,7 @@ started are cancelled, running workers are ended (their real-time sims with them
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import sys
 import time
@@ -150,6 +151,7 @@ def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, 
                 bar.step(f"{task.entry.label} seed {task.seed}")
         else:
             warm_up(cfg)  # compiled kernels and imports are inherited by the forked workers
+            children_before = set(multiprocessing.active_children())
             pool = ProcessPoolExecutor(max_workers=n_jobs, initializer=_worker_signals)
             try:
                 futures = {pool.submit(_worker, cfg, task): i for i, task in enumerate(tasks)}
@@ -163,7 +165,7 @@ def run_campaign(cfg: TrialConfig, seeds: list[int], *, realtime: bool = False, 
                     bar.step(f"{task.entry.label} seed {task.seed}")
             except BaseException:
                 # interrupted: nothing new starts, the running workers end now (SIGTERM)
-                for proc in list(getattr(pool, "_processes", {}).values()):
+                for proc in set(multiprocessing.active_children()) - children_before:  # the pool's workers
                     try:
                         proc.terminate()
                     except Exception:  # noqa: BLE001
