@@ -77,7 +77,7 @@ def test_prescribed_bound_is_respected_on_the_seed004_step():
         for k in range(0, len(run.t), 25):
             for i in range(3):
                 assert bound.inside(err[k, i], run.t[k]), (name, run.t[k], i, err[k, i])
-        assert c.reanchors == 0 or True
+        assert run.position_controller.reanchors == 0, name   # the paper's step from t = 0 stays inside
 
 
 def test_ppaisc_keeps_the_inclination_and_rotor_limits():

@@ -222,7 +222,10 @@ def test_sigint_mid_hover_leaves_vehicle_in_hold(sim_and_listener):
     assert "interrupted (SIGINT) during hover: vehicle left in HOLD" in out
     after = listener.modes_since(t_int)
     assert after and after[-1][1] in ("HOLD", "LAND") and after[-1][2]
-    assert after[0][0] - t_int < 2.0 and after[0][1] != "OFFBOARD" or after[1][1] != "OFFBOARD"
+    # out of OFFBOARD within 2 s: the first heartbeat after the interrupt, or the second if the first
+    # was already on its way (1 Hz heartbeats on the QGC link)
+    left = [i for i, h in enumerate(after) if h[1] != "OFFBOARD"]
+    assert left and left[0] <= 1 and after[left[0]][0] - t_int < 2.0, after
     alts = [a for t, a in listener.altitudes if t >= t_int]
     assert alts and min(alts) > 0.6
 

@@ -278,6 +278,7 @@ class IdealRun:
     tq_est: np.ndarray | None
     tq_true: np.ndarray
     metrics: dict[str, Any]
+    position_controller: Any = None   # the controller object that flew the run (its state at the end)
 
 
 def run_ideal(trial: IdealTrial, controller: str) -> IdealRun:
@@ -322,7 +323,7 @@ def run_ideal(trial: IdealTrial, controller: str) -> IdealRun:
     arr = {k: np.asarray(v, float) for k, v in rows.items()}
     run = IdealRun(controller, arr["t"], arr["pos"], arr["ref"], arr["tilt"], arr["T"],
                    None if np.all(np.isnan(arr["rot"])) else arr["rot"], arr["fe"], arr["ft"],
-                   None if np.all(np.isnan(arr["te"])) else arr["te"], arr["tt"], {})
+                   None if np.all(np.isnan(arr["te"])) else arr["te"], arr["tt"], {}, ctl)
     run.metrics = score_ideal(trial, run)
     return run
 

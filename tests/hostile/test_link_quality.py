@@ -74,4 +74,4 @@ def test_gcs_fly_over_a_lossy_jittery_link_warns_and_never_passes_a_bad_hover(tm
         true = doc.get("true") or doc["measured"]
         assert max(true["max_cm"]) < 30.0, out
     else:
-        assert r.returncode == 1 and "flight not as asked" in out or "failed" in out, out
+        assert r.returncode == 1 and ("flight not as asked" in out or "failed" in out), out
