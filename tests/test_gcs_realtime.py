@@ -11,6 +11,7 @@ from gcs.realtime import RealtimeRunner, install_signal_handlers
 from gcs.station import GroundStation
 from plant_sim.link import LinkImpairment, MemoryPipe
 from gcs.control.vehicle_model import load_vehicle_model
+from tests.waiting import wait_until
 
 
 class FlakyTransport:
@@ -43,10 +44,7 @@ def test_runner_ticks_measures_and_stops():
     station, vehicle_end = make_station()
     runner = RealtimeRunner(station).start()
     try:
-        deadline = time.monotonic() + 10.0
-        while station.ticks < 20 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        assert station.ticks >= 20 and runner.running
+        assert wait_until(lambda: station.ticks >= 20, 10.0) and runner.running
         p50, p99 = runner.jitter_ms()
         assert p50 is not None and 0.0 <= p50 <= p99
         # the station really talked: heartbeats went out on the pipe
@@ -67,9 +65,7 @@ def test_runner_survives_a_failing_tick():
     station, _ = make_station(fail=3)
     runner = RealtimeRunner(station).start()
     try:
-        deadline = time.monotonic() + 10.0
-        while station.ticks < 10 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_until(lambda: station.ticks >= 10, 10.0)
     finally:
         runner.stop()
     assert runner.errors == 3 and isinstance(runner.last_error, OSError)
@@ -84,12 +80,10 @@ def test_sigterm_and_sigint_become_stop_requests():
     restore = install_signal_handlers(runner)
     try:
         os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(0.05)
-        assert runner.stop_requested.is_set()
+        assert runner.stop_requested.wait(5.0)
         runner.stop_requested.clear()
         os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(0.05)
-        assert runner.stop_requested.is_set()
+        assert runner.stop_requested.wait(5.0)
     finally:
         restore()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
@@ -99,7 +93,7 @@ def test_sigterm_and_sigint_become_stop_requests():
 def test_shutdown_through_the_runner_stops_the_thread_and_closes():
     station, _ = make_station()
     runner = RealtimeRunner(station).start()
-    time.sleep(0.1)
+    assert wait_until(lambda: station.ticks >= 5, 10.0)   # running, then shut down through it
     assert runner.shutdown() == "nothing"  # disarmed on the ground: nothing to do
     assert not runner.running and station.closed
 
@@ -123,13 +117,15 @@ def test_runner_steps_on_each_pose_arrival_and_on_the_watchdog_without_one():
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent: list[float] = []
+    sent_boot_ms: list[int] = []
 
     def vehicle(n: int) -> None:
         t0 = time.monotonic() + 0.013          # an arbitrary phase against the runner's start
         for k in range(n):
             due = t0 + 0.02 * k
             time.sleep(max(0.0, due - time.monotonic()))
-            data = mav.local_position_ned_encode(int(1000 * (due - t0)), 0.0, 0.0, -1.0, 0.0, 0.0, 0.0).pack(mav)
+            sent_boot_ms.append(int(1000 * (due - t0)))
+            data = mav.local_position_ned_encode(sent_boot_ms[-1], 0.0, 0.0, -1.0, 0.0, 0.0, 0.0).pack(mav)
             if k % 50 == 0:
                 data = mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav) + data
             sock.sendto(data, ("127.0.0.1", port))
@@ -142,7 +138,10 @@ def test_runner_steps_on_each_pose_arrival_and_on_the_watchdog_without_one():
         feeder = threading.Thread(target=vehicle, args=(100,))
         feeder.start()
         feeder.join()
-        time.sleep(0.05)
+        # the last pose was taken in, and a watchdog step followed it: every pose step is counted
+        assert wait_until(lambda: station.link.state.position_time_boot_ms == sent_boot_ms[-1], 5.0)
+        w_last = station.watchdog_steps
+        assert wait_until(lambda: station.watchdog_steps > w_last, 5.0)
         pose_steps = station.pose_steps
         w0 = station.watchdog_steps
         time.sleep(0.5)                          # no telemetry: watchdog only
