@@ -249,8 +249,7 @@ async def test_kill_asks_first_and_escape_cancels():
         await _wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         # the panels keep refreshing underneath the modal (here: the link is lost meanwhile)
         await _wait_until(pilot, lambda: handle.exhausted)
-        await pilot.pause(0.1)
-        assert "LINK LOST" in _plain(app, "#link-panel")
+        await _wait_until(pilot, lambda: "LINK LOST" in _plain(app, "#link-panel"))
         assert "LINK LOST" in str(app.screen.query_one("#confirm-live", Static).content)
         await pilot.press("k", "a", "d", "l", "q", "enter")   # neither k again nor Enter confirms,
         await pilot.pause(0.1)                               # and flight keys are inert meanwhile
@@ -293,8 +292,7 @@ async def test_link_loss_shows_link_lost():
     async with app.run_test(size=SIZE) as pilot:
         await _wait_until(pilot, lambda: "LINK OK" in _plain(app, "#link-panel"))
         await _wait_until(pilot, lambda: handle.exhausted)
-        await pilot.pause(0.1)
-        assert "LINK LOST" in _plain(app, "#link-panel")
+        await _wait_until(pilot, lambda: "LINK LOST" in _plain(app, "#link-panel"))
         assert app.query_one("#link-panel").has_class("lost")
         assert "NO LINK" in _plain(app, "#vehicle-panel")
         assert "LINK LOST: no heartbeat" in _log_text(app)

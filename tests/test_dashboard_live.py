@@ -29,6 +29,7 @@ from gcs.dashboard.app import ConfirmScreen, DashboardApp  # noqa: E402
 from gcs.dashboard.bigtext import big_text  # noqa: E402
 from quadcommon.process import stop_process  # noqa: E402
 from plant_sim.simctl import SimControlClient  # noqa: E402
+from tests.waiting import pilot_wait_until  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -106,13 +107,11 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         proc.send_signal(signal.SIGSTOP)
         try:
             await _wait_for(pilot, runner, lambda s: s.link.link_lost, "link lost", 8.0)
-            await pilot.pause(0.2)
-            assert "LINK LOST" in panel("link-panel")
+            assert await pilot_wait_until(pilot, lambda: "LINK LOST" in panel("link-panel")), panel("link-panel")
         finally:
             proc.send_signal(signal.SIGCONT)
         await _wait_for(pilot, runner, lambda s: s.link.connected, "link back", 8.0)
-        await pilot.pause(0.2)
-        assert "LINK OK" in panel("link-panel")
+        assert await pilot_wait_until(pilot, lambda: "LINK OK" in panel("link-panel")), panel("link-panel")
 
         # a arms; t: OFFBOARD, climbing
         await pilot.press("a")
@@ -120,15 +119,14 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         await pilot.press("t")
         await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD", "OFFBOARD", 10.0)
         await _wait_for(pilot, runner, lambda s: _alt(s) > 0.6 * HOVER_ALT_M, "altitude", 10.0)
-        await pilot.pause(0.2)
-        assert panel("flight-mode") == "\n".join(big_text("OFFBOARD"))   # large letters
+        assert await pilot_wait_until(pilot, lambda: panel("flight-mode") == "\n".join(big_text("OFFBOARD"))), \
+            panel("flight-mode")   # large letters
 
         # w toggles the bundled sim's fans over the side channel; the wind panel follows
         await pilot.press("w")
         await _wait_for(pilot, runner, lambda s: s.sim_fans_on is True and s.sim_wind_ned is not None
                         and s.sim_wind_ned[1] > 1.0, "fans on and wind from the fans", 5.0)
-        await pilot.pause(0.3)
-        assert "fans ON" in panel("wind-panel")
+        assert await pilot_wait_until(pilot, lambda: "fans ON" in panel("wind-panel")), panel("wind-panel")
         await pilot.press("w")
         await _wait_for(pilot, runner, lambda s: s.sim_fans_on is False, "fans off", 5.0)
 
@@ -136,21 +134,18 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         await pilot.press("c")
         await _wait_for(pilot, runner, lambda s: s.controller.name != "pi_eso", "controller switch", 5.0)
         new_name = runner.snapshot().controller.name
-        await pilot.pause(0.5)
-        assert new_name in panel("controller-panel")
+        assert await pilot_wait_until(pilot, lambda: new_name in panel("controller-panel")), panel("controller-panel")
         snap = runner.snapshot()
         assert snap.vehicle.armed and snap.vehicle.flight_mode == "OFFBOARD" and _alt(snap) > 0.5
 
         # in the air, k asks first: nothing happens until confirmed, Esc cancels
         await pilot.press("k")
-        await pilot.pause(0.3)
-        assert isinstance(app.screen, ConfirmScreen)
-        await pilot.pause(0.5)
+        assert await pilot_wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
+        await pilot.pause(0.5)                          # unconfirmed for a while: nothing happens
         snap = runner.snapshot()
         assert snap.vehicle.armed and _alt(snap) > 0.5 * HOVER_ALT_M
         await pilot.press("escape")
-        await pilot.pause(0.2)
-        assert not isinstance(app.screen, ConfirmScreen)
+        assert await pilot_wait_until(pilot, lambda: not isinstance(app.screen, ConfirmScreen))
         assert runner.snapshot().vehicle.armed
 
         # l lands and ends disarmed
@@ -163,12 +158,9 @@ async def test_keys_fly_the_simulated_vehicle(live_station):
         await _wait_for(pilot, runner, lambda s: s.vehicle.flight_mode == "OFFBOARD"
                         and _alt(s) > 0.6 * HOVER_ALT_M, "second take-off", 15.0)
         await pilot.press("q")
-        await pilot.pause(0.3)
-        assert isinstance(app.screen, ConfirmScreen)
+        assert await pilot_wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen))
         await pilot.press("y")
-        deadline = time.monotonic() + 10.0
-        while not app.shutdown_done and time.monotonic() < deadline:
-            await pilot.pause(0.05)
+        await pilot_wait_until(pilot, lambda: app.shutdown_done, 10.0)
     assert app.shutdown_done and station.closed
     assert proc.poll() is None          # the sim is still alive: nothing crashed it
     with SimControlClient(control_port, timeout_s=2.0) as sim:

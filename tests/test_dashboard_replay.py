@@ -84,7 +84,7 @@ async def test_replay_app_plays_a_tlog_with_pause_seek_and_speed(flight_tlog):
     player = TlogPlayer(snapshots_from_tlog(flight_tlog))
     app = replay_app(player, refresh_hz=20.0)
     async with app.run_test(size=SIZE) as pilot:
-        await pilot.pause(0.3)
+        await _until(pilot, lambda: app.latest is not None)   # playing, and on screen
         await pilot.press("space")
         assert player.paused
         pos = player.position_s
@@ -101,8 +101,7 @@ async def test_replay_app_plays_a_tlog_with_pause_seek_and_speed(flight_tlog):
         await _until(pilot, lambda: app.latest is not None and app.latest.t >= 14.9)
         assert app.latest.vehicle.flight_mode == "OFFBOARD" and "PAUSED" in app.latest.session_state
         await pilot.press("a")                           # flight keys do nothing on a recording
-        await pilot.pause(0.2)
-        assert player.refused == ["arm"]
+        await _until(pilot, lambda: player.refused == ["arm"])
         assert "no sim side channel" in _plain(app, "#wind-panel")
         await pilot.press("q")
 

@@ -66,8 +66,7 @@ def test_mocap_dropout_is_a_fault_and_the_station_holds(sim_vehicle):
         assert wait(lambda: station.link.state.has("position") and station.mocap_poses > 10, 15)
         station.takeoff(1.0)
         assert wait(lambda: station.session.state == "HOVER", 30), station.session.state
-        time.sleep(1.0)
-        assert sim_vehicle.status()["external_vision"]["odometry"] > 50
+        assert wait(lambda: sim_vehicle.status()["external_vision"]["odometry"] > 50, 5)
         sim_vehicle.mocap(False)
         assert wait(lambda: station.session.state == "HOLD", 3), station.session.state
         assert any(e.text.startswith("MOCAP LOST") for e in station.events)

@@ -38,7 +38,8 @@ def test_wind_truth_and_status_arrive_without_blocking(udp_ports):
         assert client.wind_ned == (0.0, 3.0, 0.0)
         assert client.force_dist_ned_N is not None and client.sim_status["armed"] is False
         client.set_fans(True)  # constant wind has no fans: the sim says so, the client stays sane
-        for _ in range(50):
+        deadline = time.monotonic() + 5.0
+        while not (client.errors >= 1 and client.replies >= 2) and time.monotonic() < deadline:
             server.poll()
             client.poll(now)
             time.sleep(0.002)

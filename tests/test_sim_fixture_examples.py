@@ -12,6 +12,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
+from tests.waiting import async_wait_until  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -85,8 +86,7 @@ def test_mavsdk_client_flies_the_fixture(sim_vehicle):
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.3))
         await offboard.start()
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.75))
-        await asyncio.sleep(1.5)
-        assert _altitude(sim_vehicle) > 0.3
+        assert await async_wait_until(lambda: _altitude(sim_vehicle) > 0.3, 10.0, 0.1), _altitude(sim_vehicle)
         await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.6))
         # leave it armed and flying: the fixture lands it
     asyncio.run(fly())
