@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gcs.cli import main as gcs_main
+from quadcommon.geometry import GRAVITY
 from tests.trial_files import short_gust_trial
 
 pytest.importorskip("pyarrow")
@@ -42,7 +43,7 @@ def test_a_fast_trial_writes_its_series_and_provenance(trial_out):
     assert (hover.pos_meas_e_m - hover.pos_true_e_m).abs().max() < 0.05
     assert (hover.pos_ref_d_m == -1.0).all()
     # u_T holds the weight (1.5 kg: about -14.7 N down) and the gust shows in wind, truth and estimate
-    assert hover.u_T_d_N.median() == pytest.approx(-1.5 * 9.80665, rel=0.1)
+    assert hover.u_T_d_N.median() == pytest.approx(-1.5 * GRAVITY, rel=0.1)
     gust = s[(s.t_s > 12.0) & (s.t_s < 16.0)]
     assert gust.wind_e_mps.mean() == pytest.approx(4.0, abs=0.5) and gust.fans_on.all()
     assert not s[s.t_s < 10.0].fans_on.any()
