@@ -17,7 +17,9 @@ import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from mavwire import px4
+from mavwire.px4 import (ACC_IGNORE_BITS, ATT_ATTITUDE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_ROLL_RATE_IGNORE,  # type_mask bits
+                         ATT_THROTTLE_IGNORE, ATT_THRUST_BODY_SET, ATT_YAW_RATE_IGNORE, FORCE_SET, POS_IGNORE_BITS,
+                         VEL_IGNORE_BITS, YAW_IGNORE, YAW_RATE_IGNORE)
 from mavwire.signing import SigningContext
 from plant_sim.autopilot.commander import SEV_INFO, SEV_WARNING, Commander, OffboardAttitude, OffboardPosition
 from plant_sim.autopilot.navigator import GlobalOrigin
@@ -25,20 +27,13 @@ from plant_sim.mavlink_commands import CMD_REPORT_COUNTERS, FORCE_MAGIC, Command
 from plant_sim.mavlink_decode import DecodedFrame, FrameParser
 from plant_sim.mavlink_mission import MissionProtocol
 from plant_sim.mavlink_params import ParamProtocol
-from plant_sim.mavlink_streams import _BUILDERS, TelemetryBuilders
+from plant_sim.mavlink_streams import BUILDERS, TelemetryBuilders
 from plant_sim.telemetry import (API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate,
-                                 MessageEncoder, StreamSchedule, mavlink, yaw_of)
+                                 MessageEncoder, StreamSchedule, mavlink)
+from quadcommon.geometry import yaw_of
 
 m = mavlink
 Frame = DecodedFrame
-
-# type_mask bits: defined once, in mavwire.px4
-ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = (
-    px4.ATT_ROLL_RATE_IGNORE, px4.ATT_PITCH_RATE_IGNORE, px4.ATT_YAW_RATE_IGNORE)
-ATT_THRUST_BODY_SET, ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = (
-    px4.ATT_THRUST_BODY_SET, px4.ATT_THROTTLE_IGNORE, px4.ATT_ATTITUDE_IGNORE)
-POS_IGNORE, VEL_IGNORE, ACC_IGNORE = px4.POS_IGNORE_BITS, px4.VEL_IGNORE_BITS, px4.ACC_IGNORE_BITS
-FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = px4.FORCE_SET, px4.YAW_IGNORE, px4.YAW_RATE_IGNORE
 
 isfinite = math.isfinite
 
@@ -307,9 +302,9 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         def pick(values, bits):
             return tuple(float(v) if not mask & bit else math.nan for v, bit in zip(values, bits))
 
-        pos = pick((msg.x, msg.y, msg.z), POS_IGNORE)
-        vel = pick((msg.vx, msg.vy, msg.vz), VEL_IGNORE)
-        acc = pick((msg.afx, msg.afy, msg.afz), ACC_IGNORE)
+        pos = pick((msg.x, msg.y, msg.z), POS_IGNORE_BITS)
+        vel = pick((msg.vx, msg.vy, msg.vz), VEL_IGNORE_BITS)
+        acc = pick((msg.afx, msg.afy, msg.afz), ACC_IGNORE_BITS)
         yaw = float(msg.yaw) if not mask & YAW_IGNORE else math.nan
         yaw_rate = float(msg.yaw_rate) if not mask & YAW_RATE_IGNORE else math.nan
         given = [v for v in pos + vel + acc + (yaw, yaw_rate) if v == v]
@@ -444,7 +439,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         self._statustext(severity, text)
 
     def _build(self, msgid: int) -> tuple | None:
-        builder = _BUILDERS.get(msgid)
+        builder = BUILDERS.get(msgid)
         return builder(self) if builder is not None else None
 
     # ------------------------------------------------------------------ counters

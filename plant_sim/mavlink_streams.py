@@ -12,7 +12,8 @@ from plant_sim.telemetry import (
     MSG_ATTITUDE, MSG_ATTITUDE_QUATERNION, MSG_ATTITUDE_TARGET, MSG_AUTOPILOT_VERSION,
     MSG_BATTERY_STATUS, MSG_EXTENDED_SYS_STATE, MSG_GLOBAL_POSITION_INT, MSG_GPS_GLOBAL_ORIGIN, MSG_GPS_RAW_INT,
     MSG_HEARTBEAT, MSG_HOME_POSITION, MSG_MISSION_CURRENT,
-    MSG_LOCAL_POSITION_NED, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_VFR_HUD, mavlink, quaternion_to_euler, yaw_of)
+    MSG_LOCAL_POSITION_NED, MSG_SYS_STATUS, MSG_SYSTEM_TIME, MSG_VFR_HUD, mavlink)
+from quadcommon.geometry import quaternion_to_euler, yaw_of
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -212,7 +213,7 @@ class TelemetryBuilders:
         return (0, self.time_boot_ms())
 
 
-_BUILDERS = {
+BUILDERS = {
     MSG_HEARTBEAT: TelemetryBuilders._b_heartbeat,
     MSG_LOCAL_POSITION_NED: TelemetryBuilders._b_local_position,
     MSG_ATTITUDE_QUATERNION: TelemetryBuilders._b_attitude_quaternion,

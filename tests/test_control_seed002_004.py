@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.control.base import Measurement, Reference
+from quadcommon.geometry import GRAVITY
 from flightlaws.gndob_axes import GeneralizedNdob, sig
 from gcs.control.feedback.ppdsc import PrescribedBound
 from flightlaws.tan_sliding import TanSlidingSurface
@@ -29,7 +30,7 @@ def test_registered_and_hovers_on_a_point_mass(name):
     c.reset(Measurement(0.0, tuple(p), tuple(v)))
     for k in range(1500):
         out = c.update(Measurement(k * dt, tuple(p), tuple(v)), Reference((0.0, 0.0, -1.0)), dt)
-        a = np.array([0.0, 0.0, 9.80665]) + (np.array(out.force_ned) + np.array([0.5, 1.0, 0.0])) / m
+        a = np.array([0.0, 0.0, GRAVITY]) + (np.array(out.force_ned) + np.array([0.5, 1.0, 0.0])) / m
         v = v + a * dt
         p = p + v * dt
     assert np.linalg.norm(p - np.array([0.0, 0.0, -1.0])) < 0.02
@@ -76,7 +77,7 @@ def test_prescribed_bound_is_respected_on_the_seed004_step():
         for k in range(0, len(run.t), 25):
             for i in range(3):
                 assert bound.inside(err[k, i], run.t[k]), (name, run.t[k], i, err[k, i])
-        assert c.reanchors == 0 or True
+        assert run.position_controller.reanchors == 0, name   # the paper's step from t = 0 stays inside
 
 
 def test_ppaisc_keeps_the_inclination_and_rotor_limits():
@@ -221,7 +222,7 @@ def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():
         if prev is not None and float(h @ prev) < 0.0:
             reversals += 1
         prev = h
-        a = np.array([0.0, 0.0, 9.80665]) + (f + np.array([0.0, 6.0, 0.0])) / m
+        a = np.array([0.0, 0.0, GRAVITY]) + (f + np.array([0.0, 6.0, 0.0])) / m
         v = v + a * dt
         p = p + v * dt
     assert c.reanchors >= 3            # the scenario does leave the funnel repeatedly
