@@ -238,6 +238,11 @@ class PositionControl:
         self._prev_velocity: Vec3 | None = None
         self._last_acc_sp: Vec3 = (0.0, 0.0, 0.0)
         self.frozen = False  # when True the integrator does not change (telemetry loss)
+        # run-time limits set by the caller (PX4 setTiltLimit / setVelocityLimits / setThrustLimits);
+        # None = the value from ``params``
+        self._tilt_limit_rad: float | None = None
+        self._vel_max_up: float | None = None
+        self._thrust_min: float | None = None
 
     # -- configuration ------------------------------------------------------------------------
     @property
@@ -260,8 +265,29 @@ class PositionControl:
         az = self._last_acc_sp[2]
         self._vel_int[2] += (az - GRAVITY) * previous / self._hover_thrust + GRAVITY - az
 
+    def set_limits(self, *, tilt_max_rad: float | None = None, vel_max_up: float | None = None,
+                   thrust_min: float | None = None) -> None:
+        """Run-time limits, as mc_pos_control sets them every step during a take-off (None = from params).
+
+        ``tilt_max_rad``: tilt limit, rad; ``vel_max_up``: upward speed limit, m/s — may be negative
+        (the take-off ramp starts with a minimum *descent* speed, which asks for zero thrust);
+        ``thrust_min``: minimum collective, normalized (0 before the vehicle is flying).
+        """
+        self._tilt_limit_rad = tilt_max_rad
+        self._vel_max_up = vel_max_up
+        self._thrust_min = thrust_min
+
+    @property
+    def thrust_min(self) -> float:
+        """The minimum collective thrust in use, normalized."""
+        return self.params.thrust_min if self._thrust_min is None else self._thrust_min
+
     def reset_integrals(self) -> None:
         self._vel_int = [0.0, 0.0, 0.0]
+
+    def reset_integrals_xy(self) -> None:
+        """Clear the horizontal velocity integrator only (PX4 resetIntegralXY)."""
+        self._vel_int[0] = self._vel_int[1] = 0.0
 
     @property
     def velocity_integral(self) -> Vec3:
@@ -313,7 +339,12 @@ class PositionControl:
                                                 (vel_sp[0] - vel_from_pos[0], vel_sp[1] - vel_from_pos[1]),
                                                 p.vel_max_xy)
         if vel_sp[2] == vel_sp[2]:
-            vel_sp[2] = min(max(vel_sp[2], -p.vel_max_up), p.vel_max_down)
+            # PX4 math::constrain: the lower bound wins when the take-off ramp puts it above the upper one
+            up = p.vel_max_up if self._vel_max_up is None else self._vel_max_up
+            if vel_sp[2] < -up:
+                vel_sp[2] = -up
+            elif vel_sp[2] > p.vel_max_down:
+                vel_sp[2] = p.vel_max_down
 
         # --- velocity PID → acceleration setpoint (PX4 _velocityControl)
         vi = self._vel_int
@@ -334,7 +365,8 @@ class PositionControl:
         thr = self._acceleration_control(acc_sp)
 
         # vertical anti-windup: stop integrating into the saturated direction
-        if (thr[2] >= -p.thrust_min and vel_err[2] >= 0.0) or (thr[2] <= -p.thrust_max and vel_err[2] <= 0.0):
+        thrust_min = self.thrust_min
+        if (thr[2] >= -thrust_min and vel_err[2] >= 0.0) or (thr[2] <= -p.thrust_max and vel_err[2] <= 0.0):
             vel_err[2] = 0.0
 
         # prioritise vertical thrust, keep a horizontal margin
@@ -388,11 +420,13 @@ class PositionControl:
         n = math.sqrt(bx * bx + by * by + bz * bz)
         if n < _EPS:
             bx, by, bz, n = 0.0, 0.0, 1.0, 1.0
-        bx, by, bz = limit_tilt((bx / n, by / n, bz / n), p.tilt_max_rad)
+        tilt_max = p.tilt_max_rad if self._tilt_limit_rad is None else self._tilt_limit_rad
+        bx, by, bz = limit_tilt((bx / n, by / n, bz / n), tilt_max)
         th = self._hover_thrust
         thrust_ned_z = acc_sp[2] * (th / GRAVITY) - th
         cos_ned_body = bz
-        collective = min(thrust_ned_z / cos_ned_body, -p.thrust_min) if cos_ned_body > _EPS else -p.thrust_min
+        thrust_min = self.thrust_min
+        collective = min(thrust_ned_z / cos_ned_body, -thrust_min) if cos_ned_body > _EPS else -thrust_min
         return [bx * collective, by * collective, bz * collective]
 
     def _measured_acceleration(self, dt: float, velocity: Vec3, acceleration: Vec3 | None) -> Vec3:

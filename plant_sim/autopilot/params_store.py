@@ -2,7 +2,7 @@
 
 Only the parameters the sim actually uses are listed (the PARAM protocol serves exactly these).
 Values are stored as Python floats; INT32 parameters hold integral values. Units are PX4's
-(seconds, m/s, degrees for MPC_TILTMAX_AIR — the name is PX4's, the conversion happens where used).
+(seconds, m/s, degrees for MPC_TILTMAX_AIR / _LND — the name is PX4's, the conversion happens where used).
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _i("COM_OBL_RC_ACT", 0, 0, 7, "offboard loss action: 0 pos hold,1 alt,2 stab,3 RTL,4 land,5 hold,6 term,7 disarm"),
     _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "auto-disarm delay after landing, s (<0 off)"),
     _f("COM_DISARM_PRFLT", 10.0, -1.0, 60.0, "auto-disarm if no takeoff after arming, s (<0 off)"),
+    _f("COM_SPOOLUP_TIME", 1.0, 0.0, 30.0, "after arming, no take-off before the motors spooled up, s"),
     _f("COM_DL_LOSS_T", 10.0, 5.0, 300.0, "GCS data link loss timeout, s"),
     _i("NAV_DLL_ACT", 0, 0, 6, "data link loss action: 0 off, 1 hold, 2 RTL, 3 land, 5 terminate, 6 lockdown"),
     _f("BAT_CRIT_THR", 0.07, 0.05, 0.5, "critical battery fraction (arming refused below)"),
@@ -70,6 +71,7 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _f("MPC_Z_VEL_I_ACC", 2.0, 0.2, 3.0, "vertical velocity I"),
     _f("MPC_Z_VEL_D_ACC", 0.0, 0.0, 2.0, "vertical velocity D"),
     _f("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "maximum tilt in air, deg"),
+    _f("MPC_TILTMAX_LND", 12.0, 10.0, 89.0, "maximum tilt during the take-off ramp (and landing), deg"),
     _f("MPC_THR_MIN", 0.12, 0.05, 1.0, "minimum collective thrust in air, normalized"),
     _f("MPC_THR_MAX", 1.0, 0.0, 1.0, "maximum collective thrust, normalized"),
     _f("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "horizontal speed limit, m/s"),
@@ -77,6 +79,8 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "descent speed limit, m/s"),
     _f("MPC_LAND_SPEED", 0.7, 0.6, 4.0, "landing descent speed, m/s"),
     _f("MPC_TKO_SPEED", 1.5, 1.0, 5.0, "takeoff climb speed, m/s"),
+    _f("MPC_TKO_RAMP_T", 3.0, 0.0, 10.0, "take-off ramp: climb-speed limit from idle to full over this time, s"),
+    _f("MPC_MANTHR_MIN", 0.08, 0.0, 1.0, "minimum throttle in manual modes (land detector threshold), normalized"),
     _f("MPC_XY_CRUISE", 5.0, 3.0, 20.0, "horizontal cruise speed in AUTO modes, m/s"),
     _f("MPC_ACC_HOR", 3.0, 2.0, 15.0, "horizontal acceleration in AUTO modes, m/s^2"),
     _f("MPC_ACC_UP_MAX", 4.0, 2.0, 15.0, "maximum upward acceleration in AUTO modes, m/s^2"),
