@@ -215,13 +215,18 @@ def test_example_offboard_velocity_ned(example_flight):
     assert code == 0, out[-3000:]
     assert "Starting offboard mode failed" not in out and "Stopping offboard mode failed" not in out
     assert obs.modes[-2:] == ["OFFBOARD", "HOLD"], obs.modes
-    assert 6.5 < obs.max_alt < 9.5  # 4 s up at 2 m/s
+    # 4 s up at 2 m/s from the ground, behind PX4's take-off ramp (mc_pos_control Takeoff.cpp: the
+    # climb-speed limit rises from -g/MPC_Z_VEL_P_ACC = -2.45 m/s to 3 m/s over MPC_TKO_RAMP_T = 3 s, so
+    # even perfect tracking of the limit climbs only 4.2 m in those 4 s; measured about 3 m)
+    assert 2.0 < obs.max_alt < 4.5
     xs = [x for _, x, _, _ in obs.positions]
     ys = [y for _, _, y, _ in obs.positions]
     assert max(xs) > 5.0 and min(ys) < -5.0  # north 2 m/s for 4 s, then back, then west
+    # then 4 s down at 1 m/s: more than was climbed, so the example ends on the ground, landed
+    # (a descent velocity setpoint into the ground is a landing for PX4's land detector)
     _, _, _, z = obs.positions[-1]
-    assert -6.0 < z < -2.0  # 4 s down at 1 m/s from ~8 m, then Hold in the air
-    assert obs.armed
+    assert z > -0.3
+    assert obs.landed_state == mavutil.mavlink.MAV_LANDED_STATE_ON_GROUND
 
 
 def test_example_telemetry(example_flight):

@@ -130,10 +130,6 @@ async def test_native_goto_and_return_to_launch(flight):
     assert math.hypot(x, y) < 0.7 and z > -0.15
 
 
-@pytest.mark.xfail(strict=False, reason="open defect since the issue-9 rig met the issue-12 navigator (fails at "
-                   "c59d852 already): an offboard POSITION take-off from the ground hops (the land detector "
-                   "fires again and again: 'Landing detected' x4) and reaches only ~1.7 m of the 4 m setpoint in "
-                   "8 s; offboard attitude/velocity, AUTO take-off, missions and RTL are unaffected")
 async def test_native_offboard_position_and_velocity_ned(flight):
     """offboard_position_ned.py / offboard_velocity_ned.py, shortened: one setpoint, start(), fly."""
     f = await flight().connect()

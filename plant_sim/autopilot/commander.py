@@ -7,6 +7,11 @@ with decoded values and relays :meth:`drain_events` as STATUSTEXT. Time is the v
 time in seconds (``vehicle.t``); frames NED/FRD, SI units; thrust normalized 0..1 only where it goes
 to the vehicle's mixer.
 
+Take-off in every position-controlled mode goes through PX4's take-off handling (takeoff.py,
+mc_pos_control Takeoff.cpp): idle until spooled up and asked to climb, then a climb-speed ramp with
+the tilt limited to MPC_TILTMAX_LND. The land detector uses PX4's thrust criteria
+(MulticopterLandDetector.cpp) on the sim's ground contact.
+
 Mode semantics (PX4 with no RC):
 - MANUAL: idle on the ground (motors at idle when armed); refused in the air.
 - OFFBOARD: the latest offboard setpoint is flown — attitude/rate setpoints go straight to the
@@ -41,12 +46,13 @@ from dataclasses import dataclass
 from enum import Enum
 
 from plant_sim.autopilot.hover_thrust_estimator import HoverThrustEstimator, HoverThrustEstimatorParams
-from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams, thrust_to_attitude
+from plant_sim.autopilot.mc_pos_control import PositionControl, PositionControlParams
 from plant_sim.autopilot.navigator import (
     CMD_DO_CHANGE_SPEED, CMD_LAND, CMD_LOITER_UNLIM, CMD_RETURN_TO_LAUNCH, CMD_TAKEOFF,
     FRAME_GLOBAL, FRAME_GLOBAL_INT, NAV_COMMANDS, SITL_HOME, GlobalOrigin, Leg, Mission, land_speed,
     rtl_return_altitude)
 from plant_sim.autopilot.params_store import ParamStore
+from plant_sim.autopilot.takeoff import SlewRate, TakeoffHandling, TakeoffState
 from plant_sim.telemetry import LocalEstimate, yaw_of
 
 NAN = float("nan")
@@ -163,6 +169,8 @@ class Commander:
         self.failsafe = False
         self.failsafe_reason = ""
         self.landed = True
+        self.ground_contact = False  # land detector: on the ground with low thrust (PX4 ground_contact)
+        self._resting = True         # land detector: resting on the sim's ground plane (any thrust)
         self._events: list[tuple[int, str]] = []
         self._last_offboard_t = -math.inf   # when the latest offboard setpoint (any kind) arrived
         # who sends offboard setpoints: source -> last time heard (see note_setpoint_source)
@@ -197,6 +205,7 @@ class Commander:
         self.mission_reached: list[int] = []  # MISSION_ITEM_REACHED seqs to send
         self.mission_finished = False
         self._leg: Leg | None = None
+        self._leg_takeoff = False          # the current leg is a take-off from the ground
         self._leg_yaw = NAN
         self._phase = ""                   # RTL / mission / hold sub-state
         self._phase_until = math.inf
@@ -212,6 +221,10 @@ class Commander:
         self.hover_estimator = HoverThrustEstimator(
             HoverThrustEstimatorParams(hover_thrust_init=self.params["MPC_THR_HOVER"]))
         self.position_control.set_hover_thrust(self.params["MPC_THR_HOVER"])
+        # take-off handling and the tilt limit's slew (mc_pos_control MulticopterPositionControl.cpp)
+        self.takeoff = TakeoffHandling()
+        self._configure_takeoff()
+        self._tilt_limit = SlewRate(0.2, math.radians(self.params["MPC_TILTMAX_LND"]))  # rad/s, rad
         px4_params = getattr(vehicle, "px4_params", None)
         if callable(px4_params):  # MC_* as the vehicle's attitude/rate controller really has them
             self.params.adopt(px4_params())
@@ -234,7 +247,13 @@ class Commander:
             thrust_min=min(p["MPC_THR_MIN"], p["MPC_THR_MAX"] - 0.01), thrust_max=p["MPC_THR_MAX"],
             hover_thrust=p["MPC_THR_HOVER"])
 
+    def _configure_takeoff(self) -> None:
+        p = self.params
+        self.takeoff.configure(p["COM_SPOOLUP_TIME"], p["MPC_TKO_RAMP_T"], p["MPC_Z_VEL_P_ACC"])
+
     def _param_changed(self, name: str, value: float) -> None:
+        if name in ("COM_SPOOLUP_TIME", "MPC_TKO_RAMP_T", "MPC_Z_VEL_P_ACC"):
+            self._configure_takeoff()
         if name.startswith("MPC_"):
             try:
                 self.position_control.set_params(self._position_params())
@@ -425,6 +444,7 @@ class Commander:
         self.home_set = True
         self.position_control.reset_integrals()
         self.position_control.reset_derivative()
+        self._tilt_limit.force(math.radians(self.params["MPC_TILTMAX_LND"]))
         self.vehicle.set_armed(True)
         self._apply_idle()
         if self.mode in (FlightMode.HOLD,):
@@ -656,17 +676,50 @@ class Commander:
         self.applied = (type_mask, tuple(q), tuple(rates) if rates is not None else (0.0, 0.0, yaw_rate_ff), thrust)
 
     def _fly_position(self, now: float, dt: float, position_sp, velocity_sp, acceleration_sp=(NAN, NAN, NAN),
-                      yaw_sp: float = NAN, yawspeed_sp: float = NAN) -> None:
+                      yaw_sp: float = NAN, yawspeed_sp: float = NAN, want_takeoff: bool | None = None) -> None:
         """One step of the onboard PX4 position cascade → attitude + thrust to the vehicle.
 
-        Like PX4's takeoff logic, a landed vehicle stays at idle unless the setpoint asks it to
-        climb (position ≥ 0.2 m above it, or an upward velocity / acceleration)."""
+        Take-off as mc_pos_control has it (MulticopterPositionControl.cpp + Takeoff.cpp): until
+        the take-off state reaches RAMPUP (armed, spooled up, the setpoint asks to climb) the
+        controller makes no corrections and idles; during RAMPUP the upward speed limit ramps from
+        −g/MPC_Z_VEL_P_ACC (zero thrust) to MPC_Z_VEL_MAX_UP over MPC_TKO_RAMP_T and the tilt is
+        limited to MPC_TILTMAX_LND; in FLIGHT the tilt limit slews to MPC_TILTMAX_AIR at 0.2 rad/s.
+        Setpoints in NED (m, m/s, m/s²), yaw in rad; ``want_takeoff`` overrides the check of the setpoint
+        (a navigator whose waypoint, not its first setpoint, asks to climb)."""
         est = self.estimate
-        if self.landed and self.mode is not FlightMode.TAKEOFF and not self._wants_climb(
-                position_sp, velocity_sp, acceleration_sp):
+        p = self.params
+        if want_takeoff is None:
+            want_takeoff = self._want_takeoff(now, position_sp, velocity_sp, acceleration_sp)
+        state = self.takeoff.update_state(self.armed, self.landed, want_takeoff, now)
+        not_taken_off = state < TakeoffState.RAMPUP
+        flying = state >= TakeoffState.FLIGHT
+        if not flying:  # MulticopterPositionControl.cpp: the hover thrust restarts from MPC_THR_HOVER
+            self.position_control.set_hover_thrust(p["MPC_THR_HOVER"])
+        if state is TakeoffState.RAMPUP and velocity_sp[2] == velocity_sp[2]:
+            # the take-off ramp is not amended by an acceleration feed-forward
+            acceleration_sp = (acceleration_sp[0], acceleration_sp[1], NAN)
+        if not_taken_off or (flying and self.ground_contact):
+            # not flying yet (or flying but on the ground): no corrections, a large downward acceleration
+            # so the thrust is at its minimum, no integrator wind-up (MulticopterPositionControl.cpp)
+            position_sp, velocity_sp, acceleration_sp = (NAN, NAN, NAN), (NAN, NAN, NAN), (0.0, 0.0, 100.0)
+            yaw_sp = yawspeed_sp = NAN
             self.position_control.reset_integrals()
-            self._send_attitude(0, est.q_wxyz, None, 0.0, 0.0)
-            return
+        tilt_deg = p["MPC_TILTMAX_LND"] if state < TakeoffState.FLIGHT else p["MPC_TILTMAX_AIR"]
+        if self._resting:
+            # Resting on the ground: the tilt limit restarts from level and, after lift-off, opens at the
+            # limit's own 0.2 rad/s slew (as PX4's does from its initial value). The sim's ground contact
+            # holds the frame level (a real one pivots on its legs), so a tilt asked on the ground keeps
+            # the attitude error; at lift-off that step drives the rate loop into the mixer's limits,
+            # whose desaturation then cuts the collective and drops the vehicle back (measured: 17.5°
+            # asked at 1 cm with thrust 1.0 left all four motors at idle).
+            self._tilt_limit.force(0.0)
+            # and with the frame held level no horizontal correction can act: the horizontal integrator
+            # would only wind up against the zero tilt limit (its tracking anti-windup)
+            self.position_control.reset_integrals_xy()
+        tilt = self._tilt_limit.update(math.radians(tilt_deg), dt)
+        speed_up = self.takeoff.update_ramp(dt, p["MPC_Z_VEL_MAX_UP"])
+        self.position_control.set_limits(tilt_max_rad=tilt, vel_max_up=min(speed_up, p["MPC_Z_VEL_MAX_UP"]),
+                                         thrust_min=self.position_control.params.thrust_min if flying else 0.0)
         state_yaw = yaw_of(est.q_wxyz)
         acc = getattr(self.vehicle.state, "accel_ned", None)
         acceleration = (float(acc[0]), float(acc[1]), float(acc[2])) if acc is not None else None
@@ -676,33 +729,31 @@ class Commander:
             yaw_sp=yaw_sp, yawspeed_sp=yawspeed_sp, yaw=state_yaw)
         if not out.valid:
             self.counters["pos_control_invalid"] += 1
-        if self.landed:
-            # Still on the ground: lift off level. PX4 makes no horizontal corrections before take-off
-            # and limits the tilt to MPC_TILTMAX_LND during its ramp (MulticopterPositionControl); the
-            # sim's ground contact holds the attitude (a real frame pivots on its legs), so a tilt asked
-            # on the ground only drives the rate loop into the mixer's limits, which then cut the
-            # collective and keep the vehicle down.
-            q, thrust = thrust_to_attitude((0.0, 0.0, out.thrust_ned[2]), out.yaw_sp)
-        else:
-            q, thrust = out.attitude()
+        q, thrust = out.attitude()
         thrust = min(max(thrust, 0.0), 1.0)
         self._send_attitude(0, q, None, out.yawspeed_sp, thrust)
         # hover thrust estimator (PX4 fuses only while airborne)
-        if self.params.get_int("MPC_USE_HTE") and not self.landed and acceleration is not None:
+        if self.params.get_int("MPC_USE_HTE") and flying and not self.landed and acceleration is not None:
             self.hover_estimator.predict(dt)
             # PX4 fuses (−a_z, −thrust_sp_z): vertical acceleration and thrust, both positive up
             status = self.hover_estimator.fuse_accel_z(-acceleration[2], -out.thrust_ned[2])
             if status.valid:
                 self.position_control.update_hover_thrust(status.hover_thrust)
 
-    def _wants_climb(self, position_sp, velocity_sp, acceleration_sp) -> bool:
+    def _want_takeoff(self, now: float, position_sp, velocity_sp, acceleration_sp) -> bool:
+        """Does the setpoint ask a landed vehicle to take off?
+
+        OFFBOARD (MulticopterPositionControl.cpp): armed, a setpoint younger than 1 s, and a position
+        setpoint above the vehicle, else an upward velocity, else an upward acceleration. Other modes
+        (FlightTask.cpp _checkTakeoff): a position setpoint more than 0.2 m above, or a velocity
+        setpoint faster than 0.3 m/s upwards. NED, m and m/s."""
         z = self.estimate.position_ned[2]
         pz, vz, az = position_sp[2], velocity_sp[2], acceleration_sp[2]
-        if pz == pz and pz < z - 0.2:
-            return True
-        if pz != pz and vz == vz and vz < -0.1:
-            return True
-        return pz != pz and vz != vz and az == az and az < -0.5
+        if self.mode is FlightMode.OFFBOARD:
+            if not (self.armed and now - self._last_offboard_t < 1.0):
+                return False
+            return (pz == pz and pz < z) or (vz == vz and vz < 0.0) or (az == az and az < 0.0)
+        return (pz == pz and pz < z - 0.2) or (vz == vz and vz < -0.3)
 
     # ------------------------------------------------------------------ the periodic step
     def next_step_time(self) -> float:
@@ -728,11 +779,21 @@ class Commander:
             self._check_auto_disarm(now)
         self._check_failsafes(now)
         if not self.armed:
+            if self.takeoff.state is not TakeoffState.DISARMED:
+                self.takeoff.update_state(False, self.landed, False, now)
             return
         mode = self.mode
         needs_position = (mode in _POSITION_MODES
                           or (mode is FlightMode.OFFBOARD and self._offboard_kind == "position"))
-        if not needs_position or now < self._next_pos_t:
+        if not needs_position:
+            if self.takeoff.state is not TakeoffState.FLIGHT:
+                # no altitude control: the take-off handling is skipped (MulticopterPositionControl.cpp);
+                # the sim also opens the tilt limit, so a later switch to a position mode in the air
+                # does not start from the ground value
+                self.takeoff.update_state(True, self.landed, False, now, skip_takeoff=True)
+                self._tilt_limit.force(math.radians(self.params["MPC_TILTMAX_AIR"]))
+            return
+        if now < self._next_pos_t:
             return
         dt = self._pos_dt if self._next_pos_t == -math.inf else max(now - (self._next_pos_t - self._pos_dt), 1e-4)
         self._next_pos_t = now + self._pos_dt
@@ -788,13 +849,22 @@ class Commander:
                           p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"])
 
     # ------------------------------------------------------------------ legs (Hold goto, RTL, mission)
-    def _start_leg(self, target, speed_xy: float = NAN, yaw: float = NAN) -> None:
+    def _start_leg(self, target, speed_xy: float = NAN, yaw: float = NAN, takeoff: bool = False) -> None:
+        """Start a straight leg to ``target`` (NED, m). A take-off leg climbs at MPC_TKO_SPEED with its
+        acceleration limited to MPC_TKO_SPEED / MPC_TKO_RAMP_T, "to emulate the motor ramp" so the
+        controller can track it (FlightTaskAuto.cpp _updateTrajConstraints), and waits for the take-off
+        ramp to start before it moves."""
         p = self.params
         cruise = speed_xy if math.isfinite(speed_xy) and speed_xy > 0 else (
             self._cruise if math.isfinite(self._cruise) and self.mode is FlightMode.MISSION else p["MPC_XY_CRUISE"])
         here = self.estimate.position_ned
-        self._leg = Leg(here, target, min(cruise, p["MPC_XY_VEL_MAX"]), p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"],
-                        p["MPC_ACC_HOR"], min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]))
+        vel_up, acc_z = p["MPC_Z_VEL_MAX_UP"], min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"])
+        if takeoff:
+            vel_up = min(p["MPC_TKO_SPEED"], vel_up)
+            acc_z = min(acc_z, p["MPC_TKO_SPEED"] / max(p["MPC_TKO_RAMP_T"], 1e-3))
+        self._leg_takeoff = takeoff
+        self._leg = Leg(here, target, min(cruise, p["MPC_XY_VEL_MAX"]), vel_up, p["MPC_Z_VEL_MAX_DN"],
+                        p["MPC_ACC_HOR"], acc_z)
         dx, dy = target[0] - here[0], target[1] - here[1]
         if math.isfinite(yaw):
             self._leg_yaw = yaw
@@ -810,6 +880,12 @@ class Commander:
         leg = self._leg
         if leg is None:
             return True
+        if self._leg_takeoff and self.takeoff.state < TakeoffState.RAMPUP:
+            # the take-off waypoint asks to climb (FlightTask.cpp _checkTakeoff); the leg's setpoint
+            # starts moving with the motor ramp
+            self._fly_position(now, dt, leg.start, (0.0, 0.0, 0.0), yaw_sp=self._leg_yaw,
+                               want_takeoff=leg.target[2] < self.estimate.position_ned[2] - 0.2)
+            return False
         position_sp, velocity_sp = leg.step(dt)
         self._fly_position(now, dt, position_sp, velocity_sp, yaw_sp=self._leg_yaw)
         if not leg.done:
@@ -936,11 +1012,11 @@ class Commander:
         if item.command == CMD_TAKEOFF:
             target = (here[0], here[1], min(target[2], here[2]))
             self._phase = "takeoff"
-            self._start_leg(target, yaw=self._hold_yaw)
+            self._start_leg(target, yaw=self._hold_yaw, takeoff=self.landed)
         elif self.landed:  # mission takeoff: climb to the item's altitude first (PX4 navigator)
             climb_z = min(target[2], self.home_ned[2] - self.params["MIS_TAKEOFF_ALT"])
             self._phase = "takeoff_then"
-            self._start_leg((here[0], here[1], climb_z), yaw=self._hold_yaw)
+            self._start_leg((here[0], here[1], climb_z), yaw=self._hold_yaw, takeoff=True)
         elif item.command == CMD_LAND:
             self._phase = "to_land"
             self._start_leg((target[0], target[1], here[2]))
@@ -1030,19 +1106,50 @@ class Commander:
             self._failsafe(now, reason[:32], start)
 
     def _update_land_detector(self, now: float) -> None:
-        """Landed = ground contact with small speed (held 0.3 s); airborne = off the ground 0.1 s.
+        """PX4's multicopter land detector on the sim's contact model (MulticopterLandDetector.cpp).
 
-        The ground is the plane z = 0: while airborne and more than 0.3 m above it by the estimate,
-        nothing can have changed and the (costly) true-state read is skipped."""
+        Ground contact = resting on the ground plane z = 0, slow, *and* low thrust: the collective
+        sent is at most MPC_THR_MIN + 30 % of (hover − MPC_THR_MIN). Landed additionally needs the
+        minimum thrust (10 % of that range; MPC_MANTHR_MIN + 0.01 in modes without climb-rate
+        control), held 0.3 s. So a vehicle the controller pushes up is never "landed", however
+        slowly it leaves the ground. Landed ends at once when the thrust rises above the minimum
+        (PX4's maybe-landed test fails) or when the vehicle has been off the ground for 0.1 s.
+
+        While airborne and more than 0.3 m above the ground by the estimate, nothing can have
+        changed and the (costly) true-state read is skipped."""
         if not self.landed and self.estimate.position_ned[2] < -0.3:
             self._landed_since = 0.0
+            self.ground_contact = self._resting = False
             return
+        if not self.armed:  # PX4: disarmed counts as ground contact
+            self.ground_contact = True
         state = self.vehicle.state
         on_ground = bool(getattr(state, "landed", False))
+        self._resting = on_ground
         vel = getattr(state, "velocity_ned", (0.0, 0.0, 0.0))
         slow = abs(float(vel[2])) < 0.5 and math.hypot(float(vel[0]), float(vel[1])) < 1.0
+        thrust = float(self.applied[3])
+        p = self.params
+        thr_min = p["MPC_THR_MIN"]
+        hover = self.position_control.hover_thrust
+        climb_rate_control = (self.mode in _POSITION_MODES
+                              or (self.mode is FlightMode.OFFBOARD and self._offboard_kind == "position"))
+        low_thrust = thrust <= thr_min + (hover - thr_min) * 0.3
+        min_thrust = thrust <= (thr_min + (hover - thr_min) * 0.1 if climb_rate_control
+                                else p["MPC_MANTHR_MIN"] + 0.01)
+        if self.armed:
+            self.ground_contact = on_ground and slow and low_thrust
+        else:  # disarmed (a kill in the air): no thrust criterion, resting on the ground is enough
+            min_thrust = True
         if self.landed:
-            if not on_ground:
+            if not self.armed:
+                self._airborne_since = -math.inf
+                return
+            if not min_thrust:
+                self.landed = False
+                self._has_flown = True
+                self._airborne_since = -math.inf
+            elif not on_ground:
                 if self._airborne_since == -math.inf:
                     self._airborne_since = now
                 if now - self._airborne_since >= 0.1:
@@ -1051,7 +1158,7 @@ class Commander:
             else:
                 self._airborne_since = -math.inf
         else:
-            if on_ground and slow:
+            if on_ground and slow and min_thrust:
                 if self._landed_since <= 0.0:
                     self._landed_since = now if now > 0.0 else 1e-9
                 if now - self._landed_since >= 0.3:
