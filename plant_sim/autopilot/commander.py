@@ -1114,6 +1114,9 @@ class Commander:
         control), held 0.3 s. So a vehicle the controller pushes up is never "landed", however
         slowly it leaves the ground. Landed ends at once when the thrust rises above the minimum
         (PX4's maybe-landed test fails) or when the vehicle has been off the ground for 0.1 s.
+        Simplifications: the sim's contact and true speed stand in for the estimate's "no movement"
+        tests, one 0.3 s stage stands for PX4's three LNDMC_TRIG_TIME / 3 stages, and PX4's
+        "commanded descent" condition on ground contact in climb-rate modes is not modelled.
 
         While airborne and more than 0.3 m above the ground by the estimate, nothing can have
         changed and the (costly) true-state read is skipped."""
