@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 
-GRAVITY = 9.80665  # CONSTANTS_ONE_G, m/s²
+from quadcommon.geometry import GRAVITY  # CONSTANTS_ONE_G, m/s²
 
 
 class TakeoffState(IntEnum):
