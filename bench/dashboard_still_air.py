@@ -196,7 +196,7 @@ async def fly_dashboard(tmp: Path, *, controller: str = "pi_eso", hover_s: float
             fl.land = (fl.cycle_end, time.monotonic())
             snap = runner.snapshot()
             fl.disarmed = not snap.vehicle.armed
-            offset = station._vehicle_clock_offset_s
+            offset = station.clock_sync.offset_s
     finally:
         if runner is not None:
             runner.stop()

@@ -385,7 +385,7 @@ def headless_flight(station, runner, args) -> int:
         truth_path = getattr(args, "truth_path", None)
         if truth_path is not None:
             try:
-                offset = station._vehicle_clock_offset_s
+                offset = station.clock_sync.offset_s
                 ts, terr = true_hover_errors(truth_path, t0, t1, offset if math.isfinite(offset) else 0.0,
                                              reference_at)
                 true = judge_hover(ts, terr, args.max_hover_error, args.max_oscillation)

@@ -80,6 +80,11 @@ class OffboardSession:
     def vehicle(self):
         return self.link.state
 
+    @property
+    def pending_command(self) -> CommandHandle | None:
+        """The mode/arm command this session sent last and still tracks (None: none)."""
+        return self._pending
+
     def _event(self, severity: int, text: str) -> None:
         self.on_event(severity, text)
 

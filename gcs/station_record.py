@@ -1,0 +1,65 @@
+"""The ground station's per-tick record and the small pure helpers its rooms share.
+
+:class:`StepRecord` is what :meth:`gcs.station.GroundStation.tick` returns to the trial runners and
+the ``on_step`` callback. Frames/units: NED world (m, m/s, N), quaternions (w, x, y, z) body FRD → NED,
+station clock in s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(slots=True)
+class StepRecord:
+    """One control tick for the trial runners (station clock s, NED m, N, normalized thrust)."""
+
+    t: float
+    session_state: str
+    position_ned: Vec3 | None          # measured (latest LOCAL_POSITION_NED)
+    velocity_ned: Vec3 | None
+    reference_ned: Vec3 | None         # the reference position tracked
+    u_T: Vec3 | None                   # commanded world force (seed 003 eq. 6)
+    u_d: Vec3 | None                   # disturbance compensation, −F̂_d
+    disturbance_force_ned: Vec3 | None  # F̂_d
+    setpoint_q_wxyz: tuple[float, float, float, float] | None
+    setpoint_thrust: float | None      # normalized 0..1 as sent
+    output: str                        # what was sent: "none", "idle", "control", "last"
+    trigger: str = "pose"              # why the step ran: "pose" (a new position sample) or "watchdog"
+    pose_age_s: float | None = None    # step time − the pose's sample time (see GroundStation.pose_age_ms)
+
+
+def vec3(v) -> Vec3 | None:
+    """The first three components of ``v`` as Python floats (None stays None)."""
+    if v is None:
+        return None
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def percentiles_ms(values) -> tuple[float | None, float | None]:
+    """(p50, p99) of durations in s, in ms; (None, None) for no values."""
+    if not values:
+        return None, None
+    import numpy as np
+
+    a = np.fromiter(values, float) * 1000.0
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99))
+
+
+def level_q(yaw: float) -> tuple[float, float, float, float]:
+    """The level attitude with heading ``yaw`` (rad), q (w, x, y, z) body FRD → NED."""
+    return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+
+
+def rpy_deg(q) -> Vec3 | None:
+    """Roll, pitch, yaw (deg, ZYX Euler) of q (w, x, y, z) body FRD → NED; None stays None."""
+    if q is None:
+        return None
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return (math.degrees(roll), math.degrees(pitch), math.degrees(yaw))
