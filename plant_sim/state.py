@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -80,3 +81,19 @@ class Estimate:
     q_wxyz: np.ndarray
     omega_frd: np.ndarray
     position_time: float       # time the position/velocity refer to (s): now
+
+
+class RecordSample(NamedTuple):
+    """One per-tick sample for a trial recorder (:meth:`plant_sim.vehicle.SimVehicle.record_sample`):
+    true position (m, NED), velocity (m/s, NED), attitude q (w, x, y, z, body FRD → NED), rotor thrusts (N, PX4
+    order), landed, and at the last physics step the disturbance force (N, NED), torque (N·m, FRD)
+    and wind (m/s, NED)."""
+
+    position_ned: np.ndarray
+    velocity_ned: np.ndarray
+    q_wxyz: np.ndarray
+    rotor_thrust_N: np.ndarray
+    landed: bool
+    force_dist_ned_N: np.ndarray
+    torque_dist_frd_Nm: np.ndarray
+    wind_ned: np.ndarray

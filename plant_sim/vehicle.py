@@ -22,17 +22,15 @@ units. See docs/ARCHITECTURE.md (plant_sim section) for the API contract.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
-
 import numpy as np
 
 from plant_sim import battery as bat_mod
-from plant_sim.autopilot.attitude_eso import ATTITUDE_OBSERVERS, OBSERVER_STATE, eso_torque_estimate
+from plant_sim.autopilot.attitude_eso import OBSERVER_STATE, eso_torque_estimate
 from plant_sim.battery import open_circuit_voltage
 from plant_sim.hover_equilibrium import hover_equilibrium, state_of_charge
 from plant_sim.onboard_params import OnboardParams
 from plant_sim.params import MocapParams, VehicleParams
-from plant_sim.state import Estimate, MocapSample, TrueState, Truth
+from plant_sim.state import Estimate, MocapSample, RecordSample, TrueState, Truth
 from plant_sim.vehicle_inputs import ExternalDisturbance, WindBlocks, finite_vector
 from plant_sim.vehicle_kernel import advance_kernel, advance_steps
 from plant_sim.vehicle_layout import (B_CHARGE, B_I, B_V, C_INT, C_SIZE, C_UMODEL, C_YAWF, F_ARMED, F_ESO, F_LANDED,
@@ -40,26 +38,11 @@ from plant_sim.vehicle_layout import (B_CHARGE, B_I, B_V, C_INT, C_SIZE, C_UMODE
                                       O_ACC, O_F, O_FSUM, O_SIZE, O_T, O_TAU, O_W, O_WSUM, P_CAP_AS, P_ESO_L2, P_RPACK,
                                       P_SIZE, K_P, S_BAT, S_CTRL, S_ESO, S_FLG, S_SIZE, S_TGT, S_U, S_X, T_MODE, T_Q,
                                       T_RATES, T_SIZE, T_THR, T_YAWFF, pack_constants)
+from plant_sim.vehicle_observer import observer_code, observer_name, restart_observer
 from plant_sim.vehicle_sensors import OnboardSensors
 from plant_sim.wind import WindField
 
 _finite = finite_vector   # the old private name, kept for callers of this module
-
-
-class RecordSample(NamedTuple):
-    """One per-tick sample for a trial recorder (:meth:`SimVehicle.record_sample`): true position
-    (m, NED), velocity (m/s, NED), attitude q (w, x, y, z, body FRD → NED), rotor thrusts (N, PX4
-    order), landed, and at the last physics step the disturbance force (N, NED), torque (N·m, FRD)
-    and wind (m/s, NED)."""
-
-    position_ned: np.ndarray
-    velocity_ned: np.ndarray
-    q_wxyz: np.ndarray
-    rotor_thrust_N: np.ndarray
-    landed: bool
-    force_dist_ned_N: np.ndarray
-    torque_dist_frd_Nm: np.ndarray
-    wind_ned: np.ndarray
 
 
 class SimVehicle:
@@ -95,7 +78,7 @@ class SimVehicle:
         self._wind = WindBlocks(wind, self.h, self.rate_hz, self._chunk)
         if attitude_observer is None:
             attitude_observer = "eso" if attitude_eso else params.gains.attitude_observer
-        self._observer = self._observer_code(attitude_observer)
+        self._observer = observer_code(attitude_observer)
         from plant_sim.autopilot.custom_attitude import make_custom_attitude
         self._custom_att = make_custom_attitude(params)   # None: PX4's attitude + rate control
         self.reset()
@@ -235,24 +218,9 @@ class SimVehicle:
         self.targets[T_YAWFF] = 0.0
         return True
 
-    @staticmethod
-    def _observer_code(name: str) -> int:
-        if name not in ATTITUDE_OBSERVERS:
-            raise ValueError(f"unknown attitude observer {name!r} (known: {', '.join(ATTITUDE_OBSERVERS)})")
-        return ATTITUDE_OBSERVERS[name]
-
     def _restart_observer(self) -> None:
         """Observer state at rest on the current rates: no disturbance estimated yet."""
-        self.eso[:] = 0.0
-        if self._observer == 1:
-            self.eso[:3] = self.x[10:13]
-        elif self._observer == 2 or self._observer == 3:
-            w = math.sqrt(self._P[P_ESO_L2])
-            self.eso[:3] = -w * self.x[10:13]        # z = d̂ − L ω with d̂ = 0
-        elif self._observer == 4:
-            self.eso[:3] = self.x[10:13]
-        elif self._observer == 5:
-            self.eso[9] = math.nan                   # no previous 50 Hz sample yet
+        restart_observer(self._observer, self.eso, self.x[10:13], self._P[P_ESO_L2])
 
     @property
     def _eso_on(self) -> bool:
@@ -270,14 +238,11 @@ class SimVehicle:
     @property
     def attitude_observer(self) -> str:
         """The onboard torque observer's name ("none" when off)."""
-        for name, code in ATTITUDE_OBSERVERS.items():
-            if code == self._observer:
-                return name
-        return "none"
+        return observer_name(self._observer)
 
     @attitude_observer.setter
     def attitude_observer(self, name: str) -> None:
-        code = self._observer_code(name)
+        code = observer_code(name)
         if code != self._observer:
             self._observer = code
             self._restart_observer()
