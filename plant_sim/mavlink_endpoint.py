@@ -8,6 +8,12 @@ Hostile input never raises and never corrupts state: every datagram is scanned f
 CRCs, truncated frames, unknown ids, wrong targets, NaN/inf fields and invalid quaternions are
 *counted*: :meth:`MavlinkEndpoint.stats` in process, and over the wire as STATUSTEXT lines in
 answer to the sim-specific command :data:`CMD_REPORT_COUNTERS`.
+
+One concept per module, mixed into :class:`MavlinkEndpoint`: ``mavlink_link`` (:class:`Link`, re-exported
+here), ``mavlink_setpoints`` (offboard setpoints), ``mavlink_vision`` (external vision),
+``mavlink_commands``, ``mavlink_mission``, ``mavlink_params`` (the protocols) and ``mavlink_streams``
+(the telemetry builders); this module holds the input dispatch, the small handlers (heartbeat,
+ping, timesync, signing) and the stream output.
 """
 
 from __future__ import annotations
@@ -17,88 +23,26 @@ import struct
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from mavwire import px4
 from mavwire.signing import SigningContext
-from plant_sim.autopilot.commander import SEV_INFO, SEV_WARNING, Commander, OffboardAttitude, OffboardPosition
+from plant_sim.autopilot.commander import SEV_INFO, SEV_WARNING, Commander
 from plant_sim.autopilot.navigator import GlobalOrigin
 from plant_sim.mavlink_commands import CMD_REPORT_COUNTERS, FORCE_MAGIC, CommandProtocol
 from plant_sim.mavlink_decode import DecodedFrame, FrameParser
+from plant_sim.mavlink_link import Link
 from plant_sim.mavlink_mission import MissionProtocol
 from plant_sim.mavlink_params import ParamProtocol
+from plant_sim.mavlink_setpoints import SetpointReceiver
 from plant_sim.mavlink_streams import _BUILDERS, TelemetryBuilders
-from plant_sim.telemetry import (API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate,
-                                 MessageEncoder, StreamSchedule, mavlink, yaw_of)
+from plant_sim.mavlink_vision import ExternalVisionReceiver
+from plant_sim.telemetry import API_LINK_RATES_HZ, GCS_LINK_RATES_HZ, MSG_HEARTBEAT, MSG_STATUSTEXT, LocalEstimate, mavlink
+from plant_sim.udp import Datagram
 
 m = mavlink
 Frame = DecodedFrame
 
-# type_mask bits: defined once, in mavwire.px4
-ATT_ROLL_RATE_IGNORE, ATT_PITCH_RATE_IGNORE, ATT_YAW_RATE_IGNORE = (
-    px4.ATT_ROLL_RATE_IGNORE, px4.ATT_PITCH_RATE_IGNORE, px4.ATT_YAW_RATE_IGNORE)
-ATT_THRUST_BODY_SET, ATT_THROTTLE_IGNORE, ATT_ATTITUDE_IGNORE = (
-    px4.ATT_THRUST_BODY_SET, px4.ATT_THROTTLE_IGNORE, px4.ATT_ATTITUDE_IGNORE)
-POS_IGNORE, VEL_IGNORE, ACC_IGNORE = px4.POS_IGNORE_BITS, px4.VEL_IGNORE_BITS, px4.ACC_IGNORE_BITS
-FORCE_SET, YAW_IGNORE, YAW_RATE_IGNORE = px4.FORCE_SET, px4.YAW_IGNORE, px4.YAW_RATE_IGNORE
 
-isfinite = math.isfinite
-
-
-# --------------------------------------------------------------------------------------------
-# links
-class Link:
-    """One transport with its own parser, encoder (sequence) and stream schedule."""
-
-    def __init__(self, name: str, transport, rates_hz: Mapping[int, float], sysid: int, compid: int,
-                 start_s: float, *, signing: SigningContext | None = None, link_id: int = 0) -> None:
-        self.name = name
-        self.transport = transport
-        self.link_id = link_id
-        self.parser = FrameParser(signing=signing, stream=not getattr(transport, "datagrams", True))
-        self.encoder = MessageEncoder(sysid, compid, signing=signing, link_id=link_id)
-        self.schedule = StreamSchedule(dict(rates_hz), start_s)
-        self.outbox: list[bytes] = []
-        self.peer_addr = None   # the sender of the datagram being handled (a UDP address) or None
-        self.send_errors = 0
-        self.bytes_out = 0
-
-    def queue(self, msgid: int, *fields) -> None:
-        self.outbox.append(self.encoder.encode(msgid, *fields))
-
-    #: frames queued at one instant leave together, in datagrams of at most this many bytes
-    MAX_DATAGRAM = 1400
-
-    def flush(self) -> None:
-        if not self.outbox:
-            return
-        frames, self.outbox = self.outbox, []
-        batch: list[bytes] = []
-        size = 0
-        for frame in frames:
-            if batch and size + len(frame) > self.MAX_DATAGRAM:
-                self._send(b"".join(batch))
-                batch, size = [], 0
-            batch.append(frame)
-            size += len(frame)
-        self._send(b"".join(batch))
-
-    def _send(self, data: bytes) -> None:
-        try:
-            self.transport.send(data)
-            self.bytes_out += len(data)
-        except OSError:
-            self.send_errors += 1
-
-
-def _finite(x: float) -> bool:
-    return x == x and x not in (math.inf, -math.inf)
-
-
-def _rotate_yaw(v: Sequence[float], yaw: float) -> tuple[float, float, float]:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])
-
-
-class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, TelemetryBuilders):
+class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, SetpointReceiver, ExternalVisionReceiver,
+                      TelemetryBuilders):
     """PX4-on-the-wire for one simulated vehicle (see module docstring).
 
     ``transports`` maps a link name ("api", "gcs", ...) to a Transport; ``rates_hz`` maps a link
@@ -202,7 +146,7 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
                 link.send_errors += 1
                 continue
             for data in datagrams:
-                link.peer_addr = getattr(data, "addr", None)   # plant_sim.udp.Datagram: its sender
+                link.peer_addr = data.addr if data.__class__ is Datagram else None   # a UDP datagram's sender
                 for frame in link.parser.parse(data):
                     handled += 1
                     self._dispatch(link, frame)
@@ -233,107 +177,6 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
         if frame.msg.type == m.MAV_TYPE_GCS:
             self.commander.gcs_heartbeat()
 
-    def _on_set_attitude_target(self, link: Link, frame: Frame) -> None:
-        """PX4 mavlink_receiver semantics; every refusal is counted."""
-        msg = frame.msg
-        c = self.counters
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        mask = msg.type_mask
-        if mask & ATT_THRUST_BODY_SET:
-            c["rejected_setpoints"] += 1  # 3-D thrust_body is not in this dialect's message
-            return
-        if mask & ATT_THROTTLE_IGNORE:
-            c["throttle_ignored"] += 1  # attitude without thrust is not a signal (PX4 fix)
-            c["rejected_setpoints"] += 1
-            return
-        thrust = msg.thrust
-        if not isfinite(thrust):
-            c["nan_fields"] += 1
-            c["rejected_setpoints"] += 1
-            return
-        if thrust < 0.0 or thrust > 1.0:
-            c["thrust_clamped"] += 1
-            thrust = min(max(thrust, 0.0), 1.0)
-        rates_used = not (mask & ATT_ROLL_RATE_IGNORE or mask & ATT_PITCH_RATE_IGNORE)
-        yaw_rate_used = not mask & ATT_YAW_RATE_IGNORE
-        rates = None
-        if rates_used:
-            yaw_rate = msg.body_yaw_rate if yaw_rate_used else 0.0
-            rates = (msg.body_roll_rate, msg.body_pitch_rate, yaw_rate)
-            if not (isfinite(rates[0]) and isfinite(rates[1]) and isfinite(rates[2])):
-                c["nan_fields"] += 1
-                c["rejected_setpoints"] += 1
-                return
-        yaw_rate_ff = msg.body_yaw_rate if yaw_rate_used else 0.0
-        if not isfinite(yaw_rate_ff):
-            c["nan_fields"] += 1
-            c["rejected_setpoints"] += 1
-            return
-        q = None
-        if not mask & ATT_ATTITUDE_IGNORE:
-            q = msg.q
-            n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
-            if not isfinite(n2):  # finite sum of squares ⇔ all four finite (or absurdly large)
-                c["nan_fields"] += 1
-                c["rejected_setpoints"] += 1
-                return
-            norm = math.sqrt(n2)
-            if abs(norm - 1.0) > 0.1:
-                c["bad_quaternion"] += 1
-                c["rejected_setpoints"] += 1
-                return
-            q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
-        elif rates is None:
-            c["rejected_setpoints"] += 1  # neither attitude nor rates: nothing to fly
-            return
-        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, link.peer_addr))
-        self.commander.offboard_attitude_setpoint(OffboardAttitude(q, rates, yaw_rate_ff, thrust))
-
-    def _on_set_position_target_local_ned(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        c = self.counters
-        if not self._targets_us(msg.target_system, msg.target_component):
-            return
-        if msg.coordinate_frame not in (m.MAV_FRAME_LOCAL_NED, m.MAV_FRAME_BODY_NED):
-            c["unsupported_frame"] += 1
-            c["rejected_setpoints"] += 1
-            return
-        mask = msg.type_mask
-        if mask & FORCE_SET:
-            c["rejected_setpoints"] += 1
-            return
-
-        def pick(values, bits):
-            return tuple(float(v) if not mask & bit else math.nan for v, bit in zip(values, bits))
-
-        pos = pick((msg.x, msg.y, msg.z), POS_IGNORE)
-        vel = pick((msg.vx, msg.vy, msg.vz), VEL_IGNORE)
-        acc = pick((msg.afx, msg.afy, msg.afz), ACC_IGNORE)
-        yaw = float(msg.yaw) if not mask & YAW_IGNORE else math.nan
-        yaw_rate = float(msg.yaw_rate) if not mask & YAW_RATE_IGNORE else math.nan
-        given = [v for v in pos + vel + acc + (yaw, yaw_rate) if v == v]
-        if any(v in (math.inf, -math.inf) for v in given):
-            c["nan_fields"] += 1
-            c["rejected_setpoints"] += 1
-            return
-        if not any(v == v for v in pos + vel + acc):
-            c["rejected_setpoints"] += 1
-            return
-        if msg.coordinate_frame == m.MAV_FRAME_BODY_NED:
-            heading = yaw_of(self.estimate.q_wxyz)
-            here = self.estimate.position_ned
-            rel = _rotate_yaw(tuple(0.0 if v != v else v for v in pos), heading)
-            pos = tuple(math.nan if p != p else here[i] + rel[i] for i, p in enumerate(pos))
-            vel = tuple(math.nan if a != a else b for a, b in zip(vel, _rotate_yaw(
-                tuple(0.0 if v != v else v for v in vel), heading)))
-            acc = tuple(math.nan if a != a else b for a, b in zip(acc, _rotate_yaw(
-                tuple(0.0 if v != v else v for v in acc), heading)))
-            if yaw == yaw:
-                yaw += heading
-        self.commander.note_setpoint_source((link.name, frame.sysid, frame.compid, link.peer_addr))
-        self.commander.offboard_position_setpoint(OffboardPosition(pos, vel, acc, yaw, yaw_rate))
-
     def _on_setup_signing(self, link: Link, frame: Frame) -> None:
         """Refused over MAVLink: a key is set only over the loopback control channel (as PX4 takes
         SETUP_SIGNING only over USB) — see :meth:`setup_signing`."""
@@ -356,34 +199,6 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
             link.queue(m.MAVLINK_MSG_ID_TIMESYNC, int(self.now * 1e9), msg.ts1)
 
     # ------------------------------------------------------------------ external vision
-    _EV_FRAMES = (1, 14, 16, 20)   # MAV_FRAME_LOCAL_NED, MOCAP_NED, VISION_NED (both deprecated names), LOCAL_FRD
-
-    def _take_ev(self, kind: str, position, q) -> None:
-        if not all(_finite(v) for v in position):
-            self.counters["nan_fields"] += 1
-            return
-        ev = self.external_vision
-        ev[kind] += 1
-        ev["last_t"] = self.now
-        ev["last_position_ned"] = [float(v) for v in position]
-        ev["last_q_wxyz"] = [float(v) for v in q] if q is not None else None
-
-    def _on_odometry(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        if msg.frame_id not in self._EV_FRAMES:
-            self.external_vision["rejected_frame"] += 1
-            return
-        self._take_ev("odometry", (msg.x, msg.y, msg.z), msg.q)
-
-    def _on_vision_position_estimate(self, link: Link, frame: Frame) -> None:
-        msg = frame.msg
-        roll, pitch, yaw = msg.roll, msg.pitch, msg.yaw
-        cr, sr, cp, sp, cy, sy = (math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2),
-                                  math.sin(pitch / 2), math.cos(yaw / 2), math.sin(yaw / 2))
-        q = (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-             cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
-        self._take_ev("vision_position_estimate", (msg.x, msg.y, msg.z), q)
-
     # ------------------------------------------------------------------ output
     def _statustext(self, severity: int, text: str) -> None:
         data = text[:50].encode("utf-8", "replace")[:50]
@@ -467,7 +282,6 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, Telemetry
             line += " " + item
         lines.append(line)
         return lines
-
 
 
 __all__ = ["MavlinkEndpoint", "FrameParser", "DecodedFrame", "Link", "CMD_REPORT_COUNTERS", "FORCE_MAGIC"]
