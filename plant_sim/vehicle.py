@@ -462,7 +462,7 @@ class SimVehicle:
 
     def hover_thrust_norm(self) -> float:
         """Normalized collective thrust that holds a level hover in still air at the current battery state."""
-        return self._equilibrium()[0]
+        return hover_equilibrium(self._P_list, float(self.bat[B_CHARGE]))[0]   # per control tick: one call
 
 
 __all__ = ["RecordSample", "SimVehicle", "advance_kernel", "advance_steps"]
