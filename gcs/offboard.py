@@ -82,7 +82,7 @@ class OffboardSession:
 
     @property
     def pending_command(self) -> CommandHandle | None:
-        """The command the session is waiting on (a mode switch, arm/disarm), or None."""
+        """The mode/arm command this session sent last and still tracks (None: none)."""
         return self._pending
 
     def _event(self, severity: int, text: str) -> None:

@@ -50,8 +50,7 @@ def _project_sources() -> list[Path]:
     (r"9\.80665|9\.81\b", "quadcommon/geometry.py"),
     (r"^\s*Vec3\s*=", "quadcommon/geometry.py"),
     (r"environ(\.setdefault\(|\[)\s*[\"']MAVLINK20", "mavwire/frames.py"),
-    pytest.param(r"atan2\(2(\.0)? \* \(w \* z \+ x \* y\)", "quadcommon/geometry.py", marks=pytest.mark.xfail(
-        strict=True, reason="gcs/station.py _rpy_deg still has its own copy until the station.py split lands")),
+    (r"atan2\(2(\.0)? \* \(w \* z \+ x \* y\)", "quadcommon/geometry.py"),
 ])
 def test_defined_once(pattern, home):
     """Each constant/helper is written in one module; the others import it (numba kernels too)."""
