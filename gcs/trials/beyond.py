@@ -228,7 +228,7 @@ def beyond_section(out_root: Path, seeds: int = 3, jobs: int = 2, rows=None, hel
         "",
         "Controllers that know the delays (issue 10), fast mode, seeds 1–" + str(seeds) + ". "
         "`pi_pred_do`: PI on the state predicted over the uplink delay + delay-aware DO; `l1_ac`: PI + L1 "
-        "adaptive; `indi`: P-D + incremental force on the filtered measured acceleration; `best_pred`: "
+        "adaptive; `indi`: the PI rule's state feedback without its integrator (the increment acts as the integral) + incremental force on the filtered measured acceleration; `best_pred`: "
         "predicted PI with felt-force feedback + delay-aware DO, parameters from the phase-margin rule. "
         + design_note(),
         "",

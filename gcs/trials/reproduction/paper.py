@@ -101,8 +101,8 @@ NOTES: dict[str, str] = {
 REASONS: dict[str, str] = {
     "pi_do": ("This DO is not the paper's as printed: it models its input path (uplink delay, ESC lag, the"
               " attitude loop; `input_model = \"delay_lag\"`), which is why it tracks the force so closely. The"
-              " paper's DO as printed (the commanded force felt at once) is unstable in z on this rig (see the"
-              " input-model table below), so the paper's rig evidently had less lag in its thrust path than this"
+              " paper's DO as printed (the commanded force felt at once) does not hold the hover on this rig: it"
+              " limit-cycles at about 1 Hz with tens of cm even in still air (see the input-model table below), so the paper's rig evidently had less lag in its thrust path than this"
               " one, or its DO ran at a lower bandwidth than the printed L = 2π·1.1 Hz rule gives."),
     "pi_tr2": ("On this rig the tr95 = 2 s PI is stable (still-air RMS well under 1 cm) and stiffer than the"
                " tr95 = 3 s PI, so it holds the fan steps much better; the paper's Table V PI peak (14.05 cm) is"
