@@ -21,7 +21,7 @@ from px4lib.params import AutopilotGains, autopilot_gains_from_section
 from px4lib.thrust_curve import ThrustCurve
 from quadcommon.configfile import ConfigError, Section, resolve_config
 from quadcommon.geometry import GRAVITY
-from quadcommon.vehiclefile import load_vehicle_file, vehicle_document
+from quadcommon.vehiclefile import load_vehicle_file, read_rotor_basics, vehicle_document
 
 
 @dataclass(frozen=True)
@@ -142,15 +142,6 @@ class VehicleParams:
         return self.weight_N / (self.rotor_count * self.max_thrust_N * self.thrust_curve.voltage_scale(v))
 
 
-def _vec3(sec: Section, key: str, default=None, *, positive: bool = False, nonneg: bool = False
-          ) -> tuple[float, float, float]:
-    if positive:
-        return sec.vector(key, 3, default, check=lambda v: v > 0, check_reason="must be > 0 (all three)")
-    if nonneg:
-        return sec.vector(key, 3, default, check=lambda v: v >= 0, check_reason="must be >= 0 (all three)")
-    return sec.vector(key, 3, default)
-
-
 def _inertia(sec: Section) -> tuple[tuple[float, float, float], ...]:
     diag = sec.vector("inertia_diag_kgm2", 3)
     ixy, ixz, iyz = sec.vector("inertia_products_kgm2", 3, [0.0, 0.0, 0.0])
@@ -195,27 +186,20 @@ def vehicle_from_section(root: Section, name: str) -> VehicleParams:
     body = root.section("body")
     mass = body.positive("mass_kg")
     inertia = _inertia(body)
-    cop = _vec3(body, "cop_offset_m")
+    cop = body.vec3("cop_offset_m")
     body.done()
 
     rot = root.section("rotors")
-    count = rot.integer("count", 4, min=4, max=4)
-    arm = rot.positive("arm_length_m")
-    tmax = rot.positive("max_thrust_N")
-    tmin = rot.number("min_thrust_N", min=0.0)
-    if tmin >= tmax:
-        raise rot.error("min_thrust_N", f"must be < max_thrust_N ({tmax:g})")
-    v_ref = rot.positive("v_ref_V")
-    fac = rot.number("quadratic_factor", min=0.0, max=1.0)
+    rb = read_rotor_basics(rot)
+    count, arm, tmax, tmin = rb.count, rb.arm_length_m, rb.max_thrust_N, rb.min_thrust_N
+    v_ref, fac, tau_up, tau_down = rb.v_ref_V, rb.quadratic_factor, rb.esc_tau_up_s, rb.esc_tau_down_s
     kq = rot.number("torque_coeff_m", min=0.0)
-    tau_up = rot.positive("esc_tau_up_s")
-    tau_down = rot.positive("esc_tau_down_s", tau_up)
     radius = rot.positive("radius_m")
     rot.done()
 
     aero = root.section("aero")
-    lin = _vec3(aero, "drag_linear_Ns_per_m", nonneg=True)
-    quad = _vec3(aero, "drag_quadratic_Ns2_per_m2", nonneg=True)
+    lin = aero.vec3("drag_linear_Ns_per_m", nonneg=True)
+    quad = aero.vec3("drag_quadratic_Ns2_per_m2", nonneg=True)
     kh = aero.number("rotor_drag_coeff_Ns_per_m", min=0.0)
     kflap = aero.number("rotor_flap_moment_coeff_Nm_per_mps", 0.0, min=0.0)
     rho = aero.positive("air_density_kgpm3", 1.225)

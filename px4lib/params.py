@@ -44,13 +44,6 @@ class AutopilotGains:
     attitude_controller_hz: float = 250.0                        # rate of a custom attitude law (Python, between kernel calls)
 
 
-def _vec3(sec: Section, key: str, default, *, positive: bool = False, nonneg: bool = False
-          ) -> tuple[float, float, float]:
-    if positive:
-        return sec.vector(key, 3, default, check=lambda v: v > 0, check_reason="must be > 0 (all three)")
-    if nonneg:
-        return sec.vector(key, 3, default, check=lambda v: v >= 0, check_reason="must be >= 0 (all three)")
-    return sec.vector(key, 3, default)
 
 
 def autopilot_gains_from_section(sec: Section) -> AutopilotGains:
@@ -58,16 +51,16 @@ def autopilot_gains_from_section(sec: Section) -> AutopilotGains:
     d = AutopilotGains()
     rate_max_deg = tuple(math.degrees(v) for v in d.rate_max_rad_s)
     g = AutopilotGains(
-        att_p=_vec3(sec, "att_p", list(d.att_p), nonneg=True),
+        att_p=sec.vec3("att_p", list(d.att_p), nonneg=True),
         yaw_weight=sec.number("yaw_weight", d.yaw_weight, min=0.0, max=1.0),
-        rate_max_rad_s=tuple(math.radians(v) for v in _vec3(sec, "rate_max_deg_s", list(rate_max_deg),
+        rate_max_rad_s=tuple(math.radians(v) for v in sec.vec3("rate_max_deg_s", list(rate_max_deg),
                                                                positive=True)),
-        rate_p=_vec3(sec, "rate_p", list(d.rate_p), nonneg=True),
-        rate_i=_vec3(sec, "rate_i", list(d.rate_i), nonneg=True),
-        rate_d=_vec3(sec, "rate_d", list(d.rate_d), nonneg=True),
-        rate_ff=_vec3(sec, "rate_ff", list(d.rate_ff), nonneg=True),
-        rate_k=_vec3(sec, "rate_k", list(d.rate_k), positive=True),
-        rate_int_lim=_vec3(sec, "rate_int_lim", list(d.rate_int_lim), nonneg=True),
+        rate_p=sec.vec3("rate_p", list(d.rate_p), nonneg=True),
+        rate_i=sec.vec3("rate_i", list(d.rate_i), nonneg=True),
+        rate_d=sec.vec3("rate_d", list(d.rate_d), nonneg=True),
+        rate_ff=sec.vec3("rate_ff", list(d.rate_ff), nonneg=True),
+        rate_k=sec.vec3("rate_k", list(d.rate_k), positive=True),
+        rate_int_lim=sec.vec3("rate_int_lim", list(d.rate_int_lim), nonneg=True),
         yaw_torque_cutoff_hz=sec.positive("yaw_torque_cutoff_hz", d.yaw_torque_cutoff_hz),
         dgyro_cutoff_hz=sec.positive("dgyro_cutoff_hz", d.dgyro_cutoff_hz),
         thr_mdl_fac=sec.number("thr_mdl_fac", d.thr_mdl_fac, min=0.0, max=1.0),

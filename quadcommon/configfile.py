@@ -265,6 +265,15 @@ class Section:
             raise self.error(key, check_reason or "value out of range")
         return out
 
+    def vec3(self, key: str, default: Any = _MISSING, *, positive: bool = False, nonneg: bool = False
+             ) -> tuple[float, float, float]:
+        """A 3-vector of finite numbers (units as the key names them); ``positive``/``nonneg`` check each."""
+        if positive:
+            return self.vector(key, 3, default, check=lambda v: v > 0, check_reason="must be > 0 (all three)")  # type: ignore[return-value]
+        if nonneg:
+            return self.vector(key, 3, default, check=lambda v: v >= 0, check_reason="must be >= 0 (all three)")  # type: ignore[return-value]
+        return self.vector(key, 3, default)  # type: ignore[return-value]
+
     def done(self) -> None:
         """Raise ConfigError for the first key of this table that was never read."""
         unknown = [k for k in self._data if k not in self._used]

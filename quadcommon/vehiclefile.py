@@ -9,6 +9,7 @@ itself (which file, which base it inherits, how the tables merge) is resolved he
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 from pathlib import Path
 
 from quadcommon.configfile import Section, load_toml, resolve_config
@@ -54,3 +55,34 @@ def vehicle_document(name_or_path: str | Path) -> tuple[dict, Path]:
 
 
 __all__ = ["load_vehicle_file", "vehicle_document"]
+
+
+@dataclass(frozen=True)
+class RotorBasics:
+    """The ``[rotors]`` keys both the simulator and the station read (SI: m, N, V, s)."""
+
+    count: int                 # 4 (quad X)
+    arm_length_m: float
+    max_thrust_N: float        # per rotor at v_ref_V
+    min_thrust_N: float        # per rotor at idle
+    v_ref_V: float             # battery voltage of max_thrust_N
+    quadratic_factor: float    # PX4's THR_MDL_FAC (0 linear .. 1 quadratic)
+    esc_tau_up_s: float        # ESC/motor first-order lag, spinning up
+    esc_tau_down_s: float      # ... spinning down (default: esc_tau_up_s)
+
+
+def read_rotor_basics(rot: Section) -> RotorBasics:
+    """Read (and check) the shared ``[rotors]`` keys; the caller reads its own keys and calls ``done``.
+
+    ConfigError names the file, the key and the reason (e.g. min_thrust_N ≥ max_thrust_N)."""
+    count = rot.integer("count", 4, min=4, max=4)
+    arm = rot.positive("arm_length_m")
+    tmax = rot.positive("max_thrust_N")
+    tmin = rot.number("min_thrust_N", min=0.0)
+    if tmin >= tmax:
+        raise rot.error("min_thrust_N", f"must be < max_thrust_N ({tmax:g})")
+    v_ref = rot.positive("v_ref_V")
+    fac = rot.number("quadratic_factor", min=0.0, max=1.0)
+    tau_up = rot.positive("esc_tau_up_s")
+    tau_down = rot.positive("esc_tau_down_s", tau_up)
+    return RotorBasics(count, arm, tmax, tmin, v_ref, fac, tau_up, tau_down)

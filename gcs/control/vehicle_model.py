@@ -21,7 +21,7 @@ from gcs.control.base import GRAVITY
 from px4lib.params import AutopilotGains, autopilot_gains_from_section
 from px4lib.thrust_curve import ThrustCurve
 from quadcommon.configfile import Section, resolve_config
-from quadcommon.vehiclefile import load_vehicle_file
+from quadcommon.vehiclefile import load_vehicle_file, read_rotor_basics
 
 
 @dataclass(frozen=True)
@@ -77,17 +77,9 @@ def vehicle_model_from_section(root: Section, name: str) -> VehicleModel:
     body = root.section("body")
     mass = body.positive("mass_kg")
     inertia = body.vector("inertia_diag_kgm2", 3, check=lambda v: v > 0, check_reason="must be > 0 (all three)")
-    rot = root.section("rotors")
-    count = rot.integer("count", 4, min=4, max=4)
-    arm = rot.positive("arm_length_m")
-    tmax = rot.positive("max_thrust_N")
-    tmin = rot.number("min_thrust_N", min=0.0)
-    if tmin >= tmax:
-        raise rot.error("min_thrust_N", f"must be < max_thrust_N ({tmax:g})")
-    v_ref = rot.positive("v_ref_V")
-    fac = rot.number("quadratic_factor", min=0.0, max=1.0)
-    tau_up = rot.positive("esc_tau_up_s")
-    tau_down = rot.positive("esc_tau_down_s", tau_up)
+    rb = read_rotor_basics(root.section("rotors"))
+    count, arm, tmax, tmin = rb.count, rb.arm_length_m, rb.max_thrust_N, rb.min_thrust_N
+    v_ref, fac, tau_up, tau_down = rb.v_ref_V, rb.quadratic_factor, rb.esc_tau_up_s, rb.esc_tau_down_s
     bat = root.section("battery")
     full_V = bat.integer("cells", min=1, max=14) * bat.positive("cell_full_V")
     gains = autopilot_gains_from_section(root.section("autopilot", required=False))
