@@ -15,12 +15,12 @@ from pathlib import Path
 from quadcommon.configfile import Section, load_toml, resolve_config
 
 
-def _merge_tables(base: dict, over: dict) -> dict:
+def merge_tables(base: dict, over: dict) -> dict:
     """``over`` on top of ``base``: tables merge key by key, anything else (lists too) replaces."""
     out = copy.deepcopy(base)
     for key, value in over.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge_tables(out[key], value)
+            out[key] = merge_tables(out[key], value)
         else:
             out[key] = copy.deepcopy(value)
     return out
@@ -45,7 +45,7 @@ def load_vehicle_file(path: Path, depth: int = 0) -> Section:
         raise root.error("base", "a vehicle cannot be its own base")
     base = load_vehicle_file(Path(base_path), depth + 1)
     own = {k: v for k, v in root.as_dict().items() if k != "base"}
-    return Section(_merge_tables(base.as_dict(), own), Path(path), "")
+    return Section(merge_tables(base.as_dict(), own), Path(path), "")
 
 
 def vehicle_document(name_or_path: str | Path) -> tuple[dict, Path]:

@@ -17,6 +17,7 @@ from gcs.trials.schema import (ControllerEntry, DisturbanceConfig, LinkConfig, M
                                REFERENCE_KINDS, TrialConfig, WindConfig)
 from gcs.trials.trial_vehicle import TrialVehicle
 from quadcommon.configfile import ConfigError, Section, load_toml, resolve_config
+from quadcommon.vehiclefile import merge_tables
 
 
 def _sines(sec: Section, key: str) -> tuple[tuple[int, float, float, float], ...]:
@@ -53,7 +54,7 @@ def _overrides(sec: Section) -> dict[str, Any]:
 
 
 def _merge_overrides(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    return _merge(base, over)
+    return merge_tables(base, over)
 
 
 def _is_plain_name(name: str) -> bool:
@@ -256,17 +257,6 @@ def _check_wind(wind: WindConfig, seed: int) -> None:
     wind.build(seed)
 
 
-def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
-    """``over`` on top of ``base``: tables merge key by key, everything else (lists too) replaces."""
-    out = copy.deepcopy(base)
-    for key, value in over.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
-        else:
-            out[key] = copy.deepcopy(value)
-    return out
-
-
 def trial_document(path: Path) -> dict[str, Any]:
     """The trial file at ``path`` as a plain dict with its ``base`` inheritance merged in (a copy)."""
     return copy.deepcopy(_load_with_base(Path(path)).as_dict())
@@ -290,4 +280,4 @@ def _load_with_base(path: Path, depth: int = 0) -> Section:
     base = _load_with_base(Path(base_path), depth + 1)
     base_data = {k: v for k, v in base.as_dict().items() if k not in ("run", "controllers", "base", "name", "description")}
     own = {k: v for k, v in root.as_dict().items() if k != "base"}
-    return Section(_merge(base_data, own), Path(path), "")
+    return Section(merge_tables(base_data, own), Path(path), "")
