@@ -19,7 +19,7 @@ freeze/reset are asked of the station through :class:`ControlHooks`.
 Frames/units: NED, metres, seconds (station clock); altitude = −z.
 
 This module is the state machine; its vocabulary (states, :class:`SessionConfig`,
-:class:`ReferencePoint`, :class:`ControlHooks`) is :mod:`gcs.offboard_types`, the paths it flies
+:class:`Reference` (= ``ReferencePoint``), :class:`ControlHooks`) is :mod:`gcs.offboard_types`, the paths it flies
 :mod:`gcs.trajectory`, the readiness checks and the EKF origin :mod:`gcs.preflight`. Their names stay
 importable from here.
 """
@@ -35,7 +35,7 @@ from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFE
 from gcs.offboard_types import (AIRBORNE_STATES, ARMED, ARMING, CONTROL_STATES, DISARMED, DISARMING,
                                 ENTERING_OFFBOARD, FAILED, HOLD, HOVER, IDLE, KILLED, LANDED, LANDING, PREFLIGHT,
                                 PX4_LANDING, SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_NOTICE, SEV_WARNING, STREAMING,
-                                TAKEOFF, TELEMETRY_LOST, ControlHooks, ReferencePoint, SessionConfig, Vec3)
+                                TAKEOFF, TELEMETRY_LOST, ControlHooks, Reference, ReferencePoint, SessionConfig, Vec3)
 from gcs.preflight import GlobalOrigin, preflight_problems
 from gcs.trajectory import ConstantSpeedDescent, MinimumJerkSegment
 
@@ -56,7 +56,7 @@ class OffboardSession:
         self.state_since = link.clock()
         self.failure: str | None = None
         self.output = "none"
-        self.reference: ReferencePoint | None = None
+        self.reference: Reference | None = None
         self.target_alt_m = 1.0
         self.hover_point: Vec3 | None = None
         self.ground_z: float | None = None
@@ -121,9 +121,9 @@ class OffboardSession:
         base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self.vehicle.armed else 0)
         return self.link.command(MAV_CMD_DO_SET_MODE, float(base), float(main), float(sub))
 
-    def _hold_reference_here(self) -> ReferencePoint:
+    def _hold_reference_here(self) -> Reference:
         p = self.vehicle.position_ned or (0.0, 0.0, 0.0)
-        return ReferencePoint(p, yaw=self.vehicle.yaw)
+        return Reference(p, yaw=self.vehicle.yaw)
 
     def telemetry_fresh(self, now: float) -> bool:
         return self.vehicle.age("position", now) <= self.config.telemetry_timeout_s
@@ -281,13 +281,13 @@ class OffboardSession:
         self._segment = ConstantSpeedDescent(p, below, now, self.config.land_speed_mps) if distance > 0 else None
         self._touchdown_since = None
 
-    def _reference_now(self, now: float) -> ReferencePoint:
+    def _reference_now(self, now: float) -> Reference:
         yaw = self._yaw
         if self._segment is None:
             p = self.hover_point or self._hold_reference_here().position_ned
-            return ReferencePoint(p, yaw=yaw)
+            return Reference(p, yaw=yaw)
         pos, vel, acc = self._segment.sample(now)
-        return ReferencePoint(pos, vel, acc, yaw)
+        return Reference(pos, vel, acc, yaw)
 
     # ---- the tick --------------------------------------------------------------------------
     def update(self, now: float) -> None:
@@ -572,5 +572,5 @@ class OffboardSession:
         return "hold"
 
 
-__all__ = ["OffboardSession", "SessionConfig", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
+__all__ = ["OffboardSession", "SessionConfig", "Reference", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
            "CONTROL_STATES", "AIRBORNE_STATES", "ConstantSpeedDescent", "preflight_problems"]

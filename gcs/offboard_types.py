@@ -1,4 +1,5 @@
-"""The offboard session's vocabulary: its states, its tunables, the reference it produces, its hooks.
+"""The offboard session's vocabulary: its states, its tunables, the reference it produces
+(:class:`gcs.control.base.Reference`, the type the controllers take), its hooks.
 
 Shared by the session (:mod:`gcs.offboard`), the station and the dashboard. Frames/units: NED,
 metres, seconds (station clock); altitude = −z; yaw in radians.
@@ -9,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
+from gcs.control.base import Reference
 from quadcommon.geometry import Vec3
-from quadcommon.records import fast_frozen_init
 
 # severities (MAV_SEVERITY)
 SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 3, 4, 5, 6
@@ -58,15 +59,9 @@ class SessionConfig:
     global_origin: tuple[float, float, float] | None = (47.397742, 8.545594, 488.0)
 
 
-@fast_frozen_init  # built every control tick (see quadcommon.records)
-@dataclass(frozen=True)
-class ReferencePoint:
-    """A position reference with feed-forward: NED m, m/s, m/s², yaw rad."""
-
-    position_ned: Vec3
-    velocity_ned: Vec3 = (0.0, 0.0, 0.0)
-    accel_ned: Vec3 = (0.0, 0.0, 0.0)
-    yaw: float = 0.0
+#: the session's reference is the controllers' :class:`gcs.control.base.Reference` (one frozen type
+#: from the session to the controller: NED m, m/s, m/s², yaw rad); the old name is kept for importers
+ReferencePoint = Reference
 
 
 class ControlHooks(Protocol):

@@ -13,7 +13,6 @@ import math
 
 from gcs.control import registry
 from gcs.control.base import Measurement, PositionController, Reference
-from gcs.offboard import ReferencePoint
 
 
 class ControllerLifecycle:
@@ -112,7 +111,7 @@ class ControllerLifecycle:
         self.controller_name = name
         self._gcs_event(5, f"controller switched to {name}")
 
-    def _attitude_control(self, now: float, ref: ReferencePoint):
+    def _attitude_control(self, now: float, ref: Reference):
         """One controller update on the latest measurement: (q_wxyz, thrust_norm) or (None, None)."""
         meas = self.measurement()
         if meas is None:
@@ -127,14 +126,12 @@ class ControllerLifecycle:
             # else the nominal period: float noise in the clock must not look like a new dt to the
             # controllers (their discretizations are cached per dt)
         self._last_control_t = meas.t
-        reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
-                              accel_ned=ref.accel_ned, yaw=ref.yaw)
         set_vehicle_limits = self._set_vehicle_limits
         if set_vehicle_limits is not None:
             # the force-space limits the setpoint will apply (thrust range at this battery voltage): the
             # controller's own output, its observers' input and its anti-windup then agree with what is sent
             set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
-        output = self._controller.update(meas, reference, dt)
+        output = self._controller.update(meas, ref, dt)
         self.last_output = output
         q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
         if self._learns_hover_thrust and (self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1):
