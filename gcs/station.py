@@ -39,6 +39,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from gcs import snapshot as snap
+from gcs.control.base import Reference
+from gcs.control.setpoint import AttitudeSetpoint, SetpointBuilder, idle_setpoint
 from gcs.control.vehicle_model import VehicleModel
 from gcs.link.commands import MAV_CMD_REQUEST_MESSAGE, MAV_CMD_SET_MESSAGE_INTERVAL
 from gcs.link.connection import GcsLink
@@ -48,7 +50,7 @@ from gcs.pose_timing import PoseSync, VehicleClockSync
 from gcs.station_controller import ControllerLifecycle
 from gcs.station_health import LinkHealth
 from gcs.station_mocap import MocapAttachment
-from gcs.station_record import StepRecord, Vec3, level_q, vec3
+from gcs.station_record import StepRecord, Vec3, vec3
 from gcs.station_snapshot import SnapshotView
 
 __all__ = ["GroundStation", "StepRecord", "VehicleClockSync"]
@@ -87,7 +89,6 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         self.dt = 1.0 / self.rate_hz
         self.on_step = on_step
         self.simctl = simctl
-        from gcs.control.setpoint import SetpointBuilder
         from gcs.control.thrust_model import CurveThrustModel, make_thrust_model
 
         # the model the GCS knows (Assumptions 1 & 2): mass + thrust curve P_V with battery voltage
@@ -123,9 +124,11 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         self._lock = threading.RLock()
         self._requests: deque[tuple[str, tuple]] = deque()
         self.last_output = None            # the controller's last ControlOutput
-        self.last_setpoint = None          # the last gcs.control.setpoint.AttitudeSetpoint
+        self.last_setpoint: AttitudeSetpoint | None = None   # the setpoint builder's last output
         self.last_step: StepRecord | None = None
-        self._last_setpoint: tuple | None = None  # ("att", q, thrust) or ("pos", ref)
+        # the setpoint streamed last (re-sent on watchdog / "last" ticks): the builder's or the idle
+        # AttitudeSetpoint, or the Reference sent as a position target
+        self._sent_setpoint: AttitudeSetpoint | Reference | None = None
         self._last_control_t: float | None = None
         self._frozen = False
         self.ticks = 0
@@ -284,34 +287,32 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         out = session.output
         st = self.link.state
         ref = session.reference
-        q_sp = thrust_sp = None
+        # what goes out this tick: one frozen type per kind of setpoint, from where it is made to the
+        # link (gcs.control.setpoint.AttitudeSetpoint → SET_ATTITUDE_TARGET, the session's
+        # gcs.control.base.Reference → SET_POSITION_TARGET_LOCAL_NED for the onboard position loop)
+        sp: AttitudeSetpoint | Reference | None = None
         if out == "idle":
-            q_sp, thrust_sp = level_q(st.yaw if st.q_wxyz is not None else 0.0), session.config.idle_thrust
-            self.link.send_attitude_target(q_sp, thrust_sp)
-            self._last_setpoint = ("att", q_sp, thrust_sp)
+            sp = self._sent_setpoint = idle_setpoint(st.yaw if st.q_wxyz is not None else 0.0,
+                                                     session.config.idle_thrust)
         elif out == "control" and ref is not None:
             if self.controller_kind == "onboard_position":
-                self.link.send_position_target(ref.position_ned, ref.velocity_ned, ref.accel_ned, ref.yaw)
-                self._last_setpoint = ("pos", ref)
+                sp = self._sent_setpoint = ref
                 self.last_output = None
-            elif not fresh and self.pose_sync and self._last_setpoint is not None \
-                    and self._last_setpoint[0] == "att":
+            elif not fresh and self.pose_sync and type(self._sent_setpoint) is AttitudeSetpoint:
                 # watchdog step: no new position sample, so no controller update (it would
                 # integrate the same measurement twice); keep the setpoint stream alive
-                _, q_sp, thrust_sp = self._last_setpoint
-                self.link.send_attitude_target(q_sp, thrust_sp)
+                sp = self._sent_setpoint
             else:
-                q_sp, thrust_sp = self._attitude_control(now, ref)
-                if q_sp is not None:
-                    self.link.send_attitude_target(q_sp, thrust_sp)
-                    self._last_setpoint = ("att", q_sp, thrust_sp)
-        elif out == "last" and self._last_setpoint is not None:
-            if self._last_setpoint[0] == "att":
-                _, q_sp, thrust_sp = self._last_setpoint
-                self.link.send_attitude_target(q_sp, thrust_sp)
-            else:
-                r = self._last_setpoint[1]
-                self.link.send_position_target(r.position_ned, r.velocity_ned, r.accel_ned, r.yaw)
+                sp = self._attitude_control(now, ref)
+                if sp is not None:
+                    self._sent_setpoint = sp
+        elif out == "last":
+            sp = self._sent_setpoint
+        attitude = type(sp) is AttitudeSetpoint
+        if attitude:
+            self.link.send_attitude_target(sp.q_wxyz, sp.thrust_norm)
+        elif sp is not None:
+            self.link.send_position_target(sp.position_ned, sp.velocity_ned, sp.accel_ned, sp.yaw)
         if out != "control":
             self._last_control_t = None
         lo = self.last_output if out in ("control", "last") else None
@@ -321,8 +322,8 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
             u_T=vec3(lo.force_ned) if lo is not None else None,
             u_d=vec3(lo.u_d) if lo is not None else None,
             disturbance_force_ned=vec3(lo.disturbance_force_ned) if lo is not None else None,
-            setpoint_q_wxyz=q_sp, setpoint_thrust=thrust_sp, output=out,
-            trigger="pose" if fresh else "watchdog", pose_age_s=self._pose_age_s if fresh else None)
+            setpoint_q_wxyz=sp.q_wxyz if attitude else None, setpoint_thrust=sp.thrust_norm if attitude else None,
+            output=out, trigger="pose" if fresh else "watchdog", pose_age_s=self._pose_age_s if fresh else None)
 
     def _request_streams(self) -> None:
         h = self._stream_request_handle

@@ -13,6 +13,7 @@ import math
 
 from gcs.control import registry
 from gcs.control.base import Measurement, PositionController, Reference
+from gcs.control.setpoint import AttitudeSetpoint
 
 
 class ControllerLifecycle:
@@ -111,11 +112,13 @@ class ControllerLifecycle:
         self.controller_name = name
         self._gcs_event(5, f"controller switched to {name}")
 
-    def _attitude_control(self, now: float, ref: Reference):
-        """One controller update on the latest measurement: (q_wxyz, thrust_norm) or (None, None)."""
+    def _attitude_control(self, now: float, ref: Reference) -> AttitudeSetpoint | None:
+        """One controller update on the latest measurement → the attitude setpoint to send (None
+        without a measurement): u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust
+        (seed 003 eq. 3, P_V⁻¹) through the setpoint builder; kept as :attr:`last_setpoint`."""
         meas = self.measurement()
         if meas is None:
-            return None, None
+            return None
         dt = self.dt
         if self._last_control_t is not None:
             # the interval between the samples (their sample times: exact 20 ms, 40 ms after a lost
@@ -133,14 +136,8 @@ class ControllerLifecycle:
             set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
         output = self._controller.update(meas, ref, dt)
         self.last_output = output
-        q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
+        sp = self.last_setpoint = self.setpoint_builder.build(output.force_ned, ref.yaw, meas.battery_v)
         if self._learns_hover_thrust and (self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1):
             # in the air: let a learned hover-thrust model see the thrust that acted
-            self.thrust_model.observe(now, meas.velocity_ned, thrust * math.cos(self.last_setpoint.tilt_rad))
-        return q, thrust
-
-    def _setpoint(self, force_ned, yaw: float, battery_v: float):
-        """u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust (seed 003 eq. 3, P_V⁻¹)."""
-        sp = self.setpoint_builder.build(force_ned, yaw, battery_v)
-        self.last_setpoint = sp
-        return sp.q_wxyz, sp.thrust_norm
+            self.thrust_model.observe(now, meas.velocity_ned, sp.thrust_norm * math.cos(sp.tilt_rad))
+        return sp

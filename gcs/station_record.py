@@ -7,7 +7,6 @@ station clock in s.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from quadcommon.geometry import Vec3, quaternion_to_euler_deg
@@ -47,11 +46,6 @@ def percentiles_ms(values) -> tuple[float | None, float | None]:
 
     a = np.fromiter(values, float) * 1000.0
     return float(np.percentile(a, 50)), float(np.percentile(a, 99))
-
-
-def level_q(yaw: float) -> tuple[float, float, float, float]:
-    """The level attitude with heading ``yaw`` (rad), q (w, x, y, z) body FRD → NED."""
-    return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
 
 
 def rpy_deg(q) -> Vec3 | None:

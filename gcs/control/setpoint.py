@@ -78,6 +78,17 @@ class AttitudeSetpoint:
     fallback: bool                # the input was not finite: hover was sent instead
 
 
+def level_q(yaw: float) -> tuple[float, float, float, float]:
+    """The level attitude with heading ``yaw`` (rad), q (w, x, y, z) body FRD → NED."""
+    return (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+
+
+def idle_setpoint(yaw: float, thrust_norm: float) -> AttitudeSetpoint:
+    """The setpoint streamed on the ground: level attitude with heading ``yaw`` (rad), the normalized
+    ``thrust_norm`` (0..1); no force was asked for (force_ned is zero, tilt 0, nothing limited)."""
+    return AttitudeSetpoint(level_q(yaw), thrust_norm, yaw, (0.0, 0.0, 0.0), 0.0, False, False)
+
+
 class SetpointBuilder:
     """Turns forces into attitude setpoints for one vehicle (mass, thrust model, limits)."""
 
