@@ -40,7 +40,9 @@ from gcs.preflight import GlobalOrigin, preflight_problems
 from gcs.trajectory import ConstantSpeedDescent, MinimumJerkSegment
 
 _WATCH_DISARM_STATES = frozenset(AIRBORNE_STATES + (ARMED, DISARMING))  # a disarm here is a surprise
-_TICK_METHOD: dict[str, str] = {}   # state → name of its OffboardSession._tick_* handler
+#: state → its OffboardSession._tick_* handler, filled once below the class (the state machine ticks
+#: at 50 Hz: one dict lookup and a direct call, no lookup by name)
+_TICK_METHOD: dict[str, Callable[[OffboardSession, float], None]] = {}
 
 
 class OffboardSession:
@@ -306,10 +308,7 @@ class OffboardSession:
             return
         if not self._origin.done and self.state != IDLE:
             self._origin.step(now, self.link, self._event)
-        handler = _TICK_METHOD.get(self.state)
-        if handler is None:  # method names cached per state (the state machine ticks at 50 Hz)
-            handler = _TICK_METHOD[self.state] = "_tick_" + self.state.lower()
-        getattr(self, handler)(now)
+        _TICK_METHOD[self.state](self, now)
 
     def _tick_idle(self, now: float) -> None:
         self.output = "none"
@@ -571,6 +570,10 @@ class OffboardSession:
         self._pending = self._request_mode("HOLD")
         return "hold"
 
+
+_TICK_METHOD.update({state: getattr(OffboardSession, "_tick_" + state.lower()) for state in (
+    IDLE, PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, TAKEOFF, HOVER, LANDING, PX4_LANDING, DISARMING,
+    LANDED, HOLD, TELEMETRY_LOST, KILLED, DISARMED, FAILED)})
 
 __all__ = ["OffboardSession", "SessionConfig", "Reference", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
            "CONTROL_STATES", "AIRBORNE_STATES", "ConstantSpeedDescent", "preflight_problems"]

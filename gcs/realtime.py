@@ -46,7 +46,7 @@ class RealtimeRunner:
                  sleep: Callable[[float], None] = time.sleep, jitter_window: int = 3000,
                  watchdog_s: float | None = None) -> None:
         self.station = station
-        self.rate_hz = float(rate_hz or getattr(station, "rate_hz", 50.0))
+        self.rate_hz = float(rate_hz or station.rate_hz)
         self.period_s = 1.0 / self.rate_hz
         self.watchdog_s = float(watchdog_s) if watchdog_s is not None else WATCHDOG_PERIODS * self.period_s
         self.clock = clock
@@ -63,6 +63,10 @@ class RealtimeRunner:
         self.stop_requested = threading.Event()   # set by signals or callers; the owner reacts
         self.stop_signal: int | None = None       # the signal that asked to stop, if any
         self._thread: threading.Thread | None = None
+        # how the transport blocks until readable, looked up once when the loop starts (transports
+        # differ: wait_readable, an OS handle, or neither for in-memory pipes), not on every wait
+        self._transport_wait: Callable[[float], object] | None = None
+        self._transport_fileno: Callable[[], int] | None = None
         station.runner = self
 
     # ---- lifecycle ---------------------------------------------------------------------------
@@ -88,13 +92,11 @@ class RealtimeRunner:
 
     def _wait_input(self, timeout_s: float) -> None:
         """Block until the station's transport (or its mocap) is readable or ``timeout_s`` passed."""
-        transport = getattr(getattr(self.station, "link", None), "transport", None)
-        mocap_fileno = getattr(self.station, "mocap_fileno", None)
-        mocap_fd = mocap_fileno() if callable(mocap_fileno) else None
+        mocap_fd = self.station.mocap_fileno()
+        fileno = self._transport_fileno
         if mocap_fd is not None:   # a mocap pose is a trigger too: wait on both handles
             fds = [mocap_fd]
-            fileno = getattr(transport, "fileno", None)
-            fd = fileno() if callable(fileno) else -1
+            fd = fileno() if fileno is not None else -1
             if fd is not None and fd >= 0:
                 fds.append(fd)
             try:
@@ -102,12 +104,11 @@ class RealtimeRunner:
             except (OSError, ValueError):
                 self.sleep(min(timeout_s, 0.001))
             return
-        wait = getattr(transport, "wait_readable", None)
-        if callable(wait):
+        wait = self._transport_wait
+        if wait is not None:
             wait(timeout_s)
             return
-        fileno = getattr(transport, "fileno", None)
-        if callable(fileno):
+        if fileno is not None:
             try:
                 fd = fileno()
                 if fd >= 0:
@@ -121,7 +122,12 @@ class RealtimeRunner:
         period = self.period_s
         clock = self.clock
         station = self.station
-        poll_input = getattr(station, "poll_input", None)
+        transport = station.link.transport
+        wait = getattr(transport, "wait_readable", None)   # once per loop start (see __init__)
+        fileno = getattr(transport, "fileno", None)
+        self._transport_wait = wait if callable(wait) else None
+        self._transport_fileno = fileno if callable(fileno) else None
+        poll_input = station.poll_input
         next_watchdog = clock()   # the first step runs at once
         last_publish = next_watchdog
         while not self._stop.is_set():
@@ -133,11 +139,11 @@ class RealtimeRunner:
                     break
             t_wake = clock()
             try:
-                fresh = bool(poll_input()) if poll_input is not None else False
+                fresh = bool(poll_input())
             except Exception as exc:
                 fresh = False
                 self._note_error(exc)
-                if getattr(station, "closed", False):
+                if station.closed:
                     break
             if fresh:
                 trigger_t = t_wake
@@ -151,13 +157,13 @@ class RealtimeRunner:
                 station.tick()
             except Exception as exc:  # keep flying; the error is visible in the runner and events
                 self._note_error(exc)
-                if getattr(station, "closed", False):
+                if station.closed:
                     break
             t_done = clock()
             self.ticks += 1
             if fresh:
                 self.pose_ticks += 1
-                sent = getattr(station, "sent_at", None)
+                sent = station.sent_at
                 self.latency_s.append((sent if sent is not None and sent >= t_wake else t_done) - t_wake)
                 next_watchdog = t_start + self.watchdog_s
             else:

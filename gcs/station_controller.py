@@ -27,8 +27,6 @@ class ControllerLifecycle:
     @controller.setter
     def controller(self, controller: PositionController) -> None:
         self._controller = controller
-        # the optional force-space limits hook, looked up once per controller (not per tick)
-        self._set_vehicle_limits = getattr(controller, "set_vehicle_limits", None)
 
     def _make_controller(self, name: str) -> PositionController:
         kwargs = {}
@@ -129,11 +127,10 @@ class ControllerLifecycle:
             # else the nominal period: float noise in the clock must not look like a new dt to the
             # controllers (their discretizations are cached per dt)
         self._last_control_t = meas.t
-        set_vehicle_limits = self._set_vehicle_limits
-        if set_vehicle_limits is not None:
-            # the force-space limits the setpoint will apply (thrust range at this battery voltage): the
-            # controller's own output, its observers' input and its anti-windup then agree with what is sent
-            set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
+        # the force-space limits the setpoint will apply (tilt, thrust range at this battery voltage):
+        # a law that limits its own output, its observers' input and its anti-windup then agree with
+        # what is sent (see gcs.control.setpoint: where the limits are defined and applied)
+        self._controller.set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
         output = self._controller.update(meas, ref, dt)
         self.last_output = output
         sp = self.last_setpoint = self.setpoint_builder.build(output.force_ned, ref.yaw, meas.battery_v)

@@ -21,9 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from quadcommon.geometry import GRAVITY, Vec3  # noqa: F401  (re-exported: the controllers' vocabulary)
 from quadcommon.records import fast_frozen_init
+
+if TYPE_CHECKING:   # gcs.control.setpoint imports this module
+    from gcs.control.setpoint import ForceLimits
 
 ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
@@ -102,6 +106,12 @@ class PositionController:
 
     def update(self, meas: Measurement, ref: Reference, dt: float) -> ControlOutput:  # pragma: no cover
         raise NotImplementedError
+
+    def set_vehicle_limits(self, limits: ForceLimits | None) -> None:
+        """What the setpoint path can make of a force now (N, NED: tilt, thrust range at the battery
+        voltage; the station passes ``SetpointBuilder.limits(battery_v)`` before every update). A law
+        that limits its own output (gcs.control.composite.ForceOutputController) meets these; the
+        default ignores them (the setpoint builder applies them to whatever force comes out)."""
 
     def freeze(self, frozen: bool) -> None:
         """Telemetry loss: hold integrators, adaptation and observers (True) or resume (False)."""

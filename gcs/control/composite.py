@@ -40,9 +40,9 @@ class ForceOutputController(PositionController):
     def __init__(self, name: str, mass_kg: float, limits: ForceLimits | None = None,
                  input_model: InputModel | None = None, description: str = "", clock=None) -> None:
         super().__init__(name, mass_kg)
-        self.limits = limits or ForceLimits()
-        self._own_limits = self.limits          # the config's guards
-        self._vehicle_limits: ForceLimits | None = None
+        self._own_limits = limits or ForceLimits()   # the config's [limits] guards (N, rad)
+        self._vehicle_limits: ForceLimits | None = None   # the setpoint path's (set_vehicle_limits)
+        self.limits = self._own_limits                   # what the output meets: the tighter of both
         self.input_model = input_model or InputModel()   # None: "paper" (the command felt at once)
         self.description = description
         self.clock = clock   # the station clock: the commands' send times (None: the measurement's time)
@@ -51,15 +51,9 @@ class ForceOutputController(PositionController):
         self.input_model.reset(self._hover)
         self.last_output: ControlOutput | None = None
 
-    def set_limits(self, limits: ForceLimits) -> None:
-        """Replace the config's output limits (still met together with any ``set_vehicle_limits``)."""
-        self._own_limits = limits
-        self.limits = limits if self._vehicle_limits is None else limits.tighter(self._vehicle_limits)
-
     def set_vehicle_limits(self, limits: ForceLimits | None) -> None:
-        """What the setpoint path can make of a force now (the station's gcs.control.setpoint.SetpointBuilder
-        limits: tilt, and the thrust range at the present battery voltage through the thrust model). The
-        output is limited to the tighter of these and the config's, so that the force the input model
+        """What the setpoint path can make of a force now (the station's SetpointBuilder limits: tilt,
+        and the thrust range at the present battery voltage through the thrust model). The output is limited to the tighter of these and the config's, so that the force the input model
         records, and the anti-windup acts on, is the force that is really sent (a command beyond the
         vehicle's thrust would be cut after the controller, and an observer would take the missing
         force for a disturbance)."""

@@ -229,6 +229,7 @@ class DisturbanceEstimator:
         self.frozen = False
         self.estimate: Vec3 = ZERO3
         self._needs_start = True
+        self._resume_pending = False     # unfrozen since the last step: re-synchronise once
         self._seed: Vec3 = ZERO3
 
     def reset(self, fd0: Vec3 = ZERO3) -> None:
@@ -258,7 +259,7 @@ class DisturbanceEstimator:
             return self.estimate
         if self.frozen:
             return self.estimate
-        if getattr(self, "_resume_pending", False):
+        if self._resume_pending:
             self._resume(ctx)
             self._resume_pending = False
             return self.estimate
