@@ -133,7 +133,12 @@ class ControllerLifecycle:
         self._controller.set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
         output = self._controller.update(meas, ref, dt)
         self.last_output = output
-        sp = self.last_setpoint = self.setpoint_builder.build(output.force_ned, ref.yaw, meas.battery_v)
+        # the tilt/thrust limits are applied once: by the law itself when it limits its own output
+        # (limits_output; its cut flag carried over), else (and for a held, invalid output: the previous
+        # force, perhaps another law's) by the setpoint builder
+        controller_limited = output.saturated if self._controller.limits_output and output.valid else None
+        sp = self.last_setpoint = self.setpoint_builder.build(output.force_ned, ref.yaw, meas.battery_v,
+                                                              controller_limited)
         if self._learns_hover_thrust and (self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1):
             # in the air: let a learned hover-thrust model see the thrust that acted
             self.thrust_model.observe(now, meas.velocity_ned, sp.thrust_norm * math.cos(sp.tilt_rad))

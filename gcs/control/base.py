@@ -96,6 +96,9 @@ class PositionController:
 
     name: str = "controller"
     kind: str = "attitude"  # or "onboard_position"
+    #: True when ``update``'s force already meets the limits given by ``set_vehicle_limits`` (the
+    #: setpoint builder then does not apply them again); False: the builder applies them
+    limits_output: bool = False
 
     def __init__(self, name: str, mass_kg: float) -> None:
         if not (mass_kg > 0.0 and math.isfinite(mass_kg)):

@@ -36,6 +36,7 @@ class ForceOutputController(PositionController):
     is sent; ``reset`` restarts the input model at the target and calls ``_reset_law(meas, target)``."""
 
     kind = "attitude"
+    limits_output = True   # the output meets the config's and the vehicle's limits (set_vehicle_limits)
 
     def __init__(self, name: str, mass_kg: float, limits: ForceLimits | None = None,
                  input_model: InputModel | None = None, description: str = "", clock=None) -> None:

@@ -8,6 +8,14 @@ Guards, in order: a non-finite force (or yaw) falls back to hover (−m g straig
 yaw; the upward component is kept ≥ the minimum thrust; the tilt is limited (the horizontal part is
 cut, vertical priority, as PX4); the magnitude is limited to the maximum thrust keeping the vertical
 part first but a horizontal margin (PX4 MPC_THR_XY_MARG); finally the normalized thrust is clamped to [thrust_min_norm, thrust_max_norm].
+
+Where the force limits live: :meth:`SetpointBuilder.limits` (tilt, thrust range and horizontal
+margin at the battery voltage, through the thrust model) is the one definition of what the setpoint
+path can make of a force. They are applied once per force: a law that limits its own output
+(``PositionController.limits_output``, e.g. gcs.control.composite.ForceOutputController) gets them
+through ``set_vehicle_limits`` before each update, meets the tighter of them and its config's
+``[limits]``, and the builder takes its force as it is (``build(..., within_limits=cut)``); for any
+other law the builder applies them (``within_limits=None``).
 """
 
 from __future__ import annotations
@@ -124,8 +132,14 @@ class SetpointBuilder:
         self._limits_cache = (voltage_V, hover, lim)
         return lim
 
-    def build(self, force_ned: Vec3, yaw: float, voltage_V: float = math.nan) -> AttitudeSetpoint:
-        """u_T (N, NED) and heading (rad) → attitude setpoint. Never raises, never returns NaN."""
+    def build(self, force_ned: Vec3, yaw: float, voltage_V: float = math.nan,
+              within_limits: bool | None = None) -> AttitudeSetpoint:
+        """u_T (N, NED) and heading (rad) → attitude setpoint. Never raises, never returns NaN.
+
+        ``within_limits``: None (default) applies :meth:`limits` at ``voltage_V`` to the force; a bool
+        says the force already meets them (a law that limits its own output after
+        ``set_vehicle_limits(self.limits(voltage_V))``; the bool is whether its limits cut), so they
+        are not applied a second time. A non-finite force is replaced by hover and limited here."""
         fallback = False
         fx, fy, fz = force_ned
         if not (fx - fx == 0.0 and fy - fy == 0.0 and fz - fz == 0.0):
@@ -136,7 +150,10 @@ class SetpointBuilder:
         else:
             yaw = self._last_yaw
             fallback = True
-        limited_force, limited = self.limits(voltage_V).apply(force_ned)
+        if within_limits is None or fallback:
+            limited_force, limited = self.limits(voltage_V).apply(force_ned)
+        else:
+            limited_force, limited = force_ned, within_limits
         fx, fy, fz = limited_force
         magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)
         q = bodyz_to_quaternion((-fx, -fy, -fz), yaw)        # body z = −u_T/‖u_T‖ (eq. 3)
