@@ -134,3 +134,40 @@ def test_setpoint_builder_keeps_horizontal_authority_at_max_thrust():
     sp = b.build((0.2 * tmax, 0.0, -1.5 * tmax), 0.0, 16.0)
     assert sp.force_ned[0] == pytest.approx(0.2 * tmax)
     assert sp.tilt_rad > math.radians(10.0)
+
+
+def test_a_force_within_the_limits_is_taken_as_it_is_and_only_a_non_finite_one_is_replaced():
+    """``within_limits``: the force already meets the builder's limits (the law applied them), so it is
+    not limited a second time; the cut flag is the law's. A non-finite force still becomes hover."""
+    b = builder(max_tilt_deg=30.0)
+    u = (20.0, 0.0, -MASS * GRAVITY)               # beyond the tilt: the builder alone would cut it
+    sp = b.build(u, 0.0, 16.8, within_limits=True)
+    assert sp.force_ned == u and sp.limited and not sp.fallback
+    assert b.build(u, 0.0, 16.8, within_limits=False).limited is False
+    assert b.build(u, 0.0, 16.8).force_ned != u    # default: the builder's limits apply
+    sp = b.build((math.nan, 0.0, -10.0), 0.0, 16.8, within_limits=False)
+    assert sp.fallback and sp.force_ned == pytest.approx((0.0, 0.0, -MASS * GRAVITY))
+
+
+def test_the_composite_output_is_sent_as_it_is_at_the_limits():
+    """The station's path for a law that limits its own output (limits_output): set_vehicle_limits →
+    update → build(force, within_limits=cut). The force that goes out is bit for bit the law's output,
+    also while the limits cut it (the input model records exactly what is sent)."""
+    from gcs.control.base import Measurement, Reference
+    from gcs.control.registry import make_controller
+
+    b = builder(max_tilt_deg=30.0)
+    c = make_controller("pi_eso", MASS)
+    assert c.limits_output
+    c.reset(Measurement(0.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0)))
+    cut_steps = 0
+    for k in range(1, 30):
+        meas = Measurement(k * 0.02, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), battery_v=15.0)
+        c.set_vehicle_limits(b.limits(meas.battery_v))
+        out = c.update(meas, Reference((4.0, 0.0, -3.0)), 0.02)   # far away: tilt and thrust at the limits
+        sp = b.build(out.force_ned, out.yaw, meas.battery_v, out.saturated)
+        assert sp.force_ned == out.force_ned             # not limited a second time
+        assert sp.limited or not out.saturated           # the law's cut is reported by the setpoint
+        assert sp.tilt_rad <= math.radians(30.0) + 1e-9
+        cut_steps += out.saturated
+    assert cut_steps > 20
