@@ -37,6 +37,7 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs import snapshot as snap
 from gcs.control.base import Reference
@@ -52,6 +53,10 @@ from gcs.station_health import LinkHealth
 from gcs.station_mocap import MocapAttachment
 from gcs.station_record import StepRecord, Vec3, vec3
 from gcs.station_snapshot import SnapshotView
+
+if TYPE_CHECKING:
+    from gcs.link.sidechannel import SimSideChannel
+    from gcs.realtime import RealtimeRunner
 
 __all__ = ["GroundStation", "StepRecord", "VehicleClockSync"]
 
@@ -81,7 +86,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
                  session_config: SessionConfig | None = None, controller_config: str | Path | None = None,
                  controller_overrides: dict | None = None, sysid: int = 245, compid: int = 190,
                  rate_hz: float = 50.0, on_step: Callable[[StepRecord], None] | None = None,
-                 simctl=None, event_history: int = 200, max_tilt_deg: float = 45.0,
+                 simctl: SimSideChannel | None = None, event_history: int = 200, max_tilt_deg: float = 45.0,
                  uplink_delay_s: float | None = None) -> None:
         self.clock = clock
         self.vehicle_model = vehicle
@@ -137,7 +142,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         self.closed = False
         self._init_pose_sync()
         self.sent_at: float | None = None            # clock when the last step's setpoint left
-        self.runner = None                 # set by gcs.realtime.RealtimeRunner
+        self.runner: RealtimeRunner | None = None   # set by gcs.realtime.RealtimeRunner
         # once the vehicle is seen, ask for the streams the loop needs, one command at a time
         # (ACKs match by command id only), as MAVSDK does on connect; a real PX4 may not send them
         # at these rates on its own
@@ -199,7 +204,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         """"on", "off", "none" (the sim's wind has no fans), "unknown" (not heard yet), None (no sim)."""
         if self.simctl is None:
             return None
-        if getattr(self.simctl, "has_fans", None) is False:
+        if self.simctl.has_fans is False:
             return "none"
         if self._sim_fans is None:
             return "unknown"
@@ -208,7 +213,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
     def set_fans(self, on: bool) -> bool | None:
         """Switch the bundled sim's fans (side channel, non-blocking); None without a sim or when its
         wind has no fans (an event says so)."""
-        if self.simctl is not None and getattr(self.simctl, "has_fans", None) is False:
+        if self.simctl is not None and self.simctl.has_fans is False:
             self._gcs_event(4, "the sim has no fans: its wind has no fan schedule (plant-sim serve --wind FILE)")
             return None
         if self.simctl is None:
@@ -368,7 +373,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
 
         sleep = sleep or time.sleep
         runner = self.runner
-        if runner is not None and getattr(runner, "running", False):
+        if runner is not None and runner.running:
             runner.stop()  # this method ticks on its own from here on
         if self.closed:
             return self._shutdown_action or "nothing"
@@ -388,6 +393,5 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
             if not self.closed:
                 self.closed = True
                 self.link.close()
-                close = getattr(self.simctl, "close", None)
-                if close is not None:
-                    close()
+                if self.simctl is not None:
+                    self.simctl.close()

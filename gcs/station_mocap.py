@@ -39,8 +39,7 @@ class MocapAttachment:
 
     def mocap_fileno(self) -> int | None:
         """The mocap's wake-up handle for the real-time runner's ``select`` (None: no mocap)."""
-        fileno = getattr(self.mocap, "fileno", None)
-        return fileno() if callable(fileno) else None
+        return self.mocap.fileno() if self.mocap is not None else None
 
     def _poll_mocap(self) -> None:
         try:

@@ -75,11 +75,12 @@ class SnapshotView:
             disturbance_torque_frd_Nm=None)   # a ControlOutput carries no torque estimate
         extra = {"malformed_frames": float(stats.malformed), "frames_in": float(stats.frames_in),
                  "frames_out": float(stats.frames_out)}
-        sim_fd = getattr(self.simctl, "force_dist_ned_N", None)
+        simctl = self.simctl   # a gcs.link.sidechannel.SimSideChannel or None
+        sim_fd = simctl.force_dist_ned_N if simctl is not None else None
         if sim_fd is not None:  # the bundled sim's true disturbance, next to the estimate
             extra.update({"sim_force_dist_n_N": sim_fd[0], "sim_force_dist_e_N": sim_fd[1],
                           "sim_force_dist_d_N": sim_fd[2]})
-        sim_td = getattr(self.simctl, "torque_dist_frd_Nm", None)
+        sim_td = simctl.torque_dist_frd_Nm if simctl is not None else None
         if sim_td is not None:
             extra.update({"sim_torque_dist_x_Nm": sim_td[0], "sim_torque_dist_y_Nm": sim_td[1],
                           "sim_torque_dist_z_Nm": sim_td[2]})
