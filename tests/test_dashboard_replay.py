@@ -161,7 +161,10 @@ def test_side_channel_and_station_know_when_the_sim_has_no_fans():
     gcs_end, _ = MemoryPipe.pair(lambda: 0.0)
     station = GroundStation(gcs_end, lambda: 0.0, "pi", load_vehicle_model("mk_quad"))
     assert station.fans_state() is None
-    station.simctl = type("Ctl", (), {"has_fans": False, "fans_on": None})()
+    # a real side channel (the station's type), told by the sim that its wind has no fans
+    station.simctl = SimSideChannel(9, period_s=10.0)
+    station.simctl._on_reply(json.dumps({"ok": True, "t": 1.0, "wind_ned": [0, 0, 0], "fans": None}).encode(), 1.0)
+    assert station.simctl.has_fans is False
     assert station.fans_state() == "none"
     assert station.set_fans(True) is None
     assert any("has no fans" in e.text for e in station.events)
