@@ -13,7 +13,7 @@ import math
 
 from gcs.control import registry
 from gcs.control.base import Measurement, PositionController, Reference
-from gcs.offboard import ReferencePoint
+from gcs.control.setpoint import AttitudeSetpoint
 
 
 class ControllerLifecycle:
@@ -27,8 +27,6 @@ class ControllerLifecycle:
     @controller.setter
     def controller(self, controller: PositionController) -> None:
         self._controller = controller
-        # the optional force-space limits hook, looked up once per controller (not per tick)
-        self._set_vehicle_limits = getattr(controller, "set_vehicle_limits", None)
 
     def _make_controller(self, name: str) -> PositionController:
         kwargs = {}
@@ -112,11 +110,13 @@ class ControllerLifecycle:
         self.controller_name = name
         self._gcs_event(5, f"controller switched to {name}")
 
-    def _attitude_control(self, now: float, ref: ReferencePoint):
-        """One controller update on the latest measurement: (q_wxyz, thrust_norm) or (None, None)."""
+    def _attitude_control(self, now: float, ref: Reference) -> AttitudeSetpoint | None:
+        """One controller update on the latest measurement → the attitude setpoint to send (None
+        without a measurement): u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust
+        (seed 003 eq. 3, P_V⁻¹) through the setpoint builder; kept as :attr:`last_setpoint`."""
         meas = self.measurement()
         if meas is None:
-            return None, None
+            return None
         dt = self.dt
         if self._last_control_t is not None:
             # the interval between the samples (their sample times: exact 20 ms, 40 ms after a lost
@@ -127,23 +127,19 @@ class ControllerLifecycle:
             # else the nominal period: float noise in the clock must not look like a new dt to the
             # controllers (their discretizations are cached per dt)
         self._last_control_t = meas.t
-        reference = Reference(position_ned=ref.position_ned, velocity_ned=ref.velocity_ned,
-                              accel_ned=ref.accel_ned, yaw=ref.yaw)
-        set_vehicle_limits = self._set_vehicle_limits
-        if set_vehicle_limits is not None:
-            # the force-space limits the setpoint will apply (thrust range at this battery voltage): the
-            # controller's own output, its observers' input and its anti-windup then agree with what is sent
-            set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
-        output = self._controller.update(meas, reference, dt)
+        # the force-space limits the setpoint will apply (tilt, thrust range at this battery voltage):
+        # a law that limits its own output, its observers' input and its anti-windup then agree with
+        # what is sent (see gcs.control.setpoint: where the limits are defined and applied)
+        self._controller.set_vehicle_limits(self.setpoint_builder.limits(meas.battery_v))
+        output = self._controller.update(meas, ref, dt)
         self.last_output = output
-        q, thrust = self._setpoint(output.force_ned, ref.yaw, meas.battery_v)
+        # the tilt/thrust limits are applied once: by the law itself when it limits its own output
+        # (limits_output; its cut flag carried over), else (and for a held, invalid output: the previous
+        # force, perhaps another law's) by the setpoint builder
+        controller_limited = output.saturated if self._controller.limits_output and output.valid else None
+        sp = self.last_setpoint = self.setpoint_builder.build(output.force_ned, ref.yaw, meas.battery_v,
+                                                              controller_limited)
         if self._learns_hover_thrust and (self.session.state != "TAKEOFF" or (self.session.altitude_m() or 0.0) > 0.1):
             # in the air: let a learned hover-thrust model see the thrust that acted
-            self.thrust_model.observe(now, meas.velocity_ned, thrust * math.cos(self.last_setpoint.tilt_rad))
-        return q, thrust
-
-    def _setpoint(self, force_ned, yaw: float, battery_v: float):
-        """u_T (N, NED) → attitude q (body FRD → NED) + normalized thrust (seed 003 eq. 3, P_V⁻¹)."""
-        sp = self.setpoint_builder.build(force_ned, yaw, battery_v)
-        self.last_setpoint = sp
-        return sp.q_wxyz, sp.thrust_norm
+            self.thrust_model.observe(now, meas.velocity_ned, sp.thrust_norm * math.cos(sp.tilt_rad))
+        return sp
