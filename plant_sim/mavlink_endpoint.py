@@ -47,7 +47,8 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, SetpointR
 
     ``transports`` maps a link name ("api", "gcs", ...) to a Transport; ``rates_hz`` maps a link
     name to its default stream rates (message id → Hz; default: API rates for every link, GCS rates
-    for a link named "gcs"). ``estimate`` is the shared onboard estimate (LOCAL_POSITION_NED).
+    for a link named "gcs"). ``estimate`` is the first onboard estimate (LOCAL_POSITION_NED; default the commander's):
+    an immutable value, each new one handed over with :meth:`set_estimate`.
     ``stream_phase_s`` offsets every stream's due times (all streams share one phase, so a
     1 Hz and a 50 Hz stream fall on the same instants). Time is ``vehicle.t`` (simulated seconds).
     """
@@ -134,6 +135,11 @@ class MavlinkEndpoint(CommandProtocol, MissionProtocol, ParamProtocol, SetpointR
         """Milliseconds since boot (simulated), rounded: due instants like 0.025 s are sums of
         float steps and must not truncate to 24 ms."""
         return int(self.now * 1000.0 + 0.5) & 0xFFFFFFFF
+
+    def set_estimate(self, estimate: LocalEstimate) -> None:
+        """Take the runtime's latest onboard estimate (NED, SI): what LOCAL_POSITION_NED, the
+        attitude streams and body-frame setpoints read until the next one."""
+        self.estimate = estimate
 
     # ------------------------------------------------------------------ input
     def poll(self) -> int:

@@ -49,9 +49,10 @@ class SimRuntime:
         self.endpoint = endpoint
         self.commander = commander
         self.estimator = estimator
+        #: the latest onboard estimate (immutable; replaced, with the consumers told, at each refresh)
+        self.estimate: LocalEstimate = commander.estimate
         self.input_period_s = float(input_period_s)
-        rate = float(getattr(vehicle, "rate_hz", 1000.0) or 1000.0)
-        self.physics_dt = 1.0 / rate
+        self.physics_dt = 1.0 / float(vehicle.rate_hz)
         self.truth_sink = truth_sink
         self.truth_period_s = truth_period_s
         self._next_truth = 0.0
@@ -108,8 +109,7 @@ class SimRuntime:
         if rates_hz is None and lock_step:  # fast mode: PX4's essentials; clients ask for more
             rates_hz = {name: MINIMAL_RATES_HZ for name in dict(transports)}
         if stream_phase_s is None:
-            mocap = getattr(vehicle, "mocap_params", None)
-            stream_phase_s = 0.0 if lock_step else float(getattr(mocap, "latency_s", 0.0) or 0.0)
+            stream_phase_s = 0.0 if lock_step else float(vehicle.mocap_params.latency_s)
         phase = stream_phase_s
         endpoint = MavlinkEndpoint(vehicle, commander, transports, sysid=sysid, compid=compid,
                                    rates_hz=rates_hz, estimate=estimate, stream_phase_s=phase)
@@ -123,10 +123,6 @@ class SimRuntime:
         """Simulated time, s."""
         return float(self.vehicle.t)
 
-    @property
-    def estimate(self) -> LocalEstimate:
-        return self.commander.estimate
-
     def add_mocap_listener(self, callback: Callable[[list], None]) -> None:
         """Call ``callback(samples)`` with the mocap samples released at each service point (see the
         class docstring); from now on the runtime also services at every sample's availability time."""
@@ -136,8 +132,9 @@ class SimRuntime:
         self._mocap_listeners.remove(callback)
 
     def _refresh_estimate(self, force: bool = False) -> None:
-        """Update the shared onboard estimate: at every service instant for a vehicle with a
-        current-time estimate, else when a new mocap sample arrived (or ``force``).
+        """Build the next onboard estimate and hand it to the commander and the endpoint: at every
+        service instant for a vehicle with a current-time estimate, else when a new mocap sample
+        arrived (or ``force``).
 
         The runtime is the consumer of ``vehicle.mocap_samples()`` and hands them to the mocap
         listeners.
@@ -148,19 +145,18 @@ class SimRuntime:
                 listener(samples)
         if self.estimator is not None:
             if samples:
-                self.estimator.feed(samples)
+                self._publish(self.estimator.feed(samples))
             return
         if not (samples or force or self._estimate_every_instant):
             return
         t, pos, vel, q, omega, pos_t = self._estimate_values()
-        target = self.commander.estimate
-        target.t = float(pos_t)
-        target.position_ned = pos
-        target.velocity_ned = vel
-        target.q_wxyz = q
-        target.omega_frd = omega
-        target.refreshed_at = float(t)
-        target.samples += 1
+        self._publish(LocalEstimate(float(pos_t), pos, vel, q, self.estimate.samples + 1, omega, float(t)))
+
+    def _publish(self, estimate: LocalEstimate) -> None:
+        """Make ``estimate`` the current one, for the runtime, the commander and the endpoint."""
+        self.estimate = estimate
+        self.commander.set_estimate(estimate)
+        self.endpoint.set_estimate(estimate)
 
     def _estimate_values(self) -> tuple:
         """The vehicle's onboard estimate as plain floats (t, pos, vel, q, omega tuples, position_time)."""

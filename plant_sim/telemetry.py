@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from mavwire.frames import FrameEncoder, mavlink
 
@@ -236,13 +236,21 @@ class StreamSchedule:
 
 # --------------------------------------------------------------------------------------------
 # onboard estimate
-@dataclass
-class LocalEstimate:
-    """The autopilot's local position estimate (NED, SI), built from mocap samples.
+class LocalEstimate(NamedTuple):
+    """The autopilot's local position estimate (NED, SI): an immutable value.
 
-    position_ned: m, the latest mocap position; velocity_ned: m/s, from an alpha-beta filter on the
-    mocap positions (or the vehicle's own velocity estimate when its samples carry one);
-    q_wxyz: latest mocap attitude (body FRD → NED); t: time of the latest sample, s.
+    The runtime builds a new one at each refresh and hands it to its consumers (the commander and
+    the MAVLink endpoint, ``set_estimate``); nobody changes one in place.
+
+    t: s, time of the latest position (the mocap sample's, or the vehicle estimate's position time);
+    position_ned: m; velocity_ned: m/s, from an alpha-beta filter on the mocap positions (or the
+    vehicle's own velocity estimate); q_wxyz: attitude, body FRD → NED; samples: how many updates
+    built this value (0: never fed); omega_frd: body rates, rad/s (when the source has them);
+    refreshed_at: simulated time the value was built, s.
+
+    A NamedTuple rather than a frozen dataclass: it is built at every service point of the
+    per-tick path and a NamedTuple is the fastest immutable, slotted record Python builds
+    (≈ 0.25 µs against ≈ 0.8 µs for ``@dataclass(frozen=True, slots=True)`` with 7 fields).
     """
 
     t: float = -math.inf
@@ -250,11 +258,11 @@ class LocalEstimate:
     velocity_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
     q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
     samples: int = 0
-    omega_frd: tuple[float, float, float] | None = None  # body rates, rad/s (when the source has them)
-    refreshed_at: float = -math.inf  # simulated time the fields were last written, s
+    omega_frd: tuple[float, float, float] | None = None
+    refreshed_at: float = -math.inf
 
     def valid(self, now: float, timeout_s: float = 0.5) -> bool:
-        """True while the estimate is fed (a sample within ``timeout_s``)."""
+        """True while the estimate is fed (a sample within ``timeout_s``, s, of ``now``, s)."""
         return self.samples > 0 and now - self.t <= timeout_s
 
 
@@ -263,6 +271,7 @@ class MocapEstimator:
 
     Constant-velocity prediction, correction ``x += α r``, ``v += β r / dt``; α = 0.7 and
     β = α²/(2 − α) ≈ 0.38 (critically damped α-β filter), i.e. ≈ 1–2 samples of lag at 50 Hz.
+    :attr:`estimate` is the latest :class:`LocalEstimate` value; :meth:`feed` returns the next.
     """
 
     def __init__(self, alpha: float = 0.7) -> None:
@@ -274,9 +283,14 @@ class MocapEstimator:
         self.estimate = LocalEstimate()
 
     def feed(self, samples: Sequence) -> LocalEstimate:
-        """Fuse mocap samples (objects with ``t``, ``position_ned``, ``q_wxyz``, optional
-        ``velocity_ned``); invalid (non-finite) samples are skipped."""
+        """Fuse mocap samples (objects with ``t`` s, ``position_ned`` m, ``q_wxyz``, optional
+        ``velocity_ned`` m/s) and return the new estimate (also :attr:`estimate`); invalid
+        (non-finite) samples are skipped."""
         est = self.estimate
+        t_last, n = est.t, est.samples
+        x, y, z = est.position_ned
+        vx, vy, vz = est.velocity_ned
+        q_last = est.q_wxyz
         for s in samples:
             p = s.position_ned
             px, py, pz = float(p[0]), float(p[1]), float(p[2])
@@ -284,29 +298,26 @@ class MocapEstimator:
                 continue
             q = s.q_wxyz
             given_v = getattr(s, "velocity_ned", None)
-            if est.samples == 0:
+            if n == 0:
                 vx = vy = vz = 0.0
-                x, y, z = px, py, pz
             else:
-                dt = float(s.t) - est.t
+                dt = float(s.t) - t_last
                 if dt <= 0.0:
                     continue
-                ex, ey, ez = est.position_ned
-                vx, vy, vz = est.velocity_ned
-                x, y, z = ex + vx * dt, ey + vy * dt, ez + vz * dt  # predict
-                rx, ry, rz = px - x, py - y, pz - z
-                a, b = self.alpha, self.beta / dt
-                x, y, z = x + a * rx, y + a * ry, z + a * rz
+                ex, ey, ez = x + vx * dt, y + vy * dt, z + vz * dt  # predict
+                rx, ry, rz = px - ex, py - ey, pz - ez
+                b = self.beta / dt
                 vx, vy, vz = vx + b * rx, vy + b * ry, vz + b * rz
             if given_v is not None:
                 vx, vy, vz = float(given_v[0]), float(given_v[1]), float(given_v[2])
-            est.t = float(s.t)
-            est.position_ned = (px, py, pz)  # report the measurement itself (like EKF2 with mocap)
-            est.velocity_ned = (vx, vy, vz)
-            est.q_wxyz = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
-            est.samples += 1
+            t_last = float(s.t)
+            x, y, z = px, py, pz  # report the measurement itself (like EKF2 with mocap)
+            q_last = (float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+            n += 1
+        if n != est.samples:
+            est = self.estimate = LocalEstimate(t_last, (x, y, z), (vx, vy, vz), q_last, n, est.omega_frd,
+                                                est.refreshed_at)
         return est
-
 
 __all__ = ["MessageEncoder", "StreamSchedule", "MocapEstimator", "LocalEstimate", "pack_plan",
            "API_LINK_RATES_HZ", "GCS_LINK_RATES_HZ", "MINIMAL_RATES_HZ", "STREAMABLE",

@@ -68,9 +68,9 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
     """Modes, arming, offboard and failsafes of the simulated PX4 (see module docstring).
 
     ``vehicle`` is a :class:`plant_sim.vehicle.SimVehicle` (uses ``t``, ``state``, ``set_armed``,
-    ``set_attitude_target``, ``set_rate_target``); ``estimate`` is the shared
-    :class:`plant_sim.telemetry.LocalEstimate` (what LOCAL_POSITION_NED reports). Call
-    :meth:`update` often (≥ 50 Hz of simulated time); the position loop runs at
+    ``set_attitude_target``, ``set_rate_target``); ``estimate`` is the first onboard estimate, an
+    immutable :class:`plant_sim.telemetry.LocalEstimate` (what LOCAL_POSITION_NED reports): the
+    runtime hands each new one over with :meth:`set_estimate`. Call :meth:`update` often (≥ 50 Hz of simulated time); the position loop runs at
     ``position_rate_hz``.
     """
 
@@ -148,6 +148,11 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
         self.params.on_change(self._param_changed)
         self.counters = {"arm_refused": 0, "mode_refused": 0, "offboard_losses": 0, "pos_control_invalid": 0,
                          "mode_fallbacks": 0}
+
+    def set_estimate(self, estimate: LocalEstimate) -> None:
+        """Take the runtime's latest onboard estimate (NED, SI; see :class:`LocalEstimate`), which the
+        modes, checks and the position loop read until the next one."""
+        self.estimate = estimate
 
     # ------------------------------------------------------------------ parameters
     def _param_changed(self, name: str, value: float) -> None:
