@@ -91,16 +91,12 @@ class TelemetryBuilders:
 
     def _battery(self) -> tuple[float, float, int]:
         state = self.vehicle.state
-        volts = float(getattr(state, "battery_voltage_V", 0.0))
-        amps = float(getattr(state, "battery_current_A", 0.0))
+        volts = float(state.battery_voltage_V)   # V, under load
+        amps = float(state.battery_current_A)    # A
         now = self.now
         self._consumed_mAh += max(now - self._last_battery_t, 0.0) * amps / 3.6
         self._last_battery_t = now
-        remaining = getattr(state, "battery_remaining", None)
-        if remaining is None:
-            params = getattr(self.vehicle, "params", None)
-            capacity = getattr(params, "battery_capacity_mAh", None) or getattr(params, "capacity_mAh", None)
-            remaining = 1.0 - self._consumed_mAh / capacity if capacity else -1.0
+        remaining = state.battery_remaining      # state of charge 0..1
         pct = -1 if remaining < 0 else int(round(min(max(remaining, 0.0), 1.0) * 100))
         return volts, amps, pct
 

@@ -179,10 +179,7 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
             return None
         if not name.startswith("MC_"):
             return None
-        setter = getattr(self.vehicle, "set_param", None)
-        if not callable(setter):
-            return "the vehicle's controller has no such parameter"
-        return None if setter(name, value) else "refused by the vehicle's attitude controller"
+        return None if self.vehicle.set_param(name, value) else "refused by the vehicle's attitude controller"
 
     # ------------------------------------------------------------------ events
     def _event(self, severity: int, text: str) -> None:

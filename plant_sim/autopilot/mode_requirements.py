@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from plant_sim.autopilot.flight_modes import NAN, POSITION_MODES, SEV_INFO, FlightMode
+from plant_sim.autopilot.flight_modes import POSITION_MODES, SEV_INFO, FlightMode
 from plant_sim.autopilot.navigator import GlobalOrigin
 
 
@@ -81,12 +81,11 @@ class ModeRequirements:
         state = self.vehicle.state
         if not self.landed:
             reasons.append("vehicle not landed")
-        v_ref = getattr(getattr(self.vehicle, "params", None), "v_ref_V", None)
-        volts = float(getattr(state, "battery_voltage_V", NAN))
-        if v_ref and math.isfinite(volts) and volts < 0.7 * v_ref:
+        v_ref = self.vehicle.params.v_ref_V      # V, the rotor data's reference voltage (> 0)
+        volts = float(state.battery_voltage_V)   # V, under load
+        if math.isfinite(volts) and volts < 0.7 * v_ref:
             reasons.append("battery critically low")
-        q = getattr(state, "q_wxyz", (1.0, 0.0, 0.0, 0.0))
-        w, x, y, z = (float(c) for c in q)
+        w, x, y, z = (float(c) for c in state.q_wxyz)   # body FRD → NED
         cos_tilt = 1.0 - 2.0 * (x * x + y * y)
         if cos_tilt < math.cos(math.radians(30.0)):
             reasons.append("vehicle not level")

@@ -93,8 +93,8 @@ class PositionLoop:
         self.position_control.set_limits(tilt_max_rad=tilt, vel_max_up=min(speed_up, p["MPC_Z_VEL_MAX_UP"]),
                                          thrust_min=self.position_control.params.thrust_min if flying else 0.0)
         state_yaw = yaw_of(est.q_wxyz)
-        acc = getattr(self.vehicle.state, "accel_ned", None)
-        acceleration = (float(acc[0]), float(acc[1]), float(acc[2])) if acc is not None else None
+        acc = self.vehicle.state.accel_ned  # m/s², NED, gravity included (the IMU's, as PX4 fuses it)
+        acceleration = (float(acc[0]), float(acc[1]), float(acc[2]))
         out = self.position_control.update(
             dt, est.position_ned, est.velocity_ned, acceleration_ned=acceleration,
             position_sp=position_sp, velocity_sp=velocity_sp, acceleration_sp=acceleration_sp,
@@ -105,7 +105,7 @@ class PositionLoop:
         thrust = min(max(thrust, 0.0), 1.0)
         self._send_attitude(0, q, None, out.yawspeed_sp, thrust)
         # hover thrust estimator (PX4 fuses only while airborne)
-        if self.params.get_int("MPC_USE_HTE") and flying and not self.landed and acceleration is not None:
+        if self.params.get_int("MPC_USE_HTE") and flying and not self.landed:
             self.hover_estimator.predict(dt)
             # PX4 fuses (−a_z, −thrust_sp_z): vertical acceleration and thrust, both positive up
             status = self.hover_estimator.fuse_accel_z(-acceleration[2], -out.thrust_ned[2])
