@@ -70,8 +70,8 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
     ``vehicle`` is a :class:`plant_sim.vehicle.SimVehicle` (uses ``t``, ``state``, ``set_armed``,
     ``set_attitude_target``, ``set_rate_target``); ``estimate`` is the first onboard estimate, an
     immutable :class:`plant_sim.telemetry.LocalEstimate` (what LOCAL_POSITION_NED reports): the
-    runtime hands each new one over with :meth:`set_estimate`. Call :meth:`update` often (≥ 50 Hz of simulated time); the position loop runs at
-    ``position_rate_hz``.
+    runtime hands each new one over with :meth:`set_estimate`. Call :meth:`update` often (≥ 50 Hz of
+    simulated time); the position loop runs at ``position_rate_hz``.
     """
 
     def __init__(self, vehicle, params: ParamStore | None = None, estimate: LocalEstimate | None = None,

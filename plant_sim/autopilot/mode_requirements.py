@@ -81,7 +81,7 @@ class ModeRequirements:
         state = self.vehicle.state
         if not self.landed:
             reasons.append("vehicle not landed")
-        v_ref = self.vehicle.params.v_ref_V      # V, the rotor data's reference voltage (> 0)
+        v_ref = self.vehicle.params.v_ref_V      # V, the battery voltage max_thrust_N holds at (> 0)
         volts = float(state.battery_voltage_V)   # V, under load
         if math.isfinite(volts) and volts < 0.7 * v_ref:
             reasons.append("battery critically low")

@@ -93,7 +93,7 @@ class PositionLoop:
         self.position_control.set_limits(tilt_max_rad=tilt, vel_max_up=min(speed_up, p["MPC_Z_VEL_MAX_UP"]),
                                          thrust_min=self.position_control.params.thrust_min if flying else 0.0)
         state_yaw = yaw_of(est.q_wxyz)
-        acc = self.vehicle.state.accel_ned  # m/s², NED, gravity included (the IMU's, as PX4 fuses it)
+        acc = self.vehicle.state.accel_ned  # m/s², NED: the true total acceleration (stands in for the IMU's)
         acceleration = (float(acc[0]), float(acc[1]), float(acc[2]))
         out = self.position_control.update(
             dt, est.position_ned, est.velocity_ned, acceleration_ned=acceleration,
