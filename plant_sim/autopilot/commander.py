@@ -68,10 +68,10 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
     """Modes, arming, offboard and failsafes of the simulated PX4 (see module docstring).
 
     ``vehicle`` is a :class:`plant_sim.vehicle.SimVehicle` (uses ``t``, ``state``, ``set_armed``,
-    ``set_attitude_target``, ``set_rate_target``); ``estimate`` is the shared
-    :class:`plant_sim.telemetry.LocalEstimate` (what LOCAL_POSITION_NED reports). Call
-    :meth:`update` often (≥ 50 Hz of simulated time); the position loop runs at
-    ``position_rate_hz``.
+    ``set_attitude_target``, ``set_rate_target``); ``estimate`` is the first onboard estimate, an
+    immutable :class:`plant_sim.telemetry.LocalEstimate` (what LOCAL_POSITION_NED reports): the
+    runtime hands each new one over with :meth:`set_estimate`. Call :meth:`update` often (≥ 50 Hz of
+    simulated time); the position loop runs at ``position_rate_hz``.
     """
 
     def __init__(self, vehicle, params: ParamStore | None = None, estimate: LocalEstimate | None = None,
@@ -149,6 +149,11 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
         self.counters = {"arm_refused": 0, "mode_refused": 0, "offboard_losses": 0, "pos_control_invalid": 0,
                          "mode_fallbacks": 0}
 
+    def set_estimate(self, estimate: LocalEstimate) -> None:
+        """Take the runtime's latest onboard estimate (NED, SI; see :class:`LocalEstimate`), which the
+        modes, checks and the position loop read until the next one."""
+        self.estimate = estimate
+
     # ------------------------------------------------------------------ parameters
     def _param_changed(self, name: str, value: float) -> None:
         if name in ("COM_SPOOLUP_TIME", "MPC_TKO_RAMP_T", "MPC_Z_VEL_P_ACC"):
@@ -174,10 +179,7 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
             return None
         if not name.startswith("MC_"):
             return None
-        setter = getattr(self.vehicle, "set_param", None)
-        if not callable(setter):
-            return "the vehicle's controller has no such parameter"
-        return None if setter(name, value) else "refused by the vehicle's attitude controller"
+        return None if self.vehicle.set_param(name, value) else "refused by the vehicle's attitude controller"
 
     # ------------------------------------------------------------------ events
     def _event(self, severity: int, text: str) -> None:
