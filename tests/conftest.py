@@ -46,9 +46,11 @@ def _no_signing_key_leaks_between_tests():
 def pytest_collection_modifyitems(config, items):
     """End-to-end and conformance tests first (a stable sort: their own order is kept).
 
-    They are the long ones (real-time flights, real clients, a wheel install); with the suite spread
-    over workers (``pytest -n 2``, the README's command), starting them first keeps one long test
-    from running alone at the end while the other worker is idle."""
+    They are the long ones (real-time flights, real clients, a wheel install), mostly waiting on the
+    wall clock. The README's command spreads the suite over two workers with ``--dist worksteal``:
+    each worker starts on its half of this order and an idle worker takes over half of the other's
+    remaining tests, so the long ones start first and overlap instead of running one after another
+    (plain ``--dist load`` hands out contiguous chunks and left them all on one worker)."""
     def slow_first(item) -> int:
         return 0 if (item.get_closest_marker("e2e") or item.get_closest_marker("conformance")) else 1
 
