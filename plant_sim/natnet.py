@@ -31,6 +31,8 @@ from typing import Iterable
 
 import numpy as np
 
+from plant_sim.udp import loopback_datagrams
+
 NAT_CONNECT, NAT_SERVERINFO, NAT_REQUEST, NAT_RESPONSE = 0, 1, 2, 3
 NAT_REQUEST_MODELDEF, NAT_MODELDEF, NAT_REQUEST_FRAMEOFDATA, NAT_FRAMEOFDATA = 4, 5, 6, 7
 NAT_MESSAGESTRING, NAT_DISCONNECT, NAT_KEEPALIVE = 8, 9, 10
@@ -113,16 +115,7 @@ class NatNetServer:
         """Answer every pending request (non-blocking); returns how many were handled."""
         handled = 0
         now = self._monotonic()
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                continue
-            if not addr[0].startswith("127."):
-                self.counters["refused_peers"] += 1
-                continue
+        for data, addr in loopback_datagrams(self.sock, 65535, self.counters):
             if len(data) < 4:
                 self.counters["bad_requests"] += 1
                 continue

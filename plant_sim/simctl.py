@@ -29,6 +29,7 @@ import socket
 from typing import Any
 
 from plant_sim.truthlog import truth_record
+from plant_sim.udp import loopback_datagrams
 
 _MAX = 65507
 
@@ -50,16 +51,7 @@ class SimControlServer:
 
     def poll(self) -> int:
         handled = 0
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(_MAX)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:
-                continue
-            if not addr[0].startswith("127."):
-                self.counters["refused_peers"] += 1
-                continue
+        for data, addr in loopback_datagrams(self.sock, _MAX, self.counters):
             reply = self.handle(data)
             try:
                 self.sock.sendto(json.dumps(reply, separators=(",", ":")).encode()[:_MAX], addr)

@@ -24,6 +24,24 @@ GCS_REMOTE_PORT = 14550
 _MAX_DATAGRAM = 65535
 
 
+def loopback_datagrams(sock: socket.socket, max_bytes: int, counters: dict[str, int]):
+    """Drain a non-blocking socket that serves loopback clients only: yield ``(data, addr)`` for each
+    datagram from a 127.x peer until the socket would block; a datagram from anywhere else is dropped
+    and counted in ``counters["refused_peers"]``; a transient socket error (e.g. an ICMP port
+    unreachable from an earlier reply) skips that read."""
+    while True:
+        try:
+            data, addr = sock.recvfrom(max_bytes)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            continue
+        if not addr[0].startswith("127."):
+            counters["refused_peers"] += 1
+            continue
+        yield data, addr
+
+
 class Datagram(bytes):
     """A received datagram that remembers its sender (``addr``), through any delay queue."""
 
