@@ -99,8 +99,9 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   input_model_section(load_runs(run_dirs[INPUT_MODELS] / "results.json")), ""]
     if "step_ma2022" in run_dirs:
         parts += ["## Step to (1, 1, 1) with constant disturbances (seed 004 Table 2), `step_ma2022`", "",
-                  "Seed 004's controllers (PPDSC, PPAISC) are not implemented here; its cascade PID is compared"
-                  " with `px4_cascade` and its ADRC with ours. Indices as defined in `gcs/trials/metrics.py`"
+                  "The station's own controllers on seed 004's step and vehicle: its cascade PID is compared with"
+                  " `px4_cascade` and its ADRC with ours. Seed 004's own laws (PPDSC, PPAISC, and its cascade PID"
+                  " and ADRC as that paper tuned them) are flown in its paper mode and in `seed002_004_step` below. Indices as defined in `gcs/trials/metrics.py`"
                   " (window: 12 s from the step). Expect ours to be slower: they keep seed 003's tuning"
                   " (tr95 = 3 s), while seed 004 tuned all four controllers by hand to settle in ≈ 4–5 s, and"
                   " ITAE weights late errors by t. The disturbances are seed 004 eq. (1)'s accelerations turned"
@@ -108,8 +109,9 @@ def build_document(run_dirs: dict[str, Path], *, seeds: int, command: str, wall_
                   "", step_section(load_runs(run_dirs["step_ma2022"] / "results.json")), ""]
     if "spiral_quad2kg" in run_dirs:
         parts += ["## Spiral with time-varying disturbances (seed 002 Table 1), `spiral_quad2kg`", "",
-                  "Seed 002's controllers are not implemented here; the rows give its published RMS errors for"
-                  " scale, next to what our controllers achieve on the same spiral and disturbances. Seed 002's"
+                  "The station's own controllers on seed 002's spiral and disturbances, next to the paper's"
+                  " published RMS errors for scale; seed 002's own law (`tsmc_gndob`) is flown in its paper mode"
+                  " and on `spiral_quad2kg_18in` below. Seed 002's"
                   " plant takes any torque; ours has rotors: " + yaw_authority_note("quad2kg", 0.3) +
                   " 'yaw turns' counts how far the heading wandered in the window.",
                   "", spiral_section(load_runs(run_dirs["spiral_quad2kg"] / "results.json")), ""]
