@@ -358,3 +358,15 @@ def test_a_controller_keeps_its_colour_across_trials(runs):
     b = colours_for(fake(["pi", "px4_cascade", "pi+att_eso", "pi_eso+att_eso"]))
     assert a["px4_cascade"] == b["px4_cascade"] and a["pi"] == b["pi"] == "#000000"
     assert len(set(b.values())) == 4          # variants get their own, unused colours
+
+
+def test_seed002_004_step_flies_the_onboard_attitude_halves_too():
+    """Issue 11: the reproduction's seed002_004_step adds the laws' attitude halves onboard, as the spiral does."""
+    from gcs.trials.loader import load_trial
+    from gcs.trials.reproduction.runs import SEED002_004_NEW, with_onboard_halves
+
+    cfg = with_onboard_halves(load_trial("step_ma2022").select(list(SEED002_004_NEW)))
+    onboard = {e.label: (e.name, e.attitude_controller) for e in cfg.entries if e.attitude_controller}
+    assert onboard == {"tsmc_gndob+onboard": ("tsmc_gndob", "tsmc_gndob"), "ppdsc+onboard": ("ppdsc", "dsc"),
+                       "ppaisc+onboard": ("ppaisc", "dsc")}
+    assert [e.label for e in cfg.entries][:len(SEED002_004_NEW)] == list(SEED002_004_NEW)

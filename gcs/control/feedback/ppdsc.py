@@ -13,23 +13,37 @@ The prescribed bounds (ρ0, ρ∞, l, δ) are not printed in seed 004: CHOICES i
 Time t of ρ(t) counts from the first update after ``reset`` (or from ``restart_at``).
 
 What the paper's saturation handling can and cannot do (checked term by term against eqs. 34–41):
-- ζ1 enters φ̄1 only, outside g1⁻¹ (eq. 40, as the V̇2 after eq. 43 needs: ė2 = −K2 e2 + g1 Kζ1 ζ1 + g1 ε1 + …);
-  e2 = x2d − x2 is not compensated by ζ1 and x̄2 / x2d are not bounded anywhere (eqs. 34–35): the only
+- Signs: with e2 = x2d − x2, ė2 = ẋ2d − g1 φ1 − d1 and φ1 = u_φ1 − z2 − e3, u_φ1 = φ̄1 − ϵ1, eq. 40 gives
+  ė2 = −K2 e2 + g1 Kζ1 ζ1 + g1 ϵ1 + g1 z2 + g1 e3 − d̃1, which is the bracket of V̇2 after eq. 43: ζ1 enters φ̄1
+  with a minus sign outside g1⁻¹ (here ``acc / g1 − Kζ1 ζ1``). g1 = (τ_f/m) R(ψ) makes φ1 = [Sφ, CφSθ] the
+  horizontal part of the unit thrust vector in the heading frame, |φ1| = sin(inclination); eq. 4 saturates
+  that vector radially at M_η = sin 15° (its direction is kept), and the thrust τ_f comes from the z channel
+  (eq. 63: g5 = CφCθ/m, the vertical loop met at the inclination flown). The limited command is therefore
+  the thrust direction, not an angle pair; the auxiliary system's input is ϵ1 = φ̄1 − u_φ1 (raw − limited).
+- e2 = x2d − x2 is not compensated by ζ1 and x̄2 / x2d are not bounded anywhere (eqs. 34–35): the only
   saturations in the design are eq. 4 (φ1) and eq. 5 (rotors).
 - eq. 41 is dissipative by construction: ζ1ᵀζ̇1 = −κ1|ζ1|² − |e2ᵀg1ε1| − ½|ε1|² + ζ1ᵀε1 ≤ −(κ1 − ½)|ζ1|²,
   so for κ1 = 5 |ζ1| cannot grow once |ζ1| ≥ δ1 (as printed, ζ̇1 = 0 below δ1 keeps ζ1 at 0; here ε1 is
   integrated below δ1, and |ζ1| stays below dt |ε1| ≈ 0.013 for |ε1| = 0.7 at 50 Hz): Kζ1 ζ1 moves φ̄1
   by < 0.007 against M_η = sin 15° = 0.26. ζ1 also builds up along ε1 ∥ φ̄1, and eq. 4 keeps only the direction of
-  φ̄1, so it could not turn the limited command even if it grew. With the limit active the law is PPDSC
-  with its horizontal command clipped: nothing feeds the clipping back into the position loop.
+  φ̄1, so it could not turn the limited command even if it grew (Remark 4: ζ1 makes φ̄1 "smaller and closed to
+  u_φ1", i.e. along itself). With the limit active the law is PPDSC with its horizontal command clipped:
+  nothing feeds the clipping back into the position loop. The paper's text supports no other reading, so
+  ``ppaisc`` stays the printed law.
 - On seed 002's spiral (quad2kg_18in) the zero-error feed-forward alone (ξ̈_d plus the true disturbance)
   needs more than 15° for 12–21 % of the spiral, up to 17° (measured on the rig's logs): the limit is
   active along the path, not only in a start transient as in seed 004's step. After cancelling eq. 71 the
-  limit leaves 0.12–0.38 m/s² in the first 5 s against the 0.6 m/s² the circle needs; a preview-optimal
-  point mass keeps the worst error at 1.29 m from rest (bench/spiral_tilt_bound.py). PPAISC instead
-  catches up the start lag with the whole budget (4.7 m/s at t = 2 s on the rig, where turning needs
-  v²/R = 1.5 m/s²), leaves the circle tangentially and loops out 8–12 m, on the rig and on the ideal
-  wrench plant alike: the law's, not the vehicle's.
+  limit leaves 0.12–0.38 m/s² in the first 5 s against the 0.6 m/s² the circle needs (at the entry 0.33 N
+  of 7.13 N). The entry itself is not the obstacle: the reference steps to 3 m/s along +x while eq. 71's
+  (4, 5.5) N switches on, and its push along the path lets a limited vehicle catch the step up in 0.93 s
+  while following the turn (1.40 m of lag). A preview-optimal point mass keeps the worst error at 1.29 m
+  from rest, a causal receding-horizon plan (reference known ahead, disturbance frozen at its present value)
+  1.6–2.9 m with a 4–8 s horizon (bench/spiral_tilt_bound.py). PPAISC instead catches up the start lag
+  with the whole budget (4.7 m/s at t = 2 s on the rig, where turning needs v²/R = 1.5 m/s²), leaves the
+  circle tangentially and loops out 8–12 m, on the rig and on the ideal wrench plant alike: the law's, not
+  the vehicle's. Feedback laws without a plan do no better under the same limit (measured, seed 1: PX4's
+  cascade with MPC_TILTMAX_AIR = 15° MaxAE_y 7.8 m, ``pi`` with max_tilt_deg = 15 10.5 m, both fly away;
+  cancelling the disturbance first inside the same budget 15.4 m); the rows keep the printed law.
 """
 
 from __future__ import annotations

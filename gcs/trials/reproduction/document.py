@@ -145,5 +145,34 @@ def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
                   " `plant-sim serve --attitude-controller`; `hover_wind_onboard` is hover_wind on quad2kg_18in)."
                   " `spiral_quad2kg_18in` flies"
                   " seed 002's spiral on `quad2kg_18in` (18\" props, c = 0.032 m: ≈ 0.8 N·m of yaw against the"
-                  " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), ""]
+                  " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), "", SEED002_004_RIG_NOTES, ""]
     return parts
+
+
+#: Why the spiral's fly-aways happen (issue 11; measured on seed 1, `python bench/spiral_tilt_bound.py`).
+SEED002_004_RIG_NOTES = "\n".join([
+    "Where a spiral row flies away, measured:",
+    "",
+    "- `ppaisc` (both rows) is seed 004's law as printed (eqs. 34–41 checked term by term, module docstring of"
+    " `gcs/control/feedback/ppdsc.py`): eq. 4 clips the thrust direction radially at sin 15°, and the auxiliary"
+    " system ζ1 (eq. 41, input ϵ1 = raw − limited command) is dissipative and points along the clipped command,"
+    " so it cannot act; nothing tells the position loop that it is limited. The vehicle could do better within"
+    " the same 15°: at the entry the reference steps to 3 m/s while eq. 71's (4, 5.5) N switches on, 0.33 N of"
+    " the 7.13 N horizontal budget is left after cancelling it, but the disturbance pushes along the path, so the"
+    " step can be caught up in 0.93 s (1.40 m of lag); a point mass with full preview keeps the worst error at"
+    " 1.29 m, a causal receding-horizon plan (reference known ahead, disturbance frozen at its present value)"
+    " with a 4–8 s horizon at 1.6–2.9 m. PPAISC spends the budget catching up (4.7 m/s at t = 2 s) and leaves the circle along its"
+    " tangent. Feedback laws without a plan fly away under the same limit too (PX4's cascade with"
+    " MPC_TILTMAX_AIR = 15°: MaxAE_y 7.8 m, `pi` at 15°: 10.5 m). The rows keep the printed law.",
+    "- `ppdsc+onboard`: the station's commands are the PX4-loop row's (the same 45° tilt limit and 0.3 horizontal"
+    " margin; the first command after the entry is 38–45° at twice the hover thrust in both). The difference is"
+    " onboard: seed 004's DSC attitude loop (K3 = 20 as printed) follows the 50 Hz setpoint steps with torque"
+    " spikes that drive the rotors from 0.4 to 14 N, the mixer gives up yaw first, and eq. 71's 0.3–0.6 N·m yaw"
+    " torque turns the heading (36° at 1 s, 150° at 1.8 s); the station's observer reads the mis-pointed thrust"
+    " as a disturbance (F̂_z 30 N against 7 N), the collective saturates and the vehicle spins away. Without the"
+    " yaw torque (force and roll/pitch torque kept) the row flies 3/3 (RMS 12.0 / 6.7 / 5.2 cm); a 30° tilt limit, a 0.7"
+    " thrust cap, the paper input model or PX4's yaw-weighted attitude error alone do not help; the attitude pole"
+    " K3 = 0.25/τ_esc = 5 1/s (the onboard TSMC's rule for the 50 ms ESC lag) flies 3/3 (RMS 15.8 / 14.8 /"
+    " 1.7 cm) but costs hover_wind_onboard (MaxAE_y 13.8 → 29.5 cm, seed 1): a change to the onboard half, not"
+    " made here.",
+])

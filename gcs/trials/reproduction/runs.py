@@ -33,6 +33,21 @@ SENSITIVITY_PX4_GAINS = "hover_wind_px4gains"
 SEED002_004_PAPER_TRIALS = ("spiral_seed002_paper", "step_seed004_paper")
 SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in", "hover_wind_onboard")
 SEED002_004_NEW = ("tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc")
+#: The laws' attitude halves onboard, as the spiral's and hover_wind_onboard's [[run]] entries:
+#: (label, station controller, onboard attitude_controller).
+SEED002_004_ONBOARD = (("tsmc_gndob+onboard", "tsmc_gndob", "tsmc_gndob"), ("ppdsc+onboard", "ppdsc", "dsc"),
+                       ("ppaisc+onboard", "ppaisc", "dsc"))
+
+
+def with_onboard_halves(cfg: TrialConfig) -> TrialConfig:
+    """``cfg`` with the SEED002_004_ONBOARD runs added after its entries."""
+    import dataclasses
+
+    from gcs.trials.schema import ControllerEntry
+
+    extra = tuple(ControllerEntry(label, name, {}, source="run", attitude_controller=att)
+                  for label, name, att in SEED002_004_ONBOARD)
+    return dataclasses.replace(cfg, entries=cfg.entries + extra)
 
 
 def fan_ramp_variant(cfg: TrialConfig, ramp_tau_s: float) -> TrialConfig:
@@ -130,8 +145,8 @@ def run_seed002_004(out_root: Path, seeds: int = 1, jobs: int | None = None,
     rig = [(t, configs[t]) for t in SEED002_004_RIG_TRIALS]
     rig.append(("seed002_004_hover_wind", dataclasses.replace(configs["hover_wind"], name="hover_wind (seeds 002/004)")
                 .select(list(SEED002_004_NEW))))
-    rig.append(("seed002_004_step", dataclasses.replace(configs["step_ma2022"], name="step_ma2022 (seeds 002/004)")
-                .select(list(SEED002_004_NEW))))
+    rig.append(("seed002_004_step", with_onboard_halves(
+        dataclasses.replace(configs["step_ma2022"], name="step_ma2022 (seeds 002/004)").select(list(SEED002_004_NEW)))))
     for name, cfg in rig:
         check_controllers(cfg)
         out = out_root / name
