@@ -166,13 +166,15 @@ SEED002_004_RIG_NOTES = "\n".join([
     " MPC_TILTMAX_AIR = 15°: MaxAE_y 7.8 m, `pi` at 15°: 10.5 m). The rows keep the printed law.",
     "- `ppdsc+onboard`: the station's commands are the PX4-loop row's (the same 45° tilt limit and 0.3 horizontal"
     " margin; the first command after the entry is 38–45° at twice the hover thrust in both). The difference is"
-    " onboard: seed 004's DSC attitude loop (K3 = 20 as printed) follows the 50 Hz setpoint steps with torque"
-    " spikes that drive the rotors from 0.4 to 14 N, the mixer gives up yaw first, and eq. 71's 0.3–0.6 N·m yaw"
+    " onboard: seed 004's DSC attitude loop (K3 = 20 as printed) differentiates the 50 Hz setpoint staircase"
+    " (eq. 50's ẋ4d: a step Δe gives a torque pulse ≈ 0.67 J K3 Δe / τ, 2.3 N·m per degree), the pulses drive the"
+    " rotors from 0.4 to 14 N, the mixer gives up yaw first, and eq. 71's 0.3–0.6 N·m yaw"
     " torque turns the heading (36° at 1 s, 150° at 1.8 s); the station's observer reads the mis-pointed thrust"
     " as a disturbance (F̂_z 30 N against 7 N), the collective saturates and the vehicle spins away. Without the"
     " yaw torque (force and roll/pitch torque kept) the row flies 3/3 (RMS 12.0 / 6.7 / 5.2 cm); a 30° tilt limit, a 0.7"
     " thrust cap, the paper input model or PX4's yaw-weighted attitude error alone do not help; the attitude pole"
     " K3 = 0.25/τ_esc = 5 1/s (the onboard TSMC's rule for the 50 ms ESC lag) flies 3/3 (RMS 15.8 / 14.8 /"
-    " 1.7 cm) but costs hover_wind_onboard (MaxAE_y 13.8 → 29.5 cm, seed 1): a change to the onboard half, not"
-    " made here.",
+    " 1.7 cm), and so does K3 = 20 with ẋ4d taken analytically (−K3 ω for the held setpoint: RMS 12.9 / 9.8 /"
+    " 3.1 cm, seed 1); both cost hover_wind_onboard's fans-off transient (MaxAE_y 13.8 → 29.5 cm, seed 1): a"
+    " change to the onboard half, not made here.",
 ])
