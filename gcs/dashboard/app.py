@@ -167,6 +167,8 @@ class DashboardApp(App[int]):
                 and hover_alt_m > 0):
             raise ValueError(f"hover_alt_m must be a positive altitude in m (got {hover_alt_m!r})")
         self.station = station
+        # a runner's ``running`` flag (RealtimeRunner), probed once: a bare station or a replay has none
+        self._handle_has_loop_flag = hasattr(station, "running")
         self.refresh_hz = max(float(refresh_hz), MIN_REFRESH_HZ)
         self.hover_alt_m = float(hover_alt_m)
         self.controllers = tuple(controllers) if controllers else known_controller_names()
@@ -267,7 +269,7 @@ class DashboardApp(App[int]):
     def _check_loop_alive(self) -> None:
         """Say so, loudly and once, if the handle's 50 Hz loop thread has stopped (a runner's
         ``running`` flag); the link panel will show LINK LOST soon after, as nothing is read."""
-        running = getattr(self.station, "running", None)
+        running = self.station.running if self._handle_has_loop_flag else None
         if running is False and not self._quitting and not self._loop_stopped_reported:
             self._loop_stopped_reported = True
             self.log_event(Event(self._ui_event_t, 1, "ui", "the 50 Hz ground-station loop has stopped"))
@@ -313,7 +315,7 @@ class DashboardApp(App[int]):
         self._show("link-panel", fmt.link_text(snap.link, extra=snap.extra))
         self._widget("link-panel").set_class(snap.link.link_lost, "lost")
         self._show("vehicle-panel", fmt.vehicle_text(snap))
-        state = getattr(snap, "sim_fans_state", None)
+        state = snap.sim_fans_state
         self._show("wind-panel", fmt.wind_text(snap.sim_wind_ned, snap.sim_fans_on, "" if state is None else state))
         self._show("recording-panel", fmt.recording_text(snap.tlog_path))
         self._widget("recording-panel").set_class(bool(snap.tlog_path), "recording")
@@ -413,7 +415,7 @@ class DashboardApp(App[int]):
 
     def action_toggle_fans(self) -> None:
         snap = self.latest
-        state = getattr(snap, "sim_fans_state", None) if snap is not None else None
+        state = snap.sim_fans_state if snap is not None else None
         if state == "none" or (snap is not None and state is None and snap.sim_wind_ned is None
                                and snap.sim_fans_on is None):
             why = ("the sim has no fans: its wind has no fan schedule" if state == "none"

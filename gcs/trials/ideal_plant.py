@@ -30,6 +30,7 @@ import json
 import math
 import sys
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -233,7 +234,8 @@ def make_attitude(trial: IdealTrial, controller: str):
                                  spec.get("switching_gain", 0.0))
         ndob = GeneralizedNdob(J, spec.get("lambda3", 10.0), spec.get("lambda4", 2.0), spec.get("rho2", 0.7))
         ctl = TsmcAttitudeController(J, surf, ndob)
-        return _Adapter(lambda q, w, qd, T, dt: (ctl.update(q, w, qd, dt), T, None), ctl)
+        return _Adapter(lambda q, w, qd, T, dt: (ctl.update(q, w, qd, dt), T, None),
+                        lambda J: np.asarray(ctl.torque_estimate))          # N·m
     if law in ("dsc", "dsc_saturated"):
         from plant_sim.autopilot.dsc_attitude import DscAttitudeController
         v = trial.vehicle
@@ -242,24 +244,25 @@ def make_attitude(trial: IdealTrial, controller: str):
                                     arm_m=v.get("arm_m", 0.165), torque_coeff=v.get("torque_coeff", 0.0046),
                                     rotor_min_N=v.get("rotor_min_N", 0.06), rotor_max_N=v.get("rotor_max_N", 6.1049),
                                     k_zeta2=spec.get("k_zeta2", 0.5), kappa2=spec.get("kappa2", 20.0))
-        return _Adapter(ctl.update, ctl)
+        return _Adapter(ctl.update, lambda J: np.asarray(ctl.d_hat) * np.asarray(J))  # rad/s² → N·m
     if law == "pd":
         ctl = PdAttitude(J, spec.get("kp", 6.0), spec.get("kd", 25.0), spec.get("ki", 50.0))
-        return _Adapter(ctl.update, ctl)
+        return _Adapter(ctl.update, None)   # no torque observer
     raise ConfigError(trial.path, f"attitude.{controller}.law", f"unknown law {law!r}")
 
 
 class _Adapter:
-    def __init__(self, fn, obj) -> None:
-        self.fn, self.obj = fn, obj
+    """An onboard attitude law in the ideal plant's loop: ``fn(q, w, q_d, T, dt) -> (tau, T, rotors)``
+    and the law's torque estimate in N·m, chosen once by :func:`make_attitude` for the law at hand
+    (``estimate(J)``; None: the law has no torque observer), so the per-step read is a direct call."""
+
+    def __init__(self, fn, estimate: Callable[[np.ndarray], np.ndarray] | None) -> None:
+        self.fn = fn
+        self._estimate = estimate
 
     def torque_estimate(self, J) -> np.ndarray | None:
-        o = self.obj
-        if hasattr(o, "torque_estimate"):
-            return np.asarray(o.torque_estimate)          # N·m
-        if hasattr(o, "d_hat"):
-            return np.asarray(o.d_hat) * np.asarray(J)    # rad/s² → N·m
-        return None
+        """The law's torque-disturbance estimate now, N·m (body FRD), or None."""
+        return self._estimate(J) if self._estimate is not None else None
 
 
 # ---------------------------------------------------------------- run + score
