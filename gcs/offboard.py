@@ -38,15 +38,19 @@ from collections.abc import Callable
 
 from gcs.link.commands import MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, CommandHandle
 from gcs.link.state import MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED, PX4_MODE_REQUEST
+from gcs.offboard_failsafe import TICK_HANDLERS as FAILSAFE_TICKS
 from gcs.offboard_failsafe import Failsafes
+from gcs.offboard_flight import TICK_HANDLERS as FLIGHT_TICKS
 from gcs.offboard_flight import FlightStates
+from gcs.offboard_ground import TICK_HANDLERS as GROUND_TICKS
 from gcs.offboard_ground import GroundSequence
+from gcs.offboard_landing import TICK_HANDLERS as LANDING_TICKS
 from gcs.offboard_landing import Landing
 from gcs.offboard_requests import SessionRequests
 from gcs.offboard_types import (  # noqa: F401  (re-exported: the session's vocabulary)
     AIRBORNE_STATES, ARMED, ARMING, CONTROL_STATES, DISARMED, DISARMING, ENTERING_OFFBOARD, FAILED, HOLD, HOVER, IDLE,
     KILLED, LANDED, LANDING, PREFLIGHT, PX4_LANDING, SEV_CRITICAL, SEV_ERROR, SEV_INFO, SEV_NOTICE, SEV_WARNING,
-    STREAMING, TAKEOFF, TELEMETRY_LOST, ControlHooks, Reference, ReferencePoint, SessionConfig, Vec3)
+    STATES, STREAMING, TAKEOFF, TELEMETRY_LOST, ControlHooks, Reference, ReferencePoint, SessionConfig, Vec3)
 from gcs.preflight import GlobalOrigin, preflight_problems
 from gcs.trajectory import ConstantSpeedDescent, MinimumJerkSegment  # noqa: F401  (re-exported)
 
@@ -171,26 +175,18 @@ class OffboardSession(SessionRequests, GroundSequence, FlightStates, Failsafes, 
         self.output = "none"
 
 
-#: state → its handler (the state machine ticks at 50 Hz: one dict lookup and a direct call)
+#: state → its handler (the state machine ticks at 50 Hz: one dict lookup and a direct call); each part
+#: lists the states it handles
 _TICK_METHOD: dict[str, Callable[[OffboardSession, float], None]] = {
     IDLE: OffboardSession._tick_idle,
-    PREFLIGHT: OffboardSession._tick_preflight,
-    STREAMING: OffboardSession._tick_streaming,
-    ARMING: OffboardSession._tick_arming,
-    ARMED: OffboardSession._tick_armed,
-    ENTERING_OFFBOARD: OffboardSession._tick_entering_offboard,
-    TAKEOFF: OffboardSession._tick_takeoff,
-    HOVER: OffboardSession._tick_hover,
-    LANDING: OffboardSession._tick_landing,
-    PX4_LANDING: OffboardSession._tick_px4_landing,
-    DISARMING: OffboardSession._tick_disarming,
     LANDED: OffboardSession._tick_landed,
-    HOLD: OffboardSession._tick_hold,
-    TELEMETRY_LOST: OffboardSession._tick_telemetry_lost,
-    KILLED: OffboardSession._tick_killed,
     DISARMED: OffboardSession._tick_disarmed,
     FAILED: OffboardSession._tick_failed,
+    **GROUND_TICKS, **FLIGHT_TICKS, **FAILSAFE_TICKS, **LANDING_TICKS,
 }
+if set(_TICK_METHOD) != set(STATES) or len(_TICK_METHOD) != 4 + sum(map(len, (
+        GROUND_TICKS, FLIGHT_TICKS, FAILSAFE_TICKS, LANDING_TICKS))):  # a state without, or with two, handlers
+    raise RuntimeError(f"offboard session: states and handlers differ: {sorted(set(STATES) ^ set(_TICK_METHOD))}")
 
 __all__ = ["OffboardSession", "SessionConfig", "Reference", "ReferencePoint", "MinimumJerkSegment", "ControlHooks",
            "CONTROL_STATES", "AIRBORNE_STATES", "ConstantSpeedDescent", "preflight_problems"]

@@ -15,6 +15,8 @@ Frames/units: NED, metres, seconds (station clock); altitude = −z.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from gcs.offboard_types import (AIRBORNE_STATES, ARMED, ARMING, CONTROL_STATES, DISARMED, DISARMING,
                                 ENTERING_OFFBOARD, HOLD, LANDED, PREFLIGHT, SEV_CRITICAL, SEV_NOTICE, SEV_WARNING,
                                 STREAMING, TELEMETRY_LOST)
@@ -118,3 +120,10 @@ class Failsafes:
             self.output = "none"
         else:
             self.output = "control"
+
+
+#: the states this module handles → their handler (merged into gcs.offboard's state → handler table)
+TICK_HANDLERS: dict[str, Callable[[Failsafes, float], None]] = {
+    TELEMETRY_LOST: Failsafes._tick_telemetry_lost,
+    HOLD: Failsafes._tick_hold,
+}

@@ -12,9 +12,10 @@ Frames/units: NED, metres, seconds (station clock); altitude = −z; yaw in radi
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from gcs.offboard_types import (ARMED, ARMING, CONTROL_STATES, ENTERING_OFFBOARD, HOVER, PREFLIGHT, SEV_WARNING,
-                                STREAMING, Reference)
+                                STREAMING, TAKEOFF, Reference)
 from gcs.trajectory import MinimumJerkSegment
 
 
@@ -76,3 +77,10 @@ class FlightStates:
         if not self._check_telemetry(now) or not self._check_offboard_kept(now):
             return
         self.reference = self._reference_now(now)
+
+
+#: the states this module handles → their handler (merged into gcs.offboard's state → handler table)
+TICK_HANDLERS: dict[str, Callable[[FlightStates, float], None]] = {
+    TAKEOFF: FlightStates._tick_takeoff,
+    HOVER: FlightStates._tick_hover,
+}

@@ -14,7 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from gcs.link.commands import MAV_CMD_COMPONENT_ARM_DISARM, CommandHandle, CommandResult
-from gcs.offboard_types import ARMED, ARMING, ENTERING_OFFBOARD, SEV_INFO, SEV_NOTICE, STREAMING, TAKEOFF
+from gcs.offboard_types import (ARMED, ARMING, ENTERING_OFFBOARD, PREFLIGHT, SEV_INFO, SEV_NOTICE, STREAMING,
+                                TAKEOFF)
 
 
 class GroundSequence:
@@ -110,3 +111,13 @@ class GroundSequence:
         self._event(SEV_NOTICE, f"{what} {reason}; retrying")
         self._pending = None
         self._retry_at = now + self.config.retry_interval_s
+
+
+#: the states this module handles → their handler (merged into gcs.offboard's state → handler table)
+TICK_HANDLERS: dict[str, Callable[[GroundSequence, float], None]] = {
+    PREFLIGHT: GroundSequence._tick_preflight,
+    STREAMING: GroundSequence._tick_streaming,
+    ARMING: GroundSequence._tick_arming,
+    ARMED: GroundSequence._tick_armed,
+    ENTERING_OFFBOARD: GroundSequence._tick_entering_offboard,
+}

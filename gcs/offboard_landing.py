@@ -12,8 +12,10 @@ Frames/units: NED, metres, seconds (station clock); altitude = −z.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from gcs.link.commands import FORCE_DISARM_MAGIC, MAV_CMD_COMPONENT_ARM_DISARM
-from gcs.offboard_types import DISARMING, LANDED, SEV_ERROR
+from gcs.offboard_types import DISARMING, KILLED, LANDED, LANDING, PX4_LANDING, SEV_ERROR
 from gcs.trajectory import ConstantSpeedDescent
 
 
@@ -89,3 +91,12 @@ class Landing:
                 self.vehicle.armed = False
             else:  # never give up on a kill: resend until the vehicle confirms
                 self._pending = self.link.command(MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_DISARM_MAGIC)
+
+
+#: the states this module handles → their handler (merged into gcs.offboard's state → handler table)
+TICK_HANDLERS: dict[str, Callable[[Landing, float], None]] = {
+    LANDING: Landing._tick_landing,
+    PX4_LANDING: Landing._tick_px4_landing,
+    DISARMING: Landing._tick_disarming,
+    KILLED: Landing._tick_killed,
+}

@@ -136,7 +136,8 @@ class SessionRequests:
             self.output = "none"
             return "nothing"
         alt = self.altitude_m()
-        if self.state in (PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, DISARMING) and (alt or 0.0) < self.config.low_alt_m:
+        if self.state in (PREFLIGHT, STREAMING, ARMING, ARMED, ENTERING_OFFBOARD, DISARMING) \
+                and (alt or 0.0) < self.config.low_alt_m:
             self._enter(DISARMING, now, "shutdown: disarming on the ground")
             return "disarm"
         if alt is not None and alt < self.config.low_alt_m:

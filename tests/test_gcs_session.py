@@ -394,3 +394,14 @@ def test_arming_while_the_vehicle_is_still_disarming_is_refused_with_an_event():
     assert rig.session.state == "DISARMING"
     assert any("arming refused: the vehicle is still disarming" in e.text for e in rig.station.events)
     assert rig.run_until(lambda: rig.session.state == "LANDED", 10.0), rig.states
+
+
+def test_every_state_has_a_handler():
+    """The session's parts each list the states they handle; together they cover every state once."""
+    from gcs.offboard_types import STATES
+
+    rig = Rig()
+    session = rig.session
+    for state in STATES:
+        session.state = state
+        session.update(rig.t)   # no KeyError: every state is dispatched to a handler
