@@ -83,7 +83,6 @@ class OffboardSession(SessionRequests, GroundSequence, FlightStates, Failsafes, 
         self._lost_since: float | None = None
         self._state_before_loss = HOVER
         self._mode_seen = False
-        self._landing_requested = False
         self._yaw = 0.0
         self._origin = GlobalOrigin(self.config.global_origin)
 

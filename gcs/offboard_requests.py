@@ -62,7 +62,6 @@ class SessionRequests:
         if not self._ground_request_allowed("take-off", now):
             return
         self._goal = "fly"
-        self._landing_requested = False
         if self.state in (IDLE, LANDED, FAILED, DISARMED) or (self.state == KILLED and not self.vehicle.armed):
             self.failure = None
             self._new_flight()
