@@ -3,7 +3,9 @@ mc_att_control + mc_rate_control), selected by the vehicle file's ``[autopilot] 
 
 - ``"px4"`` (default): the PX4-like attitude + rate control of the numba kernel;
 - ``"tsmc_gndob"``: seed 002's rotational loop (plant_sim.autopilot.tsmc_attitude, gains as printed,
-  β3 from the α3 reaching rate as in configs/trials/spiral_seed002_paper.toml);
+  β3 from the paper trial's 20 1/s reaching rate as in configs/trials/spiral_seed002_paper.toml, at most
+  the rate whose demand for a 45° attitude error (MPC_TILTMAX_AIR) the rotors can deliver:
+  ``tsmc_authority_rate``; 10.5 1/s on mk_quad, 3.5 1/s on quad2kg_18in, whose J is 7× larger);
 - ``"dsc"``: seed 004's rotational DSC + ESO (plant_sim.autopilot.dsc_attitude; the kernel's mixer does
   the rotor saturation, with PX4's airmode/yaw handling, not eq. 64–65's ζ2).
 
@@ -11,26 +13,162 @@ Implementation and cost: the law is Python, run by ``Vehicle.advance`` every 1/a
 (250 Hz default) on the true attitude and gyro (no IMU/EKF model on this path), and hands the kernel a
 body torque (MODE_TORQUE), which the kernel mixes; the kernel is called once per period instead of
 once per advance, so a fast trial runs a few times slower with a custom law.
+
+The ESC lag (lag compensation, as a custom PX4 module would need it). Both papers' laws assume the
+commanded torque acts at once; on a rig the rotor thrusts follow the command through the ESCs'
+first-order lag τ_esc (``[rotors] esc_tau_up_s/esc_tau_down_s``). Linearized about hover, each law is a
+PD on the attitude error (τ/J = −C(s) θ, C below), and a PD through a first-order lag τ keeps 45° of
+phase margin only below ω ≈ 1/τ: measured on mk_quad (τ_esc = 0.1 s) the DSC half as printed has a
+phase margin of 11° (GM 7.8 dB) at 14.5 rad/s and rings at 1.7 Hz after a 10° roll step, then flips
+after lift-off; the TSMC half with the paper trial's 20 1/s reaching rate oscillates at 3 Hz (40° peak
+to peak). The rule (``lag_compensation_gain``): the law is kept as printed and the rotor torque it sees
+is made fast enough for it. The measured rotor torque τ_m (rotor thrusts: the ESC telemetry the
+laws' observers already take) is fed back, τ_cmd = τ_m + G (τ_law − τ_m), so that τ_m follows τ_law
+with time constant T_a; T_a is the largest actuator time constant with which the law's own
+linearization keeps the margins this project's autotune demands of PX4's loop (PM ≥ 45°, GM ≥ 6 dB,
+plant_sim.autopilot.autotune), and G follows from τ_esc and the law's period h exactly (discrete
+first-order step: 1 − e^(−h/T_a) = G (1 − e^(−h/τ_esc))). No gain is typed per vehicle: G is computed
+from the vehicle file's τ_esc and the law's printed gains; with τ_esc → 0 it is 1 (no compensation).
+The mixer's saturation bounds what the ESCs can do; the feedback holds no state, so nothing winds up.
+Computed: G = 5.2 (TSMC, T_a 17.7 ms) and 5.1 (DSC, T_a 17.9 ms) on mk_quad; 1.5 and 2.6 on quad2kg_18in
+(τ_esc 50 ms). With it a 10° roll step on mk_quad reaches 63 % in 0.14 s (TSMC) / 0.13 s (DSC) without
+overshoot (PX4's loop: 0.10 s, 7 % overshoot; tests/test_onboard_attitude_lag.py). Paper mode
+(gcs/trials/ideal_plant.py) builds the laws itself on a plant without lag: none of this applies there.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
 
+TransferFunction = Callable[[np.ndarray], np.ndarray]
+
+
+def dsc_linearization(k3: float, k4: float, tau_filter_s: float) -> TransferFunction:
+    """Seed 004's rotational DSC (eqs. 49–55, g2 = I) about q_e = 1 on one axis: τ/J = −C(s) θ (θ rad,
+    τ N·m, J kg·m²): x4d = −K3 θ / (τ_f s + 1), τ/J = K4 (x4d − s θ) + s x4d (the ESO on the measured
+    torque sees no disturbance in the linear model)."""
+    def C(s: np.ndarray) -> np.ndarray:
+        f = 1.0 / (tau_filter_s * s + 1.0)
+        return k3 * k4 * f + k4 * s + k3 * s * f
+    return C
+
+
+def tsmc_linearization(alpha: float, alpha_frac: float, p: int, q: int, rate: float,
+                       floor: float) -> TransferFunction:
+    """Seed 002's rotational TSMC (eqs. 54–56) about q_e = 1 on one axis: τ/J = −C(s) θ, with
+    ρ = θ/2 and ρ̈* = −(α3 + α4 (p/q) |ρ|^((p−q)/q)) ρ̇ − rate · s2 (eq. 55, F2(s2) ≈ −rate · s2 near 0).
+    The fractional terms are taken at |ρ| = the law's singular floor, their largest gain (the worst case)."""
+    frac = alpha_frac * floor ** ((p - q) / q)          # α4 sig^(p/q)(ρ)/ρ at the floor (eq. 54)
+    kd = alpha + (p / q) * frac + rate                  # ρ̇ gain of eq. 55
+    kp = rate * (alpha + frac)                          # ρ gain of eq. 55 (through s2 of eq. 54)
+
+    def C(s: np.ndarray) -> np.ndarray:
+        return kd * s + kp
+    return C
+
+
+_W = np.logspace(-2.0, 4.0, 6000)   # rad/s, the margin evaluation grid
+
+
+def loop_margins(C: TransferFunction, actuator_tau_s: float, delay_s: float) -> tuple[float, float, float]:
+    """(crossover rad/s, phase margin deg, gain margin dB) of L = C(s) e^(−s d) / (s² (T s + 1)): the law's
+    attitude loop on a rigid axis through a first-order actuator T and a pure delay d (s)."""
+    s = 1j * _W
+    L = C(s) * np.exp(-s * delay_s) / (s * s * (actuator_tau_s * s + 1.0))
+    mag = np.abs(L)
+    # the phase term by term (no unwrapping): C is a PD/lead, within ±90°; the double integrator −180°
+    phase = np.degrees(np.angle(C(s)) - np.arctan(_W * actuator_tau_s) - _W * delay_s) - 180.0
+    above = np.nonzero(mag >= 1.0)[0]
+    if above.size == 0 or above[-1] + 1 >= _W.size:
+        return math.nan, math.nan, math.nan
+    ic = int(above[-1])
+    pm = 180.0 + float(phase[ic])
+    below = ic + np.nonzero(phase[ic:] < -180.0)[0]     # the phase crossover above the gain crossover
+    gm = -20.0 * math.log10(float(mag[below[0]])) if below.size else math.inf
+    return float(_W[ic]), pm, gm
+
+
+def tolerable_actuator_tau(C: TransferFunction, delay_s: float, pm_deg: float = 45.0,
+                           gm_db: float = 6.0) -> float:
+    """The largest first-order actuator time constant T (s) with which the law C keeps PM ≥ pm_deg and
+    GM ≥ gm_db (bisection; the margins fall monotonically with T for these PD-type laws)."""
+    def ok(T: float) -> bool:
+        _, pm, gm = loop_margins(C, T, delay_s)
+        return pm >= pm_deg and gm >= gm_db
+    lo, hi = 0.0, 1.0
+    if not ok(lo):
+        return 0.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def lag_compensation_gain(esc_tau_s: float, period_s: float, C: TransferFunction) -> tuple[float, float]:
+    """(G, T_a): the measured-torque feedback gain and the actuator time constant T_a (s) it gives the
+    law (module docstring). T_a from ``tolerable_actuator_tau`` with the law's zero-order hold (half a
+    period) as the delay; G from the exact discrete step of the ESC lag over one period h:
+    1 − e^(−h/T_a) = G (1 − e^(−h/τ_esc)), at least 1 (an ESC already as fast as T_a needs none)."""
+    t_a = tolerable_actuator_tau(C, 0.5 * period_s)
+    if not (esc_tau_s > 0.0 and t_a > 0.0):
+        return 1.0, t_a
+    g = (1.0 - math.exp(-period_s / t_a)) / (1.0 - math.exp(-period_s / esc_tau_s))
+    return max(1.0, g), t_a
+
+
+#: rad, the largest attitude error the TSMC reaching rate is sized for: PX4's MPC_TILTMAX_AIR default (45°,
+#: plant_sim.autopilot.params_store), the tilt a position loop may ask for
+TILT_REF_RAD = math.radians(45.0)
+
+
+def angular_acceleration_authority(params) -> float:
+    """rad/s²: the smaller roll/pitch angular acceleration the rotors give at hover, full battery: every
+    rotor moved by ΔT = min(T_max − T_hover, T_hover − T_min) (N), the differential pattern of the quad-X
+    at its hub offsets (m, FRD) over the axis inertia (kg·m²). Hover-centred because the kernel's mixer
+    (plant_sim/autopilot/mixer.py, airmode off) never raises the collective to make room for a torque."""
+    from px4lib.airframe import rotor_positions_frd
+    from quadcommon.geometry import GRAVITY
+
+    pos = np.asarray(rotor_positions_frd(params.arm_length_m), float)
+    hover = params.mass_kg * GRAVITY / params.rotor_count
+    dT = max(0.0, min(params.max_thrust_N - hover, hover - params.min_thrust_N))
+    roll = dT * float(np.sum(np.abs(pos[:, 1]))) / float(params.inertia[0][0])
+    pitch = dT * float(np.sum(np.abs(pos[:, 0]))) / float(params.inertia[1][1])
+    return min(roll, pitch)
+
+
+def tsmc_authority_rate(authority_rad_s2: float, alpha: float, alpha_frac: float, p: int, q: int,
+                        tilt_rad: float = TILT_REF_RAD) -> float:
+    """1/s: the TSMC reaching rate whose demand for an attitude error ``tilt_rad`` at rest is the rotors'
+    angular acceleration authority: θ̈ = 2 ρ̈ / (1 + ρ²) with ρ̈ = −rate · s2, s2 = α3 ρ + α4 ρ^(p/q),
+    ρ = tan(θ/2) (eqs. 54–55 on one axis, F2 ≈ −rate · s2)."""
+    rho = math.tan(0.5 * tilt_rad)
+    s2 = alpha * rho + alpha_frac * rho ** (p / q)
+    return authority_rad_s2 * (1.0 + rho * rho) / (2.0 * s2)
+
+
 class CustomAttitude:
-    def __init__(self, law, period_s: float) -> None:
+    """A custom onboard attitude law at ``period_s`` with the measured-torque lag compensation of gain
+    ``lag_gain`` (module docstring; 1 = the law's torque is commanded as it is)."""
+
+    def __init__(self, law, period_s: float, lag_gain: float = 1.0, actuator_tau_s: float = 0.0) -> None:
         self.law = law
         self.period_s = period_s
+        self.lag_gain = float(lag_gain)
+        self.actuator_tau_s = float(actuator_tau_s)   # s, T_a: the rotor torque's time constant the law gets
 
     def reset(self) -> None:
         self.law.reset()
 
     def torque(self, q, w, q_d, dt: float, applied=None) -> np.ndarray:
-        """``applied``: the body torque acting now (from the rotor thrusts: after ESC lag and mixer
-        saturation), which the law's observer uses instead of its own last command."""
+        """The body torque command (N·m, FRD) for attitude q (wxyz, body → NED), body rates w (rad/s,
+        FRD) and target q_d. ``applied``: the body torque acting now (N·m, FRD, from the rotor thrusts:
+        after ESC lag and mixer saturation), which the law's observer uses instead of its own last
+        command and the lag compensation feeds back."""
         q_d = np.asarray(q_d, float)
         n = float(np.linalg.norm(q_d))
         if not n > 1e-6:
@@ -39,6 +177,9 @@ class CustomAttitude:
             self.law.applied_torque = np.asarray(applied, float)
         out = self.law.update(np.asarray(q, float), np.asarray(w, float), q_d / n, dt)
         tau = np.asarray(out[0] if isinstance(out, tuple) else out, float)
+        if applied is not None and self.lag_gain != 1.0:
+            tau_m = np.asarray(applied, float)
+            tau = tau_m + self.lag_gain * (tau - tau_m)     # τ_cmd = τ_m + G (τ_law − τ_m)
         return np.where(np.isfinite(tau), tau, 0.0)
 
 
@@ -58,29 +199,32 @@ def with_attitude_controller(params, name: str | None):
 
 
 def make_custom_attitude(params) -> CustomAttitude | None:
+    """The onboard attitude law ``params.gains.attitude_controller`` names (None for "px4"), with its lag
+    compensation computed from the vehicle's ESC time constant (module docstring)."""
     g = params.gains
     kind = getattr(g, "attitude_controller", "px4")
     if kind == "px4":
         return None
     J = tuple(float(params.inertia[i][i]) for i in range(3))
     period = 1.0 / g.attitude_controller_hz
+    esc_tau = max(float(params.esc_tau_up_s), float(params.esc_tau_down_s))   # s, the slower direction
     if kind == "tsmc_gndob":
         from flightlaws.gndob_axes import GeneralizedNdob
         from flightlaws.tan_sliding import TanSlidingSurface
         from plant_sim.autopilot.tsmc_attitude import TsmcAttitudeController
 
-        # reaching rate of s2 (1/s), beta3 = rate * 2 k_t2^2 / pi (beta3 is not printed). The paper trial's
-        # 20 1/s is for a rigid body that takes the torque at once; here the torque comes through the ESCs'
-        # first-order lag, so the rate is a quarter of their corner 1/tau (5 1/s for 50 ms), at most 20.
-        # Measured on quad2kg_18in (tau = 50 ms): at 20 1/s a 30 deg roll step overshoots 32 %, with the
-        # station's tsmc_gndob a 2.6 Hz oscillation grows from lift-off to a flip within 4 s (hover_wind:
-        # ground contact at 10 s), and on the seed 002 spiral the first 30 deg command saturates the
-        # rotors until the yaw gives way and the vehicle spins up (pi and tsmc_gndob fly away); at 5 1/s
-        # the step does not overshoot and both trials fly.
-        rate = min(20.0, 0.25 / max(float(params.esc_tau_up_s), 1e-3))
+        # reaching rate of s2 (1/s), beta3 = rate * 2 k_t2^2 / pi (beta3 is not printed): the paper trial's
+        # 20 1/s (configs/trials/spiral_seed002_paper.toml), at most what the rotors can deliver for a
+        # MPC_TILTMAX_AIR attitude error (tsmc_authority_rate). The rule it replaces, min(20, 1/(4 tau_esc)),
+        # was for the ESC lag, which the lag compensation now takes; on mk_quad it gave 2.5 1/s, a slow
+        # attitude pole that left tsmc_gndob+onboard at 22-28 cm RMS in hover_wind (measured, 29 cm even
+        # with the compensation), while its alpha3 = 20 1/s term kept the phase margin at 26 deg.
+        rate = min(20.0, tsmc_authority_rate(angular_acceleration_authority(params), 20.0, 1.0, 11, 13))
         surface = TanSlidingSurface(20.0, 1.0, 11, 13, rate * 2.0 * 30.0 ** 2 / math.pi, 1.0, 0.5, 30.0, 0.0)
         ndob = GeneralizedNdob(J, 10.0, 2.0, 0.7)
-        return CustomAttitude(TsmcAttitudeController(J, surface, ndob), period)
+        lin = tsmc_linearization(surface.alpha1, surface.alpha2, surface.p, surface.q, rate, surface.floor)
+        gain, t_a = lag_compensation_gain(esc_tau, period, lin)
+        return CustomAttitude(TsmcAttitudeController(J, surface, ndob), period, gain, t_a)
     if kind == "dsc":
         from plant_sim.autopilot.dsc_attitude import DscAttitudeController
 
@@ -97,5 +241,6 @@ def make_custom_attitude(params) -> CustomAttitude | None:
                 tau, _, _ = law.update(q, w, q_d, 0.0, dt)
                 return tau
 
-        return CustomAttitude(_Dsc(), period)
+        gain, t_a = lag_compensation_gain(esc_tau, period, dsc_linearization(law.k3, law.k4, law.tau_f))
+        return CustomAttitude(_Dsc(), period, gain, t_a)
     raise ValueError(f"unknown attitude_controller {kind!r}")

@@ -1,0 +1,103 @@
+"""The onboard attitude halves of seeds 002 / 004 (plant_sim.autopilot.custom_attitude) through the ESC lag
+of the paper's rig vehicle mk_quad (τ_esc = 0.1 s): the measured cause (the printed laws' phase margin
+through the lag), the compensation rule, and the sim alone flying a 10° roll step and a hover with it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from plant_sim.autopilot.custom_attitude import (dsc_linearization, lag_compensation_gain, loop_margins,
+                                                 make_custom_attitude, tsmc_linearization, with_attitude_controller)
+from plant_sim.params import load_vehicle
+from plant_sim.vehicle import SimVehicle
+
+PERIOD_S = 1.0 / 250.0            # the onboard laws' period (attitude_controller_hz)
+MK_TAU_S = 0.1                    # mk_quad's ESC lag (seed 003)
+
+
+def test_the_printed_laws_lose_their_phase_margin_through_mk_quads_esc_lag():
+    """The cause, linearized: as printed (ideal actuator) both laws have ≥ 65° of phase margin; through a
+    0.1 s first-order lag the DSC half keeps 11° and the TSMC half at the paper trial's 20 1/s none. The
+    old TSMC rule (rate 1/(4 τ_esc) = 2.5 1/s) still left only 24°."""
+    dsc = dsc_linearization(20.0, 5.0, 0.01)
+    tsmc20 = tsmc_linearization(20.0, 1.0, 11, 13, 20.0, 1e-3)
+    tsmc_old = tsmc_linearization(20.0, 1.0, 11, 13, 2.5, 1e-3)
+    delay = 0.5 * PERIOD_S
+    assert loop_margins(dsc, 0.0, delay)[1] > 65.0
+    assert loop_margins(tsmc20, 0.0, delay)[1] > 65.0
+    wc, pm, gm = loop_margins(dsc, MK_TAU_S, delay)
+    assert 12.0 < wc < 17.0 and pm < 15.0 and gm < 9.0
+    assert loop_margins(tsmc20, MK_TAU_S, delay)[1] < 0.0
+    assert loop_margins(tsmc_old, MK_TAU_S, delay)[1] < 30.0
+
+
+@pytest.mark.parametrize("law", ["dsc", "tsmc"])
+def test_the_lag_compensation_gives_the_law_back_its_margins(law):
+    """G from the rule: the actuator T_a it leaves keeps PM ≥ 45°, GM ≥ 6 dB; no lag, no compensation;
+    G grows with τ_esc (it is computed from it, not typed per vehicle)."""
+    C = dsc_linearization(20.0, 5.0, 0.01) if law == "dsc" else tsmc_linearization(20.0, 1.0, 11, 13, 10.0, 1e-3)
+    g_mk, t_a = lag_compensation_gain(MK_TAU_S, PERIOD_S, C)
+    _, pm, gm = loop_margins(C, t_a, 0.5 * PERIOD_S)
+    assert pm >= 45.0 - 1e-6 and gm >= 6.0
+    assert 0.005 < t_a < 0.05
+    # the discrete ESC step with G: 1 − e^(−h/T_a) = G (1 − e^(−h/τ))
+    assert g_mk * (1.0 - math.exp(-PERIOD_S / MK_TAU_S)) == pytest.approx(1.0 - math.exp(-PERIOD_S / t_a))
+    assert lag_compensation_gain(0.0, PERIOD_S, C)[0] == 1.0
+    assert lag_compensation_gain(1e-4, PERIOD_S, C)[0] == 1.0
+    assert lag_compensation_gain(0.05, PERIOD_S, C)[0] < g_mk
+
+
+def _roll_step(law: str, deg: float = 10.0, duration_s: float = 3.0):
+    """mk_quad in hover at 5 m flying onboard law ``law``; a ``deg`` roll step at 0.2 s. Returns
+    (t after the step s, roll deg)."""
+    params = with_attitude_controller(load_vehicle("mk_quad"), law)
+    v = SimVehicle(params)
+    v.reset(position_ned=(0.0, 0.0, -5.0), hovering=True)
+    v.set_armed(True)
+    half = math.radians(deg) / 2.0
+    step = (math.cos(half), math.sin(half), 0.0, 0.0)
+    dt = 0.004
+    t, roll = [], []
+    for k in range(int(round(duration_s / dt))):
+        v.set_attitude_target(step if k * dt >= 0.2 else (1.0, 0.0, 0.0, 0.0), v.hover_thrust_norm())
+        v.advance(dt)
+        w, x, y, z = v.state.q_wxyz
+        t.append(v.t - 0.2)
+        roll.append(math.degrees(math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))))
+    t, roll = np.array(t), np.array(roll)
+    return t[t > 0.0], roll[t > 0.0]
+
+
+@pytest.mark.parametrize("law", ["tsmc_gndob", "dsc"])
+def test_onboard_law_holds_a_10_deg_roll_step_on_mk_quad(law):
+    """Sim alone, lock-step. Before the compensation (measured): the DSC half overshot to 15.6° and rang at
+    1.7 Hz (1.2° peak to peak after 2 s), then flipped after lift-off in hover_wind; the TSMC half (rate
+    2.5 1/s) took 0.39 s to 63 % (PX4's loop on this vehicle: 0.10 s)."""
+    t, roll = _roll_step(law)
+    late = roll[t > t[-1] - 1.0]
+    assert roll.max() < 12.0                       # overshoot < 20 %
+    assert late.max() - late.min() < 0.2           # no ringing left
+    assert abs(late.mean() - 10.0) < 0.5
+    t63 = t[np.argmax(roll > 6.3)]
+    assert t63 < 0.2
+    assert make_custom_attitude(with_attitude_controller(load_vehicle("mk_quad"), law)).lag_gain > 3.0
+
+
+@pytest.mark.parametrize("label", ["tsmc_gndob+onboard", "ppdsc+onboard"])
+def test_onboard_half_takes_off_hovers_and_lands_on_mk_quad(label):
+    """Whole offboard flight, fast mode, on the paper's rig vehicle: take-off, 20 s hover at 1 m (still air
+    before the fans), landing. Before the compensation ppdsc+onboard hit the ground at 11.6 s (seed 1)."""
+    from gcs.trials.config import load_trial
+    from gcs.trials.fast import run_fast
+
+    cfg = load_trial("hover_wind_onboard_mk").select([label]).with_duration(20.0)
+    res = run_fast(cfg, cfg.entries[0], 1)
+    assert not res.crashed, res.crash_reason
+    t = res.record.t
+    late = (t > 15.0) & (t < 20.0)
+    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
+    assert np.nanmax(np.abs(err)) < 0.05
+    assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
