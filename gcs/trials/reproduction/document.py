@@ -142,7 +142,15 @@ def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
         parts += ["## Seeds 002 / 004 on the rig (fast mode)", "",
                   "Station halves of the laws over MAVLink with the PX4-like onboard attitude controller; the"
                   " `+onboard` rows fly the laws' attitude halves onboard instead (`[[run]] attitude_controller`,"
-                  " `plant-sim serve --attitude-controller`; `hover_wind_onboard` is hover_wind on quad2kg_18in)."
+                  " `plant-sim serve --attitude-controller`; `hover_wind_onboard` is hover_wind on quad2kg_18in,"
+                  " `hover_wind_onboard_mk` on mk_quad, whose PX4-loop rows are `seed002_004_hover_wind`)."
+                  " Onboard, both laws see the rotor torque through the ESC lag, which their printed gains do not"
+                  " allow for (through mk_quad's 0.1 s lag the DSC half keeps 11° of phase margin and flipped after"
+                  " lift-off); the onboard halves feed back the measured rotor torque, τ_cmd = τ_m + G (τ_law − τ_m),"
+                  " with G computed from the vehicle's τ_esc so that each law's own linearization keeps PM ≥ 45°,"
+                  " GM ≥ 6 dB (G ≈ 5 on mk_quad), and the TSMC reaching rate is the paper trial's 20 1/s capped by"
+                  " the rotors' angular-acceleration authority at a 45° error"
+                  " (`plant_sim/autopilot/custom_attitude.py`)."
                   " `spiral_quad2kg_18in` flies"
                   " seed 002's spiral on `quad2kg_18in` (18\" props, c = 0.032 m: ≈ 0.8 N·m of yaw against the"
                   " 0.6 N·m peak of eq. 71).", "", seed002_004_rig_section(rig), ""]

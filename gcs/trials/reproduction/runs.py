@@ -31,7 +31,7 @@ SENSITIVITY_PX4_GAINS = "hover_wind_px4gains"
 
 #: Seeds 002/004: their paper-mode trials (ideal plant), their rig trials, and the controllers they add.
 SEED002_004_PAPER_TRIALS = ("spiral_seed002_paper", "step_seed004_paper")
-SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in", "hover_wind_onboard")
+SEED002_004_RIG_TRIALS = ("spiral_quad2kg_18in", "hover_wind_onboard", "hover_wind_onboard_mk")
 SEED002_004_NEW = ("tsmc_gndob", "ppdsc", "ppaisc", "seed004_pid", "seed004_adrc")
 
 
