@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from plant_sim.autopilot.custom_attitude import (dsc_linearization, lag_compensation_gain, loop_margins,
-                                                 make_custom_attitude, tsmc_linearization, with_attitude_controller)
+                                                 make_custom_attitude, tilt_prioritized_target, tsmc_linearization,
+                                                 with_attitude_controller)
 from plant_sim.params import load_vehicle
 from plant_sim.vehicle import SimVehicle
 
@@ -101,3 +102,23 @@ def test_onboard_half_takes_off_hovers_and_lands_on_mk_quad(label):
     err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
     assert np.nanmax(np.abs(err)) < 0.05
     assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
+
+
+def test_the_target_is_tilt_first_then_a_weighted_share_of_the_yaw():
+    """PX4's shaping (MC_YAW_WEIGHT): a pure tilt target is kept, a pure yaw error is cut to the weight,
+    a weight of 1 returns the target itself."""
+    level = np.array([1.0, 0.0, 0.0, 0.0])
+    tilt = np.array([math.cos(0.2), math.sin(0.2), 0.0, 0.0])            # 0.4 rad roll
+    yaw = np.array([math.cos(0.5), 0.0, 0.0, math.sin(0.5)])             # 1 rad yaw
+    assert np.allclose(tilt_prioritized_target(level, tilt, 0.4), tilt)
+    shaped = tilt_prioritized_target(level, yaw, 0.4)
+    assert 2.0 * math.atan2(shaped[3], shaped[0]) == pytest.approx(0.4)
+    both = np.array([math.cos(0.2) * math.cos(0.5), math.sin(0.2) * math.cos(0.5), -math.sin(0.2) * math.sin(0.5),
+                     math.cos(0.2) * math.sin(0.5)])                      # yaw 1 rad ⊗ roll 0.4 rad
+    assert np.allclose(tilt_prioritized_target(level, both, 1.0), both)
+    # the thrust axis of the shaped target is the target's
+    def z_axis(q):
+        w, x, y, z = q
+        return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+    assert np.allclose(z_axis(tilt_prioritized_target(level, both, 0.4)), z_axis(both))
+    assert make_custom_attitude(with_attitude_controller(load_vehicle("mk_quad"), "dsc")).yaw_weight == 0.4

@@ -9,6 +9,9 @@ mc_att_control + mc_rate_control), selected by the vehicle file's ``[autopilot] 
 - ``"dsc"``: seed 004's rotational DSC + ESO (plant_sim.autopilot.dsc_attitude; the kernel's mixer does
   the rotor saturation, with PX4's airmode/yaw handling, not eq. 64–65's ζ2).
 
+Both are handed PX4 mc_att_control's tilt-prioritized target (``tilt_prioritized_target``, the vehicle's
+MC_YAW_WEIGHT), not the station's q_d as sent.
+
 Implementation and cost: the law is Python, run by ``Vehicle.advance`` every 1/attitude_controller_hz
 (250 Hz default) on the true attitude and gyro (no IMU/EKF model on this path), and hands the kernel a
 body torque (MODE_TORQUE), which the kernel mixes; the kernel is called once per period instead of
@@ -151,15 +154,49 @@ def tsmc_authority_rate(authority_rad_s2: float, alpha: float, alpha_frac: float
     return authority_rad_s2 * (1.0 + rho * rho) / (2.0 * s2)
 
 
+def tilt_prioritized_target(q: np.ndarray, q_d: np.ndarray, yaw_weight: float) -> np.ndarray:
+    """The attitude target (wxyz, body → NED) a law is handed: PX4 mc_att_control's shaping of q_d
+    (AttitudeControl.cpp; the kernel's attitude_control.attitude_rate_setpoint does the same for PX4's
+    loop): the shortest rotation of the thrust axis to the desired one first, then only ``yaw_weight``
+    (MC_YAW_WEIGHT) of the yaw that is left. CHOICE for the papers' laws, which take the full error
+    (seed 004 runs yaw with the roll/pitch gains): the yaw torque authority of a quad-X (c·T, c ≈ 0.02-0.03 m)
+    is ~10× below roll/pitch (arm·T), and at full error a yaw demand that the mixer gives up while the
+    rotors saturate fed back into roll/pitch (measured: ppdsc+onboard flew away on the seed 002 spiral at
+    the station's first ~40° command, 3/3 seeds; with the shaping it holds the spiral, 0/3, but its yaw
+    still gives way: ~35 turns in 65 s, against 0.07 on PX4's loop, open). Hover rows move by < 0.1 cm."""
+    from plant_sim.autopilot.attitude_control import _thrust_axis
+    from plant_sim.dynamics import quat_mul
+
+    qw, qx, qy, qz = (float(v) for v in q)
+    dw, dx, dy, dz = (float(v) for v in q_d)
+    ex, ey, ez = _thrust_axis(qw, qx, qy, qz)
+    fx, fy, fz = _thrust_axis(dw, dx, dy, dz)
+    # shortest-arc rotation (NED) of the current thrust axis onto the desired one
+    cw, cx, cy, cz = 1.0 + ex * fx + ey * fy + ez * fz, ey * fz - ez * fy, ez * fx - ex * fz, ex * fy - ey * fx
+    n = math.sqrt(cw * cw + cx * cx + cy * cy + cz * cz)
+    if n < 1e-9 or abs(cx / n) > 1.0 - 1e-5 or abs(cy / n) > 1.0 - 1e-5:
+        return np.asarray(q_d, float)   # thrust axes (nearly) opposite: no reduced attitude
+    rw, rx, ry, rz = quat_mul(cw / n, cx / n, cy / n, cz / n, qw, qx, qy, qz)
+    mw, mx, my, mz = quat_mul(rw, -rx, -ry, -rz, dw, dx, dy, dz)   # the yaw still missing: q_red⁻¹ ⊗ q_d
+    if mw < 0.0:
+        mw, mx, my, mz = -mw, -mx, -my, -mz
+    mw = math.cos(yaw_weight * math.acos(min(1.0, max(-1.0, mw))))
+    mz = math.sin(yaw_weight * math.asin(min(1.0, max(-1.0, mz))))
+    return np.array(quat_mul(rw, rx, ry, rz, mw, 0.0, 0.0, mz))
+
+
 class CustomAttitude:
     """A custom onboard attitude law at ``period_s`` with the measured-torque lag compensation of gain
-    ``lag_gain`` (module docstring; 1 = the law's torque is commanded as it is)."""
+    ``lag_gain`` (module docstring; 1 = the law's torque is commanded as it is) and PX4's tilt-prioritized
+    target with ``yaw_weight`` (``tilt_prioritized_target``)."""
 
-    def __init__(self, law, period_s: float, lag_gain: float = 1.0, actuator_tau_s: float = 0.0) -> None:
+    def __init__(self, law, period_s: float, lag_gain: float = 1.0, actuator_tau_s: float = 0.0,
+                 yaw_weight: float = 1.0) -> None:
         self.law = law
         self.period_s = period_s
         self.lag_gain = float(lag_gain)
         self.actuator_tau_s = float(actuator_tau_s)   # s, T_a: the rotor torque's time constant the law gets
+        self.yaw_weight = float(yaw_weight)           # MC_YAW_WEIGHT of the target shaping (1 = the target as sent)
 
     def reset(self) -> None:
         self.law.reset()
@@ -175,7 +212,11 @@ class CustomAttitude:
             return np.zeros(3)
         if applied is not None and hasattr(self.law, "applied_torque"):
             self.law.applied_torque = np.asarray(applied, float)
-        out = self.law.update(np.asarray(q, float), np.asarray(w, float), q_d / n, dt)
+        q = np.asarray(q, float)
+        q_d = q_d / n
+        if self.yaw_weight < 1.0:
+            q_d = tilt_prioritized_target(q, q_d, self.yaw_weight)
+        out = self.law.update(q, np.asarray(w, float), q_d, dt)
         tau = np.asarray(out[0] if isinstance(out, tuple) else out, float)
         if applied is not None and self.lag_gain != 1.0:
             tau_m = np.asarray(applied, float)
@@ -208,6 +249,7 @@ def make_custom_attitude(params) -> CustomAttitude | None:
     J = tuple(float(params.inertia[i][i]) for i in range(3))
     period = 1.0 / g.attitude_controller_hz
     esc_tau = max(float(params.esc_tau_up_s), float(params.esc_tau_down_s))   # s, the slower direction
+    yaw_weight = min(1.0, max(0.0, float(g.yaw_weight)))                      # MC_YAW_WEIGHT
     if kind == "tsmc_gndob":
         from flightlaws.gndob_axes import GeneralizedNdob
         from flightlaws.tan_sliding import TanSlidingSurface
@@ -224,7 +266,7 @@ def make_custom_attitude(params) -> CustomAttitude | None:
         ndob = GeneralizedNdob(J, 10.0, 2.0, 0.7)
         lin = tsmc_linearization(surface.alpha1, surface.alpha2, surface.p, surface.q, rate, surface.floor)
         gain, t_a = lag_compensation_gain(esc_tau, period, lin)
-        return CustomAttitude(TsmcAttitudeController(J, surface, ndob), period, gain, t_a)
+        return CustomAttitude(TsmcAttitudeController(J, surface, ndob), period, gain, t_a, yaw_weight)
     if kind == "dsc":
         from plant_sim.autopilot.dsc_attitude import DscAttitudeController
 
@@ -242,5 +284,5 @@ def make_custom_attitude(params) -> CustomAttitude | None:
                 return tau
 
         gain, t_a = lag_compensation_gain(esc_tau, period, dsc_linearization(law.k3, law.k4, law.tau_f))
-        return CustomAttitude(_Dsc(), period, gain, t_a)
+        return CustomAttitude(_Dsc(), period, gain, t_a, yaw_weight)
     raise ValueError(f"unknown attitude_controller {kind!r}")
