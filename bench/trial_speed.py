@@ -7,7 +7,9 @@ per-tick recording and the tlog. Not included: plots and tables.
 
     python bench/trial_speed.py [--controller pi_eso] [--profile]
 
-The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 200, issue 15; median of 3 runs).
+The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 200, issue 15; median of 3 runs);
+the line before it, ``trial_speed_cpu_x``, is the same on this process's CPU time, which other jobs on
+the machine disturb less than the wall clock.
 ``--profile`` prints the top functions by cumulative and by own time (cProfile).
 """
 
@@ -67,12 +69,14 @@ def main() -> int:
         print(f"warm-up (2 s trial incl. JIT load/compile): {warm:.2f} s")
         prof = cProfile.Profile() if args.profile else None
         t0 = time.perf_counter()
+        c0 = time.process_time()
         if prof:
             prof.enable()
         result = run_fast(cfg, entry, cfg.seed, tlog_path=str(Path(tmp) / "bench.tlog"))
         if prof:
             prof.disable()
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
     m = result.metrics
     print(f"{args.trial} / {args.controller}: sim {result.sim_s:.1f} s in {wall:.2f} s wall; crashed={result.crashed}; "
           f"MaxAE [{m.max_cm[0]:.2f} {m.max_cm[1]:.2f} {m.max_cm[2]:.2f}] cm")
@@ -88,6 +92,11 @@ def main() -> int:
             print(f"  {name:52s} {secs:6.2f} s  {100 * secs / total:5.1f} %")
     sim_total = float(result.extra.get("sim_total_s") or result.sim_s)   # the scored 80 s + the landing
     print(f"simulated {sim_total:.1f} s in total (take-off, 80 s hover, landing: {result.extra.get('landing')})")
+    periods = float(result.extra.get("pose_steps", 0)) + float(result.extra.get("watchdog_steps", 0))
+    if periods:
+        print(f"per station period: {1e6 * wall / periods:.0f} us wall, {1e6 * cpu / periods:.0f} us CPU "
+              f"({periods:.0f} periods)")
+    print(f"trial_speed_cpu_x (simulated s per CPU s of this process; less sensitive to other load): {sim_total / cpu:.1f}")
     print(f"trial_speed_x: {sim_total / wall:.1f}")
     return 0
 

@@ -64,8 +64,9 @@ class Mocap:
         self.phase = (params.clock_phase_s % nominal if params.clock_phase_s >= 0.0
                       else phase_draw * nominal)               # s, first frame at or after t = 0
         self._next_k = 0
-        self._pending: deque[tuple[float, MocapSample, tuple]] = deque()
-        self.latest: MocapSample | None = None
+        # (available, raw sample (see _build), aux): a sample is built only when somebody takes it
+        self._pending: deque[tuple[float, tuple, tuple]] = deque()
+        self._latest_raw: tuple | None = None
         self.released_aux: list[tuple] = []   # (pose time, noise x y z, true velocity x y z) of the last release()
         self._noise: list[list[float]] = []
         self._noise_i = 0
@@ -78,7 +79,7 @@ class Mocap:
         """Start the schedule at the first frame at or after t (the clock itself keeps its phase)."""
         self._next_k = int(math.ceil((t - self.phase) / self.period - 1e-9))
         self._pending.clear()
-        self.latest = None
+        self._latest_raw = None
 
     def capture_times(self, t_end: float) -> list[float]:
         """Capture instants ≤ t_end not yet taken (advances the schedule)."""
@@ -105,13 +106,29 @@ class Mocap:
         self._noise_i += 1
         sp = p.position_noise_m
         noise = (sp * n[0], sp * n[1], sp * n[2])
-        pos = np.array((position_ned[0] + noise[0], position_ned[1] + noise[1], position_ned[2] + noise[2]))
+        pos = (position_ned[0] + noise[0], position_ned[1] + noise[1], position_ned[2] + noise[2])
         sa = p.attitude_noise_rad
-        q = quat_perturb(q_wxyz, (sa * n[3], sa * n[4], sa * n[5])) if sa > 0 else np.array(q_wxyz, dtype=float)
+        rotvec = (sa * n[3], sa * n[4], sa * n[5]) if sa > 0 else None
         available = t + p.latency_s
         aux = (t if pose_t is None else pose_t, noise[0], noise[1], noise[2],
                velocity_ned[0], velocity_ned[1], velocity_ned[2])
-        self._pending.append((available, MocapSample(t, pos, q, available), aux))
+        self._pending.append((available, (t, pos, (q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]), rotvec, available),
+                              aux))
+
+    @staticmethod
+    def build(raw: tuple) -> MocapSample:
+        """The :class:`MocapSample` of a raw sample ``(t, noisy position, true q, attitude noise rotation
+        vector or None, t_available)`` (what :meth:`release_raw` returns): the attitude noise is applied here,
+        so a sample nobody takes costs no arrays."""
+        t, pos, q_true, rotvec, available = raw
+        q = quat_perturb(q_true, rotvec) if rotvec is not None else np.array(q_true, dtype=float)
+        return MocapSample(t, np.array(pos), q, available)
+
+    @property
+    def latest(self) -> MocapSample | None:
+        """The last sample released (None before the first)."""
+        raw = self._latest_raw
+        return None if raw is None else self.build(raw)
 
     def next_available(self) -> float:
         """Time (s) the next sample becomes available (a pending one, else the next capture's)."""
@@ -123,13 +140,20 @@ class Mocap:
         """Samples whose latency has elapsed by ``now`` (oldest first); :attr:`released_aux` holds
         their (pose time, position noise x y z in m, true velocity x y z in m/s), same order, for the
         estimate's error model."""
+        return [self.build(raw) for raw in self.release_raw(now)]
+
+    def release_raw(self, now: float) -> list[tuple]:
+        """:meth:`release` with the samples still raw (:meth:`build` makes each a :class:`MocapSample`)."""
+        pending = self._pending
+        if not pending or pending[0][0] > now + 1e-9:
+            self.released_aux = []
+            return []
         out = []
         aux = []
-        while self._pending and self._pending[0][0] <= now + 1e-9:
-            _, sample, a = self._pending.popleft()
-            out.append(sample)
+        while pending and pending[0][0] <= now + 1e-9:
+            _, raw, a = pending.popleft()
+            out.append(raw)
             aux.append(a)
         self.released_aux = aux
-        if out:
-            self.latest = out[-1]
+        self._latest_raw = out[-1]
         return out

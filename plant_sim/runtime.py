@@ -70,6 +70,10 @@ class SimRuntime:
         # the vehicle's capabilities, looked up once here (not on every service point)
         self._vehicle_estimate_values: Callable[[], tuple] | None = getattr(vehicle, "estimate_values", None)
         self._vehicle_mocap_due: Callable[[], float] | None = getattr(vehicle, "next_mocap_available", None)
+        # a vehicle that can discard its mocap samples unbuilt, when it also estimates on its own (the
+        # runtime then needs the samples only for mocap listeners)
+        self._drop_mocap: Callable[[], None] | None = (getattr(vehicle, "drop_mocap_samples", None)
+                                                       if estimator is None else None)
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
         self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
                                        for link in endpoint.links)
@@ -144,7 +148,12 @@ class SimRuntime:
         The runtime is the consumer of ``vehicle.mocap_samples()`` and hands them to the mocap
         listeners.
         """
-        samples = self.vehicle.mocap_samples()
+        if self._drop_mocap is not None and not self._mocap_listeners:
+            # a vehicle with its own estimate and nobody listening: the samples are not built at all
+            self._drop_mocap()
+            samples = None
+        else:
+            samples = self.vehicle.mocap_samples()
         if samples and self._mocap_listeners:
             for listener in list(self._mocap_listeners):
                 listener(samples)

@@ -83,6 +83,13 @@ class Estimate:
     position_time: float       # time the position/velocity refer to (s): now
 
 
+#: :meth:`plant_sim.vehicle.SimVehicle.record_row`'s flat row: (field, width) in order, 24 floats — the
+#: values of :class:`RecordSample` (``landed`` as 1.0 / 0.0) with the velocity after the position
+RECORD_ROW_FIELDS = (("position_ned", 3), ("velocity_ned", 3), ("q_wxyz", 4), ("landed", 1), ("rotor_thrust_N", 4),
+                     ("force_dist_ned_N", 3), ("torque_dist_frd_Nm", 3), ("wind_ned", 3))
+RECORD_ROW_LEN = sum(w for _, w in RECORD_ROW_FIELDS)
+
+
 class RecordSample(NamedTuple):
     """One per-tick sample for a trial recorder (:meth:`plant_sim.vehicle.SimVehicle.record_sample`):
     true position (m, NED), velocity (m/s, NED), attitude q (w, x, y, z, body FRD → NED), rotor thrusts (N, PX4

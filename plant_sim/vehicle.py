@@ -30,7 +30,7 @@ from plant_sim.battery import open_circuit_voltage
 from plant_sim.hover_equilibrium import hover_equilibrium, state_of_charge
 from plant_sim.onboard_params import OnboardParams
 from plant_sim.params import MocapParams, VehicleParams
-from plant_sim.state import Estimate, MocapSample, RecordSample, TrueState, Truth
+from plant_sim.state import RECORD_ROW_LEN, Estimate, MocapSample, RecordSample, TrueState, Truth
 from plant_sim.vehicle_inputs import ExternalDisturbance, WindBlocks, finite_vector
 from plant_sim.vehicle_kernel import advance_kernel, advance_steps
 from plant_sim.vehicle_layout import (B_CHARGE, B_I, B_V, C_INT, C_SIZE, C_UMODEL, C_YAWF, F_ARMED, F_ESO, F_LANDED,
@@ -43,6 +43,15 @@ from plant_sim.vehicle_sensors import OnboardSensors
 from plant_sim.wind import WindField
 
 _finite = finite_vector   # the old private name, kept for callers of this module
+
+
+#: :meth:`SimVehicle.record_row`: the packed-state indices (position, velocity, q, the landed flag) and
+#: the output indices (rotor thrusts, disturbance force, torque, wind) of the row, in order
+_ROW_FROM_STATE = np.array([*range(S_X, S_X + 10), S_FLG + F_LANDED], dtype=np.intp)
+_ROW_FROM_OUT = np.array([*range(O_T, O_T + 4), *range(O_F, O_F + 3), *range(O_TAU, O_TAU + 3), *range(O_W, O_W + 3)],
+                         dtype=np.intp)
+_ROW_SPLIT = len(_ROW_FROM_STATE)
+assert _ROW_SPLIT + len(_ROW_FROM_OUT) == RECORD_ROW_LEN
 
 
 class SimVehicle:
@@ -377,6 +386,13 @@ class SimVehicle:
         return RecordSample(x[0:3], x[3:6], x[6:10], o[O_T:O_T + 4], bool(self.flags[F_LANDED] != 0.0),
                             o[O_F:O_F + 3], o[O_TAU:O_TAU + 3], o[O_W:O_W + 3])
 
+    def record_row(self, row: np.ndarray) -> None:
+        """:meth:`record_sample` written into ``row``, a float64 array of :data:`plant_sim.state.RECORD_ROW_LEN`
+        (24) elements laid out as :data:`plant_sim.state.RECORD_ROW_FIELDS` (landed: 1.0 / 0.0): the same
+        values with two array reads, for a recorder that keeps its table as one array."""
+        self._S.take(_ROW_FROM_STATE, out=row[:_ROW_SPLIT])     # the ndarray methods: no numpy wrapper
+        self._out.take(_ROW_FROM_OUT, out=row[_ROW_SPLIT:])
+
     @property
     def truth(self) -> Truth:
         """Disturbance ground truth: last physics step and mean over the last advance()."""
@@ -396,6 +412,11 @@ class SimVehicle:
     def mocap_samples(self) -> list[MocapSample]:
         """Mocap samples that became available since the last call (oldest first)."""
         return self._sensors.take_samples()
+
+    def drop_mocap_samples(self) -> None:
+        """Discard the mocap samples that became available since the last call (cheaper than
+        :meth:`mocap_samples` for a caller that does not read them; the estimate has them already)."""
+        self._sensors.drop_samples()
 
     def next_mocap_available(self) -> float:
         """Simulated time (s) the next mocap sample becomes available (for event-driven callers)."""

@@ -29,7 +29,7 @@ class OnboardSensors:
         self._ekf = Ekf2ErrorModel(params, rng_est)
         self._mocap = Mocap(params, rng_mocap, clock_rng=np.random.default_rng(np.random.SeedSequence([seed, 3])))
         self._mocap.reset(0.0)
-        self._ready: deque[MocapSample] = deque(maxlen=4096)
+        self._ready: deque[tuple] = deque(maxlen=4096)   # raw samples (plant_sim.mocap.Mocap.build)
 
     def capture_chunk(self, ring: np.ndarray, ring_pos: int, step0: int, t: float, rate_hz: float,
                       h: float) -> None:
@@ -54,7 +54,7 @@ class OnboardSensors:
         """Hand the samples that became available by ``t`` (s) to the caller's queue and to the
         estimate's EKF2 model (fused on its delayed horizon). The model runs lazily, up to now when the
         estimate is read (or when 32 samples are waiting), so a caller that never reads it does not pay."""
-        released = self._mocap.release(t)
+        released = self._mocap.release_raw(t)
         if released:
             self._ready.extend(released)
             ekf = self._ekf
@@ -64,9 +64,14 @@ class OnboardSensors:
 
     def take_samples(self) -> list[MocapSample]:
         """Mocap samples that became available since the last call (oldest first)."""
-        out = list(self._ready)
+        build = Mocap.build
+        out = [build(raw) for raw in self._ready]
         self._ready.clear()
         return out
+
+    def drop_samples(self) -> None:
+        """Forget the samples that became available (a caller that does not want them: no arrays built)."""
+        self._ready.clear()
 
     def next_available(self) -> float:
         """Simulated time (s) the next mocap sample becomes available."""

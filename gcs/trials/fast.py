@@ -375,10 +375,15 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     from plant_sim.link import MemoryPipe
 
     wall0 = time.perf_counter()
-    loop: list = []
+    lock: LockStep | None = None
 
-    def clock() -> float:  # the one simulated clock (pipe, sim, station): see LockStep.clock
-        return loop[0].clock() if loop else 0.0
+    def clock() -> float:
+        """The one simulated clock (pipe, sim, station), s: :meth:`LockStep.clock` inlined (read ~11 times
+        per station period), 0 before the lock-step loop exists."""
+        if lock is None:
+            return 0.0
+        t = lock.step_t
+        return lock.vehicle.t if t is None else t
 
     up, down = link_impairments(cfg, seed)
     gcs_end, vehicle_end = MemoryPipe.pair(clock, up, down)
@@ -402,7 +407,6 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     host = host_timing or HostTiming(seed)
     gcs_end.set_arrival_model(sim_intake_model(host, runtime.physics_dt))
     lock = LockStep(runtime, vehicle, station, gcs_end, host, on_step=on_step, start_s=station_start_s)
-    loop.append(lock)
     altitude = -cfg.reference.start_ned[2]
     station.takeoff(altitude)
 
@@ -413,6 +417,8 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
     abort_m = 3.0 * limits.flyaway_m
     dist = cfg.disturbance
     eso = attitude_eso_for(cfg, entry)
+    record_row = vehicle.record_row
+    reference_at = cfg.reference.at
     t = 0.0
     sim_end = 0.0
     lost = False
@@ -430,15 +436,11 @@ def run_fast(cfg: TrialConfig, entry: ControllerEntry, seed: int, tlog_path: str
                 if station.session.state != HOVER:
                     not_ready = f"session not holding the start point at takeoff_s = {cfg.takeoff_s:g} s " \
                                 f"(state {station.session.state})"
-            st = vehicle.record_sample()    # the true state + the last step's disturbance, copies
-            ref_p = cfg.reference.at(t)[0]
-            torque_est = vehicle.eso_torque_estimate_frd_Nm if eso else None
-            rec.add(t, st.position_ned, ref_p, st.q_wxyz, st.rotor_thrust_N, st.landed,
-                    st.force_dist_ned_N, step.disturbance_force_ned if step else None, st.torque_dist_frd_Nm,
-                    torque_est, step.u_T if step else None, step.position_ned if step else None, st.wind_ned,
-                    setpoint_q_wxyz=step.setpoint_q_wxyz if step else None,
-                    setpoint_thrust=step.setpoint_thrust if step else None, velocity=st.velocity_ned)
-            p = st.position_ned
+            ref_p = reference_at(t)[0]
+            # one row: the true state + the last physics step's disturbance (vehicle.record_row) and the
+            # station's latest step, each written with one array operation
+            truth = rec.add_row(t, record_row, ref_p, step, vehicle.eso_torque_estimate_frd_Nm if eso else None)
+            p = truth[0:3].tolist()
             if not (math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])) or (
                     t > limits.airborne_after_s and math.dist(p, ref_p) > abort_m):
                 lost = True

@@ -345,9 +345,9 @@ class Commander(ModeRequirements, OffboardInput, PositionLoop, AutoTasks, RtlMis
         if not self.armed:
             return math.inf
         mode = self.mode
-        if mode in POSITION_MODES or (mode is FlightMode.OFFBOARD and self._offboard_kind == "position"):
-            return self._next_pos_t
-        return math.inf
+        if mode is FlightMode.OFFBOARD:   # the common case first (read at every service point)
+            return self._next_pos_t if self._offboard_kind == "position" else math.inf
+        return self._next_pos_t if mode in POSITION_MODES else math.inf
 
     def update(self, now: float | None = None) -> None:
         """Advance the commander to ``now`` (default ``vehicle.t``): land detection, failsafes,

@@ -143,7 +143,10 @@ class ParamStore:
         return len(self.names)
 
     def __getitem__(self, name: str) -> float:
-        return self.get(name)
+        try:   # one lookup (the commander reads several parameters at every service point)
+            return self._values[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
 
     def spec(self, name: str) -> ParamSpec:
         try:
@@ -152,12 +155,16 @@ class ParamStore:
             raise ParamError(f"unknown parameter {name!r}") from None
 
     def get(self, name: str) -> float:
-        if name not in self._values:
-            raise ParamError(f"unknown parameter {name!r}")
-        return self._values[name]
+        try:
+            return self._values[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
 
     def get_int(self, name: str) -> int:
-        return int(round(self.get(name)))
+        try:
+            return int(round(self._values[name]))
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
 
     def index_of(self, name: str) -> int:
         try:
