@@ -64,6 +64,10 @@ class Mocap:
         self.phase = (params.clock_phase_s % nominal if params.clock_phase_s >= 0.0
                       else phase_draw * nominal)               # s, first frame at or after t = 0
         self._next_k = 0
+        #: time of the next capture (s): phase + next frame index · period, as capture_times() computes it
+        self.next_capture_t = self.phase
+        #: time the oldest pending sample becomes available (s; inf when none is pending)
+        self.next_release_t = math.inf
         # (available, raw sample (see _build), aux): a sample is built only when somebody takes it
         self._pending: deque[tuple[float, tuple, tuple]] = deque()
         self._latest_raw: tuple | None = None
@@ -78,7 +82,9 @@ class Mocap:
     def reset(self, t: float) -> None:
         """Start the schedule at the first frame at or after t (the clock itself keeps its phase)."""
         self._next_k = int(math.ceil((t - self.phase) / self.period - 1e-9))
+        self.next_capture_t = self.phase + self._next_k * self.period
         self._pending.clear()
+        self.next_release_t = math.inf
         self._latest_raw = None
 
     def capture_times(self, t_end: float) -> list[float]:
@@ -91,6 +97,7 @@ class Mocap:
             k += 1
             tc = phase + k * period
         self._next_k = k
+        self.next_capture_t = tc
         return out
 
     def capture(self, t: float, position_ned, q_wxyz, velocity_ned=(0.0, 0.0, 0.0),
@@ -112,8 +119,10 @@ class Mocap:
         available = t + p.latency_s
         aux = (t if pose_t is None else pose_t, noise[0], noise[1], noise[2],
                velocity_ned[0], velocity_ned[1], velocity_ned[2])
-        self._pending.append((available, (t, pos, (q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]), rotvec, available),
-                              aux))
+        pending = self._pending
+        if not pending:
+            self.next_release_t = available
+        pending.append((available, (t, pos, (q_wxyz[0], q_wxyz[1], q_wxyz[2], q_wxyz[3]), rotvec, available), aux))
 
     @staticmethod
     def build(raw: tuple) -> MocapSample:
@@ -156,4 +165,5 @@ class Mocap:
             aux.append(a)
         self.released_aux = aux
         self._latest_raw = out[-1]
+        self.next_release_t = pending[0][0] if pending else math.inf
         return out

@@ -246,9 +246,11 @@ class SimRuntime:
 
     def run_until(self, t_end: float) -> None:
         """Advance simulated time to ``t_end`` (s), servicing inputs/outputs along the way."""
-        self.service()
-        dt_phys = self.physics_dt
         vehicle = self.vehicle
+        if (vehicle.t != self._last_service_t or not self._inputs_predictable
+                or self._input_due_now(float(vehicle.t))):
+            self.service()   # (an instant already serviced, with no input due: service() would do nothing)
+        dt_phys = self.physics_dt
         while True:
             t = float(vehicle.t)
             remaining = t_end - t

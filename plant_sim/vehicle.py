@@ -141,6 +141,7 @@ class SimVehicle:
         self.flags[F_ESO] = float(self._observer)
         self.flags[F_LANDED] = 1.0 if self.x[2] >= 0.0 else 0.0
         self._out = np.zeros(O_SIZE)
+        self._out_sums = self._out[O_FSUM:O_WSUM + 3]   # the sums over one advance(), zeroed at its start
         self._ext = ExternalDisturbance(self.h, self._chunk)
         self._steps_in_last_advance = 0
         emf = self._emf()
@@ -335,7 +336,7 @@ class SimVehicle:
         if n_total <= 0:
             return
         out = self._out
-        out[O_FSUM:O_WSUM + 3] = 0.0
+        self._out_sums.fill(0.0)
         steps_done = 0
         ring = self._ring
         nring = ring.shape[0]

@@ -36,6 +36,8 @@ class OnboardSensors:
         """Capture the mocap frames due up to ``t`` (s) after a kernel call that started at physics step
         ``step0`` and wrote its states to ``ring`` from row ``ring_pos`` (the ring's rows: x of 13)."""
         mocap = self._mocap
+        if mocap.next_capture_t > t + 1e-9:
+            return   # no frame due (capture_times' own test, without building its empty list)
         nring = ring.shape[0]
         for tc in mocap.capture_times(t):
             # the true pose at the nearest physics step: state after kernel step s − 1 (s = 0: the
@@ -54,6 +56,8 @@ class OnboardSensors:
         """Hand the samples that became available by ``t`` (s) to the caller's queue and to the
         estimate's EKF2 model (fused on its delayed horizon). The model runs lazily, up to now when the
         estimate is read (or when 32 samples are waiting), so a caller that never reads it does not pay."""
+        if self._mocap.next_release_t > t + 1e-9:
+            return   # nothing pending is available yet (release_raw's own test)
         released = self._mocap.release_raw(t)
         if released:
             self._ready.extend(released)
