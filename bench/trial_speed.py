@@ -8,8 +8,10 @@ per-tick recording and the tlog. Not included: plots and tables.
     python bench/trial_speed.py [--controller pi_eso] [--profile]
 
 The last line is ``trial_speed_x: <simulated seconds per wall second>`` (goal >= 200, issue 15; median of 3 runs);
-the line before it, ``trial_speed_cpu_x``, is the same on this process's CPU time, which other jobs on
-the machine disturb less than the wall clock.
+the line before it, ``trial_speed_cpu_x``, is the same on the CPU time of the thread that runs the trial
+(sim and station lock-step in it), which other jobs on the machine disturb less than the wall clock. Not
+the whole process's CPU time: after the run's one matrix exponential (the ESO's discretization) an OpenBLAS
+worker thread spins on the other core for ~0.1 s, which is not on the trial's path.
 ``--profile`` prints the top functions by cumulative and by own time (cProfile).
 """
 
@@ -69,14 +71,14 @@ def main() -> int:
         print(f"warm-up (2 s trial incl. JIT load/compile): {warm:.2f} s")
         prof = cProfile.Profile() if args.profile else None
         t0 = time.perf_counter()
-        c0 = time.process_time()
+        c0 = time.thread_time()
         if prof:
             prof.enable()
         result = run_fast(cfg, entry, cfg.seed, tlog_path=str(Path(tmp) / "bench.tlog"))
         if prof:
             prof.disable()
         wall = time.perf_counter() - t0
-        cpu = time.process_time() - c0
+        cpu = time.thread_time() - c0
     m = result.metrics
     print(f"{args.trial} / {args.controller}: sim {result.sim_s:.1f} s in {wall:.2f} s wall; crashed={result.crashed}; "
           f"MaxAE [{m.max_cm[0]:.2f} {m.max_cm[1]:.2f} {m.max_cm[2]:.2f}] cm")
@@ -96,7 +98,7 @@ def main() -> int:
     if periods:
         print(f"per station period: {1e6 * wall / periods:.0f} us wall, {1e6 * cpu / periods:.0f} us CPU "
               f"({periods:.0f} periods)")
-    print(f"trial_speed_cpu_x (simulated s per CPU s of this process; less sensitive to other load): {sim_total / cpu:.1f}")
+    print(f"trial_speed_cpu_x (simulated s per CPU s of the trial thread; less sensitive to other load): {sim_total / cpu:.1f}")
     print(f"trial_speed_x: {sim_total / wall:.1f}")
     return 0
 

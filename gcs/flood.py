@@ -33,6 +33,8 @@ class FloodGuard:
                  foreign_rate_hz: float = 200.0) -> None:
         self.inner = inner
         self.clock = clock
+        # the transport's recv_from (None when it has none: plain recv), looked up once, not per poll
+        self._inner_recv_from = getattr(inner, "recv_from", None)
         self.target_system = target_system
         self.rate_hz = rate_hz
         self.burst = burst
@@ -69,7 +71,7 @@ class FloodGuard:
 
     def recv_from(self) -> list:
         """As :meth:`recv`, with each datagram's sender (the link's trust check needs it)."""
-        recv_from = getattr(self.inner, "recv_from", None)
+        recv_from = self._inner_recv_from
         if recv_from is None:
             return self._filter([(c, None) for c in self.inner.recv()])
         return self._filter(recv_from())

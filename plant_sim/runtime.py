@@ -201,7 +201,8 @@ class SimRuntime:
             self._last_service_t = t
             self.service_points += 1
             self._refresh_estimate(force=commander.next_step_time() <= t)
-            endpoint.poll()
+            if self._poll_would_act(t):
+                endpoint.poll()
             commander.update(t)
             endpoint.emit_due()
             if self.truth_sink is not None and t >= self._next_truth - 1e-9:
@@ -235,6 +236,17 @@ class SimRuntime:
             if d is not None and d < nxt and (d > t + 1e-9 or not predictable):
                 nxt = d
         return nxt
+
+    def _poll_would_act(self, t: float) -> bool:
+        """Whether ``endpoint.poll()`` at instant ``t`` could do anything: always on real transports; on
+        predictable ones only with a datagram due now, a frame waiting in a link's outbox or a commander
+        event to relay (otherwise poll() would receive nothing, flush nothing and relay nothing)."""
+        if not self._inputs_predictable or self.commander.has_events:
+            return True
+        for link in self.endpoint.links:
+            if link.outbox:
+                return True
+        return self._input_due_now(t)
 
     def _input_due_now(self, t: float) -> bool:
         """Whether a (predictable) transport holds a datagram due at ``t``."""
