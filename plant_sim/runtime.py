@@ -70,6 +70,10 @@ class SimRuntime:
         # the vehicle's capabilities, looked up once here (not on every service point)
         self._vehicle_estimate_values: Callable[[], tuple] | None = getattr(vehicle, "estimate_values", None)
         self._vehicle_mocap_due: Callable[[], float] | None = getattr(vehicle, "next_mocap_available", None)
+        # a vehicle that can discard its mocap samples unbuilt, when it also estimates on its own (the
+        # runtime then needs the samples only for mocap listeners)
+        self._drop_mocap: Callable[[], None] | None = (getattr(vehicle, "drop_mocap_samples", None)
+                                                       if estimator is None else None)
         # in-memory transports announce every arrival (next_due): no need to poll them every 4 ms
         self._inputs_predictable = all(getattr(link.transport, "arrivals_predictable", False)
                                        for link in endpoint.links)
@@ -144,7 +148,12 @@ class SimRuntime:
         The runtime is the consumer of ``vehicle.mocap_samples()`` and hands them to the mocap
         listeners.
         """
-        samples = self.vehicle.mocap_samples()
+        if self._drop_mocap is not None and not self._mocap_listeners:
+            # a vehicle with its own estimate and nobody listening: the samples are not built at all
+            self._drop_mocap()
+            samples = None
+        else:
+            samples = self.vehicle.mocap_samples()
         if samples and self._mocap_listeners:
             for listener in list(self._mocap_listeners):
                 listener(samples)
@@ -192,7 +201,8 @@ class SimRuntime:
             self._last_service_t = t
             self.service_points += 1
             self._refresh_estimate(force=commander.next_step_time() <= t)
-            endpoint.poll()
+            if self._poll_would_act(t):
+                endpoint.poll()
             commander.update(t)
             endpoint.emit_due()
             if self.truth_sink is not None and t >= self._next_truth - 1e-9:
@@ -227,6 +237,17 @@ class SimRuntime:
                 nxt = d
         return nxt
 
+    def _poll_would_act(self, t: float) -> bool:
+        """Whether ``endpoint.poll()`` at instant ``t`` could do anything: always on real transports; on
+        predictable ones only with a datagram due now, a frame waiting in a link's outbox or a commander
+        event to relay (otherwise poll() would receive nothing, flush nothing and relay nothing)."""
+        if not self._inputs_predictable or self.commander.has_events:
+            return True
+        for link in self.endpoint.links:
+            if link.outbox:
+                return True
+        return self._input_due_now(t)
+
     def _input_due_now(self, t: float) -> bool:
         """Whether a (predictable) transport holds a datagram due at ``t``."""
         for due in self._transport_dues:
@@ -237,9 +258,11 @@ class SimRuntime:
 
     def run_until(self, t_end: float) -> None:
         """Advance simulated time to ``t_end`` (s), servicing inputs/outputs along the way."""
-        self.service()
-        dt_phys = self.physics_dt
         vehicle = self.vehicle
+        if (vehicle.t != self._last_service_t or not self._inputs_predictable
+                or self._input_due_now(float(vehicle.t))):
+            self.service()   # (an instant already serviced, with no input due: service() would do nothing)
+        dt_phys = self.physics_dt
         while True:
             t = float(vehicle.t)
             remaining = t_end - t
