@@ -15,6 +15,17 @@ A leaf package: it imports only the standard library (never ``gcs``, ``plant_sim
 - :mod:`quadcommon.truthlog` — the simulator's truth-log format and its reader.
 - :mod:`quadcommon.geometry` — standard gravity, ``Vec3``, quaternion → Euler angles and heading:
   the frame conventions as code, defined once.
+
+Importing it asks numpy for one BLAS thread (``OPENBLAS_NUM_THREADS``; see below).
 """
 
+import os as _os
+
 __version__ = "0.1.0"
+
+# One BLAS thread unless the user chose otherwise. The flight arithmetic is on matrices of at most
+# about 10 x 10, where a threaded BLAS only costs: OpenBLAS's idle workers busy-wait after each call,
+# measured as ~10 % of a fast trial's CPU time (whole process, median of 5 pairs), taken from the
+# core that the other half of a two-process flight (station and sim) needs. It takes effect only when
+# numpy is not imported yet, which is why ``gcs`` and ``plant_sim`` import this package first.
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
