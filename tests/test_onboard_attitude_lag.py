@@ -122,3 +122,47 @@ def test_the_target_is_tilt_first_then_a_weighted_share_of_the_yaw():
         return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
     assert np.allclose(z_axis(tilt_prioritized_target(level, both, 0.4)), z_axis(both))
     assert make_custom_attitude(with_attitude_controller(load_vehicle("mk_quad"), "dsc")).yaw_weight == 0.4
+
+
+def _yaw_after_a_saturating_tilt(duration_s: float = 10.0) -> np.ndarray:
+    """quad2kg_18in in hover at 50 m flying the onboard DSC half, a constant 0.3 N·m yaw torque (seed 002's
+    eq. 71 order), and a 50 Hz target stream (the station's rate) that tilts 45° about the roll/pitch
+    diagonal within 0.06 s at 2× the hover collective, holds 2 s, and comes back level: the kind of command
+    the station sends at the seed 002 spiral's entry. Returns the unwrapped heading (deg) every 4 ms."""
+    params = with_attitude_controller(load_vehicle("quad2kg_18in"), "dsc")
+    v = SimVehicle(params)
+    v.reset(position_ned=(0.0, 0.0, -50.0), hovering=True)
+    v.set_armed(True)
+    v.set_external_disturbance((0.0, 0.0, 0.0), (0.0, 0.0, 0.3))
+    hover = v.hover_thrust_norm()
+    axis = np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+    dt, heading, unwrapped, prev = 0.004, [], 0.0, 0.0
+    for k in range(int(round(duration_s / dt))):
+        t = k * dt
+        if k % 5 == 0:                                         # 50 Hz: held between updates
+            s = min(max((t - 0.5) / 0.06, 0.0), 1.0) if t < 2.5 else max(1.0 - (t - 2.5) / 0.06, 0.0)
+            th = math.radians(45.0) * s
+            q = (math.cos(th / 2.0), *(math.sin(th / 2.0) * axis))
+            v.set_attitude_target(q, min(1.0, hover * (1.0 + s) / math.cos(th)))
+        v.advance(dt)
+        w, x, y, z = v.state.q_wxyz
+        psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        unwrapped += (psi - prev + math.pi) % (2.0 * math.pi) - math.pi
+        prev = psi
+        heading.append(math.degrees(unwrapped))
+    return np.array(heading)
+
+
+def test_onboard_dsc_stops_its_yaw_after_a_saturating_tilt_on_quad2kg_18in():
+    """Sim alone, lock-step: the seed 002 spiral's yaw spin in small. Before the bounds (measured): the
+    target steps' ẋ4d pulses saturate the rotors, the mixer gives up yaw first, the 0.3 N·m torque turns
+    the heading and the law as printed (desired yaw rate up to 2 K3 = 40 rad/s, no bound) keeps it
+    spinning: 1906° in 10 s, 810° in the last 3 s. With PX4's MC_*RATE_MAX on x̄4 and the target steps'
+    share of ẋ4d bounded at the rotors' angular-acceleration authority it slips one turn during the
+    saturated tilt (the yaw authority, 0.12 N·m/N, cannot hold 0.3 N·m there) and then holds the
+    heading exactly (0.0° span in the last 3 s)."""
+    heading = _yaw_after_a_saturating_tilt()
+    late = heading[-750:]                                      # the last 3 s
+    assert late.max() - late.min() < 5.0
+    assert abs((heading[-1] + 180.0) % 360.0 - 180.0) < 5.0   # back on the target heading (mod a turn)
+    assert abs(heading[-1]) <= 365.0                           # at most the one slip

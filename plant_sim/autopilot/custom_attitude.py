@@ -7,7 +7,8 @@ mc_att_control + mc_rate_control), selected by the vehicle file's ``[autopilot] 
   the rate whose demand for a 45° attitude error (MPC_TILTMAX_AIR) the rotors can deliver:
   ``tsmc_authority_rate``; 10.5 1/s on mk_quad, 3.5 1/s on quad2kg_18in, whose J is 7× larger);
 - ``"dsc"``: seed 004's rotational DSC + ESO (plant_sim.autopilot.dsc_attitude; the kernel's mixer does
-  the rotor saturation, with PX4's airmode/yaw handling, not eq. 64–65's ζ2).
+  the rotor saturation, with PX4's airmode/yaw handling, not eq. 64–65's ζ2), with two bounds of the port
+  ("The setpoint staircase" below).
 
 Both are handed PX4 mc_att_control's tilt-prioritized target (``tilt_prioritized_target``, the vehicle's
 MC_YAW_WEIGHT), not the station's q_d as sent.
@@ -37,6 +38,26 @@ Computed: G = 5.2 (TSMC, T_a 17.7 ms) and 5.1 (DSC, T_a 17.9 ms) on mk_quad; 1.5
 (τ_esc 50 ms). With it a 10° roll step on mk_quad reaches 63 % in 0.14 s (TSMC) / 0.13 s (DSC) without
 overshoot (PX4's loop: 0.10 s, 7 % overshoot; tests/test_onboard_attitude_lag.py). Paper mode
 (gcs/trials/ideal_plant.py) builds the laws itself on a plant without lag: none of this applies there.
+
+The setpoint staircase (DSC half). The station's target arrives at 50 Hz and is held between updates;
+eq. 50's filter differentiates that staircase, so each step Δe becomes an angular-acceleration pulse
+≈ 0.67 K3 Δe / τ_f in ẋ4d (2.3 N·m per degree on quad2kg_18in). Measured on the seed 002 spiral
+(spiral_quad2kg_18in, seed 1, per law tick): at the entry the pulses (−73 N·m about pitch) and the
+station's 0.65–0.94 collective saturate the rotors, the mixer gives up yaw first (yaw cut on 78 % of the
+ticks of the first 0.5 s, −0.04 N·m allocated on average against eq. 71's +0.44 N·m), the heading turns
+50° in 1 s, and the law's desired yaw rate −K3 e3, unbounded (up to 2 K3 = 40 rad/s) against a yaw
+authority of 2.45 rad/s², makes the yaw a relay on the wrapped heading that the constant yaw torque
+pumps: 4–9 rad/s, ~35 turns. The ESO's yaw estimate follows the disturbance (it takes the measured
+torque: nothing winds up) and the yaw target is the station's through MC_YAW_WEIGHT. The port's rule,
+two PX4/rotor facts: x̄4 is bounded at MC_*RATE_MAX (eq. 50's constrained virtual control g(x̄4), where
+mc_att_control bounds its rate setpoint), and the share of ẋ4d that the target's steps make (ẋ4d less
+−K3 ė3 along the body's own motion, which is kept: the law's damping) is bounded at the rotors'
+angular-acceleration authority per axis (``angular_acceleration_authority_axes``: a feed-forward beyond
+it only saturates the mixer, which then sheds yaw). In hover neither bound is reached (hover rows
+unchanged to the digit); the spiral holds its heading (0.38–0.43 turns, seeds 1–3). Neither bound alone
+does (rate bound: 17 turns; ẋ4d bound: 2.3–3.4). Taking ẋ4d analytically for the held setpoint (no
+setpoint feed-forward at all) also holds the heading but drops the law's setpoint response from K3 to
+K4 = 5 1/s (hover_wind_onboard_mk RMS y 3.5 → 24 cm; the 10° roll step's t63 0.13 → 0.24 s).
 """
 
 from __future__ import annotations
@@ -133,6 +154,14 @@ def angular_acceleration_authority(params) -> float:
     rotor moved by ΔT = min(T_max − T_hover, T_hover − T_min) (N), the differential pattern of the quad-X
     at its hub offsets (m, FRD) over the axis inertia (kg·m²). Hover-centred because the kernel's mixer
     (plant_sim/autopilot/mixer.py, airmode off) never raises the collective to make room for a torque."""
+    roll, pitch, _ = angular_acceleration_authority_axes(params)
+    return min(roll, pitch)
+
+
+def angular_acceleration_authority_axes(params) -> tuple[float, float, float]:
+    """rad/s² (roll, pitch, yaw, FRD): the angular acceleration the rotors give about each axis at hover,
+    full battery, every rotor moved by the same ΔT as in ``angular_acceleration_authority`` (N): roll and
+    pitch from the hub offsets (m), yaw from the rotors' drag torque c·ΔT each (c = torque_coeff_m, m)."""
     from px4lib.airframe import rotor_positions_frd
     from quadcommon.geometry import GRAVITY
 
@@ -141,7 +170,8 @@ def angular_acceleration_authority(params) -> float:
     dT = max(0.0, min(params.max_thrust_N - hover, hover - params.min_thrust_N))
     roll = dT * float(np.sum(np.abs(pos[:, 1]))) / float(params.inertia[0][0])
     pitch = dT * float(np.sum(np.abs(pos[:, 0]))) / float(params.inertia[1][1])
-    return min(roll, pitch)
+    yaw = dT * params.rotor_count * float(params.torque_coeff_m) / float(params.inertia[2][2])
+    return roll, pitch, yaw
 
 
 def tsmc_authority_rate(authority_rad_s2: float, alpha: float, alpha_frac: float, p: int, q: int,
@@ -162,8 +192,8 @@ def tilt_prioritized_target(q: np.ndarray, q_d: np.ndarray, yaw_weight: float) -
     (seed 004 runs yaw with the roll/pitch gains): the yaw torque authority of a quad-X (c·T, c ≈ 0.02-0.03 m)
     is ~10× below roll/pitch (arm·T), and at full error a yaw demand that the mixer gives up while the
     rotors saturate fed back into roll/pitch (measured: ppdsc+onboard flew away on the seed 002 spiral at
-    the station's first ~40° command, 3/3 seeds; with the shaping it holds the spiral, 0/3, but its yaw
-    still gives way: ~35 turns in 65 s, against 0.07 on PX4's loop, open). Hover rows move by < 0.1 cm."""
+    the station's first ~40° command, 3/3 seeds; with the shaping it holds the spiral, 0/3; its yaw gave way
+    until the DSC's bounds of the module docstring). Hover rows move by < 0.1 cm."""
     from plant_sim.autopilot.attitude_control import _thrust_axis
     from plant_sim.dynamics import quat_mul
 
@@ -197,6 +227,8 @@ class CustomAttitude:
         self.lag_gain = float(lag_gain)
         self.actuator_tau_s = float(actuator_tau_s)   # s, T_a: the rotor torque's time constant the law gets
         self.yaw_weight = float(yaw_weight)           # MC_YAW_WEIGHT of the target shaping (1 = the target as sent)
+        # whether the law's observer takes the measured torque: the law's interface, decided once
+        self._takes_applied = hasattr(law, "applied_torque")
 
     def reset(self) -> None:
         self.law.reset()
@@ -210,7 +242,7 @@ class CustomAttitude:
         n = float(np.linalg.norm(q_d))
         if not n > 1e-6:
             return np.zeros(3)
-        if applied is not None and hasattr(self.law, "applied_torque"):
+        if applied is not None and self._takes_applied:
             self.law.applied_torque = np.asarray(applied, float)
         q = np.asarray(q, float)
         q_d = q_d / n
@@ -270,7 +302,11 @@ def make_custom_attitude(params) -> CustomAttitude | None:
     if kind == "dsc":
         from plant_sim.autopilot.dsc_attitude import DscAttitudeController
 
-        law = DscAttitudeController(J, 20.0, 5.0, 0.01, 5.0, saturate=False)
+        # PX4's rate setpoint bounds (MC_*RATE_MAX) as eq. 50's g(x̄4), and the target steps' share of ẋ4d
+        # bounded at the rotors' angular-acceleration authority (module docstring, "The setpoint staircase")
+        law = DscAttitudeController(J, 20.0, 5.0, 0.01, 5.0, saturate=False,
+                                    rate_max=tuple(float(v) for v in g.rate_max_rad_s),
+                                    setpoint_accel_max=angular_acceleration_authority_axes(params))
 
         class _Dsc:
             applied_torque = None   # set by CustomAttitude.torque (the measured torque), forwarded to the ESO

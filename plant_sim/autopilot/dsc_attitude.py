@@ -11,6 +11,10 @@ linear form, a bandwidth-w ESO on ω with the lumped disturbance as an angular a
     x̄4 = −K3 e3  (desired rate),  τ_f x4d' + x4d = x̄4       (eqs. 49–50)
     e4 = x4d − ω,  τ = J (K4 e4 + ẋ4d − d̂) + ω × J ω            (eq. 55)
     PPAISC: F = Φ⁻¹ ([τ; T] − Kζ2 ζ2), u = sat(F), ϵ2 = F − u; ζ̇2 as eq. 65.
+
+Onboard (plant_sim.autopilot.custom_attitude), two bounds the paper mode does not use: x̄4 clipped at
+PX4's MC_*RATE_MAX (eq. 50's constrained g(x̄4)), and ẋ4d = ẋ4d,body + sat(ẋ4d − ẋ4d,body) with
+ẋ4d,body = −K3 (qe,w ω + qe,vec × ω) (q_d held) and sat at the rotors' angular-acceleration authority.
 """
 
 from __future__ import annotations
@@ -38,8 +42,18 @@ class DscAttitudeController:
     def __init__(self, inertia_diag, k3: float = 20.0, k4: float = 5.0, tau_filter: float = 0.01,
                  eso_bandwidth: float = 5.0, *, saturate: bool = False, arm_m: float = 0.165,
                  torque_coeff: float = 0.0046, rotor_min_N: float = 0.06, rotor_max_N: float = 6.1049,
-                 k_zeta2: float = 0.5, kappa2: float = 20.0, delta2: float = 1e-3) -> None:
+                 k_zeta2: float = 0.5, kappa2: float = 20.0, delta2: float = 1e-3,
+                 rate_max: tuple[float, float, float] | None = None,
+                 setpoint_accel_max: tuple[float, float, float] | None = None) -> None:
         self.J = np.asarray(inertia_diag, float)
+        # The onboard port's two bounds (plant_sim.autopilot.custom_attitude; None = as printed, the paper
+        # mode). ``rate_max`` (rad/s, FRD): eq. 50's constrained virtual control g(x̄4), taken as PX4's
+        # MC_ROLLRATE_MAX / MC_PITCHRATE_MAX / MC_YAWRATE_MAX, at which mc_att_control bounds its rate
+        # setpoint. ``setpoint_accel_max`` (rad/s², FRD): the rotors' angular-acceleration authority per axis,
+        # bounding the share of ẋ4d (eq. 55) that the target's steps make (ẋ4d less its part along the
+        # body's own motion), the feed-forward a 50 Hz setpoint staircase turns into torque pulses.
+        self.rate_max = None if rate_max is None else np.asarray(rate_max, float)
+        self.setpoint_accel_max = None if setpoint_accel_max is None else np.asarray(setpoint_accel_max, float)
         self.k3, self.k4, self.tau_f, self.w = float(k3), float(k4), float(tau_filter), float(eso_bandwidth)
         self.saturate = bool(saturate)
         self.Phi = plus_mixer(arm_m, torque_coeff)
@@ -79,6 +93,8 @@ class DscAttitudeController:
             qe = -qe
         e_att = 2.0 * qe[1:]                       # ≈ attitude error angles (body)
         x4_bar = -self.k3 * e_att                  # eq. 49 with g2 = I
+        if self.rate_max is not None:              # eq. 50's g(x̄4): PX4's MC_*RATE_MAX
+            x4_bar = np.clip(x4_bar, -self.rate_max, self.rate_max)
         if self.x4d is None or not dt > 0.0:
             self.x4d = x4_bar.copy()
             x4d_dot = np.zeros(3)
@@ -87,6 +103,14 @@ class DscAttitudeController:
             new = self.x4d + a * (x4_bar - self.x4d)
             x4d_dot = (x4_bar - new) / self.tau_f
             self.x4d = new
+            if self.setpoint_accel_max is not None:
+                # ẋ4d's part along the body's own motion, the law's damping: −K3 ė3 with q_d held, where
+                # q̇e = ½ qe ⊗ (0, ω) gives d(2 qe,vec)/dt = qe,w ω + qe,vec × ω. The rest of the filter's
+                # ẋ4d is what the target's steps (and the rate bound) make of it, a pure angular-acceleration
+                # feed-forward: bounded at what the rotors can deliver. (On an axis at its rate bound the
+                # filter's ẋ4d is ~0 and this keeps ≈ −K3 ω, the damping of the unbounded law.)
+                body = -self.k3 * (qe[0] * w + np.cross(qe[1:], w))
+                x4d_dot = body + np.clip(x4d_dot - body, -self.setpoint_accel_max, self.setpoint_accel_max)
         e4 = self.x4d - w
         gyro = np.cross(w, J * w)
         tau = J * (self.k4 * e4 + x4d_dot - self.d_hat) + gyro     # eq. 55
