@@ -53,9 +53,11 @@ two PX4/rotor facts: x̄4 is bounded at MC_*RATE_MAX (eq. 50's constrained virtu
 mc_att_control bounds its rate setpoint), and the share of ẋ4d that the target's steps make (ẋ4d less
 −K3 ė3 along the body's own motion, which is kept: the law's damping) is bounded at the rotors'
 angular-acceleration authority per axis (``angular_acceleration_authority_axes``: a feed-forward beyond
-it only saturates the mixer, which then sheds yaw). In hover neither bound is reached (hover rows
-unchanged to the digit); the spiral holds its heading (0.38–0.43 turns, seeds 1–3). Neither bound alone
-does (rate bound: 17 turns; ẋ4d bound: 2.3–3.4). Taking ẋ4d analytically for the held setpoint (no
+it only saturates the mixer, which then sheds yaw). In hover neither bound is reached (the hover rows
+are bit-identical but for a run that had already flown away); the spiral holds its heading (0.38–0.43
+turns, seeds 1–3). Neither bound alone does (rate bound: 17 turns; ẋ4d bound: 2.3–3.4). What remains: a
+tilt that saturates the rotors still costs heading while it lasts (test: one turn slips during a 45° tilt
+at 2× hover thrust under 0.3 N·m, then the heading holds). Taking ẋ4d analytically for the held setpoint (no
 setpoint feed-forward at all) also holds the heading but drops the law's setpoint response from K3 to
 K4 = 5 1/s (hover_wind_onboard_mk RMS y 3.5 → 24 cm; the 10° roll step's t63 0.13 → 0.24 s).
 """

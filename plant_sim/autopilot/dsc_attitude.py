@@ -13,7 +13,7 @@ linear form, a bandwidth-w ESO on ω with the lumped disturbance as an angular a
     PPAISC: F = Φ⁻¹ ([τ; T] − Kζ2 ζ2), u = sat(F), ϵ2 = F − u; ζ̇2 as eq. 65.
 
 Onboard (plant_sim.autopilot.custom_attitude), two bounds the paper mode does not use: x̄4 clipped at
-PX4's MC_*RATE_MAX (eq. 50's constrained g(x̄4)), and ẋ4d = ẋ4d,body + sat(ẋ4d − ẋ4d,body) with
+PX4's MC_*RATE_MAX (eq. 50's constrained g(x̄4)), and ẋ4d = ẋ4d,body + sat(ẋ4d − ẋ4d,body) (ẋ4d as printed wherever sat does not bind) with
 ẋ4d,body = −K3 (qe,w ω + qe,vec × ω) (q_d held) and sat at the rotors' angular-acceleration authority.
 """
 
@@ -110,7 +110,10 @@ class DscAttitudeController:
                 # feed-forward: bounded at what the rotors can deliver. (On an axis at its rate bound the
                 # filter's ẋ4d is ~0 and this keeps ≈ −K3 ω, the damping of the unbounded law.)
                 body = -self.k3 * (qe[0] * w + np.cross(qe[1:], w))
-                x4d_dot = body + np.clip(x4d_dot - body, -self.setpoint_accel_max, self.setpoint_accel_max)
+                rest = x4d_dot - body
+                over = np.abs(rest) > self.setpoint_accel_max       # elsewhere ẋ4d stays as printed, bit for bit
+                x4d_dot = np.where(over, body + np.clip(rest, -self.setpoint_accel_max, self.setpoint_accel_max),
+                                   x4d_dot)
         e4 = self.x4d - w
         gyro = np.cross(w, J * w)
         tau = J * (self.k4 * e4 + x4d_dot - self.d_hat) + gyro     # eq. 55
