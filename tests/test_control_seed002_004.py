@@ -255,3 +255,15 @@ def test_the_onboard_attitude_law_is_a_trial_and_serve_option(tmp_path):
     p = argparse.ArgumentParser()
     add_arguments(p)
     assert p.parse_args(["--attitude-controller", "tsmc_gndob"]).attitude_controller == "tsmc_gndob"
+
+
+def test_seed004_paper_mode_rmseetd_is_the_eso_zero_start_transient():
+    """The measured cause of the RMSEETD gap (docs/REPRODUCTION.md, seed 004 paper mode): with d_eta constant
+    and the attitude ESO's double pole at -w2 (seed 004 section 5: w2 = 5), the estimate error from a zero
+    start is |d| (1 + w t) e^(-w t), whose RMS over [0, T] is |d| sqrt(5 / (4 w T)) for w T >> 1."""
+    trial = load_ideal_trial("step_seed004_paper")
+    w, T = 5.0, trial.window[1] - trial.window[0]
+    d = float(np.linalg.norm(trial.disturbance["torque_frd"]))      # rad/s² (units = "acceleration")
+    m = run_ideal(trial, "ppaisc").metrics
+    assert m["rmse_torque_est"] == pytest.approx(d * math.sqrt(5.0 / (4.0 * w * T)), rel=0.02)
+    assert m["rmse_torque_est"] < d          # no overshoot: the paper's 2.14 > |d| = 1.64 needs one

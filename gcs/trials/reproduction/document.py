@@ -14,6 +14,7 @@ from gcs.trials.reproduction.runs import (INPUT_MODELS, PX4_DEFAULT_VEHICLE, SEE
                                           SENSITIVITY_NODELAY, SENSITIVITY_PX4_GAINS, SENSITIVITY_RAMP_S)
 from gcs.trials.reproduction.tables import (diagnostics_section, hover_section, input_model_section,
                                             seed002_004_rig_section, seed002_paper_section, seed004_paper_section,
+                                            SEED004_PAPER_WHY,
                                             sensitivity_section, spiral_section, step_section, yaw_authority_note)
 
 
@@ -136,7 +137,7 @@ def seed002_004_sections(run_dirs: dict[str, Path]) -> list[str]:
         parts += ["## Seed 004 paper mode (`step_seed004_paper`, ideal wrench plant)", "",
                   "Same runner, seed 004's vehicle, step to (1, 1, 1) with the constant disturbances read as"
                   " accelerations (seed 004 eq. 1); 0.002 s step (not printed). RMSEEFD / RMSEETD in m/s² and rad/s².",
-                  "", seed004_paper_section(json.loads((p4 / "ideal.json").read_text())), ""]
+                  "", seed004_paper_section(json.loads((p4 / "ideal.json").read_text())), "", SEED004_PAPER_WHY, ""]
     rig = {t: load_runs(run_dirs[t] / "results.json") for t in SEED002_004_RIG_TRIALS + ("seed002_004_hover_wind",
                                                                                          "seed002_004_step")
            if t in run_dirs and (run_dirs[t] / "results.json").exists()}

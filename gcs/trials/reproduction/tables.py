@@ -216,3 +216,60 @@ def seed002_004_rig_section(runs_by_trial: dict[str, list[dict[str, Any]]]) -> s
                          f"{fmt_pm(metric_stats(rs, 'ise'), len(rs), 3)} | {fmt_pm(metric_stats(rs, 'mia_deg'), len(rs), 1)} | "
                          f"{crashed}/{len(rs)} |")
     return "\n".join(lines) + "\n"
+
+
+# Why the seed 004 paper-mode gaps remain, measured by bench/seed004_paper_candidates.py on the trial as
+# committed (0.002 s, 10 s). Static text: the numbers are that script's, rerun it to check them.
+SEED004_PAPER_WHY = "\n".join([
+    "**Why the gaps (measured, `python bench/seed004_paper_candidates.py`).** Seed 004 gives an equation only"
+    " for ISE and ITAE (section 5, indices (1)–(2): ∫(x_e²+y_e²+z_e²)dt and ∫t(|x_e|+|y_e|+|z_e|)dt, ours"
+    " by the trapezoid rule on 0–10 s) and for MIA (index (3), sin⁻¹‖φ1‖ with eq. 2's φ1 = the horizontal"
+    " part of the unit thrust vector: the inclination, ours). VTF, RMSEEFD and RMSEETD (indices (4)–(6))"
+    " are names only, so none of ours is a misreading; the disturbances are accelerations (eq. 1 adds d_ξ"
+    " to v̇ and d_η to ω̇; eq. 2's d1 = (d_x, d_y), d3 = … + d_φ). Per row, PPDSC / PPAISC / CPID / ADRC:",
+    "",
+    "| item | PPDSC | PPAISC | CPID | ADRC |",
+    "|---|---|---|---|---|",
+    "| paper VTF | 2.9834 | 2.2569 | 3.3635 | 3.0931 |",
+    "| VTF: var(Σ F_i), total thrust (**ours**) | 1.845 | 1.847 | 0.057 | 0.074 |",
+    "| VTF: var of the 4 rotor forces pooled | 0.257 | 0.215 | 0.089 | 0.088 |",
+    "| VTF: Σ_i var(F_i) | 0.713 | 0.549 | 0.044 | 0.038 |",
+    "| VTF: trace cov(u_T), the force vector | 2.329 | 2.246 | 0.296 | 0.231 |",
+    "| VTF: Σ var(τ_p, τ_q, τ_r, τ_f) | 1.846 | 1.847 | 0.057 | 0.074 |",
+    "| paper RMSEEFD | 1.5764 | 0.6319 | – | 1.8140 |",
+    "| RMSEEFD: ‖d̂_ξ − d_ξ‖ RMS, m/s² (**ours**) / in N | 0.293 / 0.227 | 0.283 / 0.219 | – | 1.116 / 0.863 |",
+    "| RMSEEFD: Σ of per-axis RMSE, m/s² | 0.435 | 0.418 | – | 1.930 |",
+    "| paper RMSEETD | 3.2063 | 2.1411 | – | 4.0141 |",
+    "| RMSEETD: ‖d̂_η − d_η‖ RMS, rad/s² (**ours**) / in N·m | 0.260 / 0.0015 | 0.260 / 0.0015 | – | 0.260 / 0.0015 |",
+    "| RMSEETD: Σ of per-axis RMSE, rad/s² | 0.428 | 0.428 | – | 0.428 |",
+    "",
+    "- *RMSEETD (−88…−94 %)*: ours is, for all three rows, the zero-start transient of the printed w2 = 5"
+    " observer: a double pole at −w leaves e(t) = ‖d_η‖(1 + w t)e^(−w t), RMS over 10 s"
+    " ‖d_η‖√(5/(4 w T)) = 0.2593 against 0.2600 measured; started at the true disturbance it is 0.006–0.011."
+    " The paper's 2.14–4.01 exceed ‖d_η‖ = 1.64 itself (PPDSC's RMSEEFD 1.58 exceeds ‖d_ξ‖ = 0.81): an"
+    " estimate that stays between 0 and d cannot, so the paper's estimates swing beyond the disturbance."
+    " Its observer is one joint NESO per subsystem (eqs. 15–23, feedback gains from S1⁻¹W1 up to w1³ with"
+    " the gain matrices χ1–χ4 NOT printed); ours are per-channel linear ESOs at the printed bandwidths."
+    " Without χ1–χ4 the gap is not closable; no reading above comes within 20 % either.",
+    "- *RMSEEFD (−55 / −81 %)*: the same zero-start transient (w1 = 5) alone gives 0.13 of our 0.28–0.29, the"
+    " maneuver the rest (started at the truth: 0.16–0.17). The paper names its PPDSC deviation (0–0.3 s) as rotor"
+    " limits unmodelled in the ESO (section 5, Fig. 6b/7; eq. 4 applies Φ u(F) after the eq. 3 clip)."
+    " Measured with that plant clip for every row: a plain eq. 3 clip makes our PPDSC diverge (ISE 4418:"
+    " its saturated yaw demand tilts the vehicle); giving up yaw first leaves every PPDSC index within 1 %"
+    " except RMSEETD 0.26 → 0.33: what takes our PPDSC's rotor forces out of range (−1.03…6.74 N) is its yaw"
+    " torque, and clipping it does not produce the paper's deviation. The trial keeps the unclipped plant.",
+    "- *VTF (−38 / −18 %; CPID, ADRC −98 %)*: the readings span 0.04–2.3, none within 20 % on all rows (the"
+    " force-vector reading matches PPAISC to 0 % and no row else; the text supports none of them over the"
+    " others). The thrust varies only in the start transient, so VTF scales as 1/T and the RMSEs as 1/√T"
+    " with the simulated duration, which seed 004 does not print: T = 5 / 10 / 20 s gives PPAISC VTF"
+    " 3.69 / 1.85 / 0.92, RMSEETD 0.37 / 0.26 / 0.18, while PPDSC's and PPAISC's ISE, ITAE, MIA move < 0.1 %. Step size (not"
+    " printed) 0.5–10 ms: PPDSC VTF 1.80–2.10, ISE 1.50–1.42, ITAE 1.20–1.01, MIA 20.1–22.9°, RMSEs ±5 %.",
+    "- *CPID and ADRC rows (ITAE +26 / +37 %, MIA −37 / −57 %, VTF −98 %, ADRC ISE +22 %)*: seed 004 prints"
+    " no gains for them (\"arrived at by trial and error\"), so these rows measure our choices: CPID"
+    " tr95 = 2 / 3 / 4 s (config 4) gives ISE 1.16 / 1.25 / 2.27, ITAE 1.93 / 1.05 / 3.03, MIA 44 / 40 / 12°,"
+    " VTF 2.98 / 0.58 / 0.057; ADRC TD tr95 1.5 s (config 2.5): ISE 1.83, ITAE 1.42, MIA 15.9°, VTF 0.15,"
+    " RMSEEFD 3.36; ADRC ESO 1.6 Hz (config 0.8): MIA 20.2°, RMSEEFD 0.78. No setting meets all indices;"
+    " the configs keep their documented choices (not tuned to Table 2).",
+    "- *Force/torque reading of d (N, N·m)*: infeasible on Table 1's rotors: d_ψ = 0.5 N·m against the yaw"
+    " authority c·2(F_max − F_min) = 0.056 N·m.",
+])
