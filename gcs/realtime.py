@@ -181,9 +181,8 @@ class RealtimeRunner:
     def _note_error(self, exc: BaseException) -> None:
         self.errors += 1
         self.last_error = exc
-        note = getattr(self.station, "_gcs_event", None)
-        if note is not None and self.errors <= 5:
-            note(3, f"tick error: {type(exc).__name__}: {exc}")
+        if self.errors <= 5:
+            self.station.note_event(3, f"tick error: {type(exc).__name__}: {exc}")
 
     def latency_ms(self) -> tuple[float | None, float | None]:
         """(p50, p99) of wake-up on a new pose → setpoint sent, ms (None before any pose step)."""

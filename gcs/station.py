@@ -121,9 +121,9 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         self.link.transport = self.flood_guard
         self._init_link_health()
         self.events: deque[snap.Event] = deque(maxlen=event_history)
-        self.session = OffboardSession(self.link, self, session_config, on_event=self._gcs_event)
+        self.session = OffboardSession(self.link, self, session_config, on_event=self.note_event)
         self.link.message_hooks.append(self._on_message)
-        self.link.on_trust_event.append(self._gcs_event)                   # lock, spoofed frames, faults
+        self.link.on_trust_event.append(self.note_event)                   # lock, spoofed frames, faults
         self.link.on_trust_fault.append(lambda text: self.session.hold())   # a second vehicle: Hold
         self._install_plausibility()
         self._lock = threading.RLock()
@@ -159,7 +159,8 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         self._shutdown_action: str | None = None
 
     # ---- events ------------------------------------------------------------------------------
-    def _gcs_event(self, severity: int, text: str) -> None:
+    def note_event(self, severity: int, text: str) -> None:
+        """Log a ground-station event (MAV_SEVERITY: 3 error … 6 info) on the station's event list."""
         self.events.append(snap.Event(self.clock(), severity, "gcs", text))
 
     def _on_message(self, msg, now: float) -> None:
@@ -214,18 +215,18 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
         """Switch the bundled sim's fans (side channel, non-blocking); None without a sim or when its
         wind has no fans (an event says so)."""
         if self.simctl is not None and self.simctl.has_fans is False:
-            self._gcs_event(4, "the sim has no fans: its wind has no fan schedule (plant-sim serve --wind FILE)")
+            self.note_event(4, "the sim has no fans: its wind has no fan schedule (plant-sim serve --wind FILE)")
             return None
         if self.simctl is None:
-            self._gcs_event(4, "no sim side channel: cannot switch fans")
+            self.note_event(4, "no sim side channel: cannot switch fans")
             return None
         with self._lock:
             try:
                 self.simctl.set_fans(bool(on))
             except Exception as exc:  # a side-channel problem must not disturb the flight
-                self._gcs_event(4, f"fan switch failed: {exc}")
+                self.note_event(4, f"fan switch failed: {exc}")
                 return None
-            self._gcs_event(6, f"sim fans {'on' if on else 'off'} requested")
+            self.note_event(6, f"sim fans {'on' if on else 'off'} requested")
         return bool(on)
 
     def _poll_sim_side_channel(self, now: float) -> None:
@@ -245,7 +246,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
                 else:
                     _SESSION_REQUESTS[what](self.session, *args)
             except Exception as exc:
-                self._gcs_event(3, f"{what} failed: {exc}")
+                self.note_event(3, f"{what} failed: {exc}")
 
     # ---- the tick ----------------------------------------------------------------------------
     def tick(self) -> StepRecord:
@@ -384,7 +385,7 @@ class GroundStation(ControllerLifecycle, LinkHealth, MocapAttachment, PoseSync, 
             sleep(self.dt)
         h = self.session.pending_command
         if h is not None and h.done:
-            self._gcs_event(6 if h.accepted else 3, f"shutdown {action}: {h.result.value}")
+            self.note_event(6 if h.accepted else 3, f"shutdown {action}: {h.result.value}")
         self.close()
         return action
 

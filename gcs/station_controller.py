@@ -108,7 +108,7 @@ class ControllerLifecycle:
             new.freeze(True)
         self.controller = new
         self.controller_name = name
-        self._gcs_event(5, f"controller switched to {name}")
+        self.note_event(5, f"controller switched to {name}")
 
     def _attitude_control(self, now: float, ref: Reference) -> AttitudeSetpoint | None:
         """One controller update on the latest measurement → the attitude setpoint to send (None

@@ -1,7 +1,7 @@
 """Link health on the ground station: telemetry plausibility and link-quality figures and warnings.
 
 :class:`LinkHealth` is a part of :class:`gcs.station.GroundStation` (a mixin; uses its ``link``,
-``session``, ``flood_guard``, ``dt`` and ``_gcs_event``):
+``session``, ``flood_guard``, ``dt`` and ``note_event``):
 
 - every LOCAL_POSITION_NED passes :class:`gcs.plausibility.TelemetryPlausibility` before it enters the
   vehicle state; an implausible one is dropped and raises a telemetry fault (a loud event, Hold);
@@ -53,7 +53,7 @@ class LinkHealth:
         reason, self._fault_pending = self._fault_pending, None
         if now - self._fault_event_at >= 1.0:   # loud, but one event a second under a stream of them
             self._fault_event_at = now
-            self._gcs_event(2, f"TELEMETRY FAULT: {reason} (sample rejected; {self.telemetry_faults} so far)")
+            self.note_event(2, f"TELEMETRY FAULT: {reason} (sample rejected; {self.telemetry_faults} so far)")
         self.session.telemetry_fault(now, reason)
 
     def link_quality(self) -> dict:
@@ -79,4 +79,4 @@ class LinkHealth:
             kind = " ".join(word for word in w.split()[:3] if not any(ch.isdigit() for ch in word))
             if kind not in self._link_warned:
                 self._link_warned.add(kind)
-                self._gcs_event(4, f"LINK QUALITY: {w}")
+                self.note_event(4, f"LINK QUALITY: {w}")

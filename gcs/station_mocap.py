@@ -1,7 +1,7 @@
 """Direct motion capture on the ground station: the pose trigger and position source.
 
 :class:`MocapAttachment` is a part of :class:`gcs.station.GroundStation` (a mixin; uses its ``link``,
-``session`` and ``_gcs_event``). With a source attached (``poll() -> [MocapPose]``, ``fileno()``,
+``session`` and ``note_event``). With a source attached (``poll() -> [MocapPose]``, ``fileno()``,
 e.g. :class:`gcs.mocap.natnet.NatNetSource`) each pose triggers a control step and, with
 ``forward``, goes on to PX4 as ODOMETRY (external vision). Frames/units: NED (m), q (w, x, y, z)
 body FRD → local; times in s on the station clock.
@@ -45,7 +45,7 @@ class MocapAttachment:
         try:
             poses = self.mocap.poll()
         except Exception as exc:
-            self._gcs_event(3, f"mocap read failed: {exc}")
+            self.note_event(3, f"mocap read failed: {exc}")
             return
         for pose in poses:
             self._mocap_pose = pose
@@ -54,7 +54,7 @@ class MocapAttachment:
                 self._forward_external_vision(pose)
         if poses and self._mocap_lost:
             self._mocap_lost = False
-            self._gcs_event(5, "mocap back")
+            self.note_event(5, "mocap back")
 
     def _forward_external_vision(self, pose) -> None:
         """The pose to PX4 as ODOMETRY, as its external-vision guide asks: frame_id MAV_FRAME_LOCAL_FRD
@@ -71,7 +71,7 @@ class MocapAttachment:
                 [nan] + [0.0] * 20, [nan] + [0.0] * 20, 0, mavlink.MAV_ESTIMATOR_TYPE_MOCAP, 100))
             self.ev_forwarded += 1
         except Exception as exc:
-            self._gcs_event(3, f"external vision forward failed: {exc}")
+            self.note_event(3, f"external vision forward failed: {exc}")
 
     def _check_mocap(self, now: float) -> None:
         pose = self._mocap_pose
@@ -81,6 +81,6 @@ class MocapAttachment:
         if pose is None and self.session.state not in AIRBORNE_STATES:
             return   # not seen yet on the ground: preflight waits (no fault before the first pose)
         self._mocap_lost = True
-        self._gcs_event(2, f"MOCAP LOST: no pose for {age * 1e3:.0f} ms; commanding Hold")
+        self.note_event(2, f"MOCAP LOST: no pose for {age * 1e3:.0f} ms; commanding Hold")
         if self.session.state in AIRBORNE_STATES and self.session.state != "HOLD":
             self.session.hold()
