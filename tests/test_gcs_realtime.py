@@ -77,6 +77,7 @@ def test_runner_survives_a_failing_tick():
 def test_sigterm_and_sigint_become_stop_requests():
     station, _ = make_station()
     runner = RealtimeRunner(station)
+    before = signal.getsignal(signal.SIGINT)   # SIG_IGN when the suite was started as a background job
     restore = install_signal_handlers(runner)
     try:
         os.kill(os.getpid(), signal.SIGTERM)
@@ -86,7 +87,7 @@ def test_sigterm_and_sigint_become_stop_requests():
         assert runner.stop_requested.wait(5.0)
     finally:
         restore()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
     station.close()
 
 

@@ -123,6 +123,10 @@ def test_sigkill_of_gcs_fly_sim_ends_the_child_sim(tmp_path):
             os.kill(pid, signal.SIGKILL)
 
 
+def _sigint_at_default() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.e2e
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_sigint_during_a_campaign_writes_the_finished_runs_marked_partial(tmp_path, jobs):
@@ -131,7 +135,10 @@ def test_sigint_during_a_campaign_writes_the_finished_runs_marked_partial(tmp_pa
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "gcs.cli", "trial", "hover_wind", "--controllers", "pi", "--seeds", "12",
            "--duration", "3", "--out", str(out), "--no-plots", "--jobs", jobs]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT)
+    # a user's Ctrl+C: the command starts with SIGINT at its default even when this suite runs as a
+    # background job (which inherits SIGINT ignored, and a command rightly keeps ignoring it then)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV, cwd=ROOT,
+                            preexec_fn=_sigint_at_default)
     try:
         seen = []
         end = time.monotonic() + 120
