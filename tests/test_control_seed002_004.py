@@ -191,16 +191,9 @@ def test_onboard_attitude_half_takes_off_hovers_and_lands(vehicle, station):
     while landed, the custom law from lift-off), 20 s hover at 1 m in still air, landing and disarm."""
 
     from gcs.trials.config import load_trial
-    from gcs.trials.fast import run_fast
+    from tests.short_flight import assert_holds_and_lands
 
-    cfg = load_trial("hover_wind").with_vehicle(vehicle).select([station]).with_duration(20.0)
-    res = run_fast(cfg, cfg.entries[0], 1)
-    assert not res.crashed, res.crash_reason
-    t = res.record.t
-    late = (t > 15.0) & (t < 20.0)
-    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
-    assert np.nanmax(np.abs(err)) < 0.10
-    assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
+    assert_holds_and_lands(load_trial("hover_wind").with_vehicle(vehicle).select([station]).with_duration(20.0), 0.10)
 
 
 def test_ppaisc_reanchoring_the_funnel_does_not_reverse_the_saturated_command():

@@ -92,16 +92,9 @@ def test_onboard_half_takes_off_hovers_and_lands_on_mk_quad(label):
     """Whole offboard flight, fast mode, on the paper's rig vehicle: take-off, 20 s hover at 1 m (still air
     before the fans), landing. Before the compensation ppdsc+onboard hit the ground at 11.6 s (seed 1)."""
     from gcs.trials.config import load_trial
-    from gcs.trials.fast import run_fast
+    from tests.short_flight import assert_holds_and_lands
 
-    cfg = load_trial("hover_wind_onboard_mk").select([label]).with_duration(20.0)
-    res = run_fast(cfg, cfg.entries[0], 1)
-    assert not res.crashed, res.crash_reason
-    t = res.record.t
-    late = (t > 15.0) & (t < 20.0)
-    err = res.record.position_ned[late] - np.array(res.record.reference_ned)[late]
-    assert np.nanmax(np.abs(err)) < 0.05
-    assert str(res.extra["landing"]).startswith("landed and disarmed"), res.extra["landing"]
+    assert_holds_and_lands(load_trial("hover_wind_onboard_mk").select([label]).with_duration(20.0), 0.05)
 
 
 def test_the_target_is_tilt_first_then_a_weighted_share_of_the_yaw():
