@@ -16,7 +16,7 @@ from plant_sim.dynamics import quat_mul
 
 
 @njit(cache=True, inline="always")
-def _thrust_axis(qw, qx, qy, qz):
+def thrust_axis(qw, qx, qy, qz):
     """Body z axis expressed in the world frame (third column of R(q))."""
     return (2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
 
@@ -33,8 +33,8 @@ def attitude_rate_setpoint(qw, qx, qy, qz, dw, dx, dy, dz, yaw_rate_ff, att_p, y
     att_p: (3,) proportional gains (MC_ROLL_P, MC_PITCH_P, MC_YAW_P), 1/s; rate_max: (3,) rad/s.
     Returns (p, q, r).
     """
-    ex, ey, ez = _thrust_axis(qw, qx, qy, qz)
-    fx, fy, fz = _thrust_axis(dw, dx, dy, dz)
+    ex, ey, ez = thrust_axis(qw, qx, qy, qz)
+    fx, fy, fz = thrust_axis(dw, dx, dy, dz)
     # shortest-arc rotation (world frame) from the current to the desired thrust axis
     cw = 1.0 + ex * fx + ey * fy + ez * fz
     cx = ey * fz - ez * fy

@@ -69,6 +69,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from plant_sim.autopilot.attitude_control import thrust_axis
+from plant_sim.dynamics import quat_mul
+
 
 TransferFunction = Callable[[np.ndarray], np.ndarray]
 
@@ -196,13 +199,10 @@ def tilt_prioritized_target(q: np.ndarray, q_d: np.ndarray, yaw_weight: float) -
     rotors saturate fed back into roll/pitch (measured: ppdsc+onboard flew away on the seed 002 spiral at
     the station's first ~40° command, 3/3 seeds; with the shaping it holds the spiral, 0/3; its yaw gave way
     until the DSC's bounds of the module docstring). Hover rows move by < 0.1 cm."""
-    from plant_sim.autopilot.attitude_control import _thrust_axis
-    from plant_sim.dynamics import quat_mul
-
     qw, qx, qy, qz = (float(v) for v in q)
     dw, dx, dy, dz = (float(v) for v in q_d)
-    ex, ey, ez = _thrust_axis(qw, qx, qy, qz)
-    fx, fy, fz = _thrust_axis(dw, dx, dy, dz)
+    ex, ey, ez = thrust_axis(qw, qx, qy, qz)
+    fx, fy, fz = thrust_axis(dw, dx, dy, dz)
     # shortest-arc rotation (NED) of the current thrust axis onto the desired one
     cw, cx, cy, cz = 1.0 + ex * fx + ey * fy + ez * fz, ey * fz - ez * fy, ez * fx - ex * fz, ex * fy - ey * fx
     n = math.sqrt(cw * cw + cx * cx + cy * cy + cz * cz)
